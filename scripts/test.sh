@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Quick start 2: install what is missing and run the whole test suite.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/setup.sh
+export PATH="$HOME/.cargo/bin:$PATH"
+cargo test --quiet "$@"

@@ -1,0 +1,150 @@
+//! Where in a YAML file a field is: an index from field paths (`phases[1].dynamics.v`) to
+//! 1-based line and column, built from saphyr-parser's event stream. Used to point validation
+//! errors at the offending value.
+
+use saphyr_parser::{Event, Parser};
+use std::collections::HashMap;
+
+/// Line and column (both 1-based) of every node, by path.
+#[derive(Debug, Default, Clone)]
+pub struct Locator {
+    values: HashMap<String, (usize, usize)>,
+    keys: HashMap<String, (usize, usize)>,
+}
+
+enum Frame {
+    Map { path: String, key: Option<String> },
+    Seq { path: String, index: usize },
+}
+
+fn child(path: &str, seg: &str) -> String {
+    if path.is_empty() {
+        seg.to_string()
+    } else {
+        format!("{path}.{seg}")
+    }
+}
+
+impl Locator {
+    /// Index `src`. Malformed YAML gives an index of what was read before the error (the
+    /// deserializer reports the syntax error itself).
+    pub fn new(src: &str) -> Locator {
+        let mut loc = Locator::default();
+        let mut stack: Vec<Frame> = Vec::new();
+        for ev in Parser::new_from_str(src) {
+            let Ok((ev, span)) = ev else { break };
+            let pos = (span.start.line(), span.start.col() + 1);
+            // The path of the node this event starts, if it is a value (not a key).
+            let mut node_path: Option<String> = None;
+            let mut is_key = false;
+            match stack.last_mut() {
+                Some(Frame::Map { path, key }) => match key {
+                    None => is_key = true,
+                    Some(k) => node_path = Some(child(path, k)),
+                },
+                Some(Frame::Seq { path, index }) => {
+                    node_path = Some(format!("{path}[{index}]"));
+                }
+                None => node_path = Some(String::new()),
+            }
+            let starts_node = matches!(
+                ev,
+                Event::Scalar(..)
+                    | Event::MappingStart(..)
+                    | Event::SequenceStart(..)
+                    | Event::Alias(_)
+            );
+            if starts_node {
+                if is_key {
+                    if let Event::Scalar(s, ..) = &ev {
+                        if let Some(Frame::Map { path, key }) = stack.last_mut() {
+                            loc.keys.insert(child(path, s), pos);
+                            *key = Some(s.to_string());
+                        }
+                    } else if let Some(Frame::Map { key, .. }) = stack.last_mut() {
+                        *key = Some("?".into());
+                    }
+                } else if let Some(p) = &node_path {
+                    loc.values.entry(p.clone()).or_insert(pos);
+                }
+            }
+            match ev {
+                Event::MappingStart(..) if !is_key => stack.push(Frame::Map {
+                    path: node_path.clone().unwrap_or_default(),
+                    key: None,
+                }),
+                Event::SequenceStart(..) if !is_key => stack.push(Frame::Seq {
+                    path: node_path.clone().unwrap_or_default(),
+                    index: 0,
+                }),
+                Event::MappingStart(..) | Event::SequenceStart(..) => stack.push(Frame::Map {
+                    path: "?".into(),
+                    key: None,
+                }),
+                Event::MappingEnd | Event::SequenceEnd => {
+                    stack.pop();
+                    Self::advance(&mut stack);
+                }
+                Event::Scalar(..) | Event::Alias(_) if !is_key => Self::advance(&mut stack),
+                _ => {}
+            }
+        }
+        loc
+    }
+
+    fn advance(stack: &mut [Frame]) {
+        match stack.last_mut() {
+            Some(Frame::Map { key, .. }) => {
+                if key.is_some() {
+                    *key = None;
+                }
+            }
+            Some(Frame::Seq { index, .. }) => *index += 1,
+            None => {}
+        }
+    }
+
+    /// Position of the value at `path`, or of the nearest enclosing node that exists.
+    pub fn find(&self, path: &str) -> (usize, usize) {
+        let mut p = path.to_string();
+        loop {
+            if let Some(&v) = self.values.get(&p) {
+                return v;
+            }
+            if let Some(&v) = self.keys.get(&p) {
+                return v;
+            }
+            match p.rfind(['.', '[']) {
+                Some(i) => p.truncate(i),
+                None => return self.values.get("").copied().unwrap_or((1, 1)),
+            }
+        }
+    }
+
+    /// Position of the key of `path` (falls back to `find`).
+    pub fn find_key(&self, path: &str) -> (usize, usize) {
+        self.keys
+            .get(path)
+            .copied()
+            .unwrap_or_else(|| self.find(path))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_of_block_and_flow_nodes() {
+        let src = "name: a\nphases:\n  - t0: 0\n    states:\n      - {name: x, lower: 1}\n      - name: y\n        upper: 2\n    dynamics:\n      x: \"v\"\n";
+        let l = Locator::new(src);
+        assert_eq!(l.find("name"), (1, 7));
+        assert_eq!(l.find("phases[0].t0"), (3, 9));
+        assert_eq!(l.find("phases[0].states[0].lower"), (5, 30));
+        assert_eq!(l.find("phases[0].states[1].upper"), (7, 16));
+        assert_eq!(l.find("phases[0].dynamics.x"), (9, 10));
+        assert_eq!(l.find_key("phases[0].dynamics.x"), (9, 7));
+        // a missing leaf falls back to its parent
+        assert_eq!(l.find("phases[0].states[1].guess"), (6, 9));
+    }
+}

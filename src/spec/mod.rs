@@ -1,0 +1,726 @@
+//! The problem file: serde structs of the YAML, with defaults, `deny_unknown_fields` and errors
+//! that name the file, line, column and field path.
+//!
+//! This is pure data, exactly what the user wrote. [`crate::problem::resolve`] turns it into a
+//! resolved problem (names to indices, expressions compiled).
+
+mod locate;
+
+pub use locate::Locator;
+
+use crate::nlp::{HessianMode, ScalingMethod};
+use indexmap::IndexMap;
+use serde::de::{self, Deserializer, MapAccess, Visitor};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A bad problem file: where and what.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}:{line}:{column}: {}{message}", file.display(), if path.is_empty() { String::new() } else { format!("{path}: ") })]
+pub struct SpecError {
+    /// The file.
+    pub file: PathBuf,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+    /// Field path, e.g. `phases[1].dynamics.v` (empty for syntax errors).
+    pub path: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// A lower/upper pair. In YAML: a number (fixed), or `{lower, upper}` where a missing or
+/// `null` side is unbounded.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Bounds {
+    /// Lower bound (`None`: −∞).
+    pub lower: Option<f64>,
+    /// Upper bound (`None`: +∞).
+    pub upper: Option<f64>,
+    /// A guess, where the quantity has one (times, parameters, integrals).
+    pub guess: Option<f64>,
+}
+
+impl Bounds {
+    /// Both sides equal.
+    pub fn fixed(v: f64) -> Bounds {
+        Bounds {
+            lower: Some(v),
+            upper: Some(v),
+            guess: None,
+        }
+    }
+    /// Lower bound or −∞.
+    pub fn lo(&self) -> f64 {
+        self.lower.unwrap_or(f64::NEG_INFINITY)
+    }
+    /// Upper bound or +∞.
+    pub fn hi(&self) -> f64 {
+        self.upper.unwrap_or(f64::INFINITY)
+    }
+    /// The fixed value, if lower == upper.
+    pub fn fixed_value(&self) -> Option<f64> {
+        match (self.lower, self.upper) {
+            (Some(a), Some(b)) if a == b => Some(a),
+            _ => None,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Bounds {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Bounds, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Range {
+            #[serde(default)]
+            lower: Option<f64>,
+            #[serde(default)]
+            upper: Option<f64>,
+            #[serde(default)]
+            guess: Option<f64>,
+        }
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Bounds;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number (fixed value) or a map {lower, upper}")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Bounds, E> {
+                Ok(Bounds::fixed(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Bounds, E> {
+                Ok(Bounds::fixed(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Bounds, E> {
+                Ok(Bounds::fixed(v as f64))
+            }
+            fn visit_unit<E: de::Error>(self) -> Result<Bounds, E> {
+                Ok(Bounds::default())
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Bounds, A::Error> {
+                let r = Range::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                Ok(Bounds {
+                    lower: r.lower,
+                    upper: r.upper,
+                    guess: r.guess,
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A guess for a state or control: a constant, or values spread uniformly over the phase
+/// (two values: linear from the first to the second).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum GuessSpec {
+    /// The same value everywhere.
+    Constant(f64),
+    /// Values at uniformly spaced times across the phase, linearly interpolated.
+    Profile(Vec<f64>),
+}
+
+/// The whole problem file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemSpec {
+    /// Problem name.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// A published optimum, used by tests and shown in reports.
+    #[serde(default)]
+    pub reference: Option<ReferenceSpec>,
+    /// Named numbers usable in every expression.
+    #[serde(default)]
+    pub constants: IndexMap<String, f64>,
+    /// Named data tables (inline columns or a CSV/.mot/.sto file relative to the problem file).
+    #[serde(default)]
+    pub data: IndexMap<String, DataSpec>,
+    /// Static parameters (decision variables constant in time, shared by all phases).
+    #[serde(default)]
+    pub parameters: Vec<ParameterSpec>,
+    /// The phases, in time order.
+    pub phases: Vec<PhaseSpec>,
+    /// Boundary constraints between any phases.
+    #[serde(default)]
+    pub events: Vec<EventSpec>,
+    /// Continuity between phases.
+    #[serde(default)]
+    pub linkage: Vec<LinkageSpec>,
+    /// What to minimise or maximise.
+    pub objective: ObjectiveSpec,
+    /// Ipopt settings.
+    #[serde(default)]
+    pub solver: SolverSpec,
+    /// Default mesh of every phase.
+    #[serde(default)]
+    pub mesh: MeshSpec,
+    /// Variable and constraint scaling.
+    #[serde(default)]
+    pub scaling: ScalingSpec,
+}
+
+/// A published optimum.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSpec {
+    /// The objective value.
+    pub objective: f64,
+    /// Relative tolerance of the comparison.
+    pub tolerance_rel: f64,
+    /// Where it comes from.
+    #[serde(default)]
+    pub source: Option<String>,
+}
+
+/// A data table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataSpec {
+    /// A CSV (header row) or OpenSim .mot/.sto file, relative to the problem file.
+    #[serde(default)]
+    pub file: Option<PathBuf>,
+    /// Inline columns of equal length.
+    #[serde(default)]
+    pub columns: IndexMap<String, Vec<f64>>,
+}
+
+/// A static parameter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParameterSpec {
+    /// Name.
+    pub name: String,
+    /// Lower bound (default −∞).
+    #[serde(default)]
+    pub lower: Option<f64>,
+    /// Upper bound (default +∞).
+    #[serde(default)]
+    pub upper: Option<f64>,
+    /// Initial guess (default: the midpoint of finite bounds, else a finite bound, else 0).
+    #[serde(default)]
+    pub guess: Option<f64>,
+}
+
+/// A state variable.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateSpec {
+    /// Name.
+    pub name: String,
+    /// Unit, for output headers.
+    #[serde(default)]
+    pub unit: Option<String>,
+    /// Lower bound over the whole phase.
+    #[serde(default)]
+    pub lower: Option<f64>,
+    /// Upper bound over the whole phase.
+    #[serde(default)]
+    pub upper: Option<f64>,
+    /// Bounds at the phase start (a number fixes it).
+    #[serde(default)]
+    pub initial: Bounds,
+    /// Bounds at the phase end.
+    #[serde(default, rename = "final")]
+    pub final_: Bounds,
+    /// Guess (default: linear from the initial to the final bounds' midpoints).
+    #[serde(default)]
+    pub guess: Option<GuessSpec>,
+}
+
+/// A control variable.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlSpec {
+    /// Name.
+    pub name: String,
+    /// Unit.
+    #[serde(default)]
+    pub unit: Option<String>,
+    /// Lower bound.
+    #[serde(default)]
+    pub lower: Option<f64>,
+    /// Upper bound.
+    #[serde(default)]
+    pub upper: Option<f64>,
+    /// Guess (default: the midpoint of finite bounds, else 0).
+    #[serde(default)]
+    pub guess: Option<GuessSpec>,
+}
+
+/// A path constraint `lower <= expr <= upper` at every collocation point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathSpec {
+    /// Name (for output).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// The expression.
+    pub expr: String,
+    /// Lower bound.
+    #[serde(default)]
+    pub lower: Option<f64>,
+    /// Upper bound.
+    #[serde(default)]
+    pub upper: Option<f64>,
+}
+
+/// An integral over the phase, usable in events and the objective by name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegralSpec {
+    /// Name.
+    pub name: String,
+    /// The integrand.
+    pub integrand: String,
+    /// Lower bound on the integral.
+    #[serde(default)]
+    pub lower: Option<f64>,
+    /// Upper bound on the integral.
+    #[serde(default)]
+    pub upper: Option<f64>,
+}
+
+/// One phase.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhaseSpec {
+    /// Name (default `p1`, `p2`, ...). `p<k>` always works too.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Initial time (a number fixes it).
+    pub t0: Bounds,
+    /// Final time.
+    pub tf: Bounds,
+    /// Bounds on tf − t0.
+    #[serde(default)]
+    pub duration: Option<Bounds>,
+    /// Phase-local constants (override the global ones).
+    #[serde(default)]
+    pub constants: IndexMap<String, f64>,
+    /// States.
+    pub states: Vec<StateSpec>,
+    /// Controls.
+    #[serde(default)]
+    pub controls: Vec<ControlSpec>,
+    /// Named auxiliary expressions, usable in all expressions of the phase.
+    #[serde(default)]
+    pub aux: IndexMap<String, String>,
+    /// ẋ for every state, by state name.
+    pub dynamics: IndexMap<String, String>,
+    /// Path constraints.
+    #[serde(default)]
+    pub path: Vec<PathSpec>,
+    /// Integrals.
+    #[serde(default)]
+    pub integrals: Vec<IntegralSpec>,
+    /// This phase's mesh (overrides the top-level one).
+    #[serde(default)]
+    pub mesh: Option<MeshSpec>,
+}
+
+/// A boundary constraint: `expr == equals`, or `lower <= expr <= upper`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EventSpec {
+    /// Name.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Expression of endpoint values: `p1.final(x)`, `p2.initial(x)`, `p1.t0`, `p1.tf`,
+    /// `p1.<integral>`, parameters, constants.
+    pub expr: String,
+    /// Equality value.
+    #[serde(default)]
+    pub equals: Option<f64>,
+    /// Lower bound.
+    #[serde(default)]
+    pub lower: Option<f64>,
+    /// Upper bound.
+    #[serde(default)]
+    pub upper: Option<f64>,
+}
+
+/// Continuity of states (and time) from the end of one phase to the start of another.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkageSpec {
+    /// `[from, to]`: the end of `from` is linked to the start of `to` (any two phases).
+    pub phases: [String; 2],
+    /// State names, or `["*"]` for every state the two phases share (default `["*"]`).
+    #[serde(default = "all_states")]
+    pub states: Vec<String>,
+    /// Also link `from.tf = to.t0` (default true).
+    #[serde(default = "yes")]
+    pub time: bool,
+}
+
+fn all_states() -> Vec<String> {
+    vec!["*".into()]
+}
+fn yes() -> bool {
+    true
+}
+
+/// The objective: an endpoint expression and/or weighted cost terms.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectiveSpec {
+    /// Expression to minimise.
+    #[serde(default)]
+    pub minimize: Option<String>,
+    /// Expression to maximise.
+    #[serde(default)]
+    pub maximize: Option<String>,
+    /// Weighted cost terms, added to the minimised objective.
+    #[serde(default)]
+    pub costs: Vec<CostSpec>,
+}
+
+/// A named, weighted cost term.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CostSpec {
+    /// Name (shown in the summary).
+    pub name: String,
+    /// Weight (default 1).
+    #[serde(default = "one")]
+    pub weight: f64,
+    /// What the term computes.
+    #[serde(flatten)]
+    pub kind: CostKind,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Kinds of cost term.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum CostKind {
+    /// An endpoint expression (like `minimize`).
+    Expression {
+        /// The expression.
+        expr: String,
+    },
+    /// An integral of an expression over a phase.
+    Integral {
+        /// Phase name.
+        phase: String,
+        /// Integrand.
+        integrand: String,
+    },
+    /// Σ_j Σ_s (s(t_j) − y_{s,j})² at measurement times t_j of a data table, with the state
+    /// interpolated by the collocation polynomial (fixed-time phases).
+    DataFit {
+        /// Phase name.
+        phase: String,
+        /// Data table name.
+        data: String,
+        /// Column with the measurement times.
+        time: String,
+        /// state name → data column.
+        states: IndexMap<String, String>,
+    },
+}
+
+/// Solver settings (Ipopt).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverSpec {
+    /// Convergence tolerance. Default 1e-8.
+    pub tolerance: f64,
+    /// Acceptable tolerance. Default Ipopt's.
+    pub acceptable_tolerance: Option<f64>,
+    /// Constraint violation tolerance. Default 1e-8 (scaled problem).
+    pub constraint_tolerance: Option<f64>,
+    /// Iteration limit. Default 3000.
+    pub max_iterations: usize,
+    /// Wall-clock limit, seconds.
+    pub max_wall_time: Option<f64>,
+    /// Ipopt's print level. Default 0.
+    pub print_level: i32,
+    /// `exact` (default) or `limited_memory`.
+    pub hessian: HessianMode,
+    /// Ipopt's own scaling: `gradient_based` (default) or `none`.
+    pub ipopt_scaling: ScalingMethod,
+    /// `mumps` (only choice).
+    pub linear_solver: String,
+}
+
+impl Default for SolverSpec {
+    fn default() -> Self {
+        SolverSpec {
+            tolerance: 1e-8,
+            acceptable_tolerance: None,
+            constraint_tolerance: None,
+            max_iterations: 3000,
+            max_wall_time: None,
+            print_level: 0,
+            hessian: HessianMode::Exact,
+            ipopt_scaling: ScalingMethod::GradientBased,
+            linear_solver: "mumps".into(),
+        }
+    }
+}
+
+/// Collocation scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SchemeSpec {
+    /// Legendre-Gauss-Radau (GPOPS-II).
+    #[default]
+    Lgr,
+    /// Flipped LGR = Radau IIA (CasADi, Moco).
+    FlippedLgr,
+}
+
+/// Interval spacing.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum SpacingSpec {
+    /// Equal intervals.
+    #[default]
+    Uniform,
+    /// Intervals clustered at both ends (tanh map with this β).
+    Clustered(f64),
+    /// Interval lengths as fractions of the phase (sum 1).
+    Fractions(Vec<f64>),
+}
+
+/// The mesh of a phase.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MeshSpec {
+    /// Number of intervals. Default 10.
+    pub intervals: usize,
+    /// Collocation points per interval. Default 4.
+    pub points: usize,
+    /// Collocation scheme. Default `lgr`.
+    pub scheme: SchemeSpec,
+    /// Interval spacing. Default uniform.
+    pub spacing: SpacingSpec,
+}
+
+impl Default for MeshSpec {
+    fn default() -> Self {
+        MeshSpec {
+            intervals: 10,
+            points: 4,
+            scheme: SchemeSpec::Lgr,
+            spacing: SpacingSpec::Uniform,
+        }
+    }
+}
+
+/// Scaling of variables and constraints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScalingSpec {
+    /// From finite bounds (z = V z̃ + r, z̃ in [−½, ½]), else from the guess; defects scaled like
+    /// their states (default).
+    #[default]
+    Bounds,
+    /// No scaling by ocp.
+    None,
+}
+
+/// Maximum size of a problem file (bytes).
+pub const MAX_FILE_SIZE: usize = 16 << 20;
+
+/// A parsed problem file with its source (for locating errors).
+#[derive(Debug, Clone)]
+pub struct SpecFile {
+    /// The problem.
+    pub spec: ProblemSpec,
+    /// The file it came from.
+    pub path: PathBuf,
+    /// Its directory (data files are relative to it).
+    pub dir: PathBuf,
+    /// Field locations.
+    pub locator: Locator,
+}
+
+impl SpecFile {
+    /// An error at a field path.
+    pub fn error_at(&self, path: &str, message: impl Into<String>) -> SpecError {
+        let (line, column) = self.locator.find(path);
+        SpecError {
+            file: self.path.clone(),
+            line,
+            column,
+            path: path.to_string(),
+            message: message.into(),
+        }
+    }
+    /// An error at a field's key (for "unknown name" errors of map keys).
+    pub fn error_at_key(&self, path: &str, message: impl Into<String>) -> SpecError {
+        let (line, column) = self.locator.find_key(path);
+        SpecError {
+            file: self.path.clone(),
+            line,
+            column,
+            path: path.to_string(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Reads and parses a problem file.
+pub fn load(path: &Path) -> Result<SpecFile, SpecError> {
+    let err = |m: String| SpecError {
+        file: path.to_path_buf(),
+        line: 1,
+        column: 1,
+        path: String::new(),
+        message: m,
+    };
+    let meta = std::fs::metadata(path).map_err(|e| err(format!("cannot read the file: {e}")))?;
+    if meta.len() as usize > MAX_FILE_SIZE {
+        return Err(err(format!(
+            "the file is {} bytes; problem files are limited to {} bytes",
+            meta.len(),
+            MAX_FILE_SIZE
+        )));
+    }
+    let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read the file: {e}")))?;
+    let src = String::from_utf8(bytes).map_err(|e| {
+        let upto = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+        let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;
+        let col = upto.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
+        SpecError {
+            file: path.to_path_buf(),
+            line,
+            column: col,
+            path: String::new(),
+            message: "the file is not valid UTF-8".into(),
+        }
+    })?;
+    parse_str(&src, path)
+}
+
+/// Parses problem-file text; `path` is used in messages and for relative data files.
+pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
+    let locator = Locator::new(src);
+    let spec: ProblemSpec = serde_yaml::from_str(src).map_err(|e| {
+        let (line, column) = e
+            .location()
+            .map(|l| (l.line(), l.column()))
+            .unwrap_or((1, 1));
+        let raw = e.to_string();
+        // serde_yaml prefixes the field path: "phases[0].states[1]: unknown field ..."
+        let (fpath, msg) = split_path(&raw);
+        let msg = strip_location(&msg);
+        let msg = add_suggestion(&msg);
+        SpecError {
+            file: path.to_path_buf(),
+            line,
+            column,
+            path: fpath,
+            message: msg,
+        }
+    })?;
+    let dir = path
+        .parent()
+        .map(|p| p.to_path_buf())
+        .unwrap_or_else(|| PathBuf::from("."));
+    Ok(SpecFile {
+        spec,
+        path: path.to_path_buf(),
+        dir,
+        locator,
+    })
+}
+
+fn split_path(raw: &str) -> (String, String) {
+    if let Some(i) = raw.find(": ") {
+        let head = &raw[..i];
+        if !head.is_empty()
+            && !head.contains(' ')
+            && head
+                .chars()
+                .all(|c| c.is_alphanumeric() || "_.[]".contains(c))
+        {
+            return (head.to_string(), raw[i + 2..].to_string());
+        }
+    }
+    (String::new(), raw.to_string())
+}
+
+fn strip_location(msg: &str) -> String {
+    match msg.rfind(" at line ") {
+        Some(i) => msg[..i].to_string(),
+        None => msg.to_string(),
+    }
+}
+
+/// Levenshtein distance.
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let a: Vec<char> = a.chars().collect();
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for i in 1..=a.len() {
+        let mut cur = vec![i; b.len() + 1];
+        for j in 1..=b.len() {
+            let sub = prev[j - 1] + usize::from(a[i - 1] != b[j - 1]);
+            cur[j] = sub.min(prev[j] + 1).min(cur[j - 1] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The closest candidate within a small edit distance.
+pub fn nearest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    candidates
+        .into_iter()
+        .map(|c| (edit_distance(name, c), c))
+        .filter(|(d, c)| *d <= 2.max(c.len() / 3))
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+fn add_suggestion(msg: &str) -> String {
+    // "unknown field `tfinal`, expected one of `a`, `b`"
+    let Some(rest) = msg.strip_prefix("unknown field `") else {
+        return msg.to_string();
+    };
+    let Some(end) = rest.find('`') else {
+        return msg.to_string();
+    };
+    let name = &rest[..end];
+    let expected: Vec<&str> = rest[end..].split('`').skip(1).step_by(2).collect();
+    match nearest(name, expected.iter().copied()) {
+        Some(s) => format!("{msg}; did you mean `{s}`?"),
+        None => msg.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn suggestion_for_unknown_field() {
+        let m = add_suggestion("unknown field `tfinal`, expected one of `t0`, `tf`, `states`");
+        assert!(m.ends_with("did you mean `tf`?"), "{m}");
+    }
+
+    #[test]
+    fn bounds_forms() {
+        let b: Bounds = serde_yaml::from_str("3").unwrap();
+        assert_eq!(b.fixed_value(), Some(3.0));
+        let b: Bounds = serde_yaml::from_str("{lower: 1}").unwrap();
+        assert_eq!((b.lo(), b.hi()), (1.0, f64::INFINITY));
+        let b: Bounds = serde_yaml::from_str("{lower: null, upper: 2, guess: 1}").unwrap();
+        assert_eq!(
+            (b.lo(), b.hi(), b.guess),
+            (f64::NEG_INFINITY, 2.0, Some(1.0))
+        );
+        assert!(serde_yaml::from_str::<Bounds>("{lowr: 1}").is_err());
+    }
+}
