@@ -1,1 +1,321 @@
-fn main() {}
+//! The `ocp` command line. Exit codes: 0 success, 1 the solver did not converge, 2 invalid
+//! input, 3 internal error.
+
+use anyhow::Context;
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use ocp::driver::{self, Overrides};
+use ocp::spec::SchemeSpec;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "ocp",
+    version,
+    about = "Optimal control of human motion by LGR collocation and Ipopt"
+)]
+struct Cli {
+    /// More log output (repeat for more).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// No progress display and no log output except errors.
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Scheme {
+    /// Legendre-Gauss-Radau (GPOPS-II)
+    Lgr,
+    /// flipped LGR = Radau IIA (CasADi, Moco)
+    FlippedLgr,
+}
+
+#[derive(clap::Args)]
+struct MeshArgs {
+    /// Intervals per phase (overrides the file).
+    #[arg(long)]
+    intervals: Option<usize>,
+    /// Collocation points per interval (overrides the file).
+    #[arg(long)]
+    points: Option<usize>,
+    /// Collocation scheme (overrides the file).
+    #[arg(long, value_enum)]
+    scheme: Option<Scheme>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Solve a problem file and write the solution.
+    Solve {
+        /// The problem file (YAML).
+        file: PathBuf,
+        /// Output directory (default: results/<problem name>).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Print the summary as one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        mesh: MeshArgs,
+        /// Ipopt tolerance (overrides the file).
+        #[arg(long)]
+        tolerance: Option<f64>,
+        /// Iteration limit (overrides the file).
+        #[arg(long)]
+        max_iterations: Option<usize>,
+    },
+    /// Validate a problem file without solving and print a summary.
+    Check {
+        /// The problem file (YAML).
+        file: PathBuf,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        mesh: MeshArgs,
+    },
+}
+
+enum Failure {
+    Input(anyhow::Error),
+    Internal(anyhow::Error),
+}
+
+fn overrides(mesh: &MeshArgs) -> Overrides {
+    Overrides {
+        intervals: mesh.intervals,
+        points: mesh.points,
+        scheme: mesh.scheme.map(|s| match s {
+            Scheme::Lgr => SchemeSpec::Lgr,
+            Scheme::FlippedLgr => SchemeSpec::FlippedLgr,
+        }),
+        ..Overrides::default()
+    }
+}
+
+fn classify(e: driver::Error) -> Failure {
+    if e.is_input_error() {
+        Failure::Input(e.into())
+    } else {
+        Failure::Internal(e.into())
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let level = if cli.quiet {
+        "error"
+    } else {
+        ["warn", "info", "debug", "trace"][cli.verbose.min(3) as usize]
+    };
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("OCP_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level)),
+        )
+        .with_writer(std::io::stderr)
+        .try_init();
+    let _ = ctrlc::set_handler(|| {
+        ocp::nlp::interrupt_flag().store(true, std::sync::atomic::Ordering::SeqCst);
+    });
+    match run(&cli) {
+        Ok(code) => code,
+        Err(Failure::Input(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Internal(e)) => {
+            eprintln!("internal error: {e:#}");
+            ExitCode::from(3)
+        }
+    }
+}
+
+fn run(cli: &Cli) -> Result<ExitCode, Failure> {
+    match &cli.command {
+        Command::Check { file, json, mesh } => {
+            let (_, problem) = driver::load(file, &overrides(mesh)).map_err(classify)?;
+            let tr =
+                ocp::transcription::Transcription::new(&problem).map_err(|e| classify(e.into()))?;
+            let summary = check_summary(&problem, &tr);
+            if *json {
+                println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+            } else {
+                print_check(&summary);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Solve {
+            file,
+            output,
+            json,
+            mesh,
+            tolerance,
+            max_iterations,
+        } => {
+            let o = Overrides {
+                tolerance: *tolerance,
+                max_iterations: *max_iterations,
+                ..overrides(mesh)
+            };
+            let t = std::time::Instant::now();
+            let (_, problem) = driver::load(file, &o).map_err(classify)?;
+            let load_s = t.elapsed().as_secs_f64();
+            let bar = if cli.quiet || !std::io::stderr().is_terminal() {
+                ProgressBar::hidden()
+            } else {
+                let b = ProgressBar::new_spinner().with_style(
+                    ProgressStyle::with_template("{spinner} {elapsed:>4} {msg}").expect("template"),
+                );
+                b.set_draw_target(ProgressDrawTarget::stderr());
+                b.set_message(format!("{}: setting up", problem.name));
+                b
+            };
+            let name = problem.name.clone();
+            let mut observer = |i: &ocp::nlp::IterInfo| {
+                bar.set_message(format!(
+                    "{name}: iteration {:>4}  objective {:>14.7e}  inf_pr {:>8.1e}  inf_du {:>8.1e}{}",
+                    i.iteration,
+                    i.objective,
+                    i.inf_pr,
+                    i.inf_du,
+                    if i.restoration { "  (restoration)" } else { "" }
+                ));
+                bar.tick();
+                true
+            };
+            let (_, mut sol) = driver::solve(&problem, Some(&mut observer)).map_err(classify)?;
+            bar.finish_and_clear();
+            sol.timing_s.setup += load_s;
+            sol.timing_s.total += load_s;
+            let dir = output
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("results").join(&problem.name));
+            sol.write(&dir)
+                .with_context(|| format!("writing the solution to {}", dir.display()))
+                .map_err(Failure::Internal)?;
+            if *json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&sol.summary_json()).expect("json")
+                );
+            } else if !cli.quiet {
+                print_solution(&sol, &dir);
+            }
+            if !sol.status.is_success() {
+                eprintln!(
+                    "error: {}: {} ({}); the last iterate was written to {}",
+                    problem.name,
+                    sol.message,
+                    sol.status,
+                    dir.display()
+                );
+                return Ok(ExitCode::from(1));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+fn check_summary(
+    p: &ocp::problem::Problem,
+    tr: &ocp::transcription::Transcription,
+) -> serde_json::Value {
+    use ocp::nlp::Nlp;
+    let phases: Vec<serde_json::Value> = p
+        .phases
+        .iter()
+        .zip(&tr.phases)
+        .map(|(ph, l)| {
+            serde_json::json!({
+                "name": ph.name,
+                "states": ph.states.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+                "controls": ph.controls.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+                "path_constraints": ph.path.len(),
+                "integrals": ph.integrals.len(),
+                "intervals": l.mesh.intervals(),
+                "points": l.mesh.points,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "problem": p.name,
+        "phases": phases,
+        "parameters": p.parameters.iter().map(|q| q.name.clone()).collect::<Vec<_>>(),
+        "events": p.events.len(),
+        "linkage": p.links.len(),
+        "objective_terms": p.objective.len(),
+        "nlp": {
+            "variables": tr.num_variables(),
+            "constraints": tr.num_constraints(),
+            "jacobian_nonzeros": tr.jacobian_nonzeros(),
+            "hessian_nonzeros": tr.hessian_nonzeros(),
+        }
+    })
+}
+
+fn print_check(s: &serde_json::Value) {
+    println!("{}: valid", s["problem"].as_str().unwrap_or(""));
+    for ph in s["phases"].as_array().into_iter().flatten() {
+        println!(
+            "  phase {}: states {}, controls {}, {} path constraints, {} integrals, mesh {} intervals",
+            ph["name"].as_str().unwrap_or(""),
+            ph["states"],
+            ph["controls"],
+            ph["path_constraints"],
+            ph["integrals"],
+            ph["intervals"]
+        );
+    }
+    println!(
+        "  parameters {}, events {}, linkage {}",
+        s["parameters"], s["events"], s["linkage"]
+    );
+    let n = &s["nlp"];
+    println!(
+        "  NLP: {} variables, {} constraints, {} Jacobian and {} Hessian nonzeros",
+        n["variables"], n["constraints"], n["jacobian_nonzeros"], n["hessian_nonzeros"]
+    );
+}
+
+fn print_solution(sol: &ocp::solution::Solution, dir: &std::path::Path) {
+    println!(
+        "{}: {} after {} iterations: objective {:.10}",
+        sol.problem, sol.status, sol.iterations, sol.objective
+    );
+    if let Some(r) = &sol.reference {
+        println!(
+            "  reference {:.10}: relative error {:.2e} ({})",
+            r.objective,
+            r.error_rel,
+            if r.ok {
+                "within tolerance"
+            } else {
+                "OUTSIDE tolerance"
+            }
+        );
+    }
+    for c in &sol.costs {
+        println!(
+            "  {:<20} weight {:<10} value {:.8e}",
+            c.name, c.weight, c.value
+        );
+    }
+    for p in &sol.parameters {
+        println!("  parameter {} = {:.8}", p.0, p.1);
+    }
+    println!(
+        "  NLP {} variables, {} constraints; time {:.3} s (callbacks {:.3} s, Ipopt {:.3} s)",
+        sol.nlp.variables,
+        sol.nlp.constraints,
+        sol.timing_s.total,
+        sol.timing_s.callbacks,
+        sol.timing_s.ipopt
+    );
+    println!("  written to {}", dir.display());
+}

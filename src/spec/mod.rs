@@ -479,9 +479,10 @@ pub enum SchemeSpec {
     FlippedLgr,
 }
 
-/// Interval spacing.
+/// Interval spacing: `uniform`, `{clustered: β}` (tanh clustering at both ends) or
+/// `{fractions: [..]}` (interval lengths as fractions of the phase, summing to 1).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", deny_unknown_fields)]
+#[serde(try_from = "SpacingRepr", into = "SpacingRepr")]
 pub enum SpacingSpec {
     /// Equal intervals.
     #[default]
@@ -490,6 +491,38 @@ pub enum SpacingSpec {
     Clustered(f64),
     /// Interval lengths as fractions of the phase (sum 1).
     Fractions(Vec<f64>),
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(untagged)]
+enum SpacingRepr {
+    Name(String),
+    Clustered { clustered: f64 },
+    Fractions { fractions: Vec<f64> },
+}
+
+impl TryFrom<SpacingRepr> for SpacingSpec {
+    type Error = String;
+    fn try_from(r: SpacingRepr) -> Result<Self, String> {
+        match r {
+            SpacingRepr::Name(n) if n == "uniform" => Ok(SpacingSpec::Uniform),
+            SpacingRepr::Name(n) => Err(format!(
+                "unknown spacing `{n}`, expected `uniform`, `{{clustered: beta}}` or `{{fractions: [...]}}`"
+            )),
+            SpacingRepr::Clustered { clustered } => Ok(SpacingSpec::Clustered(clustered)),
+            SpacingRepr::Fractions { fractions } => Ok(SpacingSpec::Fractions(fractions)),
+        }
+    }
+}
+
+impl From<SpacingSpec> for SpacingRepr {
+    fn from(s: SpacingSpec) -> SpacingRepr {
+        match s {
+            SpacingSpec::Uniform => SpacingRepr::Name("uniform".into()),
+            SpacingSpec::Clustered(b) => SpacingRepr::Clustered { clustered: b },
+            SpacingSpec::Fractions(f) => SpacingRepr::Fractions { fractions: f },
+        }
+    }
 }
 
 /// The mesh of a phase.
@@ -543,6 +576,8 @@ pub struct SpecFile {
     pub dir: PathBuf,
     /// Field locations.
     pub locator: Locator,
+    /// The source text.
+    pub src: String,
 }
 
 impl SpecFile {
@@ -556,6 +591,16 @@ impl SpecFile {
             path: path.to_string(),
             message: message.into(),
         }
+    }
+    /// 1 if the scalar at `path` is quoted (its text starts one column later), else 0.
+    pub fn scalar_offset(&self, path: &str) -> usize {
+        let (line, col) = self.locator.find(path);
+        let c = self
+            .src
+            .lines()
+            .nth(line.saturating_sub(1))
+            .and_then(|l| l.chars().nth(col.saturating_sub(1)));
+        usize::from(matches!(c, Some('"') | Some('\'')))
     }
     /// An error at a field's key (for "unknown name" errors of map keys).
     pub fn error_at_key(&self, path: &str, message: impl Into<String>) -> SpecError {
@@ -633,6 +678,7 @@ pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
         path: path.to_path_buf(),
         dir,
         locator,
+        src: src.to_string(),
     })
 }
 

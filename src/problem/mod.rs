@@ -1,0 +1,944 @@
+//! The resolved multi-phase optimal control problem: names turned into indices, expressions
+//! compiled, bounds checked. Built from a [`crate::spec::SpecFile`] by [`resolve`]; it never
+//! mutates the spec.
+//!
+//! Expressions of a phase (dynamics, path constraints, integrands, auxiliaries) see the
+//! *phase slots*: states `0..nx`, controls `nx..nx+nu`, parameters after them, then `t`.
+//! Events and the objective see *endpoint slots* ([`EndpointSlot`]).
+
+mod data;
+
+pub use data::{load_table, Table};
+
+use crate::expr::{self, Ast, ExprError, Resolved, Resolver, Tape};
+use crate::nlp::IpoptOptions;
+use crate::spec::{
+    nearest, Bounds, CostKind, GuessSpec, MeshSpec, ProblemSpec, ScalingSpec, SpecError, SpecFile,
+};
+use indexmap::IndexMap;
+use std::collections::HashMap;
+
+/// Minimise or maximise.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sense {
+    /// Minimise.
+    Minimize,
+    /// Maximise.
+    Maximize,
+}
+
+/// A state or control after resolution.
+#[derive(Debug, Clone)]
+pub struct Variable {
+    /// Name.
+    pub name: String,
+    /// Unit (may be empty).
+    pub unit: String,
+    /// Bounds over the phase.
+    pub bounds: Bounds,
+    /// Bounds at the start (states only).
+    pub initial: Bounds,
+    /// Bounds at the end (states only).
+    pub final_: Bounds,
+    /// Guess.
+    pub guess: Option<GuessSpec>,
+}
+
+/// A constraint `lower <= tape <= upper`.
+#[derive(Debug, Clone)]
+pub struct Constraint {
+    /// Name.
+    pub name: String,
+    /// Compiled expression.
+    pub tape: Tape,
+    /// Bounds.
+    pub bounds: Bounds,
+}
+
+/// One phase.
+#[derive(Debug, Clone)]
+pub struct Phase {
+    /// Name.
+    pub name: String,
+    /// States.
+    pub states: Vec<Variable>,
+    /// Controls.
+    pub controls: Vec<Variable>,
+    /// Initial-time bounds.
+    pub t0: Bounds,
+    /// Final-time bounds.
+    pub tf: Bounds,
+    /// Bounds on tf − t0.
+    pub duration: Option<Bounds>,
+    /// ẋ, one tape per state, over the phase slots.
+    pub dynamics: Vec<Tape>,
+    /// Path constraints.
+    pub path: Vec<Constraint>,
+    /// Integrals (their bounds are on the integral's value).
+    pub integrals: Vec<Constraint>,
+    /// Mesh settings.
+    pub mesh: MeshSpec,
+}
+
+impl Phase {
+    /// Number of phase slots (states, controls, parameters, t).
+    pub fn num_slots(&self, num_params: usize) -> usize {
+        self.states.len() + self.controls.len() + num_params + 1
+    }
+    /// Slot of `t`.
+    pub fn time_slot(&self, num_params: usize) -> usize {
+        self.states.len() + self.controls.len() + num_params
+    }
+}
+
+/// What an endpoint slot of an event or objective tape stands for.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EndpointSlot {
+    /// State at the phase start.
+    Initial {
+        /// phase
+        phase: usize,
+        /// state
+        state: usize,
+    },
+    /// State at the phase end.
+    Final {
+        /// phase
+        phase: usize,
+        /// state
+        state: usize,
+    },
+    /// Phase start time.
+    T0(usize),
+    /// Phase end time.
+    Tf(usize),
+    /// The value of a phase integral.
+    Integral {
+        /// phase
+        phase: usize,
+        /// integral
+        index: usize,
+    },
+    /// A static parameter.
+    Parameter(usize),
+    /// A state at a fixed time inside a fixed-time phase, from the collocation polynomial.
+    Sample {
+        /// phase
+        phase: usize,
+        /// state
+        state: usize,
+        /// time
+        time: f64,
+    },
+}
+
+/// A named, weighted objective term over endpoint slots.
+#[derive(Debug, Clone)]
+pub struct ObjectiveTerm {
+    /// Name.
+    pub name: String,
+    /// Weight applied to the tape (the sense is already in it for `minimize`/`maximize`).
+    pub weight: f64,
+    /// Compiled expression.
+    pub tape: Tape,
+}
+
+/// A static parameter.
+#[derive(Debug, Clone)]
+pub struct Parameter {
+    /// Name.
+    pub name: String,
+    /// Bounds.
+    pub bounds: Bounds,
+    /// Guess.
+    pub guess: f64,
+}
+
+/// An equality between endpoint values of two phases: `from.end - to.start = 0`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Link {
+    /// Left-hand slot.
+    pub a: EndpointSlot,
+    /// Right-hand slot.
+    pub b: EndpointSlot,
+}
+
+/// The resolved problem.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// Name.
+    pub name: String,
+    /// Reference optimum (value, relative tolerance).
+    pub reference: Option<(f64, f64)>,
+    /// Static parameters.
+    pub parameters: Vec<Parameter>,
+    /// Phases.
+    pub phases: Vec<Phase>,
+    /// The meaning of each endpoint slot used by events and objective terms.
+    pub endpoint_slots: Vec<EndpointSlot>,
+    /// Event constraints over endpoint slots.
+    pub events: Vec<Constraint>,
+    /// Linkage equalities.
+    pub links: Vec<Link>,
+    /// Minimise or maximise (reported objective = the user's expression; Ipopt minimises).
+    pub sense: Sense,
+    /// Objective terms; their weighted sum is minimised (a maximised expression has weight −1).
+    pub objective: Vec<ObjectiveTerm>,
+    /// Ipopt options.
+    pub solver: IpoptOptions,
+    /// Scaling mode.
+    pub scaling: ScalingSpec,
+}
+
+fn expr_error(file: &SpecFile, path: &str, src: &str, e: &ExprError) -> SpecError {
+    let mut err = file.error_at(path, format!("{e} (in `{src}`)"));
+    // Point inside the expression when the scalar is on one line.
+    err.column += file.scalar_offset(path) + e.span.start;
+    err
+}
+
+struct PhaseResolver<'a> {
+    names: HashMap<&'a str, usize>,
+    consts: HashMap<&'a str, f64>,
+    aux: &'a IndexMap<String, Ast>,
+    tables: &'a IndexMap<String, Table>,
+}
+
+impl Resolver for PhaseResolver<'_> {
+    fn ident(&self, name: &str) -> Option<Resolved<'_>> {
+        if let Some(&i) = self.names.get(name) {
+            return Some(Resolved::Input(i));
+        }
+        if let Some(a) = self.aux.get(name) {
+            return Some(Resolved::Inline {
+                name: name.to_string(),
+                ast: a,
+            });
+        }
+        self.consts.get(name).map(|&c| Resolved::Constant(c))
+    }
+    fn table(&self, table: &str, column: &str) -> Option<(Vec<f64>, Vec<f64>)> {
+        let t = self.tables.get(table)?;
+        let y = t.column(column)?;
+        Some((t.columns[0].1.clone(), y.to_vec()))
+    }
+}
+
+struct EndpointResolver<'a> {
+    spec: &'a ProblemSpec,
+    phase_names: Vec<String>,
+    consts: HashMap<&'a str, f64>,
+    params: HashMap<&'a str, usize>,
+    slots: std::cell::RefCell<Vec<EndpointSlot>>,
+}
+
+impl EndpointResolver<'_> {
+    fn slot(&self, s: EndpointSlot) -> usize {
+        let mut v = self.slots.borrow_mut();
+        if let Some(i) = v.iter().position(|x| *x == s) {
+            return i;
+        }
+        v.push(s);
+        v.len() - 1
+    }
+    fn phase_index(&self, name: &str) -> Option<usize> {
+        if let Some(i) = self.phase_names.iter().position(|n| n == name) {
+            return Some(i);
+        }
+        let k: usize = name.strip_prefix('p')?.parse().ok()?;
+        (k >= 1 && k <= self.phase_names.len()).then(|| k - 1)
+    }
+    /// Splits `p1.final` into (phase, "final"); bare names refer to the only phase.
+    fn split<'n>(&self, name: &'n str) -> Option<(usize, &'n str)> {
+        match name.rsplit_once('.') {
+            Some((p, rest)) => Some((self.phase_index(p)?, rest)),
+            None if self.phase_names.len() == 1 => Some((0, name)),
+            None => None,
+        }
+    }
+    fn state_index(&self, phase: usize, name: &str) -> Option<usize> {
+        self.spec.phases[phase]
+            .states
+            .iter()
+            .position(|s| s.name == name)
+    }
+}
+
+impl Resolver for EndpointResolver<'_> {
+    fn ident(&self, name: &str) -> Option<Resolved<'_>> {
+        if let Some(&k) = self.params.get(name) {
+            return Some(Resolved::Input(self.slot(EndpointSlot::Parameter(k))));
+        }
+        if let Some((p, rest)) = self.split(name) {
+            let ph = &self.spec.phases[p];
+            match rest {
+                "t0" => return Some(Resolved::Input(self.slot(EndpointSlot::T0(p)))),
+                "tf" => return Some(Resolved::Input(self.slot(EndpointSlot::Tf(p)))),
+                _ => {}
+            }
+            if let Some(k) = ph.integrals.iter().position(|i| i.name == rest) {
+                return Some(Resolved::Input(
+                    self.slot(EndpointSlot::Integral { phase: p, index: k }),
+                ));
+            }
+        }
+        self.consts.get(name).map(|&c| Resolved::Constant(c))
+    }
+    fn call(&self, name: &str, args: &[Ast]) -> Result<Option<Resolved<'_>>, String> {
+        let Some((p, what)) = self.split(name) else {
+            return Ok(None);
+        };
+        if what != "initial" && what != "final" {
+            return Ok(None);
+        }
+        let [Ast::Ident { name: sname, .. }] = args else {
+            return Err(format!("{name}() takes one state name"));
+        };
+        let Some(s) = self.state_index(p, sname) else {
+            let names = self.spec.phases[p].states.iter().map(|s| s.name.as_str());
+            let hint = nearest(sname, names)
+                .map(|n| format!("; did you mean `{n}`?"))
+                .unwrap_or_default();
+            return Err(format!(
+                "phase '{}' has no state '{sname}'{hint}",
+                self.phase_names[p]
+            ));
+        };
+        let slot = if what == "initial" {
+            EndpointSlot::Initial { phase: p, state: s }
+        } else {
+            EndpointSlot::Final { phase: p, state: s }
+        };
+        Ok(Some(Resolved::Input(self.slot(slot))))
+    }
+}
+
+fn check_bounds(file: &SpecFile, path: &str, b: &Bounds) -> Result<(), SpecError> {
+    for (v, side) in [(b.lower, "lower"), (b.upper, "upper"), (b.guess, "guess")] {
+        if let Some(v) = v {
+            if v.is_nan() {
+                return Err(file.error_at(&format!("{path}.{side}"), "NaN is not a valid bound"));
+            }
+        }
+    }
+    if b.lo() > b.hi() {
+        return Err(file.error_at(
+            path,
+            format!("lower bound {} is above upper bound {}", b.lo(), b.hi()),
+        ));
+    }
+    Ok(())
+}
+
+fn opt_bounds(lower: Option<f64>, upper: Option<f64>) -> Bounds {
+    Bounds {
+        lower,
+        upper,
+        guess: None,
+    }
+}
+
+fn check_name(file: &SpecFile, path: &str, name: &str) -> Result<(), SpecError> {
+    let ok = !name.is_empty()
+        && name
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if !ok {
+        return Err(file.error_at(
+            path,
+            format!(
+                "'{name}' is not a valid name (letters, digits and _, not starting with a digit)"
+            ),
+        ));
+    }
+    if ["t", "pi"].contains(&name) {
+        return Err(file.error_at(path, format!("'{name}' is reserved")));
+    }
+    Ok(())
+}
+
+/// Resolves a parsed problem file.
+pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
+    let spec = &file.spec;
+    if spec.phases.is_empty() {
+        return Err(file.error_at("phases", "a problem needs at least one phase"));
+    }
+    // data tables
+    let mut tables = IndexMap::new();
+    for (name, d) in &spec.data {
+        let path = format!("data.{name}");
+        let t = load_table(&file.dir, d).map_err(|m| file.error_at(&path, m))?;
+        tables.insert(name.clone(), t);
+    }
+    // constants
+    let mut consts: HashMap<&str, f64> = HashMap::new();
+    for (k, v) in &spec.constants {
+        check_name(file, &format!("constants.{k}"), k)?;
+        if !v.is_finite() {
+            return Err(file.error_at(&format!("constants.{k}"), "constants must be finite"));
+        }
+        consts.insert(k, *v);
+    }
+    // parameters
+    let mut parameters = Vec::new();
+    let mut params: HashMap<&str, usize> = HashMap::new();
+    for (i, p) in spec.parameters.iter().enumerate() {
+        let path = format!("parameters[{i}]");
+        check_name(file, &format!("{path}.name"), &p.name)?;
+        let b = opt_bounds(p.lower, p.upper);
+        check_bounds(file, &path, &b)?;
+        if params.insert(&p.name, i).is_some() {
+            return Err(file.error_at(
+                &format!("{path}.name"),
+                format!("duplicate parameter '{}'", p.name),
+            ));
+        }
+        let guess = p.guess.unwrap_or(match (p.lower, p.upper) {
+            (Some(a), Some(b)) => 0.5 * (a + b),
+            (Some(a), None) => a.max(0.0).max(a),
+            (None, Some(b)) => b.min(0.0),
+            (None, None) => 0.0,
+        });
+        parameters.push(Parameter {
+            name: p.name.clone(),
+            bounds: b,
+            guess,
+        });
+    }
+    let np = parameters.len();
+    let phase_names: Vec<String> = spec
+        .phases
+        .iter()
+        .enumerate()
+        .map(|(i, p)| p.name.clone().unwrap_or_else(|| format!("p{}", i + 1)))
+        .collect();
+    for (i, n) in phase_names.iter().enumerate() {
+        if phase_names[..i].contains(n) {
+            return Err(file.error_at(
+                &format!("phases[{i}].name"),
+                format!("duplicate phase name '{n}'"),
+            ));
+        }
+    }
+
+    let mut phases = Vec::new();
+    for (pi, ps) in spec.phases.iter().enumerate() {
+        let pp = format!("phases[{pi}]");
+        check_bounds(file, &format!("{pp}.t0"), &ps.t0)?;
+        check_bounds(file, &format!("{pp}.tf"), &ps.tf)?;
+        if let Some(d) = &ps.duration {
+            check_bounds(file, &format!("{pp}.duration"), d)?;
+        }
+        if ps.t0.lo() > ps.tf.hi() {
+            return Err(file.error_at(
+                &format!("{pp}.tf"),
+                "the initial time's lower bound exceeds the final time's upper bound",
+            ));
+        }
+        if ps.states.is_empty() {
+            return Err(file.error_at(&format!("{pp}.states"), "a phase needs at least one state"));
+        }
+        let mut names: HashMap<&str, usize> = HashMap::new();
+        let mut states = Vec::new();
+        for (i, s) in ps.states.iter().enumerate() {
+            let sp = format!("{pp}.states[{i}]");
+            check_name(file, &format!("{sp}.name"), &s.name)?;
+            let b = opt_bounds(s.lower, s.upper);
+            check_bounds(file, &sp, &b)?;
+            check_bounds(file, &format!("{sp}.initial"), &s.initial)?;
+            check_bounds(file, &format!("{sp}.final"), &s.final_)?;
+            for (which, eb) in [("initial", &s.initial), ("final", &s.final_)] {
+                if eb.lo().max(b.lo()) > eb.hi().min(b.hi()) {
+                    return Err(file.error_at(
+                        &format!("{sp}.{which}"),
+                        format!(
+                            "the {which} bounds [{}, {}] lie outside the state bounds [{}, {}]",
+                            eb.lo(),
+                            eb.hi(),
+                            b.lo(),
+                            b.hi()
+                        ),
+                    ));
+                }
+            }
+            if names.insert(&s.name, i).is_some() {
+                return Err(file.error_at(
+                    &format!("{sp}.name"),
+                    format!("duplicate name '{}'", s.name),
+                ));
+            }
+            states.push(Variable {
+                name: s.name.clone(),
+                unit: s.unit.clone().unwrap_or_default(),
+                bounds: b,
+                initial: s.initial,
+                final_: s.final_,
+                guess: s.guess.clone(),
+            });
+        }
+        let nx = states.len();
+        let mut controls = Vec::new();
+        for (i, c) in ps.controls.iter().enumerate() {
+            let cp = format!("{pp}.controls[{i}]");
+            check_name(file, &format!("{cp}.name"), &c.name)?;
+            let b = opt_bounds(c.lower, c.upper);
+            check_bounds(file, &cp, &b)?;
+            if names.insert(&c.name, nx + i).is_some() {
+                return Err(file.error_at(
+                    &format!("{cp}.name"),
+                    format!("duplicate name '{}'", c.name),
+                ));
+            }
+            controls.push(Variable {
+                name: c.name.clone(),
+                unit: c.unit.clone().unwrap_or_default(),
+                bounds: b,
+                initial: Bounds::default(),
+                final_: Bounds::default(),
+                guess: c.guess.clone(),
+            });
+        }
+        let nu = controls.len();
+        for (k, p) in spec.parameters.iter().enumerate() {
+            if names.contains_key(p.name.as_str()) {
+                return Err(file.error_at(
+                    &format!("parameters[{k}].name"),
+                    format!(
+                        "parameter '{}' has the name of a state or control of phase '{}'",
+                        p.name, phase_names[pi]
+                    ),
+                ));
+            }
+            names.insert(&p.name, nx + nu + k);
+        }
+        names.insert("t", nx + nu + np);
+        let mut pconsts = consts.clone();
+        for (k, v) in &ps.constants {
+            check_name(file, &format!("{pp}.constants.{k}"), k)?;
+            pconsts.insert(k, *v);
+        }
+        // aux: parse all first; cycles are found while compiling
+        let mut aux = IndexMap::new();
+        for (k, src) in &ps.aux {
+            let path = format!("{pp}.aux.{k}");
+            check_name(file, &path, k)?;
+            if names.contains_key(k.as_str()) {
+                return Err(
+                    file.error_at_key(&path, format!("auxiliary '{k}' has the name of a variable"))
+                );
+            }
+            let ast = expr::parse(src).map_err(|e| expr_error(file, &path, src, &e))?;
+            aux.insert(k.clone(), ast);
+        }
+        let resolver = PhaseResolver {
+            names: names.clone(),
+            consts: pconsts,
+            aux: &aux,
+            tables: &tables,
+        };
+        let compile = |path: &str, src: &str| -> Result<Tape, SpecError> {
+            let ast = expr::parse(src).map_err(|e| expr_error(file, path, src, &e))?;
+            expr::compile(&ast, &resolver).map_err(|e| expr_error(file, path, src, &e))
+        };
+        // every aux must compile on its own (reports cycles at the definition)
+        for (k, src) in &ps.aux {
+            compile(&format!("{pp}.aux.{k}"), src)?;
+        }
+        // dynamics: one per state, keyed by name
+        for k in ps.dynamics.keys() {
+            if !ps.states.iter().any(|s| &s.name == k) {
+                let hint = nearest(k, ps.states.iter().map(|s| s.name.as_str()))
+                    .map(|n| format!("; did you mean `{n}`?"))
+                    .unwrap_or_default();
+                return Err(file.error_at_key(
+                    &format!("{pp}.dynamics.{k}"),
+                    format!("'{k}' is not a state of this phase{hint}"),
+                ));
+            }
+        }
+        let mut dynamics = Vec::new();
+        for s in &ps.states {
+            let Some(src) = ps.dynamics.get(&s.name) else {
+                return Err(file.error_at(
+                    &format!("{pp}.dynamics"),
+                    format!(
+                        "no dynamics for state '{}': {} states but {} dynamics",
+                        s.name,
+                        ps.states.len(),
+                        ps.dynamics.len()
+                    ),
+                ));
+            };
+            dynamics.push(compile(&format!("{pp}.dynamics.{}", s.name), src)?);
+        }
+        let mut path = Vec::new();
+        for (i, c) in ps.path.iter().enumerate() {
+            let cp = format!("{pp}.path[{i}]");
+            let b = opt_bounds(c.lower, c.upper);
+            check_bounds(file, &cp, &b)?;
+            path.push(Constraint {
+                name: c.name.clone().unwrap_or_else(|| format!("path{i}")),
+                tape: compile(&format!("{cp}.expr"), &c.expr)?,
+                bounds: b,
+            });
+        }
+        let mut integrals = Vec::new();
+        for (i, q) in ps.integrals.iter().enumerate() {
+            let qp = format!("{pp}.integrals[{i}]");
+            check_name(file, &format!("{qp}.name"), &q.name)?;
+            let b = opt_bounds(q.lower, q.upper);
+            check_bounds(file, &qp, &b)?;
+            integrals.push(Constraint {
+                name: q.name.clone(),
+                tape: compile(&format!("{qp}.integrand"), &q.integrand)?,
+                bounds: b,
+            });
+        }
+        // integral cost terms become hidden integrals of their phase
+        for (ci, c) in spec.objective.costs.iter().enumerate() {
+            if let CostKind::Integral { phase, integrand } = &c.kind {
+                let Some(idx) = phase_index(&phase_names, phase) else {
+                    continue;
+                };
+                if idx == pi {
+                    integrals.push(Constraint {
+                        name: format!("__cost_{}", c.name),
+                        tape: compile(&format!("objective.costs[{ci}].integrand"), integrand)?,
+                        bounds: Bounds::default(),
+                    });
+                }
+            }
+        }
+        let mesh = ps.mesh.clone().unwrap_or_else(|| spec.mesh.clone());
+        check_mesh(file, &format!("{pp}.mesh"), &mesh)?;
+        phases.push(Phase {
+            name: phase_names[pi].clone(),
+            states,
+            controls,
+            t0: ps.t0,
+            tf: ps.tf,
+            duration: ps.duration,
+            dynamics,
+            path,
+            integrals,
+            mesh,
+        });
+    }
+
+    // events and objective over endpoint slots
+    let er = EndpointResolver {
+        spec,
+        phase_names: phase_names.clone(),
+        consts: consts.clone(),
+        params,
+        slots: std::cell::RefCell::new(Vec::new()),
+    };
+    let compile_ep = |path: &str, src: &str| -> Result<Tape, SpecError> {
+        let ast = expr::parse(src).map_err(|e| expr_error(file, path, src, &e))?;
+        expr::compile(&ast, &er).map_err(|e| expr_error(file, path, src, &e))
+    };
+    let mut events = Vec::new();
+    for (i, e) in spec.events.iter().enumerate() {
+        let ep = format!("events[{i}]");
+        let b = match e.equals {
+            Some(v) => {
+                if e.lower.is_some() || e.upper.is_some() {
+                    return Err(
+                        file.error_at(&ep, "give either `equals` or `lower`/`upper`, not both")
+                    );
+                }
+                Bounds::fixed(v)
+            }
+            None => opt_bounds(e.lower, e.upper),
+        };
+        check_bounds(file, &ep, &b)?;
+        events.push(Constraint {
+            name: e.name.clone().unwrap_or_else(|| format!("event{i}")),
+            tape: compile_ep(&format!("{ep}.expr"), &e.expr)?,
+            bounds: b,
+        });
+    }
+    let mut objective = Vec::new();
+    let sense = match (&spec.objective.minimize, &spec.objective.maximize) {
+        (Some(_), Some(_)) => {
+            return Err(file.error_at("objective", "give `minimize` or `maximize`, not both"))
+        }
+        (None, Some(src)) => {
+            objective.push(ObjectiveTerm {
+                name: "maximize".into(),
+                weight: -1.0,
+                tape: compile_ep("objective.maximize", src)?,
+            });
+            Sense::Maximize
+        }
+        (Some(src), None) => {
+            objective.push(ObjectiveTerm {
+                name: "minimize".into(),
+                weight: 1.0,
+                tape: compile_ep("objective.minimize", src)?,
+            });
+            Sense::Minimize
+        }
+        (None, None) => {
+            if spec.objective.costs.is_empty() {
+                return Err(file.error_at(
+                    "objective",
+                    "the objective needs `minimize`, `maximize` or `costs`",
+                ));
+            }
+            Sense::Minimize
+        }
+    };
+    for (ci, c) in spec.objective.costs.iter().enumerate() {
+        let cp = format!("objective.costs[{ci}]");
+        if !c.weight.is_finite() {
+            return Err(file.error_at(&format!("{cp}.weight"), "weights must be finite"));
+        }
+        match &c.kind {
+            CostKind::Expression { expr } => objective.push(ObjectiveTerm {
+                name: c.name.clone(),
+                weight: c.weight,
+                tape: compile_ep(&format!("{cp}.expr"), expr)?,
+            }),
+            CostKind::Integral { phase, .. } => {
+                let Some(p) = phase_index(&phase_names, phase) else {
+                    return Err(
+                        file.error_at(&format!("{cp}.phase"), format!("no phase '{phase}'"))
+                    );
+                };
+                let index = phases[p].integrals.len() - 1
+                    - spec.objective.costs[ci + 1..]
+                        .iter()
+                        .filter(|c| matches!(&c.kind, CostKind::Integral { phase: q, .. } if phase_index(&phase_names, q) == Some(p)))
+                        .count();
+                let slot = er.slot(EndpointSlot::Integral { phase: p, index });
+                objective.push(ObjectiveTerm {
+                    name: c.name.clone(),
+                    weight: c.weight,
+                    tape: linear_slot_tape(slot),
+                });
+            }
+            CostKind::DataFit {
+                phase,
+                data,
+                time,
+                states,
+            } => {
+                let Some(p) = phase_index(&phase_names, phase) else {
+                    return Err(
+                        file.error_at(&format!("{cp}.phase"), format!("no phase '{phase}'"))
+                    );
+                };
+                let (Some(t0), Some(tf)) = (phases[p].t0.fixed_value(), phases[p].tf.fixed_value())
+                else {
+                    return Err(file.error_at(
+                        &format!("{cp}.phase"),
+                        "data_fit needs a phase with fixed t0 and tf",
+                    ));
+                };
+                let Some(table) = tables.get(data) else {
+                    return Err(
+                        file.error_at(&format!("{cp}.data"), format!("no data table '{data}'"))
+                    );
+                };
+                let Some(times) = table.column(time) else {
+                    return Err(file.error_at(
+                        &format!("{cp}.time"),
+                        format!("table '{data}' has no column '{time}'"),
+                    ));
+                };
+                let mut cols = Vec::new();
+                for (sname, col) in states {
+                    let Some(si) = phases[p].states.iter().position(|s| &s.name == sname) else {
+                        return Err(file.error_at_key(
+                            &format!("{cp}.states.{sname}"),
+                            format!("no state '{sname}' in phase '{phase}'"),
+                        ));
+                    };
+                    let Some(y) = table.column(col) else {
+                        return Err(file.error_at(
+                            &format!("{cp}.states.{sname}"),
+                            format!("table '{data}' has no column '{col}'"),
+                        ));
+                    };
+                    cols.push((si, y));
+                }
+                for (j, &tj) in times.iter().enumerate() {
+                    if !(t0 - 1e-12..=tf + 1e-12).contains(&tj) {
+                        return Err(file.error_at(
+                            &format!("{cp}.time"),
+                            format!("measurement time {tj} lies outside the phase [{t0}, {tf}]"),
+                        ));
+                    }
+                    // Σ_s (slot_s − y_sj)²
+                    let terms: Vec<(usize, f64)> = cols
+                        .iter()
+                        .map(|&(si, y)| {
+                            (
+                                er.slot(EndpointSlot::Sample {
+                                    phase: p,
+                                    state: si,
+                                    time: tj,
+                                }),
+                                y[j],
+                            )
+                        })
+                        .collect();
+                    objective.push(ObjectiveTerm {
+                        name: c.name.clone(),
+                        weight: c.weight,
+                        tape: squares_tape(&terms),
+                    });
+                }
+            }
+        }
+    }
+    // linkage
+    let mut links = Vec::new();
+    for (i, l) in spec.linkage.iter().enumerate() {
+        let lp = format!("linkage[{i}]");
+        let mut idx = [0usize; 2];
+        for k in 0..2 {
+            idx[k] = phase_index(&phase_names, &l.phases[k]).ok_or_else(|| {
+                file.error_at(
+                    &format!("{lp}.phases[{k}]"),
+                    format!("no phase '{}'", l.phases[k]),
+                )
+            })?;
+        }
+        let (a, b) = (idx[0], idx[1]);
+        if a == b {
+            return Err(file.error_at(
+                &format!("{lp}.phases"),
+                "a phase cannot be linked to itself",
+            ));
+        }
+        let names: Vec<String> = if l.states.len() == 1 && l.states[0] == "*" {
+            phases[a]
+                .states
+                .iter()
+                .map(|s| s.name.clone())
+                .filter(|n| phases[b].states.iter().any(|s| &s.name == n))
+                .collect()
+        } else {
+            l.states.clone()
+        };
+        for (k, n) in names.iter().enumerate() {
+            let sa = phases[a].states.iter().position(|s| &s.name == n);
+            let sb = phases[b].states.iter().position(|s| &s.name == n);
+            let (Some(sa), Some(sb)) = (sa, sb) else {
+                return Err(file.error_at(
+                    &format!("{lp}.states[{k}]"),
+                    format!("state '{n}' is not in both phases"),
+                ));
+            };
+            links.push(Link {
+                a: EndpointSlot::Final {
+                    phase: a,
+                    state: sa,
+                },
+                b: EndpointSlot::Initial {
+                    phase: b,
+                    state: sb,
+                },
+            });
+        }
+        if l.time {
+            links.push(Link {
+                a: EndpointSlot::Tf(a),
+                b: EndpointSlot::T0(b),
+            });
+        }
+    }
+    let solver =
+        IpoptOptions {
+            tolerance: spec.solver.tolerance,
+            acceptable_tolerance: spec.solver.acceptable_tolerance,
+            constraint_tolerance: spec.solver.constraint_tolerance,
+            max_iterations: spec.solver.max_iterations,
+            max_wall_time: spec.solver.max_wall_time,
+            print_level: spec.solver.print_level,
+            hessian: spec.solver.hessian,
+            scaling: spec.solver.ipopt_scaling,
+            linear_solver: spec.solver.linear_solver.parse().map_err(
+                |e: crate::nlp::NlpError| file.error_at("solver.linear_solver", e.to_string()),
+            )?,
+            ..IpoptOptions::default()
+        };
+    solver
+        .validate()
+        .map_err(|e| file.error_at("solver", e.to_string()))?;
+    let endpoint_slots = er.slots.into_inner();
+    Ok(Problem {
+        name: spec.name.clone(),
+        reference: spec
+            .reference
+            .as_ref()
+            .map(|r| (r.objective, r.tolerance_rel)),
+        parameters,
+        phases,
+        endpoint_slots,
+        events,
+        links,
+        sense,
+        objective,
+        solver,
+        scaling: spec.scaling,
+    })
+}
+
+fn phase_index(names: &[String], name: &str) -> Option<usize> {
+    if let Some(i) = names.iter().position(|n| n == name) {
+        return Some(i);
+    }
+    let k: usize = name.strip_prefix('p')?.parse().ok()?;
+    (k >= 1 && k <= names.len()).then(|| k - 1)
+}
+
+fn check_mesh(file: &SpecFile, path: &str, m: &MeshSpec) -> Result<(), SpecError> {
+    if m.intervals == 0 || m.intervals > 100_000 {
+        return Err(file.error_at(
+            &format!("{path}.intervals"),
+            format!("intervals must be in 1..=100000, got {}", m.intervals),
+        ));
+    }
+    if m.points == 0 || m.points > 30 {
+        return Err(file.error_at(
+            &format!("{path}.points"),
+            format!("points per interval must be in 1..=30, got {}", m.points),
+        ));
+    }
+    Ok(())
+}
+
+/// A tape that returns one input slot.
+fn linear_slot_tape(slot: usize) -> Tape {
+    struct R(usize);
+    impl Resolver for R {
+        fn ident(&self, _: &str) -> Option<Resolved<'_>> {
+            Some(Resolved::Input(self.0))
+        }
+    }
+    let ast = expr::parse("s").expect("valid");
+    expr::compile(&ast, &R(slot)).expect("valid")
+}
+
+/// A tape Σ (slot_k − y_k)².
+fn squares_tape(terms: &[(usize, f64)]) -> Tape {
+    struct R<'a>(&'a [(usize, f64)]);
+    impl Resolver for R<'_> {
+        fn ident(&self, name: &str) -> Option<Resolved<'_>> {
+            let k: usize = name.strip_prefix('s')?.parse().ok()?;
+            Some(Resolved::Input(self.0[k].0))
+        }
+    }
+    let src: Vec<String> = terms
+        .iter()
+        .enumerate()
+        .map(|(k, (_, y))| format!("(s{k} - ({y:e}))^2"))
+        .collect();
+    let ast = expr::parse(&src.join(" + ")).expect("valid");
+    expr::compile(&ast, &R(terms)).expect("valid")
+}

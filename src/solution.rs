@@ -1,0 +1,454 @@
+//! Solutions: trajectories at the mesh points, costates from the multipliers, the summary, and
+//! output files (OpenSim `.sto`, CSV, JSON).
+
+use crate::nlp::{IterInfo, SolveResult, Status, Timing};
+use crate::problem::{Problem, Sense};
+use crate::transcription::scheme::{barycentric_weights, SchemeKind};
+use crate::transcription::Transcription;
+use serde::Serialize;
+use std::io::Write;
+use std::path::Path;
+
+/// Output errors.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SolutionError {
+    /// Writing a file failed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// the file
+        path: String,
+        /// the cause
+        source: std::io::Error,
+    },
+}
+
+/// One phase of a solution.
+#[derive(Debug, Clone, Serialize)]
+pub struct PhaseSolution {
+    /// Phase name.
+    pub name: String,
+    /// State names.
+    pub state_names: Vec<String>,
+    /// Control names.
+    pub control_names: Vec<String>,
+    /// Time of every mesh point (N_tot + 1).
+    pub time: Vec<f64>,
+    /// `states[s][p]`.
+    pub states: Vec<Vec<f64>>,
+    /// `controls[c][p]`; at the non-collocated end point the interval's control polynomial is
+    /// extrapolated.
+    pub controls: Vec<Vec<f64>>,
+    /// `costates[s][p]` (Garg et al. 2011): −μ/w at collocation points, and at the phase's
+    /// non-collocated end point −Σ_i D_{i,N} μ_i.
+    pub costates: Vec<Vec<f64>>,
+    /// Start time.
+    pub t0: f64,
+    /// End time.
+    pub tf: f64,
+    /// Mesh intervals.
+    pub intervals: usize,
+    /// Collocation points per interval.
+    pub points: Vec<usize>,
+    /// Integral values (name, value).
+    pub integrals: Vec<(String, f64)>,
+}
+
+/// NLP sizes.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct NlpSize {
+    /// Variables.
+    pub variables: usize,
+    /// Constraints.
+    pub constraints: usize,
+    /// Jacobian nonzeros.
+    pub jacobian_nonzeros: usize,
+    /// Hessian nonzeros (lower triangle).
+    pub hessian_nonzeros: usize,
+}
+
+/// A cost term in the summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct CostValue {
+    /// Name.
+    pub name: String,
+    /// Weight.
+    pub weight: f64,
+    /// Unweighted value.
+    pub value: f64,
+    /// Weighted value.
+    pub weighted: f64,
+}
+
+/// The solution of one solve.
+#[derive(Debug, Clone, Serialize)]
+pub struct Solution {
+    /// Problem name.
+    pub problem: String,
+    /// `solved` on success; otherwise how Ipopt ended.
+    pub status: Status,
+    /// The status in words.
+    pub message: String,
+    /// Objective in the user's sense (a maximised expression is reported as itself).
+    pub objective: f64,
+    /// Ipopt iterations.
+    pub iterations: usize,
+    /// Failed evaluations.
+    pub eval_failures: usize,
+    /// Largest constraint or bound violation at the returned point.
+    pub max_violation: f64,
+    /// Objective terms.
+    pub costs: Vec<CostValue>,
+    /// Static parameters.
+    pub parameters: Vec<(String, f64)>,
+    /// Phases.
+    pub phases: Vec<PhaseSolution>,
+    /// NLP sizes.
+    pub nlp: NlpSize,
+    /// Timing (s): setup (resolve + transcription), callbacks, ipopt, total.
+    pub timing_s: TimingSummary,
+    /// Per-iteration history.
+    #[serde(skip)]
+    pub history: Vec<IterInfo>,
+    /// Reference optimum, if the problem gives one, and the relative error against it.
+    pub reference: Option<ReferenceCheck>,
+}
+
+/// Comparison with the problem's reference optimum.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ReferenceCheck {
+    /// Reference objective.
+    pub objective: f64,
+    /// Allowed relative error.
+    pub tolerance_rel: f64,
+    /// Achieved relative error.
+    pub error_rel: f64,
+    /// Within tolerance.
+    pub ok: bool,
+}
+
+/// Timing of a whole `ocp solve`.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct TimingSummary {
+    /// Resolution and transcription.
+    pub setup: f64,
+    /// Inside our NLP callbacks.
+    pub callbacks: f64,
+    /// Inside Ipopt (excluding callbacks).
+    pub ipopt: f64,
+    /// Everything.
+    pub total: f64,
+}
+
+impl TimingSummary {
+    /// From the setup time and Ipopt's timing.
+    pub fn new(setup: f64, t: &Timing) -> TimingSummary {
+        TimingSummary {
+            setup,
+            callbacks: t.callbacks,
+            ipopt: t.ipopt,
+            total: setup + t.total,
+        }
+    }
+}
+
+fn extrapolate_control(values: &[f64], nodes: &[f64], x: f64) -> f64 {
+    if values.len() == 1 {
+        return values[0];
+    }
+    let w = barycentric_weights(nodes);
+    let (mut num, mut den) = (0.0, 0.0);
+    for j in 0..nodes.len() {
+        let d = x - nodes[j];
+        if d == 0.0 {
+            return values[j];
+        }
+        num += w[j] / d * values[j];
+        den += w[j] / d;
+    }
+    num / den
+}
+
+impl Solution {
+    /// Builds the solution from Ipopt's result.
+    pub fn new(
+        problem: &Problem,
+        tr: &mut Transcription,
+        res: &SolveResult,
+        setup_s: f64,
+    ) -> Solution {
+        let x = &res.x;
+        let mut phases = Vec::new();
+        for (pi, ph) in problem.phases.iter().enumerate() {
+            let lay = &tr.phases[pi];
+            let np = lay.num_points();
+            let time: Vec<f64> = (0..np).map(|p| lay.time(x, p)).collect();
+            let states: Vec<Vec<f64>> = (0..lay.nx)
+                .map(|s| (0..np).map(|p| x[lay.state_var(p, s)]).collect())
+                .collect();
+            let mut controls = vec![vec![f64::NAN; np]; lay.nu];
+            let mut costates = vec![vec![f64::NAN; np]; lay.nx];
+            for (ki, el) in lay.elements.iter().enumerate() {
+                let start = lay.interval_start[ki];
+                let cn: Vec<f64> = el.collocated.iter().map(|&s| el.support[s]).collect();
+                for c in 0..lay.nu {
+                    let vals: Vec<f64> = lay.colloc[ki]
+                        .iter()
+                        .map(|&p| x[lay.control_var(p, c).expect("collocated")])
+                        .collect();
+                    for (i, &p) in lay.colloc[ki].iter().enumerate() {
+                        controls[c][p] = vals[i];
+                    }
+                    // the interval's non-collocated support point
+                    let nc = el.noncollocated();
+                    let p = start + nc;
+                    if controls[c][p].is_nan() {
+                        controls[c][p] = extrapolate_control(&vals, &cn, el.support[nc]);
+                    }
+                }
+                for s in 0..lay.nx {
+                    let mut mu = Vec::with_capacity(el.n);
+                    for (i, &p) in lay.colloc[ki].iter().enumerate() {
+                        let m = res.lambda[lay.defect_rows[ki][i] + s];
+                        mu.push(m);
+                        costates[s][p] = -m / el.weights[i];
+                    }
+                    if el.kind == SchemeKind::Lgr {
+                        let p = start + el.n;
+                        let end: f64 = (0..el.n).map(|i| -el.d(i, el.n) * mu[i]).sum();
+                        if p == np - 1 || costates[s][p].is_nan() {
+                            costates[s][p] = end;
+                        }
+                    }
+                }
+            }
+            phases.push(PhaseSolution {
+                name: ph.name.clone(),
+                state_names: ph.states.iter().map(|s| s.name.clone()).collect(),
+                control_names: ph.controls.iter().map(|c| c.name.clone()).collect(),
+                t0: time[0],
+                tf: time[np - 1],
+                time,
+                states,
+                controls,
+                costates,
+                intervals: lay.elements.len(),
+                points: lay.mesh.points.clone(),
+                integrals: ph
+                    .integrals
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, q)| !q.name.starts_with("__"))
+                    .map(|(m, q)| (q.name.clone(), x[lay.q_offset + m]))
+                    .collect(),
+            });
+        }
+        let parameters = problem
+            .parameters
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (p.name.clone(), x[tr.param_offset + k]))
+            .collect();
+        let costs: Vec<CostValue> = tr
+            .objective_terms(x)
+            .into_iter()
+            .map(|(name, weight, value)| CostValue {
+                name,
+                weight,
+                value,
+                weighted: weight * value,
+            })
+            .collect();
+        let total: f64 = costs.iter().map(|c| c.weighted).sum();
+        let objective = match problem.sense {
+            Sense::Maximize => -total,
+            Sense::Minimize => total,
+        };
+        let g = tr.constraint_values(x);
+        let (gl, gu) = tr.constraint_bounds_vec();
+        let (xl, xu) = tr.variable_bounds_vec();
+        let viol = |v: f64, l: f64, u: f64| (l - v).max(v - u).max(0.0);
+        let max_violation = g
+            .iter()
+            .zip(gl.iter().zip(gu))
+            .map(|(&v, (&l, &u))| viol(v, l, u))
+            .chain(
+                x.iter()
+                    .zip(xl.iter().zip(xu))
+                    .map(|(&v, (&l, &u))| viol(v, l, u)),
+            )
+            .fold(0.0, f64::max);
+        let reference = problem.reference.map(|(r, tol)| {
+            let err = (objective - r).abs() / r.abs().max(1e-300);
+            ReferenceCheck {
+                objective: r,
+                tolerance_rel: tol,
+                error_rel: err,
+                ok: err <= tol,
+            }
+        });
+        Solution {
+            problem: problem.name.clone(),
+            status: res.status,
+            message: res.status.describe().to_string(),
+            objective,
+            iterations: res.iterations,
+            eval_failures: res.eval_failures,
+            max_violation,
+            costs,
+            parameters,
+            phases,
+            nlp: NlpSize {
+                variables: tr.n(),
+                constraints: tr.m(),
+                jacobian_nonzeros: crate::nlp::Nlp::jacobian_nonzeros(tr),
+                hessian_nonzeros: crate::nlp::Nlp::hessian_nonzeros(tr),
+            },
+            timing_s: TimingSummary::new(setup_s, &res.timing),
+            history: res.history.clone(),
+            reference,
+        }
+    }
+
+    /// The summary as JSON (what `ocp solve --json` prints).
+    pub fn summary_json(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(self).expect("serialisable");
+        // the summary keeps trajectories out; they are in the .sto/.csv files
+        if let Some(ps) = v.get_mut("phases").and_then(|p| p.as_array_mut()) {
+            for p in ps {
+                if let Some(o) = p.as_object_mut() {
+                    for k in ["time", "states", "controls", "costates"] {
+                        o.remove(k);
+                    }
+                }
+            }
+        }
+        v["history"] = serde_json::to_value(&self.history).expect("serialisable");
+        v
+    }
+
+    /// Column names and rows of all phases, concatenated in time (shared columns by name).
+    fn table(&self) -> (Vec<String>, Vec<Vec<f64>>) {
+        let mut cols: Vec<String> = Vec::new();
+        for p in &self.phases {
+            for n in p.state_names.iter().chain(&p.control_names) {
+                if !cols.contains(n) {
+                    cols.push(n.clone());
+                }
+            }
+        }
+        let mut lam: Vec<String> = Vec::new();
+        for p in &self.phases {
+            for n in &p.state_names {
+                let l = format!("lambda_{n}");
+                if !lam.contains(&l) {
+                    lam.push(l);
+                }
+            }
+        }
+        let mut rows = Vec::new();
+        for (pi, p) in self.phases.iter().enumerate() {
+            for k in 0..p.time.len() {
+                let mut r = vec![pi as f64 + 1.0, p.time[k]];
+                for c in &cols {
+                    let v = if let Some(s) = p.state_names.iter().position(|n| n == c) {
+                        p.states[s][k]
+                    } else if let Some(u) = p.control_names.iter().position(|n| n == c) {
+                        p.controls[u][k]
+                    } else {
+                        f64::NAN
+                    };
+                    r.push(v);
+                }
+                for l in &lam {
+                    let v = p
+                        .state_names
+                        .iter()
+                        .position(|n| format!("lambda_{n}") == *l)
+                        .map(|s| p.costates[s][k])
+                        .unwrap_or(f64::NAN);
+                    r.push(v);
+                }
+                rows.push(r);
+            }
+        }
+        let mut names = vec!["phase".to_string(), "time".to_string()];
+        names.extend(cols);
+        names.extend(lam);
+        (names, rows)
+    }
+
+    /// Writes `solution.sto`, `solution.csv` and `summary.json` into `dir` (created if needed).
+    /// Files are written under a temporary name and renamed, so none is ever half-written.
+    pub fn write(&self, dir: &Path) -> Result<(), SolutionError> {
+        let io = |path: &Path| {
+            let p = path.display().to_string();
+            move |source| SolutionError::Io { path: p, source }
+        };
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let (names, rows) = self.table();
+        // CSV
+        let mut csv = names.join(",");
+        csv.push('\n');
+        for r in &rows {
+            let line: Vec<String> = r.iter().map(|v| fmt_num(*v)).collect();
+            csv.push_str(&line.join(","));
+            csv.push('\n');
+        }
+        atomic_write(&dir.join("solution.csv"), csv.as_bytes())
+            .map_err(io(&dir.join("solution.csv")))?;
+        // STO: time first, no phase column, non-decreasing times (drop repeated junction points)
+        let mut sto_rows: Vec<&Vec<f64>> = Vec::new();
+        for r in &rows {
+            if let Some(last) = sto_rows.last() {
+                if r[1] <= last[1] {
+                    continue;
+                }
+            }
+            sto_rows.push(r);
+        }
+        let mut sto = String::new();
+        sto.push_str(&format!(
+            "{}\nversion=1\nnRows={}\nnColumns={}\ninDegrees=no\nendheader\n",
+            self.problem,
+            sto_rows.len(),
+            names.len() - 1
+        ));
+        sto.push_str(&names[1..].join("\t"));
+        sto.push('\n');
+        for r in sto_rows {
+            let line: Vec<String> = r[1..].iter().map(|v| fmt_num(*v)).collect();
+            sto.push_str(&line.join("\t"));
+            sto.push('\n');
+        }
+        atomic_write(&dir.join("solution.sto"), sto.as_bytes())
+            .map_err(io(&dir.join("solution.sto")))?;
+        let json = serde_json::to_string_pretty(&self.summary_json()).expect("serialisable");
+        atomic_write(&dir.join("summary.json"), json.as_bytes())
+            .map_err(io(&dir.join("summary.json")))?;
+        Ok(())
+    }
+}
+
+fn fmt_num(v: f64) -> String {
+    if v.is_nan() {
+        "NaN".into()
+    } else {
+        format!("{v:.12e}")
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = path.with_extension(format!(
+        "{}.tmp{}",
+        path.extension().and_then(|e| e.to_str()).unwrap_or(""),
+        std::process::id()
+    ));
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}

@@ -1,0 +1,1109 @@
+//! Multi-phase LGR collocation (differentiation form, as in GPOPS-II) of a resolved
+//! [`Problem`] into a sparse [`Nlp`] with exact derivatives.
+//!
+//! Per phase, the mesh −1 = T_0 < … < T_K = +1 has N_k points in interval k. Decision variables
+//! are ordered by time point (states, then controls if the point is collocated), then the
+//! phase's integrals q, then t0 and tf when they are free; static parameters come last. The
+//! end point of interval k is the start point of interval k+1, so state continuity needs no
+//! constraint. Rows per interval and collocation point: the defects
+//! `Σ_j D_ij X_j − α_k f(X_i, U_i, t_i, p)` (α_k = (tf − t0)(T_k − T_{k−1})/4), then the path
+//! constraints; after the intervals the integral rows `q − Σ α_k w_i g_i`, then the duration
+//! row. Events and linkage rows come after all phases.
+//!
+//! Every nonlinear piece is an *element*: `weight · scale(z) · tape(slots(z))`, where `z` are
+//! the few decision variables the element touches, the slots (state, control, time, …) are
+//! affine in `z` and `scale` is affine too (α_k depends on t0 and tf). The sparsity of the
+//! Jacobian and of the Hessian comes from the structure: which variables each slot depends on
+//! and which slot pairs the expression couples nonlinearly ([`Tape::hessian_pairs`]). It is never
+//! detected numerically. Jacobians use forward duals in chunks of 8 directions; Hessian entries
+//! use one hyper-dual pass per structural pair of the element.
+
+pub mod scheme;
+
+use crate::expr::Tape;
+use crate::nlp::{EvalError, EvalResult, Nlp};
+use crate::problem::{EndpointSlot, Problem};
+use crate::spec::{Bounds, GuessSpec, SchemeSpec, SpacingSpec};
+use num_dual::{DualNum, DualSVec64, HyperDual64};
+use scheme::{Element as RefElement, Mesh, SchemeKind};
+use std::collections::HashMap;
+
+/// Errors of building the NLP.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TranscriptionError {
+    /// The mesh settings are unusable.
+    #[error("phase '{phase}': {message}")]
+    Mesh {
+        /// phase name
+        phase: String,
+        /// what is wrong
+        message: String,
+    },
+    /// Two fixed quantities that must be equal are not.
+    #[error("linkage cannot hold: {0}")]
+    Linkage(String),
+    /// The initial guess is unusable.
+    #[error("initial guess: {0}")]
+    Guess(String),
+}
+
+/// An affine function of decision variables: `c0 + Σ c·x[var]`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Affine {
+    /// Constant part.
+    pub c0: f64,
+    /// (variable, coefficient).
+    pub terms: Vec<(usize, f64)>,
+}
+
+impl Affine {
+    fn constant(c: f64) -> Affine {
+        Affine {
+            c0: c,
+            terms: Vec::new(),
+        }
+    }
+    fn var(v: usize) -> Affine {
+        Affine {
+            c0: 0.0,
+            terms: vec![(v, 1.0)],
+        }
+    }
+    fn eval(&self, x: &[f64]) -> f64 {
+        self.c0 + self.terms.iter().map(|&(v, c)| c * x[v]).sum::<f64>()
+    }
+    fn scaled_sum(a: &Affine, ca: f64, b: &Affine, cb: f64) -> Affine {
+        let mut terms: Vec<(usize, f64)> = Vec::new();
+        for &(v, c) in a.terms.iter() {
+            terms.push((v, ca * c));
+        }
+        for &(v, c) in b.terms.iter() {
+            match terms.iter_mut().find(|(w, _)| *w == v) {
+                Some(t) => t.1 += cb * c,
+                None => terms.push((v, cb * c)),
+            }
+        }
+        terms.retain(|t| t.1 != 0.0);
+        Affine {
+            c0: ca * a.c0 + cb * b.c0,
+            terms,
+        }
+    }
+}
+
+/// Where an element's value goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Target {
+    Row(usize),
+    Objective,
+}
+
+#[derive(Debug, Clone)]
+struct Element {
+    tape: usize,
+    target: Target,
+    weight: f64,
+    nslots: usize,
+    /// (slot, constant, [(local var, coefficient)])
+    slots: Vec<(usize, f64, Vec<(usize, f64)>)>,
+    scale: (f64, Vec<(usize, f64)>),
+    /// global variable of each local variable
+    vars: Vec<usize>,
+    /// Jacobian nonzero (Row target) or gradient index (Objective) of each local variable
+    jac: Vec<usize>,
+    /// (local a, local b, Hessian nonzero)
+    hess: Vec<(usize, usize, usize)>,
+}
+
+/// The time variables of a phase.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TimeVar {
+    /// A decision variable.
+    Free(usize),
+    /// A constant.
+    Fixed(f64),
+}
+
+impl TimeVar {
+    fn affine(self) -> Affine {
+        match self {
+            TimeVar::Free(v) => Affine::var(v),
+            TimeVar::Fixed(c) => Affine::constant(c),
+        }
+    }
+    /// Value at `x`.
+    pub fn value(self, x: &[f64]) -> f64 {
+        match self {
+            TimeVar::Free(v) => x[v],
+            TimeVar::Fixed(c) => c,
+        }
+    }
+}
+
+/// Variable layout and mesh of one phase.
+#[derive(Debug, Clone)]
+pub struct PhaseLayout {
+    /// Mesh on [−1, 1].
+    pub mesh: Mesh,
+    /// Scheme.
+    pub kind: SchemeKind,
+    /// Global point index of each interval's first support point.
+    pub interval_start: Vec<usize>,
+    /// Normalised phase time τ of each point.
+    pub tau: Vec<f64>,
+    /// Index of the point's first state variable.
+    pub point_offset: Vec<usize>,
+    /// Whether the point carries controls (collocation points).
+    pub has_control: Vec<bool>,
+    /// For each interval and collocation point: (global point, quadrature weight index).
+    pub colloc: Vec<Vec<usize>>,
+    /// Index of the first integral variable.
+    pub q_offset: usize,
+    /// t0.
+    pub t0: TimeVar,
+    /// tf.
+    pub tf: TimeVar,
+    /// Number of states.
+    pub nx: usize,
+    /// Number of controls.
+    pub nu: usize,
+    /// First defect row of each (interval, collocation point).
+    pub defect_rows: Vec<Vec<usize>>,
+    /// Reference elements by interval.
+    pub elements: Vec<RefElement>,
+}
+
+impl PhaseLayout {
+    /// Number of points (N_tot + 1).
+    pub fn num_points(&self) -> usize {
+        self.tau.len()
+    }
+    /// Variable of state `s` at point `p`.
+    pub fn state_var(&self, p: usize, s: usize) -> usize {
+        self.point_offset[p] + s
+    }
+    /// Variable of control `c` at point `p` (a collocation point).
+    pub fn control_var(&self, p: usize, c: usize) -> Option<usize> {
+        self.has_control[p].then(|| self.point_offset[p] + self.nx + c)
+    }
+    /// Time of point `p` at `x`.
+    pub fn time(&self, x: &[f64], p: usize) -> f64 {
+        let (t0, tf) = (self.t0.value(x), self.tf.value(x));
+        t0 + (tf - t0) * (1.0 + self.tau[p]) / 2.0
+    }
+}
+
+/// The transcribed NLP.
+#[derive(Debug, Clone)]
+pub struct Transcription {
+    /// Per phase.
+    pub phases: Vec<PhaseLayout>,
+    /// First parameter variable.
+    pub param_offset: usize,
+    n: usize,
+    m: usize,
+    tapes: Vec<Tape>,
+    elements: Vec<Element>,
+    /// constant part of each row
+    row_const: Vec<f64>,
+    /// (row, nonzero index, coefficient) of constant Jacobian entries
+    linear: Vec<(usize, usize, f64)>,
+    jac_rows: Vec<usize>,
+    jac_cols: Vec<usize>,
+    hess_rows: Vec<usize>,
+    hess_cols: Vec<usize>,
+    x_lower: Vec<f64>,
+    x_upper: Vec<f64>,
+    g_lower: Vec<f64>,
+    g_upper: Vec<f64>,
+    /// The starting point.
+    pub x0: Vec<f64>,
+    /// Multipliers for a warm start (λ, z_L, z_U).
+    pub warm: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
+    /// Row names, for diagnostics.
+    pub row_names: Vec<String>,
+    ws: Vec<f64>,
+    slot_buf: Vec<f64>,
+    /// Number of objective elements per objective term (for the cost breakdown).
+    term_elements: Vec<(String, f64, Vec<usize>)>,
+}
+
+fn guess_value(g: &Option<GuessSpec>, s: f64, default: f64) -> f64 {
+    match g {
+        None => default,
+        Some(GuessSpec::Constant(c)) => *c,
+        Some(GuessSpec::Profile(v)) if v.is_empty() => default,
+        Some(GuessSpec::Profile(v)) if v.len() == 1 => v[0],
+        Some(GuessSpec::Profile(v)) => {
+            let pos = s.clamp(0.0, 1.0) * (v.len() - 1) as f64;
+            let i = (pos.floor() as usize).min(v.len() - 2);
+            let f = pos - i as f64;
+            v[i] * (1.0 - f) + v[i + 1] * f
+        }
+    }
+}
+
+fn mid(lo: f64, hi: f64, fallback: f64) -> f64 {
+    match (lo.is_finite(), hi.is_finite()) {
+        (true, true) => 0.5 * (lo + hi),
+        (true, false) => lo.max(fallback.min(lo + 1.0)).max(lo),
+        (false, true) => hi.min(fallback),
+        (false, false) => fallback,
+    }
+}
+
+fn intersect(a: &Bounds, b: &Bounds) -> (f64, f64) {
+    (a.lo().max(b.lo()), a.hi().min(b.hi()))
+}
+
+struct Builder {
+    n: usize,
+    x_lower: Vec<f64>,
+    x_upper: Vec<f64>,
+    x0: Vec<f64>,
+    g_lower: Vec<f64>,
+    g_upper: Vec<f64>,
+    row_const: Vec<f64>,
+    row_names: Vec<String>,
+    linear: Vec<(usize, usize, f64)>,
+    raw_elements: Vec<RawElement>,
+}
+
+struct RawElement {
+    tape: usize,
+    target: Target,
+    weight: f64,
+    nslots: usize,
+    slots: Vec<(usize, Affine)>,
+    scale: Affine,
+}
+
+impl Builder {
+    fn var(&mut self, lo: f64, hi: f64, guess: f64) -> usize {
+        self.x_lower.push(lo);
+        self.x_upper.push(hi);
+        let g = if lo <= hi { guess.clamp(lo, hi) } else { guess };
+        self.x0.push(g);
+        self.n += 1;
+        self.n - 1
+    }
+    fn row(&mut self, lo: f64, hi: f64, name: String) -> usize {
+        self.g_lower.push(lo);
+        self.g_upper.push(hi);
+        self.row_const.push(0.0);
+        self.row_names.push(name);
+        self.g_lower.len() - 1
+    }
+}
+
+impl Transcription {
+    /// Builds the NLP from a resolved problem.
+    pub fn new(problem: &Problem) -> Result<Transcription, TranscriptionError> {
+        let np = problem.parameters.len();
+        let mut b = Builder {
+            n: 0,
+            x_lower: vec![],
+            x_upper: vec![],
+            x0: vec![],
+            g_lower: vec![],
+            g_upper: vec![],
+            row_const: vec![],
+            row_names: vec![],
+            linear: vec![],
+            raw_elements: vec![],
+        };
+        let mut tapes: Vec<Tape> = Vec::new();
+        let mut layouts = Vec::new();
+        // variables of all phases first, then parameters: but parameters are referenced by
+        // phase elements, so reserve their indices after laying out the phases.
+        for ph in &problem.phases {
+            let kind = match ph.mesh.scheme {
+                SchemeSpec::Lgr => SchemeKind::Lgr,
+                SchemeSpec::FlippedLgr => SchemeKind::FlippedLgr,
+            };
+            let k = ph.mesh.intervals;
+            let mesh = match &ph.mesh.spacing {
+                SpacingSpec::Uniform => Mesh::uniform(k, ph.mesh.points),
+                SpacingSpec::Clustered(beta) => {
+                    if !(beta.is_finite() && *beta > 0.0 && *beta < 50.0) {
+                        return Err(TranscriptionError::Mesh {
+                            phase: ph.name.clone(),
+                            message: format!("clustering β must be in (0, 50), got {beta}"),
+                        });
+                    }
+                    Mesh::clustered(k, ph.mesh.points, *beta)
+                }
+                SpacingSpec::Fractions(f) => Mesh::from_fractions(f, vec![ph.mesh.points; f.len()])
+                    .map_err(|m| TranscriptionError::Mesh {
+                        phase: ph.name.clone(),
+                        message: m,
+                    })?,
+            };
+            let elements: Vec<RefElement> = mesh
+                .points
+                .iter()
+                .map(|&n| RefElement::new(kind, n))
+                .collect();
+            let nx = ph.states.len();
+            let nu = ph.controls.len();
+            // points
+            let mut interval_start = Vec::new();
+            let mut tau = Vec::new();
+            let mut start = 0;
+            for (ki, el) in elements.iter().enumerate() {
+                interval_start.push(start);
+                let (a, bb) = (mesh.breaks[ki], mesh.breaks[ki + 1]);
+                for j in 0..el.n {
+                    tau.push(a + (bb - a) * (el.support[j] + 1.0) / 2.0);
+                }
+                start += el.n;
+            }
+            tau.push(1.0);
+            let npts = tau.len();
+            let mut has_control = vec![false; npts];
+            let mut colloc = Vec::new();
+            for (ki, el) in elements.iter().enumerate() {
+                let pts: Vec<usize> = el
+                    .collocated
+                    .iter()
+                    .map(|&s| interval_start[ki] + s)
+                    .collect();
+                for &p in &pts {
+                    has_control[p] = true;
+                }
+                colloc.push(pts);
+            }
+            // time guesses
+            let t0g = ph
+                .t0
+                .guess
+                .or(ph.t0.fixed_value())
+                .unwrap_or_else(|| mid(ph.t0.lo(), ph.t0.hi(), 0.0));
+            let mut tfg = ph
+                .tf
+                .guess
+                .or(ph.tf.fixed_value())
+                .unwrap_or_else(|| mid(ph.tf.lo(), ph.tf.hi(), t0g + 1.0));
+            if tfg <= t0g {
+                tfg = (t0g + 1.0).min(ph.tf.hi());
+            }
+            // point variables
+            let mut point_offset = Vec::with_capacity(npts);
+            for p in 0..npts {
+                point_offset.push(b.n);
+                let s = (1.0 + tau[p]) / 2.0;
+                for st in &ph.states {
+                    let (mut lo, mut hi) = (st.bounds.lo(), st.bounds.hi());
+                    if p == 0 {
+                        (lo, hi) = intersect(&st.bounds, &st.initial);
+                    }
+                    if p == npts - 1 {
+                        let (l2, h2) = intersect(&st.bounds, &st.final_);
+                        lo = lo.max(l2);
+                        hi = hi.min(h2);
+                    }
+                    let (ilo, ihi) = intersect(&st.bounds, &st.initial);
+                    let (flo, fhi) = intersect(&st.bounds, &st.final_);
+                    let mid_all = mid(st.bounds.lo(), st.bounds.hi(), 0.0);
+                    let a0 = mid(ilo, ihi, mid_all);
+                    let a1 = mid(flo, fhi, a0);
+                    let def = a0 + (a1 - a0) * s;
+                    b.var(lo, hi, guess_value(&st.guess, s, def));
+                }
+                if has_control[p] {
+                    for c in &ph.controls {
+                        let def = mid(c.bounds.lo(), c.bounds.hi(), 0.0);
+                        b.var(c.bounds.lo(), c.bounds.hi(), guess_value(&c.guess, s, def));
+                    }
+                }
+            }
+            let q_offset = b.n;
+            for q in &ph.integrals {
+                b.var(q.bounds.lo(), q.bounds.hi(), 0.0);
+            }
+            let t0 = match ph.t0.fixed_value() {
+                Some(v) => TimeVar::Fixed(v),
+                None => TimeVar::Free(b.var(ph.t0.lo(), ph.t0.hi(), t0g)),
+            };
+            let tf = match ph.tf.fixed_value() {
+                Some(v) => TimeVar::Fixed(v),
+                None => TimeVar::Free(b.var(ph.tf.lo(), ph.tf.hi(), tfg)),
+            };
+            layouts.push(PhaseLayout {
+                mesh,
+                kind,
+                interval_start,
+                tau,
+                point_offset,
+                has_control,
+                colloc,
+                q_offset,
+                t0,
+                tf,
+                nx,
+                nu,
+                defect_rows: vec![],
+                elements,
+            });
+        }
+        let param_offset = b.n;
+        for p in &problem.parameters {
+            b.var(p.bounds.lo(), p.bounds.hi(), p.guess);
+        }
+
+        // rows of each phase
+        for (pi, ph) in problem.phases.iter().enumerate() {
+            let lay = &mut layouts[pi];
+            let nx = lay.nx;
+            let nu = lay.nu;
+            let nslots = ph.num_slots(np);
+            let tslot = ph.time_slot(np);
+            let dyn_base = tapes.len();
+            tapes.extend(ph.dynamics.iter().cloned());
+            let path_base = tapes.len();
+            tapes.extend(ph.path.iter().map(|c| c.tape.clone()));
+            let int_base = tapes.len();
+            tapes.extend(ph.integrals.iter().map(|c| c.tape.clone()));
+            let t0a = lay.t0.affine();
+            let tfa = lay.tf.affine();
+            let point_slots = |lay: &PhaseLayout, p: usize| -> Vec<(usize, Affine)> {
+                let mut v = Vec::with_capacity(nslots);
+                for s in 0..nx {
+                    v.push((s, Affine::var(lay.state_var(p, s))));
+                }
+                for c in 0..nu {
+                    v.push((
+                        nx + c,
+                        Affine::var(lay.control_var(p, c).expect("collocated")),
+                    ));
+                }
+                for k in 0..np {
+                    v.push((nx + nu + k, Affine::var(param_offset + k)));
+                }
+                let tau = lay.tau[p];
+                v.push((
+                    tslot,
+                    Affine::scaled_sum(&t0a, (1.0 - tau) / 2.0, &tfa, (1.0 + tau) / 2.0),
+                ));
+                v
+            };
+            let mut integral_elems: Vec<Vec<RawElement>> =
+                (0..ph.integrals.len()).map(|_| vec![]).collect();
+            let mut defect_rows = Vec::new();
+            for ki in 0..lay.elements.len() {
+                let el = lay.elements[ki].clone();
+                let dt = lay.mesh.breaks[ki + 1] - lay.mesh.breaks[ki];
+                let alpha = Affine::scaled_sum(&tfa, dt / 4.0, &t0a, -dt / 4.0);
+                let mut rows_k = Vec::new();
+                for (i, &p) in lay.colloc[ki].clone().iter().enumerate() {
+                    let slots = point_slots(lay, p);
+                    let first = b.g_lower.len();
+                    rows_k.push(first);
+                    for (s, st) in ph.states.iter().enumerate() {
+                        let r = b.row(
+                            0.0,
+                            0.0,
+                            format!("{}: defect {} at point {p}", ph.name, st.name),
+                        );
+                        for j in 0..=el.n {
+                            let d = el.d(i, j);
+                            if d != 0.0 {
+                                b.linear
+                                    .push((r, lay.state_var(lay.interval_start[ki] + j, s), d));
+                            }
+                        }
+                        b.raw_elements.push(RawElement {
+                            tape: dyn_base + s,
+                            target: Target::Row(r),
+                            weight: -1.0,
+                            nslots,
+                            slots: slots.clone(),
+                            scale: alpha.clone(),
+                        });
+                    }
+                    for (c, pc) in ph.path.iter().enumerate() {
+                        let r = b.row(
+                            pc.bounds.lo(),
+                            pc.bounds.hi(),
+                            format!("{}: path {} at point {p}", ph.name, pc.name),
+                        );
+                        b.raw_elements.push(RawElement {
+                            tape: path_base + c,
+                            target: Target::Row(r),
+                            weight: 1.0,
+                            nslots,
+                            slots: slots.clone(),
+                            scale: Affine::constant(1.0),
+                        });
+                    }
+                    for (m, _) in ph.integrals.iter().enumerate() {
+                        integral_elems[m].push(RawElement {
+                            tape: int_base + m,
+                            target: Target::Objective, // set below
+                            weight: -el.weights[i],
+                            nslots,
+                            slots: slots.clone(),
+                            scale: alpha.clone(),
+                        });
+                    }
+                }
+                defect_rows.push(rows_k);
+            }
+            lay.defect_rows = defect_rows;
+            for (m, q) in ph.integrals.iter().enumerate() {
+                let r = b.row(0.0, 0.0, format!("{}: integral {}", ph.name, q.name));
+                b.linear.push((r, lay.q_offset + m, 1.0));
+                for mut e in integral_elems[m].drain(..) {
+                    e.target = Target::Row(r);
+                    b.raw_elements.push(e);
+                }
+            }
+            // duration, and a positive duration whenever a time is free
+            let free = matches!(lay.t0, TimeVar::Free(_)) || matches!(lay.tf, TimeVar::Free(_));
+            if free || ph.duration.is_some() {
+                let d = ph.duration.unwrap_or_default();
+                let lo = d.lo().max(if free { 0.0 } else { f64::NEG_INFINITY });
+                let dur = Affine::scaled_sum(&tfa, 1.0, &t0a, -1.0);
+                let r = b.row(lo, d.hi(), format!("{}: duration", ph.name));
+                b.row_const[r] = dur.c0;
+                for &(v, c) in &dur.terms {
+                    b.linear.push((r, v, c));
+                }
+            }
+        }
+
+        // endpoint slots
+        let ep_affine = |s: &EndpointSlot| -> Result<Affine, TranscriptionError> {
+            Ok(match s {
+                EndpointSlot::Initial { phase, state } => {
+                    Affine::var(layouts[*phase].state_var(0, *state))
+                }
+                EndpointSlot::Final { phase, state } => {
+                    let l = &layouts[*phase];
+                    Affine::var(l.state_var(l.num_points() - 1, *state))
+                }
+                EndpointSlot::T0(p) => layouts[*p].t0.affine(),
+                EndpointSlot::Tf(p) => layouts[*p].tf.affine(),
+                EndpointSlot::Integral { phase, index } => {
+                    Affine::var(layouts[*phase].q_offset + index)
+                }
+                EndpointSlot::Parameter(k) => Affine::var(param_offset + k),
+                EndpointSlot::Sample { phase, state, time } => {
+                    let l = &layouts[*phase];
+                    let (TimeVar::Fixed(t0), TimeVar::Fixed(tf)) = (l.t0, l.tf) else {
+                        return Err(TranscriptionError::Guess(
+                            "samples need fixed phase times".into(),
+                        ));
+                    };
+                    let tau = (2.0 * (time - t0) / (tf - t0) - 1.0).clamp(-1.0, 1.0);
+                    let ki = l
+                        .mesh
+                        .breaks
+                        .windows(2)
+                        .position(|w| tau <= w[1])
+                        .unwrap_or(l.elements.len() - 1);
+                    let (a, bb) = (l.mesh.breaks[ki], l.mesh.breaks[ki + 1]);
+                    let xi = (2.0 * (tau - a) / (bb - a) - 1.0).clamp(-1.0, 1.0);
+                    let el = &l.elements[ki];
+                    let mut basis = vec![0.0; el.n + 1];
+                    el.basis(xi, &mut basis);
+                    Affine {
+                        c0: 0.0,
+                        terms: basis
+                            .iter()
+                            .enumerate()
+                            .filter(|(_, c)| **c != 0.0)
+                            .map(|(j, &c)| (l.state_var(l.interval_start[ki] + j, *state), c))
+                            .collect(),
+                    }
+                }
+            })
+        };
+        let ep: Vec<Affine> = problem
+            .endpoint_slots
+            .iter()
+            .map(ep_affine)
+            .collect::<Result<_, _>>()?;
+        let ep_slots: Vec<(usize, Affine)> = ep.iter().cloned().enumerate().collect();
+        for ev in &problem.events {
+            let t = tapes.len();
+            tapes.push(ev.tape.clone());
+            let r = b.row(ev.bounds.lo(), ev.bounds.hi(), format!("event {}", ev.name));
+            b.raw_elements.push(RawElement {
+                tape: t,
+                target: Target::Row(r),
+                weight: 1.0,
+                nslots: ep.len(),
+                slots: ep_slots.clone(),
+                scale: Affine::constant(1.0),
+            });
+        }
+        for l in &problem.links {
+            let a = ep_affine(&l.a)?;
+            let bb = ep_affine(&l.b)?;
+            let d = Affine::scaled_sum(&a, 1.0, &bb, -1.0);
+            if d.terms.is_empty() {
+                if d.c0.abs() > 1e-12 {
+                    return Err(TranscriptionError::Linkage(format!(
+                        "{:?} and {:?} are fixed to different values",
+                        l.a, l.b
+                    )));
+                }
+                continue;
+            }
+            let r = b.row(0.0, 0.0, format!("linkage {:?} = {:?}", l.a, l.b));
+            b.row_const[r] = d.c0;
+            for &(v, c) in &d.terms {
+                b.linear.push((r, v, c));
+            }
+        }
+        let mut term_elements = Vec::new();
+        for term in &problem.objective {
+            let t = tapes.len();
+            tapes.push(term.tape.clone());
+            let idx = b.raw_elements.len();
+            b.raw_elements.push(RawElement {
+                tape: t,
+                target: Target::Objective,
+                weight: term.weight,
+                nslots: ep.len(),
+                slots: ep_slots.clone(),
+                scale: Affine::constant(1.0),
+            });
+            match term_elements
+                .iter_mut()
+                .find(|(n, _, _): &&mut (String, f64, Vec<usize>)| *n == term.name)
+            {
+                Some(e) => e.2.push(idx),
+                None => term_elements.push((term.name.clone(), term.weight, vec![idx])),
+            }
+        }
+
+        // structures
+        let n = b.n;
+        let m = b.g_lower.len();
+        let mut jmap: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut jac_rows = Vec::new();
+        let mut jac_cols = Vec::new();
+        let mut jidx = |r: usize, c: usize, jr: &mut Vec<usize>, jc: &mut Vec<usize>| -> usize {
+            *jmap.entry((r, c)).or_insert_with(|| {
+                jr.push(r);
+                jc.push(c);
+                jr.len() - 1
+            })
+        };
+        let linear: Vec<(usize, usize, f64)> = b
+            .linear
+            .iter()
+            .map(|&(r, v, c)| (r, jidx(r, v, &mut jac_rows, &mut jac_cols), c))
+            .collect();
+        let mut hmap: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut hess_rows = Vec::new();
+        let mut hess_cols = Vec::new();
+        let mut elements = Vec::with_capacity(b.raw_elements.len());
+        for re in b.raw_elements {
+            let tape = &tapes[re.tape];
+            let used: Vec<(usize, Affine)> = re
+                .slots
+                .into_iter()
+                .filter(|(s, _)| tape.inputs().binary_search(s).is_ok())
+                .collect();
+            let mut vars: Vec<usize> = used
+                .iter()
+                .flat_map(|(_, a)| a.terms.iter().map(|t| t.0))
+                .chain(re.scale.terms.iter().map(|t| t.0))
+                .collect();
+            vars.sort_unstable();
+            vars.dedup();
+            let local = |v: usize| vars.binary_search(&v).expect("present");
+            let slots: Vec<(usize, f64, Vec<(usize, f64)>)> = used
+                .iter()
+                .map(|(s, a)| {
+                    (
+                        *s,
+                        a.c0,
+                        a.terms.iter().map(|&(v, c)| (local(v), c)).collect(),
+                    )
+                })
+                .collect();
+            let scale = (
+                re.scale.c0,
+                re.scale
+                    .terms
+                    .iter()
+                    .map(|&(v, c)| (local(v), c))
+                    .collect::<Vec<_>>(),
+            );
+            let jac: Vec<usize> = match re.target {
+                Target::Row(r) => vars
+                    .iter()
+                    .map(|&v| jidx(r, v, &mut jac_rows, &mut jac_cols))
+                    .collect(),
+                Target::Objective => vars.clone(),
+            };
+            // structural Hessian pairs in local indices
+            let slot_vars = |s: usize| -> Vec<usize> {
+                slots
+                    .iter()
+                    .find(|x| x.0 == s)
+                    .map(|x| x.2.iter().map(|t| t.0).collect())
+                    .unwrap_or_default()
+            };
+            let mut pairs: Vec<(usize, usize)> = Vec::new();
+            for &(sa, sb) in tape.hessian_pairs() {
+                for &a in &slot_vars(sa) {
+                    for &bb in &slot_vars(sb) {
+                        pairs.push((a.max(bb), a.min(bb)));
+                    }
+                }
+            }
+            if !scale.1.is_empty() {
+                let all: Vec<usize> = slots.iter().flat_map(|x| x.2.iter().map(|t| t.0)).collect();
+                for &(a, _) in &scale.1 {
+                    // d²(s·f)/ds dv = df/dv; d²(s·f)/dv² = 2 df/dv when s depends on v too
+                    for &bb in &all {
+                        if a != bb {
+                            pairs.push((a.max(bb), a.min(bb)));
+                        } else {
+                            // s·f with f depending on s's own variable: d²/dv² = 2 df/dv
+                            pairs.push((a, a));
+                        }
+                    }
+                }
+            }
+            pairs.sort_unstable();
+            pairs.dedup();
+            let hess: Vec<(usize, usize, usize)> = pairs
+                .into_iter()
+                .map(|(la, lb)| {
+                    let (ga, gb) = (vars[la], vars[lb]);
+                    let key = (ga.max(gb), ga.min(gb));
+                    let k = *hmap.entry(key).or_insert_with(|| {
+                        hess_rows.push(key.0);
+                        hess_cols.push(key.1);
+                        hess_rows.len() - 1
+                    });
+                    (la, lb, k)
+                })
+                .collect();
+            elements.push(Element {
+                tape: re.tape,
+                target: re.target,
+                weight: re.weight,
+                nslots: re.nslots,
+                slots,
+                scale,
+                vars,
+                jac,
+                hess,
+            });
+        }
+        let mut tr = Transcription {
+            phases: layouts,
+            param_offset,
+            n,
+            m,
+            tapes,
+            elements,
+            row_const: b.row_const,
+            linear,
+            jac_rows,
+            jac_cols,
+            hess_rows,
+            hess_cols,
+            x_lower: b.x_lower,
+            x_upper: b.x_upper,
+            g_lower: b.g_lower,
+            g_upper: b.g_upper,
+            x0: b.x0,
+            warm: None,
+            row_names: b.row_names,
+            ws: Vec::new(),
+            slot_buf: Vec::new(),
+            term_elements,
+        };
+        tr.init_integral_guesses();
+        if let Some(i) = tr.x0.iter().position(|v| !v.is_finite()) {
+            return Err(TranscriptionError::Guess(format!(
+                "variable {i} has a non-finite guess"
+            )));
+        }
+        Ok(tr)
+    }
+
+    /// Sets each integral variable's guess to its quadrature at the current guess.
+    fn init_integral_guesses(&mut self) {
+        let x = self.x0.clone();
+        let mut g = vec![0.0; self.m];
+        if self.eval_constraints(&x, &mut g).is_err() {
+            return;
+        }
+        // integral rows are q − Σ(...) = 0: setting q −= g makes them hold
+        let qvars: Vec<(usize, usize)> = self
+            .linear
+            .iter()
+            .filter(|(r, _, c)| *c == 1.0 && self.row_names[*r].contains(": integral "))
+            .map(|&(r, k, _)| (r, self.jac_cols[k]))
+            .collect();
+        for (r, v) in qvars {
+            self.x0[v] -= g[r];
+        }
+    }
+
+    /// The problem's objective terms (name, weight) with their unweighted values at `x`.
+    pub fn objective_terms(&mut self, x: &[f64]) -> Vec<(String, f64, f64)> {
+        let terms = self.term_elements.clone();
+        terms
+            .into_iter()
+            .map(|(name, w, idx)| {
+                let v: f64 = idx
+                    .iter()
+                    .map(|&e| {
+                        let el = &self.elements[e];
+                        let z: Vec<f64> = el.vars.iter().map(|&v| x[v]).collect();
+                        eval_element(&self.tapes, el, &z, &mut self.slot_buf, &mut self.ws)
+                            / el.weight
+                    })
+                    .sum();
+                (name, w, v)
+            })
+            .collect()
+    }
+
+    /// Number of variables.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+    /// Number of constraints.
+    pub fn m(&self) -> usize {
+        self.m
+    }
+
+    fn eval_constraints(&mut self, x: &[f64], g: &mut [f64]) -> EvalResult {
+        g.copy_from_slice(&self.row_const);
+        for &(r, k, c) in &self.linear {
+            g[r] += c * x[self.jac_cols[k]];
+        }
+        let mut z = Vec::new();
+        for el in &self.elements {
+            if let Target::Row(r) = el.target {
+                z.clear();
+                z.extend(el.vars.iter().map(|&v| x[v]));
+                g[r] += eval_element(&self.tapes, el, &z, &mut self.slot_buf, &mut self.ws);
+            }
+        }
+        Ok(())
+    }
+
+    /// Constraint values at `x` (for reports).
+    pub fn constraint_values(&mut self, x: &[f64]) -> Vec<f64> {
+        let mut g = vec![0.0; self.m];
+        let _ = self.eval_constraints(x, &mut g);
+        g
+    }
+    /// Constraint bounds.
+    pub fn constraint_bounds_vec(&self) -> (&[f64], &[f64]) {
+        (&self.g_lower, &self.g_upper)
+    }
+    /// Variable bounds.
+    pub fn variable_bounds_vec(&self) -> (&[f64], &[f64]) {
+        (&self.x_lower, &self.x_upper)
+    }
+}
+
+fn eval_element<D: DualNum<Primitive = f64> + Copy>(
+    tapes: &[Tape],
+    el: &Element,
+    z: &[D],
+    slot_buf: &mut Vec<D>,
+    ws: &mut Vec<D>,
+) -> D {
+    slot_buf.clear();
+    slot_buf.resize(el.nslots, D::zero());
+    for (s, c0, terms) in &el.slots {
+        let mut v = D::from(*c0);
+        for &(l, c) in terms {
+            v += z[l] * c;
+        }
+        slot_buf[*s] = v;
+    }
+    let f = tapes[el.tape].eval(slot_buf, ws);
+    if el.scale.1.is_empty() {
+        f * (el.scale.0 * el.weight)
+    } else {
+        let mut s = D::from(el.scale.0);
+        for &(l, c) in &el.scale.1 {
+            s += z[l] * c;
+        }
+        f * s * el.weight
+    }
+}
+
+/// Gradient of one element with respect to its local variables, in chunks of 8 directions.
+fn element_gradient(
+    tapes: &[Tape],
+    el: &Element,
+    x: &[f64],
+    out: &mut Vec<f64>,
+    z: &mut Vec<DualSVec64<8>>,
+    slot_buf: &mut Vec<DualSVec64<8>>,
+    ws: &mut Vec<DualSVec64<8>>,
+) -> f64 {
+    let n = el.vars.len();
+    out.clear();
+    out.resize(n, 0.0);
+    let mut value = 0.0;
+    let mut c = 0;
+    loop {
+        z.clear();
+        for (k, &v) in el.vars.iter().enumerate() {
+            let d = DualSVec64::<8>::from_re(x[v]);
+            z.push(if k >= c && k < c + 8 {
+                d.derivative(k - c)
+            } else {
+                d
+            });
+        }
+        let r = eval_element(tapes, el, z, slot_buf, ws);
+        value = r.re;
+        let eps = r.eps.unwrap_generic(nalgebra::Const::<8>, nalgebra::U1);
+        for k in c..(c + 8).min(n) {
+            out[k] = eps[k - c];
+        }
+        c += 8;
+        if c >= n {
+            break;
+        }
+    }
+    value
+}
+
+impl Nlp for Transcription {
+    fn num_variables(&self) -> usize {
+        self.n
+    }
+    fn num_constraints(&self) -> usize {
+        self.m
+    }
+    fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.copy_from_slice(&self.x_lower);
+        upper.copy_from_slice(&self.x_upper);
+    }
+    fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.copy_from_slice(&self.g_lower);
+        upper.copy_from_slice(&self.g_upper);
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.x0);
+    }
+    fn initial_multipliers(&self, lambda: &mut [f64], z_l: &mut [f64], z_u: &mut [f64]) -> bool {
+        match &self.warm {
+            Some((l, a, b)) if l.len() == lambda.len() && a.len() == z_l.len() => {
+                lambda.copy_from_slice(l);
+                z_l.copy_from_slice(a);
+                z_u.copy_from_slice(b);
+                true
+            }
+            _ => false,
+        }
+    }
+    fn objective(&mut self, x: &[f64], _new_x: bool) -> EvalResult<f64> {
+        let mut f = 0.0;
+        let mut z = Vec::new();
+        for el in &self.elements {
+            if el.target == Target::Objective {
+                z.clear();
+                z.extend(el.vars.iter().map(|&v| x[v]));
+                f += eval_element(&self.tapes, el, &z, &mut self.slot_buf, &mut self.ws);
+            }
+        }
+        if f.is_finite() {
+            Ok(f)
+        } else {
+            Err(EvalError("non-finite objective".into()))
+        }
+    }
+    fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> EvalResult {
+        grad.fill(0.0);
+        let (mut out, mut z, mut sb, mut ws) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for el in &self.elements {
+            if el.target == Target::Objective {
+                element_gradient(&self.tapes, el, x, &mut out, &mut z, &mut sb, &mut ws);
+                for (k, &v) in el.jac.iter().enumerate() {
+                    grad[v] += out[k];
+                }
+            }
+        }
+        Ok(())
+    }
+    fn constraints(&mut self, x: &[f64], _new_x: bool, g: &mut [f64]) -> EvalResult {
+        self.eval_constraints(x, g)
+    }
+    fn jacobian_nonzeros(&self) -> usize {
+        self.jac_rows.len()
+    }
+    fn jacobian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        rows.copy_from_slice(&self.jac_rows);
+        cols.copy_from_slice(&self.jac_cols);
+    }
+    fn jacobian_values(&mut self, x: &[f64], _new_x: bool, vals: &mut [f64]) -> EvalResult {
+        vals.fill(0.0);
+        for &(_, k, c) in &self.linear {
+            vals[k] += c;
+        }
+        let (mut out, mut z, mut sb, mut ws) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for el in &self.elements {
+            if let Target::Row(_) = el.target {
+                element_gradient(&self.tapes, el, x, &mut out, &mut z, &mut sb, &mut ws);
+                for (k, &nz) in el.jac.iter().enumerate() {
+                    vals[nz] += out[k];
+                }
+            }
+        }
+        Ok(())
+    }
+    fn has_hessian(&self) -> bool {
+        true
+    }
+    fn hessian_nonzeros(&self) -> usize {
+        self.hess_rows.len()
+    }
+    fn hessian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        rows.copy_from_slice(&self.hess_rows);
+        cols.copy_from_slice(&self.hess_cols);
+    }
+    fn hessian_values(
+        &mut self,
+        x: &[f64],
+        _new_x: bool,
+        obj_factor: f64,
+        lambda: &[f64],
+        vals: &mut [f64],
+    ) -> EvalResult {
+        vals.fill(0.0);
+        let mut z: Vec<HyperDual64> = Vec::new();
+        let mut sb: Vec<HyperDual64> = Vec::new();
+        let mut ws: Vec<HyperDual64> = Vec::new();
+        for el in &self.elements {
+            let mult = match el.target {
+                Target::Row(r) => lambda[r],
+                Target::Objective => obj_factor,
+            };
+            if mult == 0.0 || el.hess.is_empty() {
+                continue;
+            }
+            for &(a, bb, nz) in &el.hess {
+                z.clear();
+                for (k, &v) in el.vars.iter().enumerate() {
+                    let e1 = if k == a { 1.0 } else { 0.0 };
+                    let e2 = if k == bb { 1.0 } else { 0.0 };
+                    z.push(HyperDual64::new(x[v], e1, e2, 0.0));
+                }
+                let r = eval_element(&self.tapes, el, &z, &mut sb, &mut ws);
+                vals[nz] += mult * r.eps1eps2;
+            }
+        }
+        Ok(())
+    }
+}
