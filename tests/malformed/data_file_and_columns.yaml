@@ -1,0 +1,15 @@
+name: m
+data:
+  ref:
+    file: ref.csv
+    columns:
+      time: [0, 1]
+phases:
+  - t0: 0
+    tf: 1
+    states:
+      - {name: x, initial: 0}
+    dynamics:
+      x: "1"
+objective:
+  minimize: "p1.final(x)"

@@ -1,0 +1,13 @@
+name: m
+data:
+  ref:
+    file: does_not_exist.csv
+phases:
+  - t0: 0
+    tf: 1
+    states:
+      - {name: x, initial: 0}
+    dynamics:
+      x: "1"
+objective:
+  minimize: "p1.final(x)"

@@ -1,0 +1,11 @@
+name: m
+phases:
+  - t0: 0
+    tf: 1
+    states:
+      - {name: x, initial: 0}
+    dynamics:
+      x: "1"
+      x: "2"
+objective:
+  minimize: "p1.final(x)"

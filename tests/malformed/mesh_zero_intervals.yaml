@@ -1,0 +1,13 @@
+name: m
+phases:
+  - t0: 0
+    tf: 1
+    states:
+      - {name: x, initial: 0}
+    dynamics:
+      x: "1"
+objective:
+  minimize: "p1.final(x)"
+mesh:
+  intervals: 0
+  points: 4

@@ -1,0 +1,3 @@
+name: m
+objective:
+  minimize: "p1.final(x)"

@@ -1,0 +1,13 @@
+name: m
+phases:
+  - t0: 0
+    tf: 1
+    states:
+      - {name: x, initial: 0}
+    dynamics:
+      x: "1"
+    mesh:
+      intervals: 5
+      points: 0
+objective:
+  minimize: "p1.final(x)"
