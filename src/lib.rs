@@ -18,7 +18,11 @@
 //! 5. [`nlp`]: the Ipopt adapter;
 //! 6. [`solution`]: trajectories, costates, output files.
 #![warn(missing_docs)]
+// Numeric kernels index several arrays in lockstep and pass small tuples of slices; these two
+// style lints would make them harder to read, not easier.
+#![allow(clippy::needless_range_loop, clippy::type_complexity)]
 
+pub mod biomech;
 pub mod driver;
 #[allow(missing_docs)]
 pub mod expr;

@@ -98,9 +98,9 @@ fn max_err(a: &[f64], b: impl Fn(usize) -> f64, skip: impl Fn(usize) -> bool) ->
 fn brachistochrone_follows_the_cycloid() {
     // x = k(φ − sin φ), y = k(1 − cos φ), t = sqrt(k/g) φ, θ = φ/2 (from the vertical).
     let sol = solve("brachistochrone", &Overrides::default());
-    let (g, k) = (9.8, 1.145834075064);
+    let (g, k): (f64, f64) = (9.8, 1.145834075064);
     let p = &sol.phases[0];
-    let phi = |i: usize| p.time[i] * (g / k as f64).sqrt();
+    let phi = |i: usize| p.time[i] * (g / k).sqrt();
     let ex = max_err(&p.states[0], |i| k * (phi(i) - phi(i).sin()), |_| false);
     let ey = max_err(&p.states[1], |i| k * (1.0 - phi(i).cos()), |_| false);
     let ev = max_err(

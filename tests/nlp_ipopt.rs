@@ -2,11 +2,14 @@
 
 use ocp::nlp::{EvalError, EvalResult, HessianMode, Ipopt, IpoptOptions, Nlp, Status};
 
+/// A warm start: x, λ, z_L, z_U.
+type Warm = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// Hock & Schittkowski problem 71: min x1 x4 (x1+x2+x3) + x3, s.t. x1x2x3x4 >= 25,
 /// Σx² = 40, 1 <= x <= 5. Optimum 17.0140173 at (1, 4.743, 3.821, 1.379).
 #[derive(Default)]
 struct Hs071 {
-    warm: Option<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)>,
+    warm: Option<Warm>,
     nan_above: Option<f64>,
     nan_on_calls: Vec<usize>,
     panic_in_jacobian: bool,

@@ -430,9 +430,9 @@ impl<'r> Compiler<'r> {
     fn sub(&mut self, a: Val, b: Val) -> Val {
         match (a, b) {
             (C(x), C(y)) => C(x - y),
-            (R(r), C(c)) if c == 0.0 => R(r),
+            (R(r), C(0.0)) => R(r),
             (R(r), C(c)) => self.emit(Op::AddC(r, -c)),
-            (C(c), R(r)) if c == 0.0 => self.emit(Op::Neg(r)),
+            (C(0.0), R(r)) => self.emit(Op::Neg(r)),
             (C(c), R(r)) => self.emit(Op::CSub(c, r)),
             (R(x), R(y)) => self.emit(Op::Sub(x, y)),
         }
@@ -451,7 +451,7 @@ impl<'r> Compiler<'r> {
     fn div(&mut self, a: Val, b: Val) -> Val {
         match (a, b) {
             (C(x), C(y)) => C(x / y),
-            (R(r), C(c)) if c == 1.0 => R(r),
+            (R(r), C(1.0)) => R(r),
             (R(r), C(c)) => self.emit(Op::DivC(r, c)),
             (C(c), R(r)) => self.emit(Op::CDiv(c, r)),
             (R(x), R(y)) => self.emit(Op::Div(x, y)),
@@ -461,14 +461,14 @@ impl<'r> Compiler<'r> {
     fn pow(&mut self, a: Val, b: Val) -> Val {
         match (a, b) {
             (C(x), C(y)) => C(x.powf(y)),
-            (_, C(p)) if p == 0.0 => C(1.0),
-            (R(r), C(p)) if p == 1.0 => R(r),
-            (R(r), C(p)) if p == 0.5 => self.emit(Op::Sqrt(r)),
+            (_, C(0.0)) => C(1.0),
+            (R(r), C(1.0)) => R(r),
+            (R(r), C(0.5)) => self.emit(Op::Sqrt(r)),
             (R(r), C(p)) if p.fract() == 0.0 && p.abs() <= i32::MAX as f64 => {
                 self.emit(Op::Powi(r, p as i32))
             }
             (R(r), C(p)) => self.emit(Op::Powf(r, p)),
-            (C(c), _) if c == 1.0 => C(1.0),
+            (C(1.0), _) => C(1.0),
             (C(c), R(_)) if c > 0.0 => {
                 // c^b = exp(b ln c)
                 let e = self.mul(b, C(c.ln()));

@@ -405,6 +405,7 @@ fn status_from_code(code: sys::CNLP_ApplicationReturnStatus) -> Status {
         }
         sys::CNLP_ApplicationReturnStatus_CNLP_INSUFFICIENT_MEMORY => Status::InsufficientMemory,
         sys::CNLP_ApplicationReturnStatus_CNLP_INTERNAL_ERROR => Status::InternalError,
+        #[allow(clippy::unnecessary_cast)] // the C enum's Rust type differs across platforms
         other => Status::Unknown(other as i32),
     }
 }

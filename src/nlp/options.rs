@@ -131,7 +131,7 @@ impl IpoptOptions {
             }
         }
         if let Some(t) = self.max_wall_time {
-            if !(t > 0.0) {
+            if t.is_nan() || t <= 0.0 {
                 return bad(format!("max_wall_time must be positive, got {t}"));
             }
         }

@@ -10,13 +10,16 @@ mod data;
 
 pub use data::{load_table, Table};
 
+use crate::biomech::{load_model, Model, ModelSettings};
 use crate::expr::{self, Ast, ExprError, Resolved, Resolver, Tape};
 use crate::nlp::IpoptOptions;
 use crate::spec::{
     nearest, Bounds, CostKind, GuessSpec, MeshSpec, ProblemSpec, ScalingSpec, SpecError, SpecFile,
 };
+use crate::spec::{ControlSpec, PhaseSpec, StateSpec};
 use indexmap::IndexMap;
 use std::collections::HashMap;
+use std::sync::Arc;
 
 /// Minimise or maximise.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,8 +73,11 @@ pub struct Phase {
     pub tf: Bounds,
     /// Bounds on tf − t0.
     pub duration: Option<Bounds>,
-    /// ẋ, one tape per state, over the phase slots.
-    pub dynamics: Vec<Tape>,
+    /// ẋ, one per state.
+    pub dynamics: Vec<Dyn>,
+    /// The musculoskeletal model whose dynamics this phase uses, if any. Its states are
+    /// `q` (coordinates), `u` (speeds), then `a_<muscle>`; its controls `e_<muscle>`, first.
+    pub model: Option<Arc<Model>>,
     /// Path constraints.
     pub path: Vec<Constraint>,
     /// Integrals (their bounds are on the integral's value).
@@ -89,6 +95,17 @@ impl Phase {
     pub fn time_slot(&self, num_params: usize) -> usize {
         self.states.len() + self.controls.len() + num_params
     }
+}
+
+/// Where a state's derivative comes from.
+#[derive(Debug, Clone)]
+pub enum Dyn {
+    /// An expression over the phase slots.
+    Expr(Tape),
+    /// u̇_j from the model's skeleton and muscles.
+    ModelAcceleration(usize),
+    /// ȧ_i from the model's activation dynamics.
+    ModelActivation(usize),
 }
 
 /// What an endpoint slot of an event or objective tape stands for.
@@ -286,6 +303,16 @@ impl Resolver for EndpointResolver<'_> {
     }
     fn call(&self, name: &str, args: &[Ast]) -> Result<Option<Resolved<'_>>, String> {
         let Some((p, what)) = self.split(name) else {
+            if let Some((ph, "initial" | "final")) = name.rsplit_once('.') {
+                return Err(format!(
+                    "no phase '{ph}'; the phases are {}",
+                    self.phase_names
+                        .iter()
+                        .map(|n| format!("'{n}'"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ));
+            }
             return Ok(None);
         };
         if what != "initial" && what != "final" {
@@ -365,11 +392,38 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
     if spec.phases.is_empty() {
         return Err(file.error_at("phases", "a problem needs at least one phase"));
     }
+    // the model
+    let model: Option<Arc<Model>> = match &spec.model {
+        None => None,
+        Some(m) => {
+            let settings = ModelSettings {
+                mass_scale: m.mass_scale,
+                activation: m.activation,
+            };
+            Some(Arc::new(
+                load_model(&file.dir.join(&m.file), &settings).map_err(|e| {
+                    if e.line == 1 && e.column == 1 && e.path.is_empty() {
+                        file.error_at("model.file", e.message)
+                    } else {
+                        e
+                    }
+                })?,
+            ))
+        }
+    };
     // data tables
     let mut tables = IndexMap::new();
     for (name, d) in &spec.data {
         let path = format!("data.{name}");
-        let t = load_table(&file.dir, d).map_err(|m| file.error_at(&path, m))?;
+        if d.file.is_none() {
+            check_inline_columns(file, &path, d)?;
+        }
+        // errors of a file point at `file`, the rest at the table
+        let at = match (&d.file, d.columns.is_empty()) {
+            (Some(_), true) => format!("{path}.file"),
+            _ => path,
+        };
+        let t = load_table(&file.dir, d).map_err(|m| file.error_at(&at, m))?;
         tables.insert(name.clone(), t);
     }
     // constants
@@ -437,12 +491,16 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                 "the initial time's lower bound exceeds the final time's upper bound",
             ));
         }
-        if ps.states.is_empty() {
+        let (eff_states, eff_controls) = match &model {
+            Some(m) => model_variables(file, &pp, ps, m)?,
+            None => (ps.states.clone(), ps.controls.clone()),
+        };
+        if eff_states.is_empty() {
             return Err(file.error_at(&format!("{pp}.states"), "a phase needs at least one state"));
         }
         let mut names: HashMap<&str, usize> = HashMap::new();
         let mut states = Vec::new();
-        for (i, s) in ps.states.iter().enumerate() {
+        for (i, s) in eff_states.iter().enumerate() {
             let sp = format!("{pp}.states[{i}]");
             check_name(file, &format!("{sp}.name"), &s.name)?;
             let b = opt_bounds(s.lower, s.upper);
@@ -480,7 +538,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         }
         let nx = states.len();
         let mut controls = Vec::new();
-        for (i, c) in ps.controls.iter().enumerate() {
+        for (i, c) in eff_controls.iter().enumerate() {
             let cp = format!("{pp}.controls[{i}]");
             check_name(file, &format!("{cp}.name"), &c.name)?;
             let b = opt_bounds(c.lower, c.upper);
@@ -546,32 +604,55 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         for (k, src) in &ps.aux {
             compile(&format!("{pp}.aux.{k}"), src)?;
         }
-        // dynamics: one per state, keyed by name
-        for k in ps.dynamics.keys() {
-            if !ps.states.iter().any(|s| &s.name == k) {
-                let hint = nearest(k, ps.states.iter().map(|s| s.name.as_str()))
-                    .map(|n| format!("; did you mean `{n}`?"))
-                    .unwrap_or_default();
+        // dynamics: one per state, keyed by name, or from the model
+        let mut dynamics = Vec::new();
+        if let Some(m) = &model {
+            if let Some(k) = ps.dynamics.keys().next() {
                 return Err(file.error_at_key(
                     &format!("{pp}.dynamics.{k}"),
-                    format!("'{k}' is not a state of this phase{hint}"),
+                    "the dynamics of this phase come from the model; remove `dynamics`",
                 ));
             }
-        }
-        let mut dynamics = Vec::new();
-        for s in &ps.states {
-            let Some(src) = ps.dynamics.get(&s.name) else {
-                return Err(file.error_at(
-                    &format!("{pp}.dynamics"),
-                    format!(
-                        "no dynamics for state '{}': {} states but {} dynamics",
-                        s.name,
-                        ps.states.len(),
-                        ps.dynamics.len()
-                    ),
-                ));
-            };
-            dynamics.push(compile(&format!("{pp}.dynamics.{}", s.name), src)?);
+            let nd = m.ndof();
+            for (j, c) in m.coordinates.iter().enumerate() {
+                let _ = j;
+                dynamics.push(Dyn::Expr(compile(&format!("{pp}.states"), &c.speed)?));
+            }
+            for j in 0..nd {
+                dynamics.push(Dyn::ModelAcceleration(j));
+            }
+            for i in 0..m.muscles.len() {
+                dynamics.push(Dyn::ModelActivation(i));
+            }
+        } else {
+            for k in ps.dynamics.keys() {
+                if !eff_states.iter().any(|s| &s.name == k) {
+                    let hint = nearest(k, eff_states.iter().map(|s| s.name.as_str()))
+                        .map(|n| format!("; did you mean `{n}`?"))
+                        .unwrap_or_default();
+                    return Err(file.error_at_key(
+                        &format!("{pp}.dynamics.{k}"),
+                        format!("'{k}' is not a state of this phase{hint}"),
+                    ));
+                }
+            }
+            for s in &eff_states {
+                let Some(src) = ps.dynamics.get(&s.name) else {
+                    return Err(file.error_at(
+                        &format!("{pp}.dynamics"),
+                        format!(
+                            "no dynamics for state '{}': {} states but {} dynamics",
+                            s.name,
+                            eff_states.len(),
+                            ps.dynamics.len()
+                        ),
+                    ));
+                };
+                dynamics.push(Dyn::Expr(compile(
+                    &format!("{pp}.dynamics.{}", s.name),
+                    src,
+                )?));
+            }
         }
         let mut path = Vec::new();
         for (i, c) in ps.path.iter().enumerate() {
@@ -598,6 +679,45 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         }
         // integral cost terms become hidden integrals of their phase
         for (ci, c) in spec.objective.costs.iter().enumerate() {
+            if let CostKind::Effort {
+                phase,
+                controls: which,
+            } = &c.kind
+            {
+                let mine = match phase {
+                    None => true,
+                    Some(ph) => phase_index(&phase_names, ph) == Some(pi),
+                };
+                if mine {
+                    let list: Vec<String> = match which {
+                        Some(v) => v.clone(),
+                        None => eff_controls.iter().map(|c| c.name.clone()).collect(),
+                    };
+                    if list.is_empty() {
+                        return Err(file.error_at(
+                            &format!("objective.costs[{ci}]"),
+                            format!(
+                                "phase '{}' has no controls for an effort cost",
+                                phase_names[pi]
+                            ),
+                        ));
+                    }
+                    for (k, n) in list.iter().enumerate() {
+                        if !eff_controls.iter().any(|c| &c.name == n) {
+                            return Err(file.error_at(
+                                &format!("objective.costs[{ci}].controls[{k}]"),
+                                format!("phase '{}' has no control '{n}'", phase_names[pi]),
+                            ));
+                        }
+                    }
+                    let src: Vec<String> = list.iter().map(|n| format!("{n}^2")).collect();
+                    integrals.push(Constraint {
+                        name: format!("__cost_{}", c.name),
+                        tape: compile(&format!("objective.costs[{ci}]"), &src.join(" + "))?,
+                        bounds: Bounds::default(),
+                    });
+                }
+            }
             if let CostKind::Integral { phase, integrand } = &c.kind {
                 let Some(idx) = phase_index(&phase_names, phase) else {
                     continue;
@@ -612,7 +732,12 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             }
         }
         let mesh = ps.mesh.clone().unwrap_or_else(|| spec.mesh.clone());
-        check_mesh(file, &format!("{pp}.mesh"), &mesh)?;
+        // point at the mesh the phase uses: its own, or the top-level one
+        let mesh_path = match ps.mesh {
+            Some(_) => format!("{pp}.mesh"),
+            None => "mesh".to_string(),
+        };
+        check_mesh(file, &mesh_path, &mesh)?;
         phases.push(Phase {
             name: phase_names[pi].clone(),
             states,
@@ -621,6 +746,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             tf: ps.tf,
             duration: ps.duration,
             dynamics,
+            model: model.clone(),
             path,
             integrals,
             mesh,
@@ -702,6 +828,36 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                 weight: c.weight,
                 tape: compile_ep(&format!("{cp}.expr"), expr)?,
             }),
+            CostKind::Effort { phase, .. } => {
+                let ps_: Vec<usize> = match phase {
+                    None => (0..phases.len()).collect(),
+                    Some(ph) => match phase_index(&phase_names, ph) {
+                        Some(p) => vec![p],
+                        None => {
+                            return Err(
+                                file.error_at(&format!("{cp}.phase"), format!("no phase '{ph}'"))
+                            )
+                        }
+                    },
+                };
+                let mut src = Vec::new();
+                let mut slots = Vec::new();
+                for p in ps_ {
+                    let name = format!("__cost_{}", c.name);
+                    let index = phases[p]
+                        .integrals
+                        .iter()
+                        .position(|q| q.name == name)
+                        .expect("added above");
+                    slots.push(er.slot(EndpointSlot::Integral { phase: p, index }));
+                    src.push(format!("s{}", src.len()));
+                }
+                objective.push(ObjectiveTerm {
+                    name: c.name.clone(),
+                    weight: c.weight,
+                    tape: sum_tape(&slots),
+                });
+            }
             CostKind::Integral { phase, .. } => {
                 let Some(p) = phase_index(&phase_names, phase) else {
                     return Err(
@@ -897,6 +1053,38 @@ fn phase_index(names: &[String], name: &str) -> Option<usize> {
     (k >= 1 && k <= names.len()).then(|| k - 1)
 }
 
+/// The checks of [`load_table`] on inline columns, with the offending column or value located
+/// (same messages).
+fn check_inline_columns(
+    file: &SpecFile,
+    path: &str,
+    d: &crate::spec::DataSpec,
+) -> Result<(), SpecError> {
+    // an empty first column is reported by `load_table` ("no rows")
+    let Some(n) = d.columns.values().next().map(Vec::len).filter(|&n| n > 0) else {
+        return Ok(());
+    };
+    for (name, v) in &d.columns {
+        let cp = format!("{path}.columns.{name}");
+        if v.len() != n {
+            return Err(file.error_at(
+                &cp,
+                format!(
+                    "column '{name}' has {} values but the first column has {n}",
+                    v.len()
+                ),
+            ));
+        }
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(file.error_at(
+                &format!("{cp}[{i}]"),
+                format!("column '{name}' has a non-finite value at row {}", i + 1),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn check_mesh(file: &SpecFile, path: &str, m: &MeshSpec) -> Result<(), SpecError> {
     if m.intervals == 0 || m.intervals > 100_000 {
         return Err(file.error_at(
@@ -923,6 +1111,123 @@ fn linear_slot_tape(slot: usize) -> Tape {
     }
     let ast = expr::parse("s").expect("valid");
     expr::compile(&ast, &R(slot)).expect("valid")
+}
+
+/// A tape Σ slot_k.
+fn sum_tape(slots: &[usize]) -> Tape {
+    struct R<'a>(&'a [usize]);
+    impl Resolver for R<'_> {
+        fn ident(&self, name: &str) -> Option<Resolved<'_>> {
+            let k: usize = name.strip_prefix('s')?.parse().ok()?;
+            Some(Resolved::Input(self.0[k]))
+        }
+    }
+    let src: Vec<String> = (0..slots.len()).map(|k| format!("s{k}")).collect();
+    let ast = expr::parse(&src.join(" + ")).expect("valid");
+    expr::compile(&ast, &R(slots)).expect("valid")
+}
+
+/// The states and controls of a model phase: the model's, with the phase's entries overriding
+/// bounds, boundary values and guesses by name.
+fn model_variables(
+    file: &SpecFile,
+    pp: &str,
+    ps: &PhaseSpec,
+    m: &Model,
+) -> Result<(Vec<StateSpec>, Vec<ControlSpec>), SpecError> {
+    let st = |name: &str,
+              lower: Option<f64>,
+              upper: Option<f64>,
+              unit: &str,
+              guess: Option<GuessSpec>| StateSpec {
+        name: name.to_string(),
+        unit: Some(unit.to_string()),
+        lower,
+        upper,
+        initial: Bounds::default(),
+        final_: Bounds::default(),
+        guess,
+    };
+    let mut states: Vec<StateSpec> = Vec::new();
+    for c in &m.coordinates {
+        states.push(st(&c.name, c.lower, c.upper, "rad", None));
+    }
+    for c in &m.coordinates {
+        states.push(st(
+            &c.speed,
+            c.speed_lower,
+            c.speed_upper,
+            "rad/s",
+            Some(GuessSpec::Constant(0.0)),
+        ));
+    }
+    for mu in &m.muscles {
+        states.push(st(
+            &format!("a_{}", mu.name),
+            Some(0.0),
+            Some(1.0),
+            "",
+            Some(GuessSpec::Constant(0.1)),
+        ));
+    }
+    let mut controls: Vec<ControlSpec> = m
+        .muscles
+        .iter()
+        .map(|mu| ControlSpec {
+            name: format!("e_{}", mu.name),
+            unit: None,
+            lower: Some(0.0),
+            upper: Some(1.0),
+            guess: Some(GuessSpec::Constant(0.1)),
+        })
+        .collect();
+    for (i, u) in ps.states.iter().enumerate() {
+        let Some(s) = states.iter_mut().find(|s| s.name == u.name) else {
+            let hint = nearest(&u.name, states.iter().map(|s| s.name.as_str()))
+                .map(|n| format!("; did you mean `{n}`?"))
+                .unwrap_or_default();
+            return Err(file.error_at(
+                &format!("{pp}.states[{i}].name"),
+                format!("the model '{}' has no state '{}'{hint}", m.name, u.name),
+            ));
+        };
+        if u.lower.is_some() {
+            s.lower = u.lower;
+        }
+        if u.upper.is_some() {
+            s.upper = u.upper;
+        }
+        if u.initial != Bounds::default() {
+            s.initial = u.initial;
+        }
+        if u.final_ != Bounds::default() {
+            s.final_ = u.final_;
+        }
+        if u.guess.is_some() {
+            s.guess = u.guess.clone();
+        }
+        if u.unit.is_some() {
+            s.unit = u.unit.clone();
+        }
+    }
+    for (i, u) in ps.controls.iter().enumerate() {
+        let Some(c) = controls.iter_mut().find(|c| c.name == u.name) else {
+            return Err(file.error_at(
+                &format!("{pp}.controls[{i}].name"),
+                format!("the model '{}' has no control '{}'", m.name, u.name),
+            ));
+        };
+        if u.lower.is_some() {
+            c.lower = u.lower;
+        }
+        if u.upper.is_some() {
+            c.upper = u.upper;
+        }
+        if u.guess.is_some() {
+            c.guess = u.guess.clone();
+        }
+    }
+    Ok((states, controls))
 }
 
 /// A tape Σ (slot_k − y_k)².

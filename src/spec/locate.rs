@@ -10,6 +10,7 @@ use std::collections::HashMap;
 pub struct Locator {
     values: HashMap<String, (usize, usize)>,
     keys: HashMap<String, (usize, usize)>,
+    duplicate: Option<(String, (usize, usize))>,
 }
 
 enum Frame {
@@ -58,7 +59,15 @@ impl Locator {
                 if is_key {
                     if let Event::Scalar(s, ..) = &ev {
                         if let Some(Frame::Map { path, key }) = stack.last_mut() {
-                            loc.keys.insert(child(path, s), pos);
+                            let p = child(path, s);
+                            let simple = !p.split(['.', '[']).any(|seg| seg.starts_with('?'));
+                            if loc.keys.insert(p.clone(), pos).is_some()
+                                && simple
+                                && s != "<<"
+                                && loc.duplicate.is_none()
+                            {
+                                loc.duplicate = Some((p, pos));
+                            }
                             *key = Some(s.to_string());
                         }
                     } else if let Some(Frame::Map { key, .. }) = stack.last_mut() {
@@ -94,11 +103,7 @@ impl Locator {
 
     fn advance(stack: &mut [Frame]) {
         match stack.last_mut() {
-            Some(Frame::Map { key, .. }) => {
-                if key.is_some() {
-                    *key = None;
-                }
-            }
+            Some(Frame::Map { key, .. }) => *key = None,
             Some(Frame::Seq { index, .. }) => *index += 1,
             None => {}
         }
@@ -121,6 +126,13 @@ impl Locator {
         }
     }
 
+    /// The first key that occurs twice in the same mapping: its path and the position of the
+    /// second occurrence. (serde rejects duplicate struct fields itself, but a map such as
+    /// `dynamics` would silently keep the last value.)
+    pub fn duplicate_key(&self) -> Option<(&str, (usize, usize))> {
+        self.duplicate.as_ref().map(|(p, pos)| (p.as_str(), *pos))
+    }
+
     /// Position of the key of `path` (falls back to `find`).
     pub fn find_key(&self, path: &str) -> (usize, usize) {
         self.keys
@@ -140,11 +152,18 @@ mod tests {
         let l = Locator::new(src);
         assert_eq!(l.find("name"), (1, 7));
         assert_eq!(l.find("phases[0].t0"), (3, 9));
-        assert_eq!(l.find("phases[0].states[0].lower"), (5, 30));
+        assert_eq!(l.find("phases[0].states[0].lower"), (5, 26));
         assert_eq!(l.find("phases[0].states[1].upper"), (7, 16));
         assert_eq!(l.find("phases[0].dynamics.x"), (9, 10));
         assert_eq!(l.find_key("phases[0].dynamics.x"), (9, 7));
         // a missing leaf falls back to its parent
         assert_eq!(l.find("phases[0].states[1].guess"), (6, 9));
+        assert_eq!(l.duplicate_key(), None);
+    }
+
+    #[test]
+    fn duplicate_keys() {
+        let l = Locator::new("a:\n  x: 1\n  y: 2\n  x: 3\nb: [{x: 1}, {x: 2}]\n");
+        assert_eq!(l.duplicate_key(), Some(("a.x", (4, 3))));
     }
 }

@@ -163,6 +163,23 @@ pub struct ProblemSpec {
     /// Variable and constraint scaling.
     #[serde(default)]
     pub scaling: ScalingSpec,
+    /// A musculoskeletal model whose dynamics the phases use.
+    #[serde(default)]
+    pub model: Option<ModelUseSpec>,
+}
+
+/// The model of a problem and the settings the problem changes on it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelUseSpec {
+    /// The model file, relative to the problem file.
+    pub file: PathBuf,
+    /// Multiplies every body mass and inertia (default 1).
+    #[serde(default)]
+    pub mass_scale: Option<f64>,
+    /// Replaces the model's activation time constants.
+    #[serde(default)]
+    pub activation: Option<crate::biomech::ActivationSpec>,
 }
 
 /// A published optimum.
@@ -303,7 +320,8 @@ pub struct PhaseSpec {
     /// Phase-local constants (override the global ones).
     #[serde(default)]
     pub constants: IndexMap<String, f64>,
-    /// States.
+    /// States (in a model phase: overrides of the model's states, by name).
+    #[serde(default)]
     pub states: Vec<StateSpec>,
     /// Controls.
     #[serde(default)]
@@ -311,7 +329,8 @@ pub struct PhaseSpec {
     /// Named auxiliary expressions, usable in all expressions of the phase.
     #[serde(default)]
     pub aux: IndexMap<String, String>,
-    /// ẋ for every state, by state name.
+    /// ẋ for every state, by state name (absent in a model phase).
+    #[serde(default)]
     pub dynamics: IndexMap<String, String>,
     /// Path constraints.
     #[serde(default)]
@@ -413,6 +432,16 @@ pub enum CostKind {
         phase: String,
         /// Integrand.
         integrand: String,
+    },
+    /// ∫ Σ u² over the phase (all phases if `phase` is absent), over the listed controls
+    /// (default: every control, i.e. the muscle excitations of a model phase).
+    Effort {
+        /// Phase name.
+        #[serde(default)]
+        phase: Option<String>,
+        /// Control names.
+        #[serde(default)]
+        controls: Option<Vec<String>>,
     },
     /// Σ_j Σ_s (s(t_j) − y_{s,j})² at measurement times t_j of a data table, with the state
     /// interpolated by the collocation polynomial (fixed-time phases).
@@ -652,6 +681,13 @@ pub fn load(path: &Path) -> Result<SpecFile, SpecError> {
 pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
     let locator = Locator::new(src);
     let spec: ProblemSpec = serde_yaml::from_str(src).map_err(|e| {
+        // serde_yaml reports the first error it meets while deserializing, so a type error
+        // before a syntax error (e.g. in an unclosed flow map, where the following lines are
+        // read as part of a scalar) would hide the syntax error: report that one first.
+        let e = match serde_yaml::from_str::<de::IgnoredAny>(src) {
+            Err(syntax) => syntax,
+            Ok(_) => e,
+        };
         let (line, column) = e
             .location()
             .map(|l| (l.line(), l.column()))
@@ -660,7 +696,28 @@ pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
         // serde_yaml prefixes the field path: "phases[0].states[1]: unknown field ..."
         let (fpath, msg) = split_path(&raw);
         let msg = strip_location(&msg);
-        let msg = add_suggestion(&msg);
+        let msg = if is_cost_path(&fpath) && msg.starts_with("unknown field `") {
+            // Cost terms are flattened: serde lists only the fields of the term's type.
+            format!("{msg}, or one of `name`, `weight`, `type`")
+        } else {
+            msg
+        };
+        let mut msg = add_suggestion(&msg);
+        let at = src
+            .lines()
+            .nth(line.saturating_sub(1))
+            .and_then(|l| l.chars().nth(column.saturating_sub(1)));
+        if at == Some('\t') {
+            msg.push_str(" (a tab: YAML indentation must use spaces)");
+        }
+        if src
+            .lines()
+            .all(|l| l.trim().is_empty() || l.trim_start().starts_with('#'))
+        {
+            msg = "the file is empty; a problem file needs at least `name`, `phases` and \
+                   `objective`"
+                .into();
+        }
         SpecError {
             file: path.to_path_buf(),
             line,
@@ -669,6 +726,16 @@ pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
             message: msg,
         }
     })?;
+    if let Some((key, (line, column))) = locator.duplicate_key() {
+        let name = key.rsplit_once('.').map_or(key, |(_, k)| k);
+        return Err(SpecError {
+            file: path.to_path_buf(),
+            line,
+            column,
+            path: key.to_string(),
+            message: format!("duplicate key `{name}`"),
+        });
+    }
     let dir = path
         .parent()
         .map(|p| p.to_path_buf())
@@ -680,6 +747,13 @@ pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
         locator,
         src: src.to_string(),
     })
+}
+
+/// `objective.costs[k]`.
+fn is_cost_path(p: &str) -> bool {
+    p.strip_prefix("objective.costs[")
+        .and_then(|r| r.strip_suffix(']'))
+        .is_some_and(|k| k.chars().all(|c| c.is_ascii_digit()))
 }
 
 fn split_path(raw: &str) -> (String, String) {
@@ -731,16 +805,29 @@ pub fn nearest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
 }
 
 fn add_suggestion(msg: &str) -> String {
-    // "unknown field `tfinal`, expected one of `a`, `b`"
-    let Some(rest) = msg.strip_prefix("unknown field `") else {
+    // "unknown field `tfinal`, expected one of `a`, `b`" (or "unknown variant `x`, ...")
+    let Some(rest) = msg
+        .strip_prefix("unknown field `")
+        .or_else(|| msg.strip_prefix("unknown variant `"))
+    else {
         return msg.to_string();
     };
     let Some(end) = rest.find('`') else {
         return msg.to_string();
     };
     let name = &rest[..end];
-    let expected: Vec<&str> = rest[end..].split('`').skip(1).step_by(2).collect();
-    match nearest(name, expected.iter().copied()) {
+    // rest[end..] is "`, expected one of `a`, `b`": the names are every other piece.
+    let expected: Vec<&str> = rest[end..].split('`').skip(2).step_by(2).collect();
+    // failing a close name, the longest expected name the unknown one starts with
+    // (`tfinal` -> `tf`)
+    let prefix = || {
+        expected
+            .iter()
+            .copied()
+            .filter(|c| c.len() >= 2 && name.len() > c.len() && name.starts_with(c))
+            .max_by_key(|c| c.len())
+    };
+    match nearest(name, expected.iter().copied()).or_else(prefix) {
         Some(s) => format!("{msg}; did you mean `{s}`?"),
         None => msg.to_string(),
     }
@@ -754,6 +841,12 @@ mod tests {
     fn suggestion_for_unknown_field() {
         let m = add_suggestion("unknown field `tfinal`, expected one of `t0`, `tf`, `states`");
         assert!(m.ends_with("did you mean `tf`?"), "{m}");
+        let m = add_suggestion("unknown field `uppr`, expected one of `lower`, `upper`");
+        assert!(m.ends_with("did you mean `upper`?"), "{m}");
+        let m = add_suggestion("unknown variant `integrl`, expected `expression` or `integral`");
+        assert!(m.ends_with("did you mean `integral`?"), "{m}");
+        let m = add_suggestion("unknown field `zzz`, expected one of `lower`, `upper`");
+        assert!(!m.contains("did you mean"), "{m}");
     }
 
     #[test]

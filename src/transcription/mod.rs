@@ -20,13 +20,15 @@
 
 pub mod scheme;
 
+use crate::biomech::Model;
 use crate::expr::Tape;
 use crate::nlp::{EvalError, EvalResult, Nlp};
-use crate::problem::{EndpointSlot, Problem};
+use crate::problem::{Dyn, EndpointSlot, Problem};
 use crate::spec::{Bounds, GuessSpec, SchemeSpec, SpacingSpec};
-use num_dual::{DualNum, DualSVec64, HyperDual64};
+use num_dual::{Dual2SVec64, DualNum, DualSVec64, HyperDual64};
 use scheme::{Element as RefElement, Mesh, SchemeKind};
 use std::collections::HashMap;
+use std::sync::Arc;
 
 /// Errors of building the NLP.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -70,9 +72,6 @@ impl Affine {
             terms: vec![(v, 1.0)],
         }
     }
-    fn eval(&self, x: &[f64]) -> f64 {
-        self.c0 + self.terms.iter().map(|&(v, c)| c * x[v]).sum::<f64>()
-    }
     fn scaled_sum(a: &Affine, ca: f64, b: &Affine, cb: f64) -> Affine {
         let mut terms: Vec<(usize, f64)> = Vec::new();
         for &(v, c) in a.terms.iter() {
@@ -99,10 +98,34 @@ enum Target {
     Objective,
 }
 
+/// What an element evaluates.
+#[derive(Debug, Clone)]
+enum Kernel {
+    /// One expression tape (one output).
+    Expr(usize),
+    /// −M⁻¹h: the model's accelerations without muscles (ndof outputs) from the q, u slots.
+    AccelBias {
+        model: usize,
+        q: Vec<usize>,
+        u: Vec<usize>,
+    },
+    /// M⁻¹Q_i: the accelerations muscle `muscle` causes (ndof outputs), from q, u, a_i.
+    AccelMuscle {
+        model: usize,
+        muscle: usize,
+        q: Vec<usize>,
+        u: Vec<usize>,
+        a: usize,
+    },
+    /// ȧ of one muscle from its a and e slots.
+    Activation { model: usize, a: usize, e: usize },
+}
+
 #[derive(Debug, Clone)]
 struct Element {
-    tape: usize,
-    target: Target,
+    kernel: Kernel,
+    /// one target per output
+    targets: Vec<Target>,
     weight: f64,
     nslots: usize,
     /// (slot, constant, [(local var, coefficient)])
@@ -110,10 +133,67 @@ struct Element {
     scale: (f64, Vec<(usize, f64)>),
     /// global variable of each local variable
     vars: Vec<usize>,
-    /// Jacobian nonzero (Row target) or gradient index (Objective) of each local variable
-    jac: Vec<usize>,
+    /// per output: Jacobian nonzero (Row target) or gradient index (Objective) of each local
+    /// variable
+    jac: Vec<Vec<usize>>,
     /// (local a, local b, Hessian nonzero)
     hess: Vec<(usize, usize, usize)>,
+}
+
+impl Kernel {
+    fn outputs(&self, models: &[Arc<Model>]) -> usize {
+        match self {
+            Kernel::Expr(_) => 1,
+            Kernel::AccelBias { model, .. } | Kernel::AccelMuscle { model, .. } => {
+                models[*model].ndof()
+            }
+            Kernel::Activation { .. } => 1,
+        }
+    }
+    /// The slots the kernel reads.
+    fn inputs(&self, tapes: &[Tape]) -> Vec<usize> {
+        let mut v = match self {
+            Kernel::Expr(t) => tapes[*t].inputs().to_vec(),
+            Kernel::AccelBias { q, u, .. } => q.iter().chain(u).copied().collect(),
+            Kernel::AccelMuscle { q, u, a, .. } => q
+                .iter()
+                .chain(u)
+                .chain(std::iter::once(a))
+                .copied()
+                .collect(),
+            Kernel::Activation { a, e, .. } => vec![*a, *e],
+        };
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+    /// Slot pairs with a possibly nonzero second derivative (lower triangle by slot).
+    fn hessian_pairs(&self, tapes: &[Tape]) -> Vec<(usize, usize)> {
+        match self {
+            Kernel::Expr(t) => tapes[*t].hessian_pairs().to_vec(),
+            Kernel::AccelBias { .. } | Kernel::AccelMuscle { .. } => {
+                // the muscle part is affine in its activation: no (a_i, a_i) pair
+                let skip = match self {
+                    Kernel::AccelMuscle { a, .. } => Some(*a),
+                    _ => None,
+                };
+                let ins = self.inputs(tapes);
+                let mut v = Vec::new();
+                for (i, &x) in ins.iter().enumerate() {
+                    for &y in &ins[..=i] {
+                        if !(Some(x) == skip && x == y) {
+                            v.push((x.max(y), x.min(y)));
+                        }
+                    }
+                }
+                v
+            }
+            Kernel::Activation { a, e, .. } => {
+                let (hi, lo) = ((*a).max(*e), (*a).min(*e));
+                vec![(*a, *a), (*e, *e), (hi, lo)]
+            }
+        }
+    }
 }
 
 /// The time variables of a phase.
@@ -223,6 +303,7 @@ pub struct Transcription {
     pub warm: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
     /// Row names, for diagnostics.
     pub row_names: Vec<String>,
+    models: Vec<Arc<Model>>,
     ws: Vec<f64>,
     slot_buf: Vec<f64>,
     /// Number of objective elements per objective term (for the cost breakdown).
@@ -271,8 +352,8 @@ struct Builder {
 }
 
 struct RawElement {
-    tape: usize,
-    target: Target,
+    kernel: Kernel,
+    targets: Vec<Target>,
     weight: f64,
     nslots: usize,
     slots: Vec<(usize, Affine)>,
@@ -314,6 +395,7 @@ impl Transcription {
             raw_elements: vec![],
         };
         let mut tapes: Vec<Tape> = Vec::new();
+        let mut models: Vec<Arc<Model>> = Vec::new();
         let mut layouts = Vec::new();
         // variables of all phases first, then parameters: but parameters are referenced by
         // phase elements, so reserve their indices after laying out the phases.
@@ -459,8 +541,21 @@ impl Transcription {
             let nu = lay.nu;
             let nslots = ph.num_slots(np);
             let tslot = ph.time_slot(np);
-            let dyn_base = tapes.len();
-            tapes.extend(ph.dynamics.iter().cloned());
+            let dyn_tapes: Vec<Option<usize>> = ph
+                .dynamics
+                .iter()
+                .map(|d| match d {
+                    Dyn::Expr(t) => {
+                        tapes.push(t.clone());
+                        Some(tapes.len() - 1)
+                    }
+                    _ => None,
+                })
+                .collect();
+            let model_idx = ph.model.as_ref().map(|m| {
+                models.push(m.clone());
+                models.len() - 1
+            });
             let path_base = tapes.len();
             tapes.extend(ph.path.iter().map(|c| c.tape.clone()));
             let int_base = tapes.len();
@@ -500,6 +595,7 @@ impl Transcription {
                     let slots = point_slots(lay, p);
                     let first = b.g_lower.len();
                     rows_k.push(first);
+                    let mut accel_rows = Vec::new();
                     for (s, st) in ph.states.iter().enumerate() {
                         let r = b.row(
                             0.0,
@@ -513,14 +609,60 @@ impl Transcription {
                                     .push((r, lay.state_var(lay.interval_start[ki] + j, s), d));
                             }
                         }
+                        let kernel = match &ph.dynamics[s] {
+                            Dyn::Expr(_) => Kernel::Expr(dyn_tapes[s].expect("expression")),
+                            Dyn::ModelAcceleration(_) => {
+                                accel_rows.push(Target::Row(r));
+                                continue;
+                            }
+                            Dyn::ModelActivation(mi) => {
+                                let m = ph.model.as_ref().expect("model phase");
+                                let nd = m.ndof();
+                                Kernel::Activation {
+                                    model: model_idx.expect("model phase"),
+                                    a: 2 * nd + mi,
+                                    e: nx + mi,
+                                }
+                            }
+                        };
                         b.raw_elements.push(RawElement {
-                            tape: dyn_base + s,
-                            target: Target::Row(r),
+                            kernel,
+                            targets: vec![Target::Row(r)],
                             weight: -1.0,
                             nslots,
                             slots: slots.clone(),
                             scale: alpha.clone(),
                         });
+                    }
+                    if let (Some(m), Some(mi)) = (&ph.model, model_idx) {
+                        let nd = m.ndof();
+                        let nm = m.muscles.len();
+                        let q: Vec<usize> = (0..nd).collect();
+                        let u: Vec<usize> = (nd..2 * nd).collect();
+                        let mut kernels = vec![Kernel::AccelBias {
+                            model: mi,
+                            q: q.clone(),
+                            u: u.clone(),
+                        }];
+                        for muscle in 0..nm {
+                            kernels.push(Kernel::AccelMuscle {
+                                model: mi,
+                                muscle,
+                                q: q.clone(),
+                                u: u.clone(),
+                                a: 2 * nd + muscle,
+                            });
+                        }
+                        for kernel in kernels {
+                            b.raw_elements.push(RawElement {
+                                kernel,
+                                targets: accel_rows.clone(),
+                                weight: -1.0,
+                                nslots,
+                                slots: slots.clone(),
+                                scale: alpha.clone(),
+                            });
+                        }
                     }
                     for (c, pc) in ph.path.iter().enumerate() {
                         let r = b.row(
@@ -529,8 +671,8 @@ impl Transcription {
                             format!("{}: path {} at point {p}", ph.name, pc.name),
                         );
                         b.raw_elements.push(RawElement {
-                            tape: path_base + c,
-                            target: Target::Row(r),
+                            kernel: Kernel::Expr(path_base + c),
+                            targets: vec![Target::Row(r)],
                             weight: 1.0,
                             nslots,
                             slots: slots.clone(),
@@ -539,8 +681,8 @@ impl Transcription {
                     }
                     for (m, _) in ph.integrals.iter().enumerate() {
                         integral_elems[m].push(RawElement {
-                            tape: int_base + m,
-                            target: Target::Objective, // set below
+                            kernel: Kernel::Expr(int_base + m),
+                            targets: vec![Target::Objective], // set below
                             weight: -el.weights[i],
                             nslots,
                             slots: slots.clone(),
@@ -555,7 +697,7 @@ impl Transcription {
                 let r = b.row(0.0, 0.0, format!("{}: integral {}", ph.name, q.name));
                 b.linear.push((r, lay.q_offset + m, 1.0));
                 for mut e in integral_elems[m].drain(..) {
-                    e.target = Target::Row(r);
+                    e.targets = vec![Target::Row(r)];
                     b.raw_elements.push(e);
                 }
             }
@@ -631,8 +773,8 @@ impl Transcription {
             tapes.push(ev.tape.clone());
             let r = b.row(ev.bounds.lo(), ev.bounds.hi(), format!("event {}", ev.name));
             b.raw_elements.push(RawElement {
-                tape: t,
-                target: Target::Row(r),
+                kernel: Kernel::Expr(t),
+                targets: vec![Target::Row(r)],
                 weight: 1.0,
                 nslots: ep.len(),
                 slots: ep_slots.clone(),
@@ -664,8 +806,8 @@ impl Transcription {
             tapes.push(term.tape.clone());
             let idx = b.raw_elements.len();
             b.raw_elements.push(RawElement {
-                tape: t,
-                target: Target::Objective,
+                kernel: Kernel::Expr(t),
+                targets: vec![Target::Objective],
                 weight: term.weight,
                 nslots: ep.len(),
                 slots: ep_slots.clone(),
@@ -703,11 +845,11 @@ impl Transcription {
         let mut hess_cols = Vec::new();
         let mut elements = Vec::with_capacity(b.raw_elements.len());
         for re in b.raw_elements {
-            let tape = &tapes[re.tape];
+            let inputs = re.kernel.inputs(&tapes);
             let used: Vec<(usize, Affine)> = re
                 .slots
                 .into_iter()
-                .filter(|(s, _)| tape.inputs().binary_search(s).is_ok())
+                .filter(|(s, _)| inputs.binary_search(s).is_ok())
                 .collect();
             let mut vars: Vec<usize> = used
                 .iter()
@@ -735,13 +877,17 @@ impl Transcription {
                     .map(|&(v, c)| (local(v), c))
                     .collect::<Vec<_>>(),
             );
-            let jac: Vec<usize> = match re.target {
-                Target::Row(r) => vars
-                    .iter()
-                    .map(|&v| jidx(r, v, &mut jac_rows, &mut jac_cols))
-                    .collect(),
-                Target::Objective => vars.clone(),
-            };
+            let jac: Vec<Vec<usize>> = re
+                .targets
+                .iter()
+                .map(|t| match t {
+                    Target::Row(r) => vars
+                        .iter()
+                        .map(|&v| jidx(*r, v, &mut jac_rows, &mut jac_cols))
+                        .collect(),
+                    Target::Objective => vars.clone(),
+                })
+                .collect();
             // structural Hessian pairs in local indices
             let slot_vars = |s: usize| -> Vec<usize> {
                 slots
@@ -751,7 +897,7 @@ impl Transcription {
                     .unwrap_or_default()
             };
             let mut pairs: Vec<(usize, usize)> = Vec::new();
-            for &(sa, sb) in tape.hessian_pairs() {
+            for (sa, sb) in re.kernel.hessian_pairs(&tapes) {
                 for &a in &slot_vars(sa) {
                     for &bb in &slot_vars(sb) {
                         pairs.push((a.max(bb), a.min(bb)));
@@ -760,15 +906,10 @@ impl Transcription {
             }
             if !scale.1.is_empty() {
                 let all: Vec<usize> = slots.iter().flat_map(|x| x.2.iter().map(|t| t.0)).collect();
+                // d²(s·f)/ds dv = df/dv; d²(s·f)/dv² = 2 df/dv when s depends on v too
                 for &(a, _) in &scale.1 {
-                    // d²(s·f)/ds dv = df/dv; d²(s·f)/dv² = 2 df/dv when s depends on v too
                     for &bb in &all {
-                        if a != bb {
-                            pairs.push((a.max(bb), a.min(bb)));
-                        } else {
-                            // s·f with f depending on s's own variable: d²/dv² = 2 df/dv
-                            pairs.push((a, a));
-                        }
+                        pairs.push((a.max(bb), a.min(bb)));
                     }
                 }
             }
@@ -787,9 +928,10 @@ impl Transcription {
                     (la, lb, k)
                 })
                 .collect();
+            debug_assert_eq!(re.targets.len(), re.kernel.outputs(&models));
             elements.push(Element {
-                tape: re.tape,
-                target: re.target,
+                kernel: re.kernel,
+                targets: re.targets,
                 weight: re.weight,
                 nslots: re.nslots,
                 slots,
@@ -819,6 +961,7 @@ impl Transcription {
             x0: b.x0,
             warm: None,
             row_names: b.row_names,
+            models,
             ws: Vec::new(),
             slot_buf: Vec::new(),
             term_elements,
@@ -854,6 +997,7 @@ impl Transcription {
     /// The problem's objective terms (name, weight) with their unweighted values at `x`.
     pub fn objective_terms(&mut self, x: &[f64]) -> Vec<(String, f64, f64)> {
         let terms = self.term_elements.clone();
+        let mut out = [0.0];
         terms
             .into_iter()
             .map(|(name, w, idx)| {
@@ -862,8 +1006,12 @@ impl Transcription {
                     .map(|&e| {
                         let el = &self.elements[e];
                         let z: Vec<f64> = el.vars.iter().map(|&v| x[v]).collect();
-                        eval_element(&self.tapes, el, &z, &mut self.slot_buf, &mut self.ws)
-                            / el.weight
+                        let ctx = Ctx {
+                            tapes: &self.tapes,
+                            models: &self.models,
+                        };
+                        ctx.eval(el, &z, &mut self.slot_buf, &mut self.ws, &mut out);
+                        out[0] / el.weight
                     })
                     .sum();
                 (name, w, v)
@@ -886,11 +1034,24 @@ impl Transcription {
             g[r] += c * x[self.jac_cols[k]];
         }
         let mut z = Vec::new();
+        let mut out = Vec::new();
+        let ctx = Ctx {
+            tapes: &self.tapes,
+            models: &self.models,
+        };
         for el in &self.elements {
-            if let Target::Row(r) = el.target {
-                z.clear();
-                z.extend(el.vars.iter().map(|&v| x[v]));
-                g[r] += eval_element(&self.tapes, el, &z, &mut self.slot_buf, &mut self.ws);
+            if el.targets[0] == Target::Objective {
+                continue;
+            }
+            z.clear();
+            z.extend(el.vars.iter().map(|&v| x[v]));
+            out.clear();
+            out.resize(el.targets.len(), 0.0);
+            ctx.eval(el, &z, &mut self.slot_buf, &mut self.ws, &mut out);
+            for (t, v) in el.targets.iter().zip(&out) {
+                if let Target::Row(r) = t {
+                    g[*r] += v;
+                }
             }
         }
         Ok(())
@@ -912,71 +1073,163 @@ impl Transcription {
     }
 }
 
-fn eval_element<D: DualNum<Primitive = f64> + Copy>(
-    tapes: &[Tape],
-    el: &Element,
-    z: &[D],
-    slot_buf: &mut Vec<D>,
-    ws: &mut Vec<D>,
-) -> D {
-    slot_buf.clear();
-    slot_buf.resize(el.nslots, D::zero());
-    for (s, c0, terms) in &el.slots {
-        let mut v = D::from(*c0);
-        for &(l, c) in terms {
-            v += z[l] * c;
-        }
-        slot_buf[*s] = v;
-    }
-    let f = tapes[el.tape].eval(slot_buf, ws);
-    if el.scale.1.is_empty() {
-        f * (el.scale.0 * el.weight)
-    } else {
-        let mut s = D::from(el.scale.0);
-        for &(l, c) in &el.scale.1 {
-            s += z[l] * c;
-        }
-        f * s * el.weight
-    }
+/// Read-only evaluation context.
+struct Ctx<'a> {
+    tapes: &'a [Tape],
+    models: &'a [Arc<Model>],
 }
 
-/// Gradient of one element with respect to its local variables, in chunks of 8 directions.
-fn element_gradient(
-    tapes: &[Tape],
-    el: &Element,
-    x: &[f64],
-    out: &mut Vec<f64>,
-    z: &mut Vec<DualSVec64<8>>,
-    slot_buf: &mut Vec<DualSVec64<8>>,
-    ws: &mut Vec<DualSVec64<8>>,
-) -> f64 {
-    let n = el.vars.len();
-    out.clear();
-    out.resize(n, 0.0);
-    let mut value = 0.0;
-    let mut c = 0;
-    loop {
-        z.clear();
-        for (k, &v) in el.vars.iter().enumerate() {
-            let d = DualSVec64::<8>::from_re(x[v]);
-            z.push(if k >= c && k < c + 8 {
-                d.derivative(k - c)
-            } else {
-                d
-            });
+impl Ctx<'_> {
+    /// Evaluates an element: `out[k] = weight · scale(z) · kernel_k(slots(z))`.
+    fn eval<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        el: &Element,
+        z: &[D],
+        slot_buf: &mut Vec<D>,
+        ws: &mut Vec<D>,
+        out: &mut [D],
+    ) {
+        slot_buf.clear();
+        slot_buf.resize(el.nslots, D::zero());
+        for (s, c0, terms) in &el.slots {
+            let mut v = D::from(*c0);
+            for &(l, c) in terms {
+                v += z[l] * c;
+            }
+            slot_buf[*s] = v;
         }
-        let r = eval_element(tapes, el, z, slot_buf, ws);
-        value = r.re;
-        let eps = r.eps.unwrap_generic(nalgebra::Const::<8>, nalgebra::U1);
-        for k in c..(c + 8).min(n) {
-            out[k] = eps[k - c];
+        match &el.kernel {
+            Kernel::Expr(t) => out[0] = self.tapes[*t].eval(slot_buf, ws),
+            Kernel::AccelBias { model, q, u } => {
+                let qv: Vec<D> = q.iter().map(|&i| slot_buf[i]).collect();
+                let uv: Vec<D> = u.iter().map(|&i| slot_buf[i]).collect();
+                self.models[*model].bias_accelerations(&qv, &uv, out);
+            }
+            Kernel::AccelMuscle {
+                model,
+                muscle,
+                q,
+                u,
+                a,
+            } => {
+                let qv: Vec<D> = q.iter().map(|&i| slot_buf[i]).collect();
+                let uv: Vec<D> = u.iter().map(|&i| slot_buf[i]).collect();
+                self.models[*model].muscle_accelerations(&qv, &uv, slot_buf[*a], *muscle, out);
+            }
+            Kernel::Activation { model, a, e } => {
+                out[0] = self.models[*model]
+                    .activation
+                    .derivative(slot_buf[*e], slot_buf[*a]);
+            }
         }
-        c += 8;
-        if c >= n {
-            break;
+        let mut sc = D::from(el.scale.0 * el.weight);
+        for &(l, c) in &el.scale.1 {
+            sc += z[l] * (c * el.weight);
+        }
+        for o in out.iter_mut() {
+            *o *= sc;
         }
     }
-    value
+
+    /// Value and gradient (with respect to the local variables) of every output, in chunks
+    /// of 8 forward directions. `grads[k * n + j]` = ∂out_k/∂z_j.
+    fn gradients(&self, el: &Element, x: &[f64], grads: &mut Vec<f64>, values: &mut Vec<f64>) {
+        let n = el.vars.len();
+        let no = el.targets.len();
+        grads.clear();
+        grads.resize(n * no, 0.0);
+        values.clear();
+        values.resize(no, 0.0);
+        let mut z: Vec<DualSVec64<8>> = Vec::with_capacity(n);
+        let mut sb = Vec::new();
+        let mut ws = Vec::new();
+        let mut out = vec![DualSVec64::<8>::from_re(0.0); no];
+        let mut c = 0;
+        loop {
+            z.clear();
+            for (k, &v) in el.vars.iter().enumerate() {
+                let d = DualSVec64::<8>::from_re(x[v]);
+                z.push(if k >= c && k < c + 8 {
+                    d.derivative(k - c)
+                } else {
+                    d
+                });
+            }
+            self.eval(el, &z, &mut sb, &mut ws, &mut out);
+            for (k, o) in out.iter().enumerate() {
+                values[k] = o.re;
+                let eps = o.eps.unwrap_generic(nalgebra::Const::<8>, nalgebra::U1);
+                for j in c..(c + 8).min(n) {
+                    grads[k * n + j] = eps[j - c];
+                }
+            }
+            c += 8;
+            if c >= n {
+                break;
+            }
+        }
+    }
+
+    /// Adds `Σ_k mult_k ∂²out_k/∂z_a∂z_b` into `vals` at the element's Hessian nonzeros.
+    fn hessian(&self, el: &Element, x: &[f64], mult: &[f64], vals: &mut [f64]) {
+        macro_rules! dispatch {
+            ($($n:literal),*) => {
+                match el.vars.len() {
+                    $($n => self.hessian_static::<$n>(el, x, mult, vals),)*
+                    _ => self.hessian_pairs(el, x, mult, vals),
+                }
+            };
+        }
+        dispatch!(1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16)
+    }
+
+    fn hessian_static<const N: usize>(
+        &self,
+        el: &Element,
+        x: &[f64],
+        mult: &[f64],
+        vals: &mut [f64],
+    ) {
+        let z: Vec<Dual2SVec64<N>> = el
+            .vars
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| Dual2SVec64::<N>::from_re(x[v]).derivative(k))
+            .collect();
+        let mut out = vec![Dual2SVec64::<N>::from_re(0.0); el.targets.len()];
+        let (mut sb, mut ws) = (Vec::new(), Vec::new());
+        self.eval(el, &z, &mut sb, &mut ws, &mut out);
+        let mut h = nalgebra::SMatrix::<f64, N, N>::zeros();
+        for (o, &m) in out.iter().zip(mult) {
+            if m != 0.0 {
+                h +=
+                    o.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>) * m;
+            }
+        }
+        for &(a, b, nz) in &el.hess {
+            vals[nz] += h[(a, b)];
+        }
+    }
+
+    fn hessian_pairs(&self, el: &Element, x: &[f64], mult: &[f64], vals: &mut [f64]) {
+        let mut z: Vec<HyperDual64> = Vec::new();
+        let (mut sb, mut ws) = (Vec::new(), Vec::new());
+        let mut out = vec![HyperDual64::from_re(0.0); el.targets.len()];
+        for &(a, bb, nz) in &el.hess {
+            z.clear();
+            for (k, &v) in el.vars.iter().enumerate() {
+                let e1 = if k == a { 1.0 } else { 0.0 };
+                let e2 = if k == bb { 1.0 } else { 0.0 };
+                z.push(HyperDual64::new(x[v], e1, e2, 0.0));
+            }
+            self.eval(el, &z, &mut sb, &mut ws, &mut out);
+            vals[nz] += out
+                .iter()
+                .zip(mult)
+                .map(|(o, m)| m * o.eps1eps2)
+                .sum::<f64>();
+        }
+    }
 }
 
 impl Nlp for Transcription {
@@ -1011,11 +1264,17 @@ impl Nlp for Transcription {
     fn objective(&mut self, x: &[f64], _new_x: bool) -> EvalResult<f64> {
         let mut f = 0.0;
         let mut z = Vec::new();
+        let mut out = [0.0];
+        let ctx = Ctx {
+            tapes: &self.tapes,
+            models: &self.models,
+        };
         for el in &self.elements {
-            if el.target == Target::Objective {
+            if el.targets[0] == Target::Objective {
                 z.clear();
                 z.extend(el.vars.iter().map(|&v| x[v]));
-                f += eval_element(&self.tapes, el, &z, &mut self.slot_buf, &mut self.ws);
+                ctx.eval(el, &z, &mut self.slot_buf, &mut self.ws, &mut out);
+                f += out[0];
             }
         }
         if f.is_finite() {
@@ -1026,12 +1285,16 @@ impl Nlp for Transcription {
     }
     fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> EvalResult {
         grad.fill(0.0);
-        let (mut out, mut z, mut sb, mut ws) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut gr, mut vals) = (Vec::new(), Vec::new());
+        let ctx = Ctx {
+            tapes: &self.tapes,
+            models: &self.models,
+        };
         for el in &self.elements {
-            if el.target == Target::Objective {
-                element_gradient(&self.tapes, el, x, &mut out, &mut z, &mut sb, &mut ws);
-                for (k, &v) in el.jac.iter().enumerate() {
-                    grad[v] += out[k];
+            if el.targets[0] == Target::Objective {
+                ctx.gradients(el, x, &mut gr, &mut vals);
+                for (k, &v) in el.jac[0].iter().enumerate() {
+                    grad[v] += gr[k];
                 }
             }
         }
@@ -1052,12 +1315,20 @@ impl Nlp for Transcription {
         for &(_, k, c) in &self.linear {
             vals[k] += c;
         }
-        let (mut out, mut z, mut sb, mut ws) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut gr, mut v) = (Vec::new(), Vec::new());
+        let ctx = Ctx {
+            tapes: &self.tapes,
+            models: &self.models,
+        };
         for el in &self.elements {
-            if let Target::Row(_) = el.target {
-                element_gradient(&self.tapes, el, x, &mut out, &mut z, &mut sb, &mut ws);
-                for (k, &nz) in el.jac.iter().enumerate() {
-                    vals[nz] += out[k];
+            if el.targets[0] == Target::Objective {
+                continue;
+            }
+            ctx.gradients(el, x, &mut gr, &mut v);
+            let n = el.vars.len();
+            for (k, jac) in el.jac.iter().enumerate() {
+                for (j, &nz) in jac.iter().enumerate() {
+                    vals[nz] += gr[k * n + j];
                 }
             }
         }
@@ -1082,27 +1353,21 @@ impl Nlp for Transcription {
         vals: &mut [f64],
     ) -> EvalResult {
         vals.fill(0.0);
-        let mut z: Vec<HyperDual64> = Vec::new();
-        let mut sb: Vec<HyperDual64> = Vec::new();
-        let mut ws: Vec<HyperDual64> = Vec::new();
+        let ctx = Ctx {
+            tapes: &self.tapes,
+            models: &self.models,
+        };
+        let mut mult = Vec::new();
         for el in &self.elements {
-            let mult = match el.target {
-                Target::Row(r) => lambda[r],
+            mult.clear();
+            mult.extend(el.targets.iter().map(|t| match t {
+                Target::Row(r) => lambda[*r],
                 Target::Objective => obj_factor,
-            };
-            if mult == 0.0 || el.hess.is_empty() {
+            }));
+            if el.hess.is_empty() || mult.iter().all(|m| *m == 0.0) {
                 continue;
             }
-            for &(a, bb, nz) in &el.hess {
-                z.clear();
-                for (k, &v) in el.vars.iter().enumerate() {
-                    let e1 = if k == a { 1.0 } else { 0.0 };
-                    let e2 = if k == bb { 1.0 } else { 0.0 };
-                    z.push(HyperDual64::new(x[v], e1, e2, 0.0));
-                }
-                let r = eval_element(&self.tapes, el, &z, &mut sb, &mut ws);
-                vals[nz] += mult * r.eps1eps2;
-            }
+            ctx.hessian(el, x, &mult, vals);
         }
         Ok(())
     }

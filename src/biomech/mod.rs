@@ -1,0 +1,592 @@
+//! Musculoskeletal models as data: planar multibody trees, De Groote 2016 muscles on
+//! straight-line paths through origin, via and insertion points, and activation dynamics.
+//!
+//! A model file (`models/*.yaml`) lists coordinates, bodies, muscles and activation constants;
+//! [`load_model`] turns it into a [`Model`]. Model code is generic over
+//! `D: DualNum<Primitive = f64> + Copy`; parameters stay `f64`.
+//!
+//! Moment arms are the exact derivatives ∂l/∂q of the path length, computed from the point
+//! Jacobians of the tree (∂P/∂q_j = axis_j · perp(P − O_j) for every joint j between the
+//! ground and P's body), so they need no second dual layer.
+
+pub mod multibody;
+pub mod muscle;
+
+use crate::spec::{nearest, Locator, SpecError};
+use multibody::{Body, Joint, Kinematics, Multibody, V2};
+use muscle::{Activation, MuscleParams, MuscleState};
+use num_dual::DualNum;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A generalised coordinate and its speed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoordinateSpec {
+    /// Coordinate name (a state of the problem).
+    pub name: String,
+    /// Speed name (a state of the problem).
+    pub speed: String,
+    /// Lower bound (rad).
+    #[serde(default)]
+    pub lower: Option<f64>,
+    /// Upper bound (rad).
+    #[serde(default)]
+    pub upper: Option<f64>,
+    /// Lower speed bound (rad/s).
+    #[serde(default)]
+    pub speed_lower: Option<f64>,
+    /// Upper speed bound (rad/s).
+    #[serde(default)]
+    pub speed_upper: Option<f64>,
+}
+
+/// A revolute joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSpec {
+    /// The coordinate it rotates by.
+    pub coordinate: String,
+    /// +1: counter-clockwise (world x forward, y up), −1: clockwise. Default +1.
+    #[serde(default = "one")]
+    pub axis: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// A body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    /// Name.
+    pub name: String,
+    /// Parent body name, or `ground`.
+    pub parent: String,
+    /// Revolute joint; absent = welded to the parent.
+    #[serde(default)]
+    pub joint: Option<JointSpec>,
+    /// Joint location in the parent frame (m).
+    pub location: [f64; 2],
+    /// Mass (kg).
+    pub mass: f64,
+    /// Centre of mass in the body frame (m).
+    #[serde(default)]
+    pub com: [f64; 2],
+    /// Moment of inertia about the centre of mass (kg m²).
+    #[serde(default)]
+    pub inertia: f64,
+}
+
+/// A path point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathPointSpec {
+    /// Body name, or `ground`.
+    pub body: String,
+    /// Position in the body frame (m).
+    pub point: [f64; 2],
+}
+
+/// A muscle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MuscleSpec {
+    /// Name.
+    pub name: String,
+    /// F0 (N).
+    pub max_isometric_force: f64,
+    /// l0 (m).
+    pub optimal_fiber_length: f64,
+    /// Tendon slack length (m).
+    pub tendon_slack_length: f64,
+    /// Pennation angle at l0 (rad).
+    pub pennation_angle: f64,
+    /// Maximum contraction velocity (m/s).
+    pub max_contraction_velocity: f64,
+    /// Origin, via points, insertion.
+    pub path: Vec<PathPointSpec>,
+}
+
+/// Activation dynamics constants.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActivationSpec {
+    /// Activation time constant (s).
+    pub tau_a: f64,
+    /// Deactivation time constant (s).
+    pub tau_d: f64,
+    /// Smoothing constant.
+    #[serde(default = "default_b")]
+    pub b: f64,
+}
+
+fn default_b() -> f64 {
+    0.1
+}
+
+/// A model file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    /// Name.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Gravity in world coordinates (m/s²).
+    pub gravity: [f64; 2],
+    /// Coordinates.
+    pub coordinates: Vec<CoordinateSpec>,
+    /// Bodies, parents first.
+    pub bodies: Vec<BodySpec>,
+    /// Activation dynamics.
+    pub activation: ActivationSpec,
+    /// Muscles.
+    #[serde(default)]
+    pub muscles: Vec<MuscleSpec>,
+}
+
+/// A muscle after resolution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Muscle {
+    /// Name.
+    pub name: String,
+    /// Parameters.
+    pub params: MuscleParams,
+    /// Path points: (body, point in body frame); `None` = ground.
+    pub path: Vec<(Option<usize>, [f64; 2])>,
+}
+
+/// A resolved model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    /// Name.
+    pub name: String,
+    /// The skeleton.
+    pub multibody: Multibody,
+    /// Coordinates (in index order).
+    pub coordinates: Vec<CoordinateSpec>,
+    /// Muscles.
+    pub muscles: Vec<Muscle>,
+    /// Activation dynamics.
+    pub activation: Activation,
+}
+
+/// Geometry of one muscle at one instant.
+#[derive(Debug, Clone)]
+pub struct MusclePath<D> {
+    /// Musculotendon length (m).
+    pub length: D,
+    /// Lengthening velocity (m/s).
+    pub velocity: D,
+    /// ∂l/∂q_j (m/rad).
+    pub moment_arms: Vec<D>,
+}
+
+/// Settings a problem file may change on a model (sweeps, variants).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSettings {
+    /// Multiplies every mass and inertia. Default 1.
+    #[serde(default)]
+    pub mass_scale: Option<f64>,
+    /// Replaces the activation time constants.
+    #[serde(default)]
+    pub activation: Option<ActivationSpec>,
+}
+
+impl Model {
+    /// Number of degrees of freedom.
+    pub fn ndof(&self) -> usize {
+        self.multibody.ndof
+    }
+
+    /// Path length, lengthening velocity and moment arms of every muscle.
+    pub fn muscle_paths<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D>,
+    ) -> Vec<MusclePath<D>> {
+        (0..self.muscles.len())
+            .map(|i| self.muscle_path(k, i))
+            .collect()
+    }
+
+    /// Path length, lengthening velocity and moment arms of muscle `i`.
+    pub fn muscle_path<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D>,
+        i: usize,
+    ) -> MusclePath<D> {
+        let n = self.ndof();
+        let mut ja = vec![[D::zero(); 2]; n];
+        let mut jb = vec![[D::zero(); 2]; n];
+        std::iter::once(&self.muscles[i])
+            .map(|m| {
+                let mut length = D::zero();
+                let mut velocity = D::zero();
+                let mut arms = vec![D::zero(); n];
+                for w in m.path.windows(2) {
+                    let (pa, va) = self.multibody.point(k, w[0].0, w[0].1);
+                    let (pb, vb) = self.multibody.point(k, w[1].0, w[1].1);
+                    let d: V2<D> = [pb[0] - pa[0], pb[1] - pa[1]];
+                    let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                    let e = [d[0] / len, d[1] / len];
+                    length += len;
+                    velocity += e[0] * (vb[0] - va[0]) + e[1] * (vb[1] - va[1]);
+                    self.multibody.point_jacobian(k, w[0].0, pa, &mut ja);
+                    self.multibody.point_jacobian(k, w[1].0, pb, &mut jb);
+                    for j in 0..n {
+                        arms[j] += e[0] * (jb[j][0] - ja[j][0]) + e[1] * (jb[j][1] - ja[j][1]);
+                    }
+                }
+                MusclePath {
+                    length,
+                    velocity,
+                    moment_arms: arms,
+                }
+            })
+            .next()
+            .expect("one muscle")
+    }
+
+    /// The part of u̇ that does not come from the muscles: −M⁻¹ h(q, u).
+    pub fn bias_accelerations<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        out: &mut [D],
+    ) {
+        let mb = &self.multibody;
+        let k = mb.kinematics(q, u);
+        let h = mb.bias_from(&k);
+        let mut m = mb.mass_matrix_from(&k);
+        for (o, hi) in out.iter_mut().zip(&h) {
+            *o = -*hi;
+        }
+        multibody::solve_in_place(&mut m, out, mb.ndof);
+    }
+
+    /// The part of u̇ that muscle `i` causes at activation `a`: M⁻¹ Q_i. Summed over the muscles
+    /// and added to [`Model::bias_accelerations`], it gives u̇ (u̇ is affine in the muscle
+    /// forces), so that each piece touches only (q, u, a_i): the Hessian is partially separable.
+    pub fn muscle_accelerations<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: D,
+        i: usize,
+        out: &mut [D],
+    ) {
+        let mb = &self.multibody;
+        let k = mb.kinematics(q, u);
+        let p = self.muscle_path(&k, i);
+        let f = self.muscles[i].params.state(a, p.length, p.velocity).force;
+        for (o, r) in out.iter_mut().zip(&p.moment_arms) {
+            *o = -(f * *r);
+        }
+        let mut m = mb.mass_matrix_from(&k);
+        multibody::solve_in_place(&mut m, out, mb.ndof);
+    }
+
+    /// Muscle states and the generalised forces Q_j = −Σ_i F_i ∂l_i/∂q_j they produce.
+    pub fn muscle_forces<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: &[D],
+        gen_force: &mut [D],
+    ) -> Vec<MuscleState<D>> {
+        let k = self.multibody.kinematics(q, u);
+        let paths = self.muscle_paths(&k);
+        gen_force.iter_mut().for_each(|g| *g = D::zero());
+        self.muscles
+            .iter()
+            .zip(paths.iter())
+            .zip(a)
+            .map(|((m, p), &ai)| {
+                let s = m.params.state(ai, p.length, p.velocity);
+                for (g, r) in gen_force.iter_mut().zip(&p.moment_arms) {
+                    *g -= s.force * *r;
+                }
+                s
+            })
+            .collect()
+    }
+
+    /// u̇ for coordinates q, speeds u and activations a.
+    pub fn accelerations<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: &[D],
+        udot: &mut [D],
+    ) {
+        let mut gf = vec![D::zero(); self.ndof()];
+        self.muscle_forces(q, u, a, &mut gf);
+        self.multibody.forward_dynamics(q, u, &gf, udot);
+    }
+}
+
+fn err(file: &Path, loc: &Locator, path: &str, msg: impl Into<String>) -> SpecError {
+    let (line, column) = loc.find(path);
+    SpecError {
+        file: file.to_path_buf(),
+        line,
+        column,
+        path: path.to_string(),
+        message: msg.into(),
+    }
+}
+
+/// Loads a model file and applies `settings`.
+pub fn load_model(file: &Path, settings: &ModelSettings) -> Result<Model, SpecError> {
+    let io = |m: String| SpecError {
+        file: file.to_path_buf(),
+        line: 1,
+        column: 1,
+        path: String::new(),
+        message: m,
+    };
+    let src = std::fs::read_to_string(file)
+        .map_err(|e| io(format!("cannot read the model file: {e}")))?;
+    let loc = Locator::new(&src);
+    let spec: ModelSpec = serde_yaml::from_str(&src).map_err(|e| {
+        let (line, column) = e
+            .location()
+            .map(|l| (l.line(), l.column()))
+            .unwrap_or((1, 1));
+        let msg = e.to_string();
+        let msg = match msg.rfind(" at line ") {
+            Some(i) => msg[..i].to_string(),
+            None => msg,
+        };
+        SpecError {
+            file: file.to_path_buf(),
+            line,
+            column,
+            path: String::new(),
+            message: msg,
+        }
+    })?;
+    resolve_model(&spec, file, &loc, settings)
+}
+
+fn resolve_model(
+    spec: &ModelSpec,
+    file: &Path,
+    loc: &Locator,
+    settings: &ModelSettings,
+) -> Result<Model, SpecError> {
+    let e = |p: &str, m: String| err(file, loc, p, m);
+    let scale = settings.mass_scale.unwrap_or(1.0);
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(e("", format!("mass_scale must be positive, got {scale}")));
+    }
+    for (i, c) in spec.coordinates.iter().enumerate() {
+        if spec.coordinates[..i]
+            .iter()
+            .any(|d| d.name == c.name || d.speed == c.speed)
+        {
+            return Err(e(
+                &format!("coordinates[{i}]"),
+                format!("duplicate coordinate '{}'", c.name),
+            ));
+        }
+    }
+    let mut bodies: Vec<Body> = Vec::new();
+    let mut used = vec![false; spec.coordinates.len()];
+    for (i, b) in spec.bodies.iter().enumerate() {
+        let bp = format!("bodies[{i}]");
+        if b.name == "ground" || bodies.iter().any(|x| x.name == b.name) {
+            return Err(e(
+                &format!("{bp}.name"),
+                format!("duplicate body name '{}'", b.name),
+            ));
+        }
+        let parent = if b.parent == "ground" {
+            None
+        } else {
+            match bodies.iter().position(|x| x.name == b.parent) {
+                Some(p) => Some(p),
+                None => {
+                    let names = bodies.iter().map(|x| x.name.as_str()).chain(["ground"]);
+                    let hint = nearest(&b.parent, names)
+                        .map(|n| format!("; did you mean `{n}`?"))
+                        .unwrap_or_default();
+                    return Err(e(
+                        &format!("{bp}.parent"),
+                        format!(
+                            "unknown parent '{}' (parents must come first){hint}",
+                            b.parent
+                        ),
+                    ));
+                }
+            }
+        };
+        if !(b.mass.is_finite() && b.mass >= 0.0) {
+            return Err(e(
+                &format!("{bp}.mass"),
+                format!("mass must be finite and not negative, got {}", b.mass),
+            ));
+        }
+        if !(b.inertia.is_finite() && b.inertia >= 0.0) {
+            return Err(e(
+                &format!("{bp}.inertia"),
+                format!("inertia must be finite and not negative, got {}", b.inertia),
+            ));
+        }
+        if !b.location.iter().chain(&b.com).all(|v| v.is_finite()) {
+            return Err(e(&bp, "location and com must be finite".into()));
+        }
+        let joint = match &b.joint {
+            None => Joint::Weld,
+            Some(j) => {
+                let Some(c) = spec.coordinates.iter().position(|c| c.name == j.coordinate) else {
+                    let hint = nearest(
+                        &j.coordinate,
+                        spec.coordinates.iter().map(|c| c.name.as_str()),
+                    )
+                    .map(|n| format!("; did you mean `{n}`?"))
+                    .unwrap_or_default();
+                    return Err(e(
+                        &format!("{bp}.joint.coordinate"),
+                        format!("unknown coordinate '{}'{hint}", j.coordinate),
+                    ));
+                };
+                if used[c] {
+                    return Err(e(
+                        &format!("{bp}.joint.coordinate"),
+                        format!("coordinate '{}' drives two joints", j.coordinate),
+                    ));
+                }
+                used[c] = true;
+                if j.axis != 1.0 && j.axis != -1.0 {
+                    return Err(e(
+                        &format!("{bp}.joint.axis"),
+                        format!("axis must be 1 or -1, got {}", j.axis),
+                    ));
+                }
+                Joint::Revolute {
+                    coordinate: c,
+                    axis: j.axis,
+                }
+            }
+        };
+        bodies.push(Body {
+            name: b.name.clone(),
+            parent,
+            joint,
+            location: b.location,
+            mass: b.mass * scale,
+            com: b.com,
+            inertia: b.inertia * scale,
+        });
+    }
+    if let Some(c) = used.iter().position(|u| !u) {
+        return Err(e(
+            &format!("coordinates[{c}]"),
+            format!("coordinate '{}' drives no joint", spec.coordinates[c].name),
+        ));
+    }
+    let mut muscles = Vec::new();
+    for (i, m) in spec.muscles.iter().enumerate() {
+        let mp = format!("muscles[{i}]");
+        if spec.muscles[..i].iter().any(|x| x.name == m.name) {
+            return Err(e(
+                &format!("{mp}.name"),
+                format!("duplicate muscle '{}'", m.name),
+            ));
+        }
+        for (field, v) in [
+            ("max_isometric_force", m.max_isometric_force),
+            ("optimal_fiber_length", m.optimal_fiber_length),
+            ("tendon_slack_length", m.tendon_slack_length),
+            ("max_contraction_velocity", m.max_contraction_velocity),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(e(
+                    &format!("{mp}.{field}"),
+                    format!("{field} must be positive, got {v}"),
+                ));
+            }
+        }
+        if !(0.0..1.5).contains(&m.pennation_angle) {
+            return Err(e(
+                &format!("{mp}.pennation_angle"),
+                format!(
+                    "pennation_angle must be in [0, 1.5) rad, got {}",
+                    m.pennation_angle
+                ),
+            ));
+        }
+        if m.path.len() < 2 {
+            return Err(e(
+                &format!("{mp}.path"),
+                "a muscle path needs at least an origin and an insertion".into(),
+            ));
+        }
+        let mut path = Vec::new();
+        for (k, p) in m.path.iter().enumerate() {
+            let body = if p.body == "ground" {
+                None
+            } else {
+                match bodies.iter().position(|b| b.name == p.body) {
+                    Some(b) => Some(b),
+                    None => {
+                        let names = bodies.iter().map(|x| x.name.as_str()).chain(["ground"]);
+                        let hint = nearest(&p.body, names)
+                            .map(|n| format!("; did you mean `{n}`?"))
+                            .unwrap_or_default();
+                        return Err(e(
+                            &format!("{mp}.path[{k}].body"),
+                            format!("unknown body '{}'{hint}", p.body),
+                        ));
+                    }
+                }
+            };
+            path.push((body, p.point));
+        }
+        muscles.push(Muscle {
+            name: m.name.clone(),
+            params: MuscleParams {
+                max_isometric_force: m.max_isometric_force,
+                optimal_fiber_length: m.optimal_fiber_length,
+                tendon_slack_length: m.tendon_slack_length,
+                pennation_angle: m.pennation_angle,
+                max_contraction_velocity: m.max_contraction_velocity,
+            },
+            path,
+        });
+    }
+    let act = settings.activation.unwrap_or(spec.activation);
+    for (f, v) in [("tau_a", act.tau_a), ("tau_d", act.tau_d), ("b", act.b)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(e(
+                &format!("activation.{f}"),
+                format!("{f} must be positive, got {v}"),
+            ));
+        }
+    }
+    Ok(Model {
+        name: spec.name.clone(),
+        multibody: Multibody {
+            bodies,
+            ndof: spec.coordinates.len(),
+            gravity: spec.gravity,
+        },
+        coordinates: spec.coordinates.clone(),
+        muscles,
+        activation: Activation {
+            tau_a: act.tau_a,
+            tau_d: act.tau_d,
+            b: act.b,
+        },
+    })
+}
+
+/// Path of a model file named in a problem file (relative to the problem's directory).
+pub fn model_path(dir: &Path, file: &Path) -> PathBuf {
+    dir.join(file)
+}

@@ -1,0 +1,166 @@
+//! De Groote et al. (2016) Hill-type muscle with a rigid tendon, and their activation dynamics.
+//!
+//! Constants are opensim-core's `DeGrooteFregly2016Muscle` values, adjusted so that
+//! fL(1) = 1, fV(−1) = 0, fV(0) = 1 and fPE(0.2) = 0 (models/squat.md §6).
+
+use num_dual::DualNum;
+
+const FL_B: [[f64; 4]; 3] = [
+    [
+        0.8150671134243542,
+        1.055033428970575,
+        0.162384573599574,
+        0.063303448465465,
+    ],
+    [
+        0.433004984392647,
+        0.716775413397760,
+        -0.029947116970696,
+        0.200356847296188,
+    ],
+    [0.1, 1.0, 0.353553390593274, 0.0],
+];
+const FV_D: [f64; 4] = [-0.3211346127989808, -8.149, -0.374, 0.8825327733249912];
+const K_PE: f64 = 4.0;
+const E0_PE: f64 = 0.6;
+
+/// Active force–length curve of the normalised fibre length.
+pub fn active_force_length<D: DualNum<Primitive = f64> + Copy>(l: D) -> D {
+    let mut f = D::zero();
+    for b in FL_B {
+        let w = l * b[3] + b[2];
+        let d = l - b[1];
+        f += (d * d / (w * w) * -0.5).exp() * b[0];
+    }
+    f
+}
+
+/// Force–velocity curve of the normalised fibre velocity (positive = lengthening).
+pub fn force_velocity<D: DualNum<Primitive = f64> + Copy>(v: D) -> D {
+    let [d1, d2, d3, d4] = FV_D;
+    let z = v * d2 + d3;
+    (z + (z * z + 1.0).sqrt()).ln() * d1 + d4
+}
+
+/// Passive force–length curve (zero at l = 0.2).
+pub fn passive_force_length<D: DualNum<Primitive = f64> + Copy>(l: D) -> D {
+    let off = (K_PE * (0.2 - 1.0) / E0_PE).exp();
+    let den = K_PE.exp() - off;
+    (((l - 1.0) * (K_PE / E0_PE)).exp() - off) / den
+}
+
+/// Parameters of one muscle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MuscleParams {
+    /// Maximum isometric force F0 (N).
+    pub max_isometric_force: f64,
+    /// Optimal fibre length l0 (m).
+    pub optimal_fiber_length: f64,
+    /// Tendon slack length (m).
+    pub tendon_slack_length: f64,
+    /// Pennation angle at optimal fibre length (rad).
+    pub pennation_angle: f64,
+    /// Maximum contraction velocity (m/s).
+    pub max_contraction_velocity: f64,
+}
+
+/// The muscle's state at one instant.
+#[derive(Debug, Clone, Copy)]
+pub struct MuscleState<D> {
+    /// Tendon (= musculotendon-line) force, N.
+    pub force: D,
+    /// Normalised fibre length.
+    pub fiber_length: D,
+    /// Normalised fibre velocity (positive = lengthening).
+    pub fiber_velocity: D,
+    /// Active fibre force (normalised, before pennation).
+    pub active: D,
+    /// Passive fibre force (normalised).
+    pub passive: D,
+}
+
+impl MuscleParams {
+    /// Rigid-tendon equilibrium: force along the line for activation `a`, musculotendon
+    /// length `l_mt` and lengthening velocity `v_mt` (constant fibre width).
+    pub fn state<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        a: D,
+        l_mt: D,
+        v_mt: D,
+    ) -> MuscleState<D> {
+        let l0 = self.optimal_fiber_length;
+        let w = l0 * self.pennation_angle.sin();
+        let x = l_mt - self.tendon_slack_length;
+        let lm = (x * x + w * w).sqrt();
+        let cos_a = x / lm;
+        let lmt = lm / l0;
+        let vmt = v_mt * cos_a / self.max_contraction_velocity;
+        let active = a * active_force_length(lmt) * force_velocity(vmt);
+        let passive = passive_force_length(lmt);
+        MuscleState {
+            force: (active + passive) * cos_a * self.max_isometric_force,
+            fiber_length: lmt,
+            fiber_velocity: vmt,
+            active,
+            passive,
+        }
+    }
+}
+
+/// De Groote 2016 activation dynamics parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Activation {
+    /// Activation time constant (s).
+    pub tau_a: f64,
+    /// Deactivation time constant (s).
+    pub tau_d: f64,
+    /// Smoothing of the switch between the two.
+    pub b: f64,
+}
+
+impl Default for Activation {
+    fn default() -> Self {
+        Activation {
+            tau_a: 0.015,
+            tau_d: 0.060,
+            b: 0.1,
+        }
+    }
+}
+
+impl Activation {
+    /// da/dt for excitation `e` and activation `a`.
+    pub fn derivative<D: DualNum<Primitive = f64> + Copy>(&self, e: D, a: D) -> D {
+        let f = ((e - a) * self.b).tanh() * 0.5;
+        let g = a * 1.5 + 0.5;
+        ((f + 0.5) / (g * self.tau_a) + g * (-f + 0.5) / self.tau_d) * (e - a)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn curve_anchor_points() {
+        assert!((active_force_length(1.0f64) - 1.0).abs() < 1e-6);
+        assert!((force_velocity(0.0f64) - 1.0).abs() < 1e-12);
+        assert!(force_velocity(-1.0f64).abs() < 1e-9);
+        assert!((force_velocity(1.0f64) - 1.794).abs() < 1e-3);
+        assert!(passive_force_length(0.2f64).abs() < 1e-15);
+        assert!((passive_force_length(1.6f64) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn activation_is_at_rest_when_e_equals_a() {
+        let act = Activation::default();
+        for a in [0.0, 0.3, 1.0] {
+            assert_eq!(act.derivative(a, a), 0.0);
+        }
+        // rising faster than falling
+        assert!(act.derivative(1.0, 0.0) > -act.derivative(0.0, 1.0));
+        let f = 0.5 * 0.1f64.tanh();
+        let expected = (f + 0.5) / (0.5 * 0.015) + 0.5 * (0.5 - f) / 0.06;
+        assert!((act.derivative(1.0, 0.0) - expected).abs() < 1e-9);
+    }
+}
