@@ -27,6 +27,7 @@ pub mod driver;
 #[allow(missing_docs)]
 pub mod expr;
 pub mod nlp;
+pub mod plot;
 pub mod problem;
 pub mod solution;
 pub mod spec;

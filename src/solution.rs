@@ -52,6 +52,45 @@ pub struct PhaseSolution {
     pub points: Vec<usize>,
     /// Integral values (name, value).
     pub integrals: Vec<(String, f64)>,
+    /// Model outputs at every point (name with unit, values): muscle forces `F_<m>` (N),
+    /// normalised fibre lengths `lM_<m>` and velocities `vM_<m>`, and the muscles' generalised
+    /// forces `tau_<q>` (N m, positive in the direction of +q).
+    pub outputs: Vec<(String, Vec<f64>)>,
+}
+
+fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String, Vec<f64>)> {
+    let nd = m.ndof();
+    let nm = m.muscles.len();
+    let np = states.first().map(|s| s.len()).unwrap_or(0);
+    let mut out: Vec<(String, Vec<f64>)> = Vec::new();
+    for mu in &m.muscles {
+        out.push((format!("F_{}", mu.name), vec![0.0; np]));
+    }
+    for mu in &m.muscles {
+        out.push((format!("lM_{}", mu.name), vec![0.0; np]));
+    }
+    for mu in &m.muscles {
+        out.push((format!("vM_{}", mu.name), vec![0.0; np]));
+    }
+    for c in &m.coordinates {
+        out.push((format!("tau_{}", c.name), vec![0.0; np]));
+    }
+    let mut gf = vec![0.0; nd];
+    for p in 0..np {
+        let q: Vec<f64> = (0..nd).map(|j| states[j][p]).collect();
+        let u: Vec<f64> = (0..nd).map(|j| states[nd + j][p]).collect();
+        let a: Vec<f64> = (0..nm).map(|i| states[2 * nd + i][p]).collect();
+        let ms = m.muscle_forces(&q, &u, &a, &mut gf);
+        for (i, s) in ms.iter().enumerate() {
+            out[i].1[p] = s.force;
+            out[nm + i].1[p] = s.fiber_length;
+            out[2 * nm + i].1[p] = s.fiber_velocity;
+        }
+        for j in 0..nd {
+            out[3 * nm + j].1[p] = gf[j];
+        }
+    }
+    out
 }
 
 /// NLP sizes.
@@ -222,6 +261,7 @@ impl Solution {
                     }
                 }
             }
+            let states_for_outputs = states.clone();
             phases.push(PhaseSolution {
                 name: ph.name.clone(),
                 state_names: ph.states.iter().map(|s| s.name.clone()).collect(),
@@ -234,6 +274,11 @@ impl Solution {
                 costates,
                 intervals: lay.elements.len(),
                 points: lay.mesh.points.clone(),
+                outputs: ph
+                    .model
+                    .as_ref()
+                    .map(|m| model_outputs(m, &states_for_outputs))
+                    .unwrap_or_default(),
                 integrals: ph
                     .integrals
                     .iter()
@@ -337,6 +382,14 @@ impl Solution {
                 }
             }
         }
+        let mut outs: Vec<String> = Vec::new();
+        for p in &self.phases {
+            for (n, _) in &p.outputs {
+                if !outs.contains(n) {
+                    outs.push(n.clone());
+                }
+            }
+        }
         let mut lam: Vec<String> = Vec::new();
         for p in &self.phases {
             for n in &p.state_names {
@@ -360,6 +413,15 @@ impl Solution {
                     };
                     r.push(v);
                 }
+                for o in &outs {
+                    let v = p
+                        .outputs
+                        .iter()
+                        .find(|(n, _)| n == o)
+                        .map(|(_, v)| v[k])
+                        .unwrap_or(f64::NAN);
+                    r.push(v);
+                }
                 for l in &lam {
                     let v = p
                         .state_names
@@ -374,6 +436,7 @@ impl Solution {
         }
         let mut names = vec!["phase".to_string(), "time".to_string()];
         names.extend(cols);
+        names.extend(outs);
         names.extend(lam);
         (names, rows)
     }
@@ -433,6 +496,8 @@ impl Solution {
 fn fmt_num(v: f64) -> String {
     if v.is_nan() {
         "NaN".into()
+    } else if v == 0.0 {
+        "0".into()
     } else {
         format!("{v:.12e}")
     }

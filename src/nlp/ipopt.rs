@@ -309,6 +309,40 @@ unsafe extern "C" fn cb_eval_h(
     })
 }
 
+unsafe extern "C" fn cb_scaling(
+    obj_scaling: *mut sys::CNLP_Number,
+    use_x_scaling: *mut sys::CNLP_Bool,
+    n: sys::CNLP_Index,
+    x_scaling: *mut sys::CNLP_Number,
+    use_g_scaling: *mut sys::CNLP_Bool,
+    m: sys::CNLP_Index,
+    g_scaling: *mut sys::CNLP_Number,
+    ud: sys::CNLP_UserDataPtr,
+) -> sys::CNLP_Bool {
+    guarded(ud, "scaling", |d| {
+        let xs = slice_mut(x_scaling, n as usize);
+        let gs = slice_mut(g_scaling, m as usize);
+        xs.fill(1.0);
+        gs.fill(1.0);
+        *obj_scaling = 1.0;
+        let have = d.nlp.scaling(&mut *obj_scaling, xs, gs);
+        let ok = have
+            && obj_scaling
+                .as_ref()
+                .is_some_and(|v| v.is_finite() && *v > 0.0)
+            && xs
+                .iter()
+                .chain(gs.iter())
+                .all(|v| v.is_finite() && *v > 0.0);
+        *use_x_scaling = c_int::from(ok);
+        *use_g_scaling = c_int::from(ok);
+        if !ok {
+            *obj_scaling = 1.0;
+        }
+        true
+    })
+}
+
 #[allow(clippy::too_many_arguments)]
 unsafe extern "C" fn cb_intermediate(
     alg_mod: sys::CNLP_AlgorithmMode,
@@ -469,7 +503,7 @@ impl<'a> Ipopt<'a> {
                 Some(cb_eval_grad_f),
                 Some(cb_eval_jac_g),
                 Some(cb_eval_h),
-                None,
+                Some(cb_scaling),
             )
         };
         if status != sys::CNLP_CreateProblemStatus_CNLP_SUCCESS || raw.is_null() {
@@ -477,6 +511,15 @@ impl<'a> Ipopt<'a> {
         }
         let handle = ProblemHandle(raw);
         let mut opts = self.options.to_ipopt();
+        if self.options.scaling == super::ScalingMethod::User {
+            let mut o = 1.0;
+            let mut xs = vec![1.0; n];
+            let mut gs = vec![1.0; m];
+            if !nlp.scaling(&mut o, &mut xs, &mut gs) {
+                opts.retain(|(k, _)| *k != "nlp_scaling_method");
+                opts.push(("nlp_scaling_method", OptValue::Str("gradient-based".into())));
+            }
+        }
         if !exact_hessian {
             opts.retain(|(k, _)| *k != "hessian_approximation");
             opts.push((

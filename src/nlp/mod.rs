@@ -62,6 +62,11 @@ pub trait Nlp {
     fn jacobian_structure(&self, rows: &mut [usize], cols: &mut [usize]);
     /// Jacobian values, in the order of [`Nlp::jacobian_structure`].
     fn jacobian_values(&mut self, x: &[f64], new_x: bool, vals: &mut [f64]) -> EvalResult;
+    /// Scaling factors for Ipopt's `user-scaling` mode: Ipopt works with `obj·f`, `x_i·x_scale_i`
+    /// and `g_j·g_scale_j` and reports results unscaled. Return `false` (the default) for none.
+    fn scaling(&self, _obj: &mut f64, _x_scale: &mut [f64], _g_scale: &mut [f64]) -> bool {
+        false
+    }
     /// Whether the Hessian methods below are implemented. Without them only the
     /// limited-memory mode is available.
     fn has_hessian(&self) -> bool {

@@ -23,6 +23,8 @@ pub enum ScalingMethod {
     GradientBased,
     /// No scaling by Ipopt.
     None,
+    /// The NLP's own factors ([`super::Nlp::scaling`]); gradient-based if it has none.
+    User,
 }
 
 /// Linear solvers. Only MUMPS works with Debian's Ipopt: the HSL solvers are absent, and asking
@@ -178,6 +180,7 @@ impl IpoptOptions {
                 Str(match self.scaling {
                     ScalingMethod::GradientBased => "gradient-based".into(),
                     ScalingMethod::None => "none".into(),
+                    ScalingMethod::User => "user-scaling".into(),
                 }),
             ),
         ];

@@ -1017,7 +1017,11 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             max_wall_time: spec.solver.max_wall_time,
             print_level: spec.solver.print_level,
             hessian: spec.solver.hessian,
-            scaling: spec.solver.ipopt_scaling,
+            scaling: match spec.scaling {
+                ScalingSpec::Gradient => crate::nlp::ScalingMethod::GradientBased,
+                ScalingSpec::Bounds => crate::nlp::ScalingMethod::User,
+                ScalingSpec::None => crate::nlp::ScalingMethod::None,
+            },
             linear_solver: spec.solver.linear_solver.parse().map_err(
                 |e: crate::nlp::NlpError| file.error_at("solver.linear_solver", e.to_string()),
             )?,

@@ -8,7 +8,7 @@ mod locate;
 
 pub use locate::Locator;
 
-use crate::nlp::{HessianMode, ScalingMethod};
+use crate::nlp::HessianMode;
 use indexmap::IndexMap;
 use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
@@ -475,8 +475,6 @@ pub struct SolverSpec {
     pub print_level: i32,
     /// `exact` (default) or `limited_memory`.
     pub hessian: HessianMode,
-    /// Ipopt's own scaling: `gradient_based` (default) or `none`.
-    pub ipopt_scaling: ScalingMethod,
     /// `mumps` (only choice).
     pub linear_solver: String,
 }
@@ -491,7 +489,6 @@ impl Default for SolverSpec {
             max_wall_time: None,
             print_level: 0,
             hessian: HessianMode::Exact,
-            ipopt_scaling: ScalingMethod::GradientBased,
             linear_solver: "mumps".into(),
         }
     }
@@ -583,11 +580,15 @@ impl Default for MeshSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ScalingSpec {
-    /// From finite bounds (z = V z̃ + r, z̃ in [−½, ½]), else from the guess; defects scaled like
-    /// their states (default).
+    /// Ipopt's gradient-based scaling of the objective and constraints from their gradients at
+    /// the starting point (default: on the 13 benchmarks it beat bounds scaling, which sent the
+    /// brachistochrone to a worse local optimum and broke hyper_sensitive).
     #[default]
+    Gradient,
+    /// Variables scaled by 1/(upper − lower) where both bounds are finite, defects like their
+    /// states (GPOPS-II/pycollo "bounds"), through Ipopt's user scaling.
     Bounds,
-    /// No scaling by ocp.
+    /// No scaling.
     None,
 }
 

@@ -299,6 +299,8 @@ pub struct Transcription {
     g_upper: Vec<f64>,
     /// The starting point.
     pub x0: Vec<f64>,
+    /// Ipopt user-scaling factors (variables, constraints), or none.
+    pub scales: Option<(Vec<f64>, Vec<f64>)>,
     /// Multipliers for a warm start (λ, z_L, z_U).
     pub warm: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
     /// Row names, for diagnostics.
@@ -347,8 +349,20 @@ struct Builder {
     g_upper: Vec<f64>,
     row_const: Vec<f64>,
     row_names: Vec<String>,
+    g_scale: Vec<f64>,
     linear: Vec<(usize, usize, f64)>,
     raw_elements: Vec<RawElement>,
+}
+
+/// Scale factor of a variable from its bounds: 1/(upper − lower) when both are finite and
+/// apart, else 1 (pycollo's and GPOPS-II's "bounds" scaling, without the shift).
+fn bounds_scale(lo: f64, hi: f64) -> f64 {
+    let v = hi - lo;
+    if lo.is_finite() && hi.is_finite() && v > 1e-12 && v < 1e12 {
+        1.0 / v
+    } else {
+        1.0
+    }
 }
 
 struct RawElement {
@@ -374,6 +388,7 @@ impl Builder {
         self.g_upper.push(hi);
         self.row_const.push(0.0);
         self.row_names.push(name);
+        self.g_scale.push(1.0);
         self.g_lower.len() - 1
     }
 }
@@ -391,6 +406,7 @@ impl Transcription {
             g_upper: vec![],
             row_const: vec![],
             row_names: vec![],
+            g_scale: vec![],
             linear: vec![],
             raw_elements: vec![],
         };
@@ -602,6 +618,10 @@ impl Transcription {
                             0.0,
                             format!("{}: defect {} at point {p}", ph.name, st.name),
                         );
+                        // a defect has the units of its state: scale it like the state
+                        let sv = lay.state_var(p, s);
+                        b.g_scale[r] = bounds_scale(st.bounds.lo(), st.bounds.hi())
+                            .min(bounds_scale(b.x_lower[sv], b.x_upper[sv]).max(1e-300));
                         for j in 0..=el.n {
                             let d = el.d(i, j);
                             if d != 0.0 {
@@ -941,6 +961,15 @@ impl Transcription {
                 hess,
             });
         }
+        let scales = (problem.scaling == crate::spec::ScalingSpec::Bounds).then(|| {
+            let xs = b
+                .x_lower
+                .iter()
+                .zip(&b.x_upper)
+                .map(|(&l, &h)| bounds_scale(l, h))
+                .collect();
+            (xs, b.g_scale.clone())
+        });
         let mut tr = Transcription {
             phases: layouts,
             param_offset,
@@ -958,6 +987,7 @@ impl Transcription {
             x_upper: b.x_upper,
             g_lower: b.g_lower,
             g_upper: b.g_upper,
+            scales,
             x0: b.x0,
             warm: None,
             row_names: b.row_names,
@@ -1333,6 +1363,17 @@ impl Nlp for Transcription {
             }
         }
         Ok(())
+    }
+    fn scaling(&self, obj: &mut f64, x_scale: &mut [f64], g_scale: &mut [f64]) -> bool {
+        match &self.scales {
+            Some((xs, gs)) => {
+                *obj = 1.0;
+                x_scale.copy_from_slice(xs);
+                g_scale.copy_from_slice(gs);
+                true
+            }
+            None => false,
+        }
     }
     fn has_hessian(&self) -> bool {
         true
