@@ -38,8 +38,12 @@ objective:
   costs:
     - {name: effort, type: effort}
 mesh:
+  # the mesh of the reference solve (squat.md §9: 20 intervals × 3 Radau IIA points per phase),
+  # so that the objective compares with CasADi's on the same NLP; remove `refine: false` to
+  # refine to a relative state error of 1e-6 (about 55 intervals, J = 0.10863)
   intervals: 20
   points: 3
   scheme: flipped_lgr
+  refine: false
 solver:
   tolerance: 1.0e-8

@@ -3,8 +3,10 @@
 
 use crate::nlp::{Ipopt, IterInfo, NlpError};
 use crate::problem::{resolve, Problem};
-use crate::solution::Solution;
+use crate::solution::{MeshIteration, Solution};
 use crate::spec::{self, SchemeSpec, SpecError, SpecFile};
+use crate::transcription::initial_meshes;
+use crate::transcription::refine::{interpolate, interval_errors, refine_mesh};
 use crate::transcription::{Transcription, TranscriptionError};
 use std::path::Path;
 use std::time::Instant;
@@ -49,6 +51,10 @@ pub struct Overrides {
     pub max_iterations: Option<usize>,
     /// Ipopt print level.
     pub print_level: Option<i32>,
+    /// Mesh tolerance (turns refinement on).
+    pub mesh_tolerance: Option<f64>,
+    /// Turn refinement off.
+    pub no_refine: bool,
 }
 
 /// Loads and resolves a problem file, applying overrides.
@@ -81,26 +87,126 @@ pub fn load(path: &Path, o: &Overrides) -> Result<(SpecFile, Problem), Error> {
         if let Some(p) = o.print_level {
             s.solver.print_level = p;
         }
+        if let Some(t) = o.mesh_tolerance {
+            s.mesh.tolerance = t;
+            s.mesh.refine = true;
+        }
+        if o.no_refine {
+            s.mesh.refine = false;
+        }
     }
     let problem = resolve(&file)?;
     Ok((file, problem))
 }
 
-/// Transcribes and solves. `observer` sees every iteration and may stop the solve.
+/// What an observer of a solve sees: the mesh iteration (0 = the initial mesh) and Ipopt's
+/// iteration.
+pub type SolveObserver<'a> = &'a mut dyn FnMut(usize, &IterInfo) -> bool;
+
+/// Transcribes and solves, refining the mesh if the problem asks for it. `observer` sees every
+/// Ipopt iteration of every mesh and may stop the solve.
 pub fn solve(
     problem: &Problem,
-    observer: Option<&mut dyn FnMut(&IterInfo) -> bool>,
+    mut observer: Option<SolveObserver<'_>>,
 ) -> Result<(Transcription, Solution), Error> {
     let t = Instant::now();
-    let mut tr = Transcription::new(problem)?;
-    let setup = t.elapsed().as_secs_f64();
-    let mut ip = Ipopt::new(problem.solver.clone());
-    if let Some(o) = observer {
-        ip.add_observer(o);
+    let mut meshes = initial_meshes(problem)?;
+    let mut tr = Transcription::with_meshes(problem, &meshes)?;
+    let mut setup = t.elapsed().as_secs_f64();
+    let mut history: Vec<MeshIteration> = Vec::new();
+    let mut total_timing = crate::nlp::Timing::default();
+    let mut total_iters = 0;
+    let mut iteration = 0;
+    loop {
+        let t_it = Instant::now();
+        let mut opts = problem.solver.clone();
+        if iteration > 0 && opts.mu_init.is_none() {
+            // The interpolated previous solution is close to the new optimum: a small initial
+            // barrier parameter saves Ipopt's first iterations (squat: 164 instead of 281
+            // iterations over its meshes; moon_landing 48 instead of 73).
+            opts.mu_init = Some(1e-5);
+        }
+        let mut ip = Ipopt::new(opts);
+        if let Some(o) = observer.as_mut() {
+            let it = iteration;
+            ip.add_observer(move |info| o(it, info));
+        }
+        let mut res = ip.solve(&mut tr)?;
+        drop(ip);
+        if iteration > 0 && !res.status.is_success() && problem.solver.mu_init.is_none() {
+            // the small barrier start did not work here: retry from Ipopt's default
+            let mut ip = Ipopt::new(problem.solver.clone());
+            if let Some(o) = observer.as_mut() {
+                let it = iteration;
+                ip.add_observer(move |info| o(it, info));
+            }
+            let first = res.iterations;
+            res = ip.solve(&mut tr)?;
+            res.iterations += first;
+        }
+        total_timing.callbacks += res.timing.callbacks;
+        total_timing.ipopt += res.timing.ipopt;
+        total_timing.total += res.timing.total;
+        total_iters += res.iterations;
+        let errors = match (&problem.refine, res.status.is_success()) {
+            (Some(_), true) => interval_errors(problem, &tr, &res.x),
+            _ => vec![],
+        };
+        let max_error = errors.iter().flatten().cloned().fold(0.0, f64::max);
+        history.push(MeshIteration {
+            iteration,
+            intervals: tr.phases.iter().map(|l| l.mesh.intervals()).collect(),
+            points: tr.phases.iter().map(|l| l.mesh.total_points()).collect(),
+            max_error: (!errors.is_empty()).then_some(max_error),
+            ipopt_iterations: res.iterations,
+            status: res.status,
+            objective: res.objective,
+            time_s: t_it.elapsed().as_secs_f64(),
+        });
+        let done =
+            |tr: &mut Transcription, res: &crate::nlp::SolveResult, h: Vec<MeshIteration>| {
+                let mut timing = total_timing;
+                timing.total = total_timing.total;
+                let mut res = res.clone();
+                res.timing = timing;
+                res.iterations = total_iters;
+                let mut sol = Solution::new(problem, tr, &res, setup);
+                sol.mesh_history = h;
+                sol
+            };
+        let Some(settings) = &problem.refine else {
+            let sol = done(&mut tr, &res, history);
+            return Ok((tr, sol));
+        };
+        if !res.status.is_success()
+            || max_error <= settings.tolerance
+            || iteration >= settings.max_iterations
+        {
+            let sol = done(&mut tr, &res, history);
+            return Ok((tr, sol));
+        }
+        let new: Vec<Option<crate::transcription::scheme::Mesh>> = meshes
+            .iter()
+            .zip(&errors)
+            .map(|(m, e)| refine_mesh(m, e, settings))
+            .collect();
+        if new.iter().all(|m| m.is_none()) {
+            // every phase is within tolerance, or a phase hit max_intervals
+            let sol = done(&mut tr, &res, history);
+            return Ok((tr, sol));
+        }
+        let t_setup = Instant::now();
+        meshes = meshes
+            .into_iter()
+            .zip(new)
+            .map(|(old, n)| n.unwrap_or(old))
+            .collect();
+        let mut next = Transcription::with_meshes(problem, &meshes)?;
+        next.x0 = interpolate(&tr, &res.x, &next);
+        tr = next;
+        setup += t_setup.elapsed().as_secs_f64();
+        iteration += 1;
     }
-    let res = ip.solve(&mut tr)?;
-    let sol = Solution::new(problem, &mut tr, &res, setup);
-    Ok((tr, sol))
 }
 
 /// Loads, resolves, transcribes and solves a problem file.

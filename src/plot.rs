@@ -665,7 +665,7 @@ fn format_tick(v: f64, step: f64, e: i32, max_abs: f64) -> String {
     if v.abs() < step * 1e-6 {
         return "0".to_string();
     }
-    if max_abs >= 1e6 || max_abs < 1e-3 {
+    if !(1e-3..1e6).contains(&max_abs) {
         let digits = (max_abs.log10().floor() as i32 - e).clamp(0, 8) as usize;
         let s = format!("{v:.digits$e}");
         // Drop trailing zeros of the mantissa: 1.50e6 -> 1.5e6.
@@ -898,8 +898,11 @@ mod tests {
             t[0] <= a + tol && t[t.len() - 1] >= b - tol,
             "{a}..{b}: {t:?}"
         );
+        // With steps of 1, 2 and 5 × 10^k neighbouring counts differ by up to 2.5×, so the
+        // tolerance grows with the target.
+        let slack = 3.max(target * 2 / 5);
         assert!(
-            t.len() + 3 >= target && t.len() <= target + 3,
+            t.len() + slack >= target && t.len() <= target + slack,
             "{} ticks for target {target}: {t:?}",
             t.len()
         );
@@ -1286,7 +1289,16 @@ mod tests {
         let mut d = example_plot();
         d.title = "Fixed range".into();
         d.y_range = Some((-10.0, 40.0));
-        let panel = panel_svg(&[example_plot(), b, c, d], 2);
+        let t: Vec<f64> = (0..=40).map(|i| i as f64 * 250.0).collect();
+        let e = Plot {
+            series: vec![Series::new(
+                "tiny wiggle",
+                t.clone(),
+                t.iter().map(|t| 1.0 + 1e-9 * (t / 2000.0).sin()).collect(),
+            )],
+            ..Plot::new("Tiny range, long labels", "time (ms)", "ratio (-)")
+        };
+        let panel = panel_svg(&[example_plot(), b, c, d, e], 2);
         let _ = std::fs::write("/tmp/plot_panel.svg", panel);
         for (src, dst) in [
             ("/tmp/plot_example.svg", "/tmp/plot_example.png"),

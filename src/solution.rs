@@ -151,6 +151,29 @@ pub struct Solution {
     pub history: Vec<IterInfo>,
     /// Reference optimum, if the problem gives one, and the relative error against it.
     pub reference: Option<ReferenceCheck>,
+    /// The mesh iterations.
+    pub mesh_history: Vec<MeshIteration>,
+}
+
+/// One mesh iteration of a solve.
+#[derive(Debug, Clone, Serialize)]
+pub struct MeshIteration {
+    /// 0 = the initial mesh.
+    pub iteration: usize,
+    /// Intervals per phase.
+    pub intervals: Vec<usize>,
+    /// Collocation points per phase.
+    pub points: Vec<usize>,
+    /// Largest relative state error over all intervals (when refinement is on).
+    pub max_error: Option<f64>,
+    /// Ipopt iterations on this mesh.
+    pub ipopt_iterations: usize,
+    /// Ipopt's status on this mesh.
+    pub status: Status,
+    /// Objective (as Ipopt minimised it).
+    pub objective: f64,
+    /// Wall time of this mesh iteration (s).
+    pub time_s: f64,
 }
 
 /// Comparison with the problem's reference optimum.
@@ -352,6 +375,7 @@ impl Solution {
             timing_s: TimingSummary::new(setup_s, &res.timing),
             history: res.history.clone(),
             reference,
+            mesh_history: Vec::new(),
         }
     }
 

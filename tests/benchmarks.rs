@@ -198,6 +198,7 @@ fn lgr_and_flipped_lgr_reproduce_the_reference_nlp_values() {
         intervals: Some(1),
         points: Some(4),
         tolerance: Some(1e-12),
+        no_refine: true,
         ..Overrides::default()
     };
     let lgr = solve("lqr_integrator", &o);

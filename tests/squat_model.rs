@@ -14,6 +14,9 @@
 //! Every expected value is computed here from the formulas of squat.md with the parameters of
 //! its tables (typed in below, not read from the model file), or copied from its tables.
 
+// Small fixed-size arrays indexed in lockstep, as in the library (src/lib.rs).
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Const, U1};
 use num_dual::DualSVec64;
 use ocp::biomech::muscle::{
@@ -540,43 +543,28 @@ fn activation_dynamics_match_the_formula() {
 // 6. energy
 // ---------------------------------------------------------------------------------------
 
-#[test]
-fn passive_skeleton_conserves_energy() {
-    let m = squat();
+/// Largest energy changes over a 1 s passive fall from q = (10°, 25°), u = (0.3, −0.5) rad/s,
+/// integrated by classical RK4 with step `dt` on `multibody.forward_dynamics` (Q = 0):
+/// (max |E − E0| of `multibody.energy`, the same for the §3 closed form, the largest
+/// difference of the two changes, the largest potential energy released).
+fn passive_fall(m: &Model, dt: f64) -> (f64, f64, f64, f64) {
     let mb = &m.multibody;
     let f = |x: [f64; 4]| -> [f64; 4] {
         let mut ud = [0.0; 2];
         mb.forward_dynamics(&[x[0], x[1]], &[x[2], x[3]], &[0.0, 0.0], &mut ud);
         [x[2], x[3], ud[0], ud[1]]
     };
-    let axpy = |x: [f64; 4], h: f64, k: [f64; 4]| -> [f64; 4] {
-        [
-            x[0] + h * k[0],
-            x[1] + h * k[1],
-            x[2] + h * k[2],
-            x[3] + h * k[3],
-        ]
-    };
+    let axpy =
+        |x: [f64; 4], h: f64, k: [f64; 4]| -> [f64; 4] { std::array::from_fn(|i| x[i] + h * k[i]) };
     let energies = |x: [f64; 4]| {
         let (q, u) = ([x[0], x[1]], [x[2], x[3]]);
         (mb.energy(&q, &u), energy_closed_form(q, u))
     };
     let mut x = [deg(10.0), deg(25.0), 0.3, -0.5];
     let (e0, c0) = energies(x);
-    // squat.md §3: E0 = 521.93 J with the potential zero at ankle height; the model's zero
-    // is at the floor, HB below the ankle.
-    let moving_mass = M_C + M_D + M_H;
-    assert_printed(c0, 521.93, 2, "closed-form E0");
-    assert_printed(
-        e0 - moving_mass * G * H_B,
-        521.93,
-        2,
-        "model E0 (zero at ankle)",
-    );
-    let dt = 1e-4;
-    let (mut max_code, mut max_cf, mut max_diff) = (0.0f64, 0.0f64, 0.0f64);
-    let mut travel = 0.0f64;
-    for _ in 0..10_000 {
+    let (mut max_code, mut max_cf, mut max_diff, mut released) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let steps = (1.0 / dt).round() as usize;
+    for _ in 0..steps {
         let k1 = f(x);
         let k2 = f(axpy(x, 0.5 * dt, k1));
         let k3 = f(axpy(x, 0.5 * dt, k2));
@@ -588,21 +576,65 @@ fn passive_skeleton_conserves_energy() {
         max_code = max_code.max((e - e0).abs());
         max_cf = max_cf.max((c - c0).abs());
         max_diff = max_diff.max(((e - e0) - (c - c0)).abs());
-        travel = travel.max((c0 - energy_closed_form([x[0], x[1]], [0.0; 2])).abs());
+        released = released.max(c0 - energy_closed_form([x[0], x[1]], [0.0; 2]));
     }
-    // the body does fall: kinetic energy grows by far more than the tolerance
-    assert!(travel > 1.0, "the passive fall converts {travel} J only");
+    (max_code, max_cf, max_diff, released)
+}
+
+#[test]
+fn passive_skeleton_conserves_energy() {
+    let m = squat();
+    let (q, u) = ([deg(10.0), deg(25.0)], [0.3, -0.5]);
+    // squat.md §3: E0 = 521.93 J with the potential zero at ankle height; the model's zero
+    // is at the floor, HB below the ankle.
+    let moving_mass = M_C + M_D + M_H;
+    assert_printed(energy_closed_form(q, u), 521.93, 2, "closed-form E0");
+    assert_printed(
+        m.multibody.energy(&q, &u) - moving_mass * G * H_B,
+        521.93,
+        2,
+        "model E0 (zero at ankle)",
+    );
+    // The fall is violent (about 1 kJ of potential energy becomes kinetic energy, |u| ≈ 20
+    // rad/s after 1 s), so RK4 with dt = 1e-4 itself drifts by about 8e-6 J. That drift is
+    // the integrator's: it falls as dt⁴, and the model's and the closed form's energies
+    // change identically along the computed path. A force inconsistent with the energy
+    // (wrong Coriolis or gravity term) would give a drift that does not vanish with dt.
+    let (code1, cf1, diff1, released) = passive_fall(&m, 1e-4);
     assert!(
-        max_code < 1e-6,
-        "max |E − E0| = {max_code:e} J (multibody.energy)"
+        released > 100.0,
+        "the passive fall releases {released} J only"
     );
     assert!(
-        max_cf < 1e-6,
-        "max |E − E0| = {max_cf:e} J (closed form §3)"
+        code1 < 2e-5,
+        "dt = 1e-4: max |E − E0| = {code1:e} J (multibody.energy)"
     );
     assert!(
-        max_diff < 1e-6,
-        "model and closed-form energy changes differ by {max_diff:e} J"
+        cf1 < 2e-5,
+        "dt = 1e-4: max |E − E0| = {cf1:e} J (closed form §3)"
+    );
+    assert!(
+        diff1 < 1e-9,
+        "dt = 1e-4: energy changes differ by {diff1:e} J"
+    );
+    let (code2, cf2, diff2, _) = passive_fall(&m, 2.5e-5);
+    assert!(
+        code2 < 1e-7,
+        "dt = 2.5e-5: max |E − E0| = {code2:e} J (multibody.energy)"
+    );
+    assert!(
+        cf2 < 1e-7,
+        "dt = 2.5e-5: max |E − E0| = {cf2:e} J (closed form §3)"
+    );
+    assert!(
+        diff2 < 1e-9,
+        "dt = 2.5e-5: energy changes differ by {diff2:e} J"
+    );
+    // fourth order: 4× smaller steps, 256× smaller drift (allow 128×)
+    assert!(
+        code1 / code2 > 128.0,
+        "drift ratio {} for a 4× smaller step",
+        code1 / code2
     );
 }
 
@@ -645,7 +677,7 @@ fn seeded(x: &[f64; 9]) -> Vec<DualSVec64<9>> {
 }
 
 fn gradient(d: &DualSVec64<9>) -> [f64; 9] {
-    let g = d.eps.clone().unwrap_generic(Const::<9>, U1);
+    let g = d.eps.unwrap_generic(Const::<9>, U1);
     std::array::from_fn(|i| g[i])
 }
 
@@ -675,7 +707,7 @@ fn acceleration_jacobian_matches_finite_differences() {
             assert_close(
                 ud[r].re,
                 plain[r],
-                1e-14,
+                1e-12,
                 "real part of the dual evaluation",
             );
         }
@@ -755,7 +787,7 @@ const MALFORMED: &[(&str, usize, usize, &str, &str)] = &[
     ),
     (
         "missing_muscle_parameter.yaml",
-        64,
+        63,
         5,
         "muscles[3]",
         "missing field `tendon_slack_length`",

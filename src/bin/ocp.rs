@@ -68,6 +68,12 @@ enum Command {
         /// Iteration limit (overrides the file).
         #[arg(long)]
         max_iterations: Option<usize>,
+        /// Mesh-refinement tolerance (relative state error per interval; turns refinement on).
+        #[arg(long)]
+        mesh_tolerance: Option<f64>,
+        /// Solve on the initial mesh only.
+        #[arg(long)]
+        no_refine: bool,
     },
     /// Validate a problem file without solving and print a summary.
     Check {
@@ -157,10 +163,14 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             mesh,
             tolerance,
             max_iterations,
+            mesh_tolerance,
+            no_refine,
         } => {
             let o = Overrides {
                 tolerance: *tolerance,
                 max_iterations: *max_iterations,
+                mesh_tolerance: *mesh_tolerance,
+                no_refine: *no_refine,
                 ..overrides(mesh)
             };
             let t = std::time::Instant::now();
@@ -177,9 +187,9 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
                 b
             };
             let name = problem.name.clone();
-            let mut observer = |i: &ocp::nlp::IterInfo| {
+            let mut observer = |mesh: usize, i: &ocp::nlp::IterInfo| {
                 bar.set_message(format!(
-                    "{name}: iteration {:>4}  objective {:>14.7e}  inf_pr {:>8.1e}  inf_du {:>8.1e}{}",
+                    "{name}: mesh {mesh}  iteration {:>4}  objective {:>14.7e}  inf_pr {:>8.1e}  inf_du {:>8.1e}{}",
                     i.iteration,
                     i.objective,
                     i.inf_pr,
@@ -308,6 +318,19 @@ fn print_solution(sol: &ocp::solution::Solution, dir: &std::path::Path) {
     }
     for p in &sol.parameters {
         println!("  parameter {} = {:.8}", p.0, p.1);
+    }
+    if sol.mesh_history.len() > 1 || sol.mesh_history.iter().any(|m| m.max_error.is_some()) {
+        for m in &sol.mesh_history {
+            println!(
+                "  mesh {}: {:?} intervals, {:?} points, max error {}, {} Ipopt iterations, {:.3} s",
+                m.iteration,
+                m.intervals,
+                m.points,
+                m.max_error.map(|e| format!("{e:.2e}")).unwrap_or_else(|| "-".into()),
+                m.ipopt_iterations,
+                m.time_s
+            );
+        }
     }
     println!(
         "  NLP {} variables, {} constraints; time {:.3} s (callbacks {:.3} s, Ipopt {:.3} s)",

@@ -362,11 +362,24 @@ pub fn load_model(file: &Path, settings: &ModelSettings) -> Result<Model, SpecEr
             Some(i) => msg[..i].to_string(),
             None => msg,
         };
+        // serde_yaml prefixes the field path ("muscles[3]: missing field ..."): move it to
+        // `path`, where the other errors keep it.
+        let (path, msg) = match msg.split_once(": ") {
+            Some((head, rest))
+                if !head.is_empty()
+                    && head
+                        .chars()
+                        .all(|c| c.is_alphanumeric() || "_.[]".contains(c)) =>
+            {
+                (head.to_string(), rest.to_string())
+            }
+            _ => (String::new(), msg),
+        };
         SpecError {
             file: file.to_path_buf(),
             line,
             column,
-            path: String::new(),
+            path,
             message: msg,
         }
     })?;

@@ -769,6 +769,9 @@ proptest! {
     #[test]
     fn hessians_match_finite_differences(x in unit(), y in unit(), z in unit()) {
         prop_assume!(kink_free(x, y, z));
+        // the finite-difference step (1e-4) needs curvature that does not blow up within it:
+        // stay 0.1 away from the singular point of atan2(x - 0.55, z - 0.5)
+        prop_assume!((x - 0.55).hypot(z - 0.5) > 0.1);
         let p = [x, y, z];
         for src in DERIV_EXPRS {
             let t = tape(src);

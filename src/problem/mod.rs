@@ -108,6 +108,40 @@ pub enum Dyn {
     ModelActivation(usize),
 }
 
+impl Phase {
+    /// ẋ at one instant; `slots` are the phase slots (states, controls, parameters, t).
+    pub fn state_derivative(&self, slots: &[f64], out: &mut [f64]) {
+        let nx = self.states.len();
+        let mut acc: Option<Vec<f64>> = None;
+        for (s, d) in self.dynamics.iter().enumerate() {
+            out[s] = match d {
+                Dyn::Expr(t) => t.eval_f64(slots),
+                Dyn::ModelAcceleration(j) => {
+                    let m = self.model.as_ref().expect("model phase");
+                    let a = acc.get_or_insert_with(|| {
+                        let nd = m.ndof();
+                        let nm = m.muscles.len();
+                        let mut udot = vec![0.0; nd];
+                        m.accelerations(
+                            &slots[..nd],
+                            &slots[nd..2 * nd],
+                            &slots[2 * nd..2 * nd + nm],
+                            &mut udot,
+                        );
+                        udot
+                    });
+                    a[*j]
+                }
+                Dyn::ModelActivation(i) => {
+                    let m = self.model.as_ref().expect("model phase");
+                    let nd = m.ndof();
+                    m.activation.derivative(slots[nx + i], slots[2 * nd + i])
+                }
+            };
+        }
+    }
+}
+
 /// What an endpoint slot of an event or objective tape stands for.
 #[derive(Debug, Clone, PartialEq)]
 pub enum EndpointSlot {
@@ -205,6 +239,8 @@ pub struct Problem {
     pub solver: IpoptOptions,
     /// Scaling mode.
     pub scaling: ScalingSpec,
+    /// Mesh refinement, if on.
+    pub refine: Option<crate::transcription::refine::RefineSettings>,
 }
 
 fn expr_error(file: &SpecFile, path: &str, src: &str, e: &ExprError) -> SpecError {
@@ -1046,6 +1082,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         objective,
         solver,
         scaling: spec.scaling,
+        refine: refine_settings(file, &spec.mesh)?,
     })
 }
 
@@ -1087,6 +1124,40 @@ fn check_inline_columns(
         }
     }
     Ok(())
+}
+
+fn refine_settings(
+    file: &SpecFile,
+    m: &MeshSpec,
+) -> Result<Option<crate::transcription::refine::RefineSettings>, SpecError> {
+    if !m.refine {
+        return Ok(None);
+    }
+    if !(m.tolerance.is_finite() && m.tolerance > 0.0) {
+        return Err(file.error_at(
+            "mesh.tolerance",
+            format!("the mesh tolerance must be positive, got {}", m.tolerance),
+        ));
+    }
+    if m.min_points == 0 || m.min_points > m.max_points || m.max_points > 30 {
+        return Err(file.error_at(
+            "mesh.min_points",
+            format!(
+                "need 1 <= min_points <= max_points <= 30, got {} and {}",
+                m.min_points, m.max_points
+            ),
+        ));
+    }
+    if m.max_intervals == 0 {
+        return Err(file.error_at("mesh.max_intervals", "max_intervals must be positive"));
+    }
+    Ok(Some(crate::transcription::refine::RefineSettings {
+        tolerance: m.tolerance,
+        max_iterations: m.max_iterations,
+        min_points: m.min_points,
+        max_points: m.max_points,
+        max_intervals: m.max_intervals,
+    }))
 }
 
 fn check_mesh(file: &SpecFile, path: &str, m: &MeshSpec) -> Result<(), SpecError> {

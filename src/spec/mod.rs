@@ -551,18 +551,30 @@ impl From<SpacingSpec> for SpacingRepr {
     }
 }
 
-/// The mesh of a phase.
+/// The mesh of a phase, and (top level only) the refinement settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MeshSpec {
-    /// Number of intervals. Default 10.
+    /// Number of intervals of the initial mesh. Default 10.
     pub intervals: usize,
-    /// Collocation points per interval. Default 4.
+    /// Collocation points per interval of the initial mesh. Default 4.
     pub points: usize,
     /// Collocation scheme. Default `lgr`.
     pub scheme: SchemeSpec,
     /// Interval spacing. Default uniform.
     pub spacing: SpacingSpec,
+    /// Refine the mesh until every interval meets `tolerance`. Default true.
+    pub refine: bool,
+    /// Maximum relative state error per interval. Default 1e-6.
+    pub tolerance: f64,
+    /// Mesh iterations after the first solve. Default 10.
+    pub max_iterations: usize,
+    /// Fewest points per interval (and the points of split intervals). Default 3.
+    pub min_points: usize,
+    /// Most points per interval before an interval is split. Default 10.
+    pub max_points: usize,
+    /// Most intervals per phase. Default 500.
+    pub max_intervals: usize,
 }
 
 impl Default for MeshSpec {
@@ -572,6 +584,12 @@ impl Default for MeshSpec {
             points: 4,
             scheme: SchemeSpec::Lgr,
             spacing: SpacingSpec::Uniform,
+            refine: true,
+            tolerance: 1e-6,
+            max_iterations: 10,
+            min_points: 3,
+            max_points: 10,
+            max_intervals: 500,
         }
     }
 }

@@ -18,6 +18,7 @@
 //! detected numerically. Jacobians use forward duals in chunks of 8 directions; Hessian entries
 //! use one hyper-dual pass per structural pair of the element.
 
+pub mod refine;
 pub mod scheme;
 
 use crate::biomech::Model;
@@ -240,6 +241,8 @@ pub struct PhaseLayout {
     pub colloc: Vec<Vec<usize>>,
     /// Index of the first integral variable.
     pub q_offset: usize,
+    /// Number of integral variables.
+    pub nq: usize,
     /// t0.
     pub t0: TimeVar,
     /// tf.
@@ -310,6 +313,42 @@ pub struct Transcription {
     slot_buf: Vec<f64>,
     /// Number of objective elements per objective term (for the cost breakdown).
     term_elements: Vec<(String, f64, Vec<usize>)>,
+}
+
+/// The scheme of a phase.
+pub fn scheme_kind(s: SchemeSpec) -> SchemeKind {
+    match s {
+        SchemeSpec::Lgr => SchemeKind::Lgr,
+        SchemeSpec::FlippedLgr => SchemeKind::FlippedLgr,
+    }
+}
+
+/// The meshes the problem file asks for.
+pub fn initial_meshes(problem: &Problem) -> Result<Vec<Mesh>, TranscriptionError> {
+    problem
+        .phases
+        .iter()
+        .map(|ph| {
+            let k = ph.mesh.intervals;
+            Ok(match &ph.mesh.spacing {
+                SpacingSpec::Uniform => Mesh::uniform(k, ph.mesh.points),
+                SpacingSpec::Clustered(beta) => {
+                    if !(beta.is_finite() && *beta > 0.0 && *beta < 50.0) {
+                        return Err(TranscriptionError::Mesh {
+                            phase: ph.name.clone(),
+                            message: format!("clustering β must be in (0, 50), got {beta}"),
+                        });
+                    }
+                    Mesh::clustered(k, ph.mesh.points, *beta)
+                }
+                SpacingSpec::Fractions(f) => Mesh::from_fractions(f, vec![ph.mesh.points; f.len()])
+                    .map_err(|m| TranscriptionError::Mesh {
+                        phase: ph.name.clone(),
+                        message: m,
+                    })?,
+            })
+        })
+        .collect()
 }
 
 fn guess_value(g: &Option<GuessSpec>, s: f64, default: f64) -> f64 {
@@ -396,6 +435,15 @@ impl Builder {
 impl Transcription {
     /// Builds the NLP from a resolved problem.
     pub fn new(problem: &Problem) -> Result<Transcription, TranscriptionError> {
+        let meshes = initial_meshes(problem)?;
+        Transcription::with_meshes(problem, &meshes)
+    }
+
+    /// Builds the NLP on the given per-phase meshes.
+    pub fn with_meshes(
+        problem: &Problem,
+        meshes: &[Mesh],
+    ) -> Result<Transcription, TranscriptionError> {
         let np = problem.parameters.len();
         let mut b = Builder {
             n: 0,
@@ -415,29 +463,9 @@ impl Transcription {
         let mut layouts = Vec::new();
         // variables of all phases first, then parameters: but parameters are referenced by
         // phase elements, so reserve their indices after laying out the phases.
-        for ph in &problem.phases {
-            let kind = match ph.mesh.scheme {
-                SchemeSpec::Lgr => SchemeKind::Lgr,
-                SchemeSpec::FlippedLgr => SchemeKind::FlippedLgr,
-            };
-            let k = ph.mesh.intervals;
-            let mesh = match &ph.mesh.spacing {
-                SpacingSpec::Uniform => Mesh::uniform(k, ph.mesh.points),
-                SpacingSpec::Clustered(beta) => {
-                    if !(beta.is_finite() && *beta > 0.0 && *beta < 50.0) {
-                        return Err(TranscriptionError::Mesh {
-                            phase: ph.name.clone(),
-                            message: format!("clustering β must be in (0, 50), got {beta}"),
-                        });
-                    }
-                    Mesh::clustered(k, ph.mesh.points, *beta)
-                }
-                SpacingSpec::Fractions(f) => Mesh::from_fractions(f, vec![ph.mesh.points; f.len()])
-                    .map_err(|m| TranscriptionError::Mesh {
-                        phase: ph.name.clone(),
-                        message: m,
-                    })?,
-            };
+        for (ph, mesh) in problem.phases.iter().zip(meshes) {
+            let kind = scheme_kind(ph.mesh.scheme);
+            let mesh = mesh.clone();
             let elements: Vec<RefElement> = mesh
                 .points
                 .iter()
@@ -537,6 +565,7 @@ impl Transcription {
                 has_control,
                 colloc,
                 q_offset,
+                nq: ph.integrals.len(),
                 t0,
                 tf,
                 nx,

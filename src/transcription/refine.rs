@@ -1,0 +1,264 @@
+//! hp/ph mesh refinement (Patterson, Hager & Rao 2015): per-interval error estimates from an
+//! accurate integration of the dynamics on a finer LGR grid, the refinement rule (raise the
+//! degree where the error decays fast with degree, split where it would need too many points),
+//! and interpolation of a solution onto a new mesh for the next solve.
+
+use super::scheme::{barycentric_weights, Element, Mesh, SchemeKind};
+use super::{PhaseLayout, Transcription};
+use crate::problem::Problem;
+use serde::{Deserialize, Serialize};
+
+/// Refinement settings (`mesh:` in the problem file).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RefineSettings {
+    /// Target maximum relative state error per interval.
+    pub tolerance: f64,
+    /// Maximum number of mesh iterations after the first solve.
+    pub max_iterations: usize,
+    /// Fewest collocation points per interval (also the points of new split intervals).
+    pub min_points: usize,
+    /// Most collocation points per interval; beyond, the interval is split.
+    pub max_points: usize,
+    /// Cap on the intervals of a phase.
+    pub max_intervals: usize,
+}
+
+impl Default for RefineSettings {
+    fn default() -> Self {
+        RefineSettings {
+            tolerance: 1e-6,
+            max_iterations: 10,
+            min_points: 3,
+            max_points: 10,
+            max_intervals: 500,
+        }
+    }
+}
+
+/// The state polynomial of interval `k` at local ξ, for every state.
+fn state_at(lay: &PhaseLayout, x: &[f64], k: usize, xi: f64, out: &mut [f64]) {
+    let el = &lay.elements[k];
+    let mut b = vec![0.0; el.n + 1];
+    el.basis(xi, &mut b);
+    for (s, o) in out.iter_mut().enumerate() {
+        *o = (0..=el.n)
+            .map(|j| b[j] * x[lay.state_var(lay.interval_start[k] + j, s)])
+            .sum();
+    }
+}
+
+/// The control polynomial (through the interval's collocation points) at local ξ.
+fn control_at(lay: &PhaseLayout, x: &[f64], k: usize, xi: f64, out: &mut [f64]) {
+    let el = &lay.elements[k];
+    let nodes: Vec<f64> = el.collocated.iter().map(|&c| el.support[c]).collect();
+    let pts = &lay.colloc[k];
+    if nodes.len() == 1 {
+        for (c, o) in out.iter_mut().enumerate() {
+            *o = x[lay.control_var(pts[0], c).expect("collocated")];
+        }
+        return;
+    }
+    let w = barycentric_weights(&nodes);
+    let exact = nodes.iter().position(|&n| n == xi);
+    for (c, o) in out.iter_mut().enumerate() {
+        let v = |i: usize| x[lay.control_var(pts[i], c).expect("collocated")];
+        *o = match exact {
+            Some(i) => v(i),
+            None => {
+                let (mut num, mut den) = (0.0, 0.0);
+                for i in 0..nodes.len() {
+                    let d = w[i] / (xi - nodes[i]);
+                    num += d * v(i);
+                    den += d;
+                }
+                num / den
+            }
+        };
+    }
+}
+
+/// Interval containing the phase time τ ∈ [−1, 1], and the local ξ there.
+fn locate(mesh: &Mesh, tau: f64) -> (usize, f64) {
+    let k = mesh
+        .breaks
+        .windows(2)
+        .position(|w| tau <= w[1])
+        .unwrap_or(mesh.breaks.len() - 2);
+    let (a, b) = (mesh.breaks[k], mesh.breaks[k + 1]);
+    (k, (2.0 * (tau - a) / (b - a) - 1.0).clamp(-1.0, 1.0))
+}
+
+/// Maximum relative state error of every interval of every phase at the solution `x`
+/// (Patterson, Hager & Rao 2015, as in notes/lgr_collocation.md §5.1).
+pub fn interval_errors(problem: &Problem, tr: &Transcription, x: &[f64]) -> Vec<Vec<f64>> {
+    let np = problem.parameters.len();
+    let params: Vec<f64> = (0..np).map(|k| x[tr.param_offset + k]).collect();
+    problem
+        .phases
+        .iter()
+        .zip(&tr.phases)
+        .map(|(ph, lay)| {
+            let (nx, nu) = (lay.nx, lay.nu);
+            let (t0, tf) = (lay.t0.value(x), lay.tf.value(x));
+            (0..lay.elements.len())
+                .map(|k| {
+                    let n = lay.elements[k].n;
+                    let m = n + 1;
+                    let fine = Element::new(SchemeKind::Lgr, m);
+                    let a_int = fine.integration_matrix();
+                    let (ta, tb) = (lay.mesh.breaks[k], lay.mesh.breaks[k + 1]);
+                    let alpha = (tf - t0) * (tb - ta) / 4.0;
+                    // polynomial values at the m + 1 fine support points
+                    let mut xs = vec![vec![0.0; nx]; m + 1];
+                    for l in 0..=m {
+                        state_at(lay, x, k, fine.support[l], &mut xs[l]);
+                    }
+                    // f at the m fine collocation points
+                    let mut f = vec![vec![0.0; nx]; m];
+                    let mut slots = vec![0.0; nx + nu + np + 1];
+                    let mut u = vec![0.0; nu];
+                    for l in 0..m {
+                        let xi = fine.support[fine.collocated[l]];
+                        control_at(lay, x, k, xi, &mut u);
+                        slots[..nx].copy_from_slice(&xs[fine.collocated[l]]);
+                        slots[nx..nx + nu].copy_from_slice(&u);
+                        slots[nx + nu..nx + nu + np].copy_from_slice(&params);
+                        let tau = ta + (tb - ta) * (xi + 1.0) / 2.0;
+                        slots[nx + nu + np] = t0 + (tf - t0) * (1.0 + tau) / 2.0;
+                        ph.state_derivative(&slots, &mut f[l]);
+                    }
+                    let mut emax: f64 = 0.0;
+                    // Integrals are states too (q̇ = g): compare the interval's quadrature on
+                    // the fine grid with the collocation quadrature. This closes the blind spot
+                    // of ẋ = u dynamics, where the state polynomial always satisfies the dynamics
+                    // but the cost integral is still inaccurate (notes §5.1).
+                    if !ph.integrals.is_empty() {
+                        let el = &lay.elements[k];
+                        let mut coarse = vec![0.0; ph.integrals.len()];
+                        let mut cslots = vec![0.0; nx + nu + np + 1];
+                        for (i, &p) in lay.colloc[k].iter().enumerate() {
+                            for s in 0..nx {
+                                cslots[s] = x[lay.state_var(p, s)];
+                            }
+                            for c in 0..nu {
+                                cslots[nx + c] = x[lay.control_var(p, c).expect("collocated")];
+                            }
+                            cslots[nx + nu..nx + nu + np].copy_from_slice(&params);
+                            cslots[nx + nu + np] = lay.time(x, p);
+                            for (qi, q) in ph.integrals.iter().enumerate() {
+                                coarse[qi] += alpha * el.weights[i] * q.tape.eval_f64(&cslots);
+                            }
+                        }
+                        for (qi, q) in ph.integrals.iter().enumerate() {
+                            let mut fine_sum = 0.0;
+                            for l in 0..m {
+                                let xi = fine.support[fine.collocated[l]];
+                                control_at(lay, x, k, xi, &mut u);
+                                slots[..nx].copy_from_slice(&xs[fine.collocated[l]]);
+                                slots[nx..nx + nu].copy_from_slice(&u);
+                                slots[nx + nu..nx + nu + np].copy_from_slice(&params);
+                                let tau = ta + (tb - ta) * (xi + 1.0) / 2.0;
+                                slots[nx + nu + np] = t0 + (tf - t0) * (1.0 + tau) / 2.0;
+                                fine_sum += alpha * fine.weights[l] * q.tape.eval_f64(&slots);
+                            }
+                            let total = x[lay.q_offset + qi].abs();
+                            let e = (fine_sum - coarse[qi]).abs() / (1.0 + total);
+                            emax = emax.max(if e.is_finite() { e } else { f64::INFINITY });
+                        }
+                    }
+                    for s in 0..nx {
+                        let scale = 1.0 + xs.iter().map(|v| v[s].abs()).fold(0.0, f64::max);
+                        for l in 0..m {
+                            let integ: f64 = (0..m).map(|j| a_int[l * m + j] * f[j][s]).sum();
+                            let xhat = xs[0][s] + alpha * integ;
+                            let e = (xhat - xs[l + 1][s]).abs() / scale;
+                            emax = emax.max(if e.is_finite() { e } else { f64::INFINITY });
+                        }
+                    }
+                    emax
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The ph rule: for every interval with error above tolerance, add P = ⌈log_N(e/ε)⌉ points,
+/// or, if that exceeds `max_points`, split it into max(⌈(N+P)/N_min⌉, 2) intervals of
+/// `min_points`. Returns `None` when every interval meets the tolerance.
+pub fn refine_mesh(mesh: &Mesh, errors: &[f64], s: &RefineSettings) -> Option<Mesh> {
+    if errors.iter().all(|&e| e <= s.tolerance) {
+        return None;
+    }
+    let mut breaks = vec![mesh.breaks[0]];
+    let mut points = Vec::new();
+    for (k, &e) in errors.iter().enumerate() {
+        let n = mesh.points[k];
+        let (a, b) = (mesh.breaks[k], mesh.breaks[k + 1]);
+        if e <= s.tolerance {
+            breaks.push(b);
+            points.push(n);
+            continue;
+        }
+        let base = (n.max(2)) as f64;
+        let ratio = if e.is_finite() { e / s.tolerance } else { 1e12 };
+        let p = (ratio.ln() / base.ln()).ceil().max(1.0) as usize;
+        if n + p <= s.max_points {
+            breaks.push(b);
+            points.push(n + p);
+        } else {
+            let parts = n.saturating_add(p).div_ceil(s.min_points.max(1)).max(2);
+            for i in 1..=parts {
+                breaks.push(a + (b - a) * i as f64 / parts as f64);
+                points.push(s.min_points);
+            }
+        }
+    }
+    if points.len() > s.max_intervals {
+        return None;
+    }
+    Some(Mesh { breaks, points })
+}
+
+/// Interpolates the solution `x` of `old` onto `new` (same problem, other meshes): states
+/// by the old collocation polynomials, controls by the old control polynomials, times,
+/// integrals and parameters copied. The result is clamped into the new bounds.
+pub fn interpolate(old: &Transcription, x: &[f64], new: &Transcription) -> Vec<f64> {
+    let mut y = new.x0.clone();
+    for (lo, ln) in old.phases.iter().zip(&new.phases) {
+        let mut sv = vec![0.0; lo.nx];
+        let mut cv = vec![0.0; lo.nu];
+        for p in 0..ln.num_points() {
+            let (k, xi) = locate(&lo.mesh, ln.tau[p]);
+            state_at(lo, x, k, xi, &mut sv);
+            for s in 0..ln.nx {
+                y[ln.state_var(p, s)] = sv[s];
+            }
+            if ln.has_control[p] {
+                control_at(lo, x, k, xi, &mut cv);
+                for c in 0..ln.nu {
+                    y[ln.control_var(p, c).expect("collocated")] = cv[c];
+                }
+            }
+        }
+        for q in 0..lo.nq.min(ln.nq) {
+            y[ln.q_offset + q] = x[lo.q_offset + q];
+        }
+        if let (super::TimeVar::Free(a), super::TimeVar::Free(b)) = (lo.t0, ln.t0) {
+            y[b] = x[a];
+        }
+        if let (super::TimeVar::Free(a), super::TimeVar::Free(b)) = (lo.tf, ln.tf) {
+            y[b] = x[a];
+        }
+    }
+    let np = old.n() - old.param_offset;
+    for k in 0..np {
+        y[new.param_offset + k] = x[old.param_offset + k];
+    }
+    let (lo, hi) = new.variable_bounds_vec();
+    for (v, (l, h)) in y.iter_mut().zip(lo.iter().zip(hi)) {
+        if l <= h {
+            *v = v.clamp(*l, *h);
+        }
+    }
+    y
+}
