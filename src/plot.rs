@@ -78,6 +78,8 @@ pub struct Series {
     pub y: Vec<f64>,
     /// Draw the line dashed (for example a reference or measured trajectory).
     pub dashed: bool,
+    /// Palette index; `None` = the series' position (so a pair of lines can share a colour).
+    pub color: Option<usize>,
 }
 
 impl Series {
@@ -88,6 +90,7 @@ impl Series {
             x,
             y,
             dashed: false,
+            color: None,
         }
     }
 }
@@ -414,7 +417,7 @@ impl Plot {
         // The lines.
         let _ = writeln!(out, r#"<g class="lines" clip-path="url(#{clip})">"#);
         for (i, s) in self.series.iter().enumerate() {
-            let colour = PALETTE[i % PALETTE.len()];
+            let colour = PALETTE[s.color.unwrap_or(i) % PALETTE.len()];
             let dash = if s.dashed {
                 r#" stroke-dasharray="7 4""#
             } else {
@@ -471,7 +474,7 @@ impl Plot {
             num(LEGEND_SIZE)
         );
         for (i, s) in self.series.iter().take(shown).enumerate() {
-            let colour = PALETTE[i % PALETTE.len()];
+            let colour = PALETTE[s.color.unwrap_or(i) % PALETTE.len()];
             let y = top + 10.0 + LEGEND_ROW * i as f64;
             let dash = if s.dashed {
                 r#" stroke-dasharray="7 4""#

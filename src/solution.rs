@@ -2,6 +2,7 @@
 //! output files (OpenSim `.sto`, CSV, JSON).
 
 use crate::nlp::{IterInfo, SolveResult, Status, Timing};
+use crate::plot::{Plot, Series};
 use crate::problem::{Problem, Sense};
 use crate::transcription::scheme::{barycentric_weights, SchemeKind};
 use crate::transcription::Transcription;
@@ -513,7 +514,278 @@ impl Solution {
         let json = serde_json::to_string_pretty(&self.summary_json()).expect("serialisable");
         atomic_write(&dir.join("summary.json"), json.as_bytes())
             .map_err(io(&dir.join("summary.json")))?;
+        self.write_plots(dir)?;
         Ok(())
+    }
+}
+
+/// A quantity over all phases, concatenated in time.
+fn series_over_phases(
+    sol: &Solution,
+    get: impl Fn(&PhaseSolution) -> Option<Vec<f64>>,
+) -> (Vec<f64>, Vec<f64>) {
+    let (mut t, mut y) = (Vec::new(), Vec::new());
+    for p in &sol.phases {
+        if let Some(v) = get(p) {
+            t.extend_from_slice(&p.time);
+            y.extend(v);
+        } else {
+            // break the line where a phase lacks the quantity
+            t.push(p.t0);
+            y.push(f64::NAN);
+        }
+    }
+    (t, y)
+}
+
+impl Solution {
+    fn markers(&self) -> Vec<(f64, String)> {
+        if self.phases.len() < 2 {
+            return Vec::new();
+        }
+        self.phases.iter().map(|p| (p.t0, p.name.clone())).collect()
+    }
+
+    fn names(&self, f: impl Fn(&PhaseSolution) -> &Vec<String>) -> Vec<String> {
+        let mut v: Vec<String> = Vec::new();
+        for p in &self.phases {
+            for n in f(p) {
+                if !v.contains(n) {
+                    v.push(n.clone());
+                }
+            }
+        }
+        v
+    }
+
+    /// One series per name; the k-th name gets palette colour k, so that lists of the same
+    /// muscles (activations and excitations) share colours.
+    fn series_of(
+        &self,
+        names: &[String],
+        value: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+        dashed: bool,
+    ) -> Vec<Series> {
+        names
+            .iter()
+            .enumerate()
+            .map(|(k, n)| {
+                let (x, y) = series_over_phases(self, |p| value(p, n));
+                Series {
+                    name: n.clone(),
+                    x,
+                    y,
+                    dashed,
+                    color: Some(k),
+                }
+            })
+            .collect()
+    }
+
+    /// The plots of this solution: one per state and control (or, for a musculoskeletal
+    /// model, joint angles, speeds, activations with excitations, muscle forces and torques),
+    /// and Ipopt's convergence.
+    pub fn plots(&self) -> Vec<(String, Plot)> {
+        let mut out: Vec<(String, Plot)> = Vec::new();
+        let markers = self.markers();
+        let state = |p: &PhaseSolution, n: &str| {
+            p.state_names
+                .iter()
+                .position(|s| s == n)
+                .map(|i| p.states[i].clone())
+        };
+        let control = |p: &PhaseSolution, n: &str| {
+            p.control_names
+                .iter()
+                .position(|s| s == n)
+                .map(|i| p.controls[i].clone())
+        };
+        let output = |p: &PhaseSolution, n: &str| {
+            p.outputs
+                .iter()
+                .find(|(m, _)| m == n)
+                .map(|(_, v)| v.clone())
+        };
+        let mk = |title: &str, y: &str, series: Vec<Series>| Plot {
+            title: title.to_string(),
+            x_label: "time (s)".into(),
+            y_label: y.to_string(),
+            series,
+            markers: markers.clone(),
+            y_range: None,
+        };
+        let states = self.names(|p| &p.state_names);
+        let controls = self.names(|p| &p.control_names);
+        let is_model = self.phases.iter().any(|p| !p.outputs.is_empty());
+        if is_model {
+            let q: Vec<String> = states
+                .iter()
+                .filter(|n| n.starts_with('q'))
+                .cloned()
+                .collect();
+            let deg = |p: &PhaseSolution, n: &str| {
+                state(p, n).map(|v| v.iter().map(|x| x.to_degrees()).collect())
+            };
+            out.push((
+                "joint_angles".into(),
+                mk(
+                    "Joint angles",
+                    "angle (deg)",
+                    self.series_of(&q, &deg, false),
+                ),
+            ));
+            let u: Vec<String> = states
+                .iter()
+                .filter(|n| n.starts_with('u'))
+                .cloned()
+                .collect();
+            let degs = |p: &PhaseSolution, n: &str| {
+                state(p, n).map(|v| v.iter().map(|x| x.to_degrees()).collect())
+            };
+            out.push((
+                "joint_speeds".into(),
+                mk(
+                    "Joint angular velocities",
+                    "angular velocity (deg/s)",
+                    self.series_of(&u, &degs, false),
+                ),
+            ));
+            let a: Vec<String> = states
+                .iter()
+                .filter(|n| n.starts_with("a_"))
+                .cloned()
+                .collect();
+            let mut series = self.series_of(&a, &state, false);
+            let e: Vec<String> = controls
+                .iter()
+                .filter(|n| n.starts_with("e_"))
+                .cloned()
+                .collect();
+            series.extend(self.series_of(&e, &control, true));
+            let mut p = mk(
+                "Muscle activations (solid) and excitations (dashed)",
+                "activation, excitation (0-1)",
+                series,
+            );
+            p.y_range = Some((0.0, 1.0));
+            out.push(("activations".into(), p));
+            let mut onames: Vec<String> = Vec::new();
+            for ph in &self.phases {
+                for (n, _) in &ph.outputs {
+                    if !onames.contains(n) {
+                        onames.push(n.clone());
+                    }
+                }
+            }
+            let f: Vec<String> = onames
+                .iter()
+                .filter(|n| n.starts_with("F_"))
+                .cloned()
+                .collect();
+            out.push((
+                "muscle_forces".into(),
+                mk(
+                    "Muscle forces",
+                    "force (N)",
+                    self.series_of(&f, &output, false),
+                ),
+            ));
+            let tq: Vec<String> = onames
+                .iter()
+                .filter(|n| n.starts_with("tau_"))
+                .cloned()
+                .collect();
+            out.push((
+                "muscle_torques".into(),
+                mk(
+                    "Joint torques from the muscles",
+                    "generalised force (N m)",
+                    self.series_of(&tq, &output, false),
+                ),
+            ));
+            let lm: Vec<String> = onames
+                .iter()
+                .filter(|n| n.starts_with("lM_"))
+                .cloned()
+                .collect();
+            out.push((
+                "fiber_lengths".into(),
+                mk(
+                    "Normalised fibre lengths",
+                    "fibre length / optimal length (-)",
+                    self.series_of(&lm, &output, false),
+                ),
+            ));
+        } else {
+            for n in &states {
+                out.push((
+                    format!("state_{n}"),
+                    mk(
+                        &format!("State {n}"),
+                        n,
+                        self.series_of(std::slice::from_ref(n), &state, false),
+                    ),
+                ));
+            }
+            for n in &controls {
+                out.push((
+                    format!("control_{n}"),
+                    mk(
+                        &format!("Control {n}"),
+                        n,
+                        self.series_of(std::slice::from_ref(n), &control, false),
+                    ),
+                ));
+            }
+        }
+        // convergence
+        let it: Vec<f64> = (0..self.history.len()).map(|i| i as f64).collect();
+        let lg = |f: &dyn Fn(&IterInfo) -> f64| -> Vec<f64> {
+            self.history
+                .iter()
+                .map(|h| f(h).max(1e-300).log10())
+                .collect()
+        };
+        out.push((
+            "convergence".into(),
+            Plot {
+                title: "Ipopt convergence (all meshes)".into(),
+                x_label: "iteration".into(),
+                y_label: "log10".into(),
+                series: vec![
+                    Series::new("primal infeasibility", it.clone(), lg(&|h| h.inf_pr)),
+                    Series::new("dual infeasibility", it.clone(), lg(&|h| h.inf_du)),
+                    Series::new("barrier parameter", it, lg(&|h| h.mu)),
+                ],
+                markers: Vec::new(),
+                y_range: None,
+            },
+        ));
+        out
+    }
+
+    /// Writes every plot as `NAME.svg` and all of them in `plots.svg`.
+    pub fn write_plots(&self, dir: &Path) -> Result<Vec<String>, SolutionError> {
+        let plots = self.plots();
+        let mut names = Vec::new();
+        for (name, p) in &plots {
+            let path = dir.join(format!("{name}.svg"));
+            atomic_write(&path, p.to_svg().as_bytes()).map_err(|source| SolutionError::Io {
+                path: path.display().to_string(),
+                source,
+            })?;
+            names.push(format!("{name}.svg"));
+        }
+        let all: Vec<Plot> = plots.into_iter().map(|(_, p)| p).collect();
+        let path = dir.join("plots.svg");
+        atomic_write(&path, crate::plot::panel_svg(&all, 2).as_bytes()).map_err(|source| {
+            SolutionError::Io {
+                path: path.display().to_string(),
+                source,
+            }
+        })?;
+        names.push("plots.svg".into());
+        Ok(names)
     }
 }
 
