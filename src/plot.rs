@@ -1019,6 +1019,7 @@ mod tests {
                     x: t,
                     y: measured,
                     dashed: true,
+                    color: Some(1),
                 },
             ],
             markers: vec![
