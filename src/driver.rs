@@ -55,6 +55,8 @@ pub struct Overrides {
     pub mesh_tolerance: Option<f64>,
     /// Turn refinement off.
     pub no_refine: bool,
+    /// Take the initial guess from this file (e.g. an earlier `solution.csv`).
+    pub guess: Option<std::path::PathBuf>,
 }
 
 /// Loads and resolves a problem file, applying overrides.
@@ -94,6 +96,12 @@ pub fn load(path: &Path, o: &Overrides) -> Result<(SpecFile, Problem), Error> {
         if o.no_refine {
             s.mesh.refine = false;
         }
+        if let Some(g) = &o.guess {
+            let abs = std::env::current_dir()
+                .map(|d| d.join(g))
+                .unwrap_or_else(|_| g.clone());
+            s.guess = Some(spec::GuessFileSpec { file: abs });
+        }
     }
     let problem = resolve(&file)?;
     Ok((file, problem))
@@ -112,6 +120,9 @@ pub fn solve(
     let t = Instant::now();
     let mut meshes = initial_meshes(problem)?;
     let mut tr = Transcription::with_meshes(problem, &meshes)?;
+    if let Some(table) = &problem.guess {
+        apply_guess(problem, &mut tr, table);
+    }
     let mut setup = t.elapsed().as_secs_f64();
     let mut history: Vec<MeshIteration> = Vec::new();
     let mut total_timing = crate::nlp::Timing::default();
@@ -207,6 +218,94 @@ pub fn solve(
         setup += t_setup.elapsed().as_secs_f64();
         iteration += 1;
     }
+}
+
+/// Linear interpolation of (t, y) at `x` (clamped at the ends); NaN values are skipped.
+fn interp(t: &[f64], y: &[f64], x: f64) -> Option<f64> {
+    let pts: Vec<(f64, f64)> = t
+        .iter()
+        .zip(y)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(a, b)| (*a, *b))
+        .collect();
+    let (first, last) = (pts.first()?, pts.last()?);
+    if x <= first.0 {
+        return Some(first.1);
+    }
+    if x >= last.0 {
+        return Some(last.1);
+    }
+    let k = pts.windows(2).position(|w| x <= w[1].0)?;
+    let (a, b) = (pts[k], pts[k + 1]);
+    if b.0 == a.0 {
+        return Some(b.1);
+    }
+    Some(a.1 + (b.1 - a.1) * (x - a.0) / (b.0 - a.0))
+}
+
+/// Overwrites the starting point with values interpolated from `table` (see
+/// [`crate::spec::GuessFileSpec`]).
+pub fn apply_guess(problem: &Problem, tr: &mut Transcription, table: &crate::problem::Table) {
+    let time = table
+        .column("time")
+        .expect("checked at resolution")
+        .to_vec();
+    let phase_col = table.column("phase").map(|c| c.to_vec());
+    let (lo, hi) = {
+        let (l, h) = tr.variable_bounds_vec();
+        (l.to_vec(), h.to_vec())
+    };
+    for (pi, ph) in problem.phases.iter().enumerate() {
+        let rows: Vec<usize> = match &phase_col {
+            Some(pc) => (0..time.len())
+                .filter(|&r| pc[r] as usize == pi + 1)
+                .collect(),
+            None => (0..time.len()).collect(),
+        };
+        if rows.is_empty() {
+            continue;
+        }
+        let t: Vec<f64> = rows.iter().map(|&r| time[r]).collect();
+        let lay = tr.phases[pi].clone();
+        if phase_col.is_some() {
+            let (t0, tf) = (t[0], t[t.len() - 1]);
+            if let crate::transcription::TimeVar::Free(v) = lay.t0 {
+                tr.x0[v] = t0;
+            }
+            if let crate::transcription::TimeVar::Free(v) = lay.tf {
+                tr.x0[v] = tf;
+            }
+        }
+        let col = |name: &str| -> Option<Vec<f64>> {
+            table
+                .column(name)
+                .map(|c| rows.iter().map(|&r| c[r]).collect())
+        };
+        let states: Vec<Option<Vec<f64>>> = ph.states.iter().map(|s| col(&s.name)).collect();
+        let controls: Vec<Option<Vec<f64>>> = ph.controls.iter().map(|c| col(&c.name)).collect();
+        for p in 0..lay.num_points() {
+            let tp = lay.time(&tr.x0, p);
+            for (s, c) in states.iter().enumerate() {
+                if let Some(y) = c.as_ref().and_then(|c| interp(&t, c, tp)) {
+                    tr.x0[lay.state_var(p, s)] = y;
+                }
+            }
+            for (k, c) in controls.iter().enumerate() {
+                if let (Some(v), Some(y)) = (
+                    lay.control_var(p, k),
+                    c.as_ref().and_then(|c| interp(&t, c, tp)),
+                ) {
+                    tr.x0[v] = y;
+                }
+            }
+        }
+    }
+    for (i, v) in tr.x0.iter_mut().enumerate() {
+        if lo[i] <= hi[i] {
+            *v = v.clamp(lo[i], hi[i]);
+        }
+    }
+    tr.init_integral_guesses();
 }
 
 /// Loads, resolves, transcribes and solves a problem file.

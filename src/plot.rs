@@ -1019,7 +1019,7 @@ mod tests {
                     x: t,
                     y: measured,
                     dashed: true,
-                    color: Some(1),
+                    color: None,
                 },
             ],
             markers: vec![

@@ -51,6 +51,11 @@ pub struct PhaseSolution {
     pub intervals: usize,
     /// Collocation points per interval.
     pub points: Vec<usize>,
+    /// Interval boundaries on the normalised phase time [−1, 1].
+    pub breaks: Vec<f64>,
+    /// The collocation scheme.
+    #[serde(skip)]
+    pub scheme: SchemeKind,
     /// Integral values (name, value).
     pub integrals: Vec<(String, f64)>,
     /// Model outputs at every point (name with unit, values): muscle forces `F_<m>` (N),
@@ -92,6 +97,35 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
         }
     }
     out
+}
+
+impl PhaseSolution {
+    /// The states at any time `t` in the phase, from the collocation polynomials (the state
+    /// polynomial of the interval containing `t`; clamped to the phase).
+    pub fn states_at(&self, t: f64) -> Vec<f64> {
+        let span = self.tf - self.t0;
+        let tau = if span > 0.0 {
+            (2.0 * (t - self.t0) / span - 1.0).clamp(-1.0, 1.0)
+        } else {
+            -1.0
+        };
+        let k = self
+            .breaks
+            .windows(2)
+            .position(|w| tau <= w[1])
+            .unwrap_or(self.points.len() - 1);
+        let (a, b) = (self.breaks[k], self.breaks[k + 1]);
+        let xi = (2.0 * (tau - a) / (b - a) - 1.0).clamp(-1.0, 1.0);
+        let n = self.points[k];
+        let el = crate::transcription::scheme::Element::new(self.scheme, n);
+        let mut basis = vec![0.0; n + 1];
+        el.basis(xi, &mut basis);
+        let start: usize = self.points[..k].iter().sum();
+        self.states
+            .iter()
+            .map(|s| (0..=n).map(|j| basis[j] * s[start + j]).sum())
+            .collect()
+    }
 }
 
 /// NLP sizes.
@@ -298,6 +332,8 @@ impl Solution {
                 costates,
                 intervals: lay.elements.len(),
                 points: lay.mesh.points.clone(),
+                breaks: lay.mesh.breaks.clone(),
+                scheme: lay.kind,
                 outputs: ph
                     .model
                     .as_ref()

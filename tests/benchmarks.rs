@@ -119,6 +119,28 @@ fn brachistochrone_follows_the_cycloid() {
 }
 
 #[test]
+fn solutions_evaluate_anywhere_by_the_collocation_polynomials() {
+    // lqr_integrator between the mesh points: x* = A e^t + B e^{−t}
+    let sol = solve("lqr_integrator", &Overrides::default());
+    let e2 = 2f64.exp();
+    let a = (0.5 - 1.0 / e2) / (e2 - 1.0 / e2);
+    let b = 1.0 - a;
+    let p = &sol.phases[0];
+    for i in 0..=200 {
+        let t = 2.0 * i as f64 / 200.0;
+        let x = p.states_at(t)[0];
+        assert!(
+            (x - (a * t.exp() + b * (-t).exp())).abs() < 1e-8,
+            "t = {t}: {x}"
+        );
+    }
+    // and at the nodes it returns the node values
+    for (k, &t) in p.time.iter().enumerate() {
+        assert!((p.states_at(t)[0] - p.states[0][k]).abs() < 1e-12);
+    }
+}
+
+#[test]
 fn bryson_denham_matches_the_analytic_arcs() {
     let sol = solve("bryson_denham", &Overrides::default());
     let l = 1.0 / 9.0;
@@ -340,5 +362,46 @@ fn infeasible_problem_exits_1_and_writes_the_last_iterate() {
             .unwrap();
     assert_ne!(summary["status"], "solved");
     assert!(out_dir.join("solution.sto").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_previous_solution_is_read_back_as_the_initial_guess() {
+    // solve, write solution.csv, and load it as the guess of the same problem: the starting
+    // point then satisfies the constraints and has the optimal objective.
+    use ocp::nlp::Nlp;
+    let dir = std::env::temp_dir().join(format!("ocp-guess-{}", std::process::id()));
+    let o = Overrides {
+        no_refine: true,
+        ..Overrides::default()
+    };
+    let sol = solve("goddard_rocket_cops", &o);
+    sol.write(&dir).unwrap();
+    let o = Overrides {
+        guess: Some(dir.join("solution.csv")),
+        ..o
+    };
+    let (_, p) = driver::load(&bench("goddard_rocket_cops"), &o).unwrap();
+    let mut tr = ocp::transcription::Transcription::new(&p).unwrap();
+    let before = tr.x0.clone();
+    driver::apply_guess(&p, &mut tr, p.guess.as_ref().unwrap());
+    assert_ne!(before, tr.x0);
+    let x = tr.x0.clone();
+    // maximisation is minimised as −h(tf)
+    let f = tr.objective(&x, true).unwrap();
+    assert!(
+        (-f - sol.objective).abs() < 1e-9,
+        "{} vs {}",
+        -f,
+        sol.objective
+    );
+    let g = tr.constraint_values(&x);
+    let (gl, gu) = tr.constraint_bounds_vec();
+    let viol = g
+        .iter()
+        .zip(gl.iter().zip(gu))
+        .map(|(v, (l, u))| (l - v).max(v - u).max(0.0))
+        .fold(0.0, f64::max);
+    assert!(viol < 1e-8, "violation {viol}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -74,6 +74,9 @@ enum Command {
         /// Solve on the initial mesh only.
         #[arg(long)]
         no_refine: bool,
+        /// Initial guess from a file: an earlier solution.csv, or a CSV/.sto with a time column.
+        #[arg(long)]
+        guess: Option<PathBuf>,
     },
     /// Validate a problem file without solving and print a summary.
     Check {
@@ -165,12 +168,14 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             max_iterations,
             mesh_tolerance,
             no_refine,
+            guess,
         } => {
             let o = Overrides {
                 tolerance: *tolerance,
                 max_iterations: *max_iterations,
                 mesh_tolerance: *mesh_tolerance,
                 no_refine: *no_refine,
+                guess: guess.clone(),
                 ..overrides(mesh)
             };
             let t = std::time::Instant::now();

@@ -75,6 +75,9 @@ pub struct IpoptOptions {
     pub linear_solver: LinearSolver,
     /// Initial barrier parameter (`mu_init`). Default: Ipopt's (0.1), 1e-6 with warm start.
     pub mu_init: Option<f64>,
+    /// How far Ipopt pushes the starting point into the interior (`bound_push` and
+    /// `bound_frac`). Default: Ipopt's (0.01); small values keep a good guess where it is.
+    pub bound_push: Option<f64>,
     /// Run Ipopt's derivative checker first: "first-order" or "second-order". Default none.
     pub derivative_test: Option<String>,
     /// Write Ipopt's output to this file at `file_print_level` (default 5).
@@ -97,6 +100,7 @@ impl Default for IpoptOptions {
             scaling: ScalingMethod::GradientBased,
             linear_solver: LinearSolver::Mumps,
             mu_init: None,
+            bound_push: None,
             derivative_test: None,
             output_file: None,
             file_print_level: 5,
@@ -153,6 +157,11 @@ impl IpoptOptions {
                 ));
             }
         }
+        if let Some(b) = self.bound_push {
+            if b.is_nan() || b <= 0.0 {
+                return bad(format!("bound_push must be positive, got {b}"));
+            }
+        }
         if self.max_iterations > i32::MAX as usize {
             return bad("max_iterations is too large".into());
         }
@@ -200,6 +209,10 @@ impl IpoptOptions {
             v.push(("mu_init", Num(self.mu_init.unwrap_or(1e-6))));
         } else if let Some(mu) = self.mu_init {
             v.push(("mu_init", Num(mu)));
+        }
+        if let Some(b) = self.bound_push {
+            v.push(("bound_push", Num(b)));
+            v.push(("bound_frac", Num(b.min(0.5))));
         }
         if let Some(d) = &self.derivative_test {
             v.push(("derivative_test", Str(d.clone())));

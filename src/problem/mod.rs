@@ -241,6 +241,8 @@ pub struct Problem {
     pub scaling: ScalingSpec,
     /// Mesh refinement, if on.
     pub refine: Option<crate::transcription::refine::RefineSettings>,
+    /// A table to take the initial guess from.
+    pub guess: Option<Table>,
 }
 
 fn expr_error(file: &SpecFile, path: &str, src: &str, e: &ExprError) -> SpecError {
@@ -1083,6 +1085,20 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         solver,
         scaling: spec.scaling,
         refine: refine_settings(file, &spec.mesh)?,
+        guess: match &spec.guess {
+            None => None,
+            Some(g) => {
+                let t = data::read_file(&file.dir.join(&g.file))
+                    .map_err(|m| file.error_at("guess.file", m))?;
+                if t.column("time").is_none() {
+                    return Err(file.error_at(
+                        "guess.file",
+                        format!("{} has no `time` column", g.file.display()),
+                    ));
+                }
+                Some(t)
+            }
+        },
     })
 }
 

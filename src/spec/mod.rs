@@ -166,6 +166,19 @@ pub struct ProblemSpec {
     /// A musculoskeletal model whose dynamics the phases use.
     #[serde(default)]
     pub model: Option<ModelUseSpec>,
+    /// Where the initial guess comes from (default: the per-variable guesses).
+    #[serde(default)]
+    pub guess: Option<GuessFileSpec>,
+}
+
+/// An initial guess from a file: a `solution.csv` of an earlier solve (its `phase` column
+/// assigns rows to phases), or any CSV/.sto/.mot with a `time` column. Columns named like a
+/// state or control are interpolated linearly in time onto the mesh; others are ignored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GuessFileSpec {
+    /// The file, relative to the problem file.
+    pub file: PathBuf,
 }
 
 /// The model of a problem and the settings the problem changes on it.
@@ -343,25 +356,119 @@ pub struct PhaseSpec {
     pub mesh: Option<MeshSpec>,
 }
 
-/// A boundary constraint: `expr == equals`, or `lower <= expr <= upper`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// A boundary constraint: `expr == equals`, or `lower <= expr <= upper`. In YAML either a map
+/// `{name, expr, equals}` / `{name, expr, lower, upper}`, or one string such as
+/// `"p1.final(m) - p2.initial(m) == 13680"`, `"0.5 <= p1.tf - p1.t0 <= 2"` or `"p1.tf >= 1"`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EventSpec {
     /// Name.
-    #[serde(default)]
     pub name: Option<String>,
     /// Expression of endpoint values: `p1.final(x)`, `p2.initial(x)`, `p1.t0`, `p1.tf`,
     /// `p1.<integral>`, parameters, constants.
     pub expr: String,
     /// Equality value.
-    #[serde(default)]
     pub equals: Option<f64>,
     /// Lower bound.
-    #[serde(default)]
     pub lower: Option<f64>,
     /// Upper bound.
-    #[serde(default)]
     pub upper: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EventFields {
+    #[serde(default)]
+    name: Option<String>,
+    expr: String,
+    #[serde(default)]
+    equals: Option<f64>,
+    #[serde(default)]
+    lower: Option<f64>,
+    #[serde(default)]
+    upper: Option<f64>,
+}
+
+impl EventSpec {
+    /// Parses the one-string form.
+    pub fn parse(text: &str) -> Result<EventSpec, String> {
+        let num = |s: &str| s.trim().parse::<f64>().ok();
+        let ev = |expr: &str, equals, lower, upper| EventSpec {
+            name: None,
+            expr: expr.trim().to_string(),
+            equals,
+            lower,
+            upper,
+        };
+        let bad = || {
+            format!(
+                "cannot read the event `{text}`: write `EXPR == VALUE`, `LOWER <= EXPR <= UPPER`, `EXPR <= UPPER` or `EXPR >= LOWER` (bounds are numbers)"
+            )
+        };
+        if let Some((l, r)) = text.split_once("==") {
+            if r.contains("==") || text.contains("<=") || text.contains(">=") {
+                return Err(bad());
+            }
+            return match (num(l), num(r)) {
+                (_, Some(v)) => Ok(ev(l, Some(v), None, None)),
+                (Some(v), None) => Ok(ev(r, Some(v), None, None)),
+                (None, None) => Ok(ev(
+                    &format!("({}) - ({})", l.trim(), r.trim()),
+                    Some(0.0),
+                    None,
+                    None,
+                )),
+            };
+        }
+        let parts: Vec<&str> = text.split("<=").collect();
+        if parts.len() == 3 && !text.contains(">=") {
+            let (Some(lo), Some(hi)) = (num(parts[0]), num(parts[2])) else {
+                return Err(bad());
+            };
+            return Ok(ev(parts[1], None, Some(lo), Some(hi)));
+        }
+        if parts.len() == 2 && !text.contains(">=") {
+            return match (num(parts[0]), num(parts[1])) {
+                (_, Some(hi)) => Ok(ev(parts[0], None, None, Some(hi))),
+                (Some(lo), None) => Ok(ev(parts[1], None, Some(lo), None)),
+                _ => Err(bad()),
+            };
+        }
+        let parts: Vec<&str> = text.split(">=").collect();
+        if parts.len() == 2 && !text.contains("<=") {
+            return match (num(parts[0]), num(parts[1])) {
+                (_, Some(lo)) => Ok(ev(parts[0], None, Some(lo), None)),
+                (Some(hi), None) => Ok(ev(parts[1], None, None, Some(hi))),
+                _ => Err(bad()),
+            };
+        }
+        Err(bad())
+    }
+}
+
+impl<'de> Deserialize<'de> for EventSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<EventSpec, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = EventSpec;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an event: a string like \"p1.tf - p2.t0 == 0\" or a map {name, expr, equals | lower, upper}")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<EventSpec, E> {
+                EventSpec::parse(v).map_err(E::custom)
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<EventSpec, A::Error> {
+                let f = EventFields::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                Ok(EventSpec {
+                    name: f.name,
+                    expr: f.expr,
+                    equals: f.equals,
+                    lower: f.lower,
+                    upper: f.upper,
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// Continuity of states (and time) from the end of one phase to the start of another.
@@ -866,6 +973,38 @@ mod tests {
         assert!(m.ends_with("did you mean `integral`?"), "{m}");
         let m = add_suggestion("unknown field `zzz`, expected one of `lower`, `upper`");
         assert!(!m.contains("did you mean"), "{m}");
+    }
+
+    #[test]
+    fn event_strings() {
+        let e = EventSpec::parse("p1.final(m) - p2.initial(m) == 13680").unwrap();
+        assert_eq!(
+            (e.expr.as_str(), e.equals),
+            ("p1.final(m) - p2.initial(m)", Some(13680.0))
+        );
+        let e = EventSpec::parse("0.5 <= p1.tf - p1.t0 <= 2").unwrap();
+        assert_eq!(
+            (e.expr.as_str(), e.lower, e.upper),
+            ("p1.tf - p1.t0", Some(0.5), Some(2.0))
+        );
+        let e = EventSpec::parse("p1.tf >= 1").unwrap();
+        assert_eq!((e.lower, e.upper), (Some(1.0), None));
+        let e = EventSpec::parse("2 >= p1.tf").unwrap();
+        assert_eq!(
+            (e.expr.as_str(), e.lower, e.upper),
+            ("p1.tf", None, Some(2.0))
+        );
+        let e = EventSpec::parse("p1.tf == p2.t0").unwrap();
+        assert_eq!(
+            (e.expr.as_str(), e.equals),
+            ("(p1.tf) - (p2.t0)", Some(0.0))
+        );
+        assert!(EventSpec::parse("p1.tf").is_err());
+        assert!(EventSpec::parse("a <= b <= c").is_err());
+        let y: Vec<EventSpec> =
+            serde_yaml::from_str("- \"tf <= 3\"\n- {expr: tf, lower: 1}").unwrap();
+        assert_eq!(y[0].upper, Some(3.0));
+        assert_eq!(y[1].lower, Some(1.0));
     }
 
     #[test]

@@ -1035,7 +1035,7 @@ impl Transcription {
     }
 
     /// Sets each integral variable's guess to its quadrature at the current guess.
-    fn init_integral_guesses(&mut self) {
+    pub fn init_integral_guesses(&mut self) {
         let x = self.x0.clone();
         let mut g = vec![0.0; self.m];
         if self.eval_constraints(&x, &mut g).is_err() {

@@ -19,8 +19,9 @@
 //! Only `std` and `f64` are used.
 
 /// Which points of the interval [-1, 1] are collocated.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub enum SchemeKind {
+    #[default]
     /// Legendre-Gauss-Radau (GPOPS-II): N points with tau_1 = -1 collocated; +1 is the
     /// non-collocated support point.
     Lgr,
