@@ -26,9 +26,11 @@ pub mod biomech;
 pub mod driver;
 #[allow(missing_docs)]
 pub mod expr;
+pub mod motion;
 pub mod nlp;
 pub mod plot;
 pub mod problem;
 pub mod solution;
 pub mod spec;
+pub mod sweep;
 pub mod transcription;

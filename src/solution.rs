@@ -188,6 +188,124 @@ pub struct Solution {
     pub reference: Option<ReferenceCheck>,
     /// The mesh iterations.
     pub mesh_history: Vec<MeshIteration>,
+    /// Every variable of a `tracking` cost term: its error against the reference.
+    pub tracking: Vec<TrackingError>,
+}
+
+/// How well one variable follows its recorded reference (degrees for angles, degrees per
+/// second for angular speeds).
+#[derive(Debug, Clone, Serialize)]
+pub struct TrackingError {
+    /// The cost term.
+    pub cost: String,
+    /// The phase.
+    pub phase: String,
+    /// The tracked state or control.
+    pub variable: String,
+    /// The recording's signal.
+    pub signal: String,
+    /// `state`, `speed` or `control`.
+    pub kind: crate::spec::TrackKind,
+    /// Unit of the errors (`deg`, `deg/s`, or the variable's own).
+    pub unit: String,
+    /// RMS of (solution − reference) over the reference samples inside the phase.
+    pub rms: f64,
+    /// Largest |solution − reference| there.
+    pub max_abs: f64,
+    /// RMS against the recording before resampling and filtering (`state`, `control`).
+    pub rms_measured: Option<f64>,
+    /// Number of reference samples compared.
+    pub samples: usize,
+    /// Times of the reference samples.
+    #[serde(skip)]
+    pub time: Vec<f64>,
+    /// The reference there (in `unit`).
+    #[serde(skip)]
+    pub reference: Vec<f64>,
+    /// The solution there (in `unit`).
+    #[serde(skip)]
+    pub solution: Vec<f64>,
+}
+
+/// Linear interpolation in increasing `t` (clamped).
+fn lerp(t: &[f64], y: &[f64], x: f64) -> f64 {
+    let n = t.len();
+    if x <= t[0] {
+        return y[0];
+    }
+    if x >= t[n - 1] {
+        return y[n - 1];
+    }
+    let k = t.partition_point(|&v| v <= x).clamp(1, n - 1);
+    let (a, b) = (t[k - 1], t[k]);
+    if b == a {
+        return y[k];
+    }
+    y[k - 1] + (y[k] - y[k - 1]) * (x - a) / (b - a)
+}
+
+fn tracking_errors(problem: &Problem, phases: &[PhaseSolution]) -> Vec<TrackingError> {
+    let mut out = Vec::new();
+    for tk in &problem.tracking {
+        let (ph, p) = (&problem.phases[tk.phase], &phases[tk.phase]);
+        let vars = if tk.control { &ph.controls } else { &ph.states };
+        let Some(i) = vars.iter().position(|v| v.name == tk.variable) else {
+            continue;
+        };
+        let (unit, f) = match vars[i].unit.as_str() {
+            "rad" => ("deg".to_string(), 180.0 / std::f64::consts::PI),
+            "rad/s" => ("deg/s".to_string(), 180.0 / std::f64::consts::PI),
+            u => (u.to_string(), 1.0),
+        };
+        let value = |t: f64| {
+            if tk.control {
+                lerp(&p.time, &p.controls[i], t)
+            } else {
+                p.states_at(t)[i]
+            }
+        };
+        let tol = 1e-9 * (1.0 + p.tf.abs());
+        let inside = |t: f64| t >= p.t0 - tol && t <= p.tf + tol;
+        let (mut time, mut reference, mut solution) = (Vec::new(), Vec::new(), Vec::new());
+        for (&t, &r) in tk.time.iter().zip(&tk.reference) {
+            if inside(t) {
+                time.push(t);
+                reference.push(f * r);
+                solution.push(f * value(t));
+            }
+        }
+        let rms_of =
+            |e: &[f64]| (e.iter().map(|x| x * x).sum::<f64>() / e.len().max(1) as f64).sqrt();
+        let err: Vec<f64> = solution
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| a - b)
+            .collect();
+        let measured: Vec<f64> = tk
+            .measured
+            .0
+            .iter()
+            .zip(&tk.measured.1)
+            .filter(|(t, _)| inside(**t))
+            .map(|(&t, &m)| f * (value(t) - m))
+            .collect();
+        out.push(TrackingError {
+            cost: tk.cost.clone(),
+            phase: ph.name.clone(),
+            variable: tk.variable.clone(),
+            signal: tk.signal.clone(),
+            kind: tk.kind,
+            unit,
+            rms: rms_of(&err),
+            max_abs: err.iter().fold(0.0, |m: f64, e| m.max(e.abs())),
+            rms_measured: (!measured.is_empty()).then(|| rms_of(&measured)),
+            samples: err.len(),
+            time,
+            reference,
+            solution,
+        });
+    }
+    out
 }
 
 /// One mesh iteration of a solve.
@@ -392,7 +510,9 @@ impl Solution {
                 ok: err <= tol,
             }
         });
+        let tracking = tracking_errors(problem, &phases);
         Solution {
+            tracking,
             problem: problem.name.clone(),
             status: res.status,
             message: res.status.describe().to_string(),
@@ -774,6 +894,7 @@ impl Solution {
                 ));
             }
         }
+        out.extend(self.tracking_plots(&markers));
         // convergence
         let it: Vec<f64> = (0..self.history.len()).map(|i| i as f64).collect();
         let lg = |f: &dyn Fn(&IterInfo) -> f64| -> Vec<f64> {
@@ -800,6 +921,83 @@ impl Solution {
         out
     }
 
+    /// Tracked variables (solid) against their references (dashed, same colour): one plot per
+    /// kind of tracking term.
+    fn tracking_plots(&self, markers: &[(f64, String)]) -> Vec<(String, Plot)> {
+        use crate::spec::TrackKind;
+        let mut out = Vec::new();
+        for (kind, name, title) in [
+            (
+                TrackKind::State,
+                "tracking",
+                "Tracked (solid) and measured (dashed, filtered)",
+            ),
+            (
+                TrackKind::Speed,
+                "tracking_speed",
+                "Tracked speeds (solid) and measured (dashed, derivative of the filtered signal)",
+            ),
+            (
+                TrackKind::Control,
+                "tracking_control",
+                "Tracked controls (solid) and measured (dashed, filtered)",
+            ),
+        ] {
+            let terms: Vec<&TrackingError> =
+                self.tracking.iter().filter(|t| t.kind == kind).collect();
+            if terms.is_empty() {
+                continue;
+            }
+            let mut series = Vec::new();
+            for (k, t) in terms.iter().enumerate() {
+                let f = if t.unit.starts_with("deg") {
+                    180.0 / std::f64::consts::PI
+                } else {
+                    1.0
+                };
+                if let Some(p) = self.phases.iter().find(|p| p.name == t.phase) {
+                    let (names, values) = match kind {
+                        TrackKind::Control => (&p.control_names, &p.controls),
+                        _ => (&p.state_names, &p.states),
+                    };
+                    if let Some(i) = names.iter().position(|n| n == &t.variable) {
+                        series.push(Series {
+                            name: format!("{} ({})", t.variable, t.phase),
+                            x: p.time.clone(),
+                            y: values[i].iter().map(|v| f * v).collect(),
+                            dashed: false,
+                            color: Some(k),
+                        });
+                    }
+                }
+                series.push(Series {
+                    name: format!("{} measured", t.signal),
+                    x: t.time.clone(),
+                    y: t.reference.clone(),
+                    dashed: true,
+                    color: Some(k),
+                });
+            }
+            let unit = &terms[0].unit;
+            out.push((
+                name.to_string(),
+                Plot {
+                    title: title.to_string(),
+                    x_label: "time (s)".into(),
+                    y_label: if unit.is_empty() {
+                        "value".into()
+                    } else {
+                        format!("value ({unit})")
+                    },
+                    series,
+                    markers: markers.to_vec(),
+                    y_range: None,
+                },
+            ));
+        }
+        out
+    }
+
     /// Writes every plot as `NAME.svg` and all of them in `plots.svg`.
     pub fn write_plots(&self, dir: &Path) -> Result<Vec<String>, SolutionError> {
         let plots = self.plots();
@@ -812,6 +1010,11 @@ impl Solution {
             })?;
             names.push(format!("{name}.svg"));
         }
+        let overview: Vec<Plot> = plots
+            .iter()
+            .filter(|(n, _)| n.starts_with("tracking") || n == "activations")
+            .map(|(_, p)| p.clone())
+            .collect();
         let all: Vec<Plot> = plots.into_iter().map(|(_, p)| p).collect();
         let path = dir.join("plots.svg");
         atomic_write(&path, crate::plot::panel_svg(&all, 2).as_bytes()).map_err(|source| {
@@ -821,6 +1024,17 @@ impl Solution {
             }
         })?;
         names.push("plots.svg".into());
+        if !self.tracking.is_empty() {
+            // the tracked variables and the excitations side by side
+            let path = dir.join("tracking_overview.svg");
+            atomic_write(&path, crate::plot::panel_svg(&overview, 2).as_bytes()).map_err(
+                |source| SolutionError::Io {
+                    path: path.display().to_string(),
+                    source,
+                },
+            )?;
+            names.push("tracking_overview.svg".into());
+        }
         Ok(names)
     }
 }

@@ -107,3 +107,127 @@ fn positive_velocity_variant_is_inactive_at_the_optimum() {
     let sol = solve(&f);
     assert!(close(sol.objective, 0.10862, 1e-3), "{}", sol.objective);
 }
+
+#[test]
+fn explicit_and_implicit_skeletal_dynamics_reach_the_same_optimum() {
+    let implicit = solve(&squat_file());
+    let mut f = squat_file();
+    f.spec.model.as_mut().unwrap().dynamics = spec::ModelDynamicsSpec::Explicit;
+    let explicit = solve(&f);
+    assert!(
+        close(explicit.objective, implicit.objective, 1e-6),
+        "explicit {} vs implicit {}",
+        explicit.objective,
+        implicit.objective
+    );
+}
+
+/// Exact Jacobian and Hessian of the squat NLP (both dynamics forms) against central
+/// differences on a small mesh, at a perturbed guess.
+#[test]
+fn squat_nlp_derivatives_match_finite_differences() {
+    use ocp::nlp::Nlp;
+    for dynamics in [
+        spec::ModelDynamicsSpec::Implicit,
+        spec::ModelDynamicsSpec::Explicit,
+    ] {
+        let mut f = squat_file();
+        f.spec.model.as_mut().unwrap().dynamics = dynamics;
+        f.spec.mesh.intervals = 2;
+        f.spec.mesh.points = 2;
+        let problem = ocp::problem::resolve(&f).unwrap();
+        let mut tr = ocp::transcription::Transcription::new(&problem).unwrap();
+        let (n, m) = (tr.num_variables(), tr.num_constraints());
+        let (lo, hi) = {
+            let (l, h) = tr.variable_bounds_vec();
+            (l.to_vec(), h.to_vec())
+        };
+        // a deterministic point inside the bounds, away from the guess
+        let mut x = tr.x0.clone();
+        for (i, v) in x.iter_mut().enumerate() {
+            let w = ((i * 7919 % 97) as f64 / 97.0 - 0.5) * 0.2;
+            *v += w;
+            if lo[i] <= hi[i] {
+                *v = v.clamp(
+                    lo[i] + 1e-3 * (hi[i] - lo[i]).min(1.0),
+                    hi[i] - 1e-3 * (hi[i] - lo[i]).min(1.0),
+                );
+            }
+            if lo[i] == hi[i] {
+                *v = lo[i];
+            }
+        }
+        let nnz = tr.jacobian_nonzeros();
+        let (mut jr, mut jc) = (vec![0; nnz], vec![0; nnz]);
+        tr.jacobian_structure(&mut jr, &mut jc);
+        let mut jv = vec![0.0; nnz];
+        tr.jacobian_values(&x, true, &mut jv).unwrap();
+        let mut dense = vec![0.0; m * n];
+        for k in 0..nnz {
+            dense[jr[k] * n + jc[k]] += jv[k];
+        }
+        let h = 1e-6;
+        let (mut gp, mut gm) = (vec![0.0; m], vec![0.0; m]);
+        for j in 0..n {
+            let mut xp = x.clone();
+            let mut xm = x.clone();
+            xp[j] += h;
+            xm[j] -= h;
+            tr.constraints(&xp, true, &mut gp).unwrap();
+            tr.constraints(&xm, true, &mut gm).unwrap();
+            for i in 0..m {
+                let fd = (gp[i] - gm[i]) / (2.0 * h);
+                let ex = dense[i * n + j];
+                assert!(
+                    (fd - ex).abs() <= 1e-5 * fd.abs().max(ex.abs()).max(1.0),
+                    "{dynamics:?}: J[{}][{j}] exact {ex} fd {fd}",
+                    tr.row_names[i]
+                );
+            }
+        }
+        // Hessian of σ f + λᵀ g against differences of the exact gradient of the Lagrangian
+        let lambda: Vec<f64> = (0..m).map(|i| 0.5 + (i % 5) as f64 * 0.25).collect();
+        let sigma = 0.7;
+        let grad_l = |tr: &mut ocp::transcription::Transcription, x: &[f64]| -> Vec<f64> {
+            let mut g = vec![0.0; n];
+            tr.gradient(x, true, &mut g).unwrap();
+            let mut v = vec![0.0; nnz];
+            tr.jacobian_values(x, true, &mut v).unwrap();
+            for gi in g.iter_mut() {
+                *gi *= sigma;
+            }
+            for k in 0..nnz {
+                g[jc[k]] += lambda[jr[k]] * v[k];
+            }
+            g
+        };
+        let hn = tr.hessian_nonzeros();
+        let (mut hr, mut hc) = (vec![0; hn], vec![0; hn]);
+        tr.hessian_structure(&mut hr, &mut hc);
+        let mut hv = vec![0.0; hn];
+        tr.hessian_values(&x, true, sigma, &lambda, &mut hv)
+            .unwrap();
+        let mut hd = vec![0.0; n * n];
+        for k in 0..hn {
+            hd[hr[k] * n + hc[k]] += hv[k];
+            if hr[k] != hc[k] {
+                hd[hc[k] * n + hr[k]] += hv[k];
+            }
+        }
+        for j in 0..n {
+            let mut xp = x.clone();
+            let mut xm = x.clone();
+            xp[j] += h;
+            xm[j] -= h;
+            let (a, b) = (grad_l(&mut tr, &xp), grad_l(&mut tr, &xm));
+            for i in 0..n {
+                let fd = (a[i] - b[i]) / (2.0 * h);
+                let ex = hd[i * n + j];
+                assert!(
+                    (fd - ex).abs() <= 1e-4 * fd.abs().max(ex.abs()).max(1.0),
+                    "{dynamics:?}: H[{i}][{j}] exact {ex} fd {fd}"
+                );
+            }
+        }
+    }
+}

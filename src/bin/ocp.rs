@@ -88,6 +88,73 @@ enum Command {
         #[command(flatten)]
         mesh: MeshArgs,
     },
+    /// Solve a problem on a grid of settings, in parallel worker processes
+    /// (`ocp sweep merge` joins the result directories of shards).
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+    Sweep(SweepArgs),
+    /// One point of a sweep (run by `ocp sweep` in a worker process).
+    #[command(hide = true)]
+    SweepWorker {
+        /// The sweep directory.
+        dir: PathBuf,
+        /// The point.
+        index: usize,
+        /// The neighbour whose solution is the guess.
+        #[arg(long, requires = "guess")]
+        guess_from: Option<usize>,
+        /// The neighbour's solution.csv.
+        #[arg(long, requires = "guess_from")]
+        guess: Option<PathBuf>,
+        /// Do not exit when stdin closes.
+        #[arg(long)]
+        no_watch: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct SweepArgs {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
+    /// The problem file (YAML).
+    #[arg(required = true)]
+    file: Option<PathBuf>,
+    /// A setting and its values: PATH=VALUES. PATH goes into the problem file (dots for maps,
+    /// [k] or a name for list items: phases.down.states.q1.final, phases[0].tf; model.<field>
+    /// also reaches into the model file); VALUES is a comma list or start:stop:step
+    /// (inclusive), values may end in `deg` (converted to radians). Repeat for a grid.
+    #[arg(long = "set", value_name = "PATH=VALUES", required = true)]
+    set: Vec<String>,
+    /// Pair the --set lists (equal lengths) instead of a Cartesian grid.
+    #[arg(long)]
+    zip: bool,
+    /// Worker processes at once (default: the number of CPUs).
+    #[arg(short, long)]
+    jobs: Option<usize>,
+    /// Continue a sweep in the same directory, skipping finished points.
+    #[arg(long)]
+    resume: bool,
+    /// Solve only the points with index % N == I - 1 (e.g. a Slurm array task).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Start each point from the nearest solved neighbour's solution (primal guess only).
+    #[arg(long)]
+    warm_start: bool,
+    /// Output directory: points/<index>/, summary.csv, summary.json, objective.svg.
+    #[arg(short, long, required = true)]
+    output: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Join the result directories of the shards of one sweep into one summary.
+    Merge {
+        /// The sweep directories (each with sweep.json and points/).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write summary.csv, summary.json and objective.svg.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
 }
 
 enum Failure {
@@ -145,8 +212,141 @@ fn main() -> ExitCode {
     }
 }
 
+fn sweep_failure(e: ocp::sweep::SweepError) -> Failure {
+    if e.is_input_error() {
+        Failure::Input(e.into())
+    } else {
+        Failure::Internal(e.into())
+    }
+}
+
+fn run_sweep(cli: &Cli, a: &SweepArgs) -> Result<ExitCode, Failure> {
+    use ocp::sweep;
+    let summary = if let Some(SweepCommand::Merge { dirs, output }) = &a.command {
+        sweep::merge(dirs, output).map_err(sweep_failure)?
+    } else {
+        let (Some(file), Some(dir)) = (&a.file, &a.output) else {
+            return Err(Failure::Input(anyhow::anyhow!(
+                "a sweep needs FILE, --set and -o DIR"
+            )));
+        };
+        let settings = a
+            .set
+            .iter()
+            .map(|s| sweep::parse_set(s))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(sweep_failure)?;
+        let shard = a
+            .shard
+            .as_deref()
+            .map(sweep::parse_shard)
+            .transpose()
+            .map_err(|e| Failure::Input(anyhow::anyhow!(e)))?;
+        if a.jobs == Some(0) {
+            return Err(Failure::Input(anyhow::anyhow!("-j must be at least 1")));
+        }
+        let plan = sweep::Plan::new(file, settings, a.zip).map_err(sweep_failure)?;
+        sweep::prepare(&plan, dir, a.resume).map_err(sweep_failure)?;
+        let opts = sweep::RunOptions {
+            jobs: a.jobs.unwrap_or_else(|| {
+                std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1)
+            }),
+            resume: a.resume,
+            shard,
+            warm_start: a.warm_start,
+            worker: std::env::current_exe()
+                .context("locating the ocp executable")
+                .map_err(Failure::Internal)?,
+            progress: !cli.quiet && std::io::stderr().is_terminal(),
+        };
+        sweep::run(&plan, dir, &opts).map_err(sweep_failure)?
+    };
+    let out = match &a.command {
+        Some(SweepCommand::Merge { output, .. }) => output.clone(),
+        None => a.output.clone().unwrap_or_default(),
+    };
+    if !cli.quiet {
+        print_sweep(&summary, &out);
+    }
+    if summary.interrupted {
+        eprintln!(
+            "error: interrupted; continue with --resume ({} points not solved)",
+            summary
+                .points
+                .iter()
+                .filter(|p| p.status == "missing")
+                .count()
+        );
+        return Ok(ExitCode::from(1));
+    }
+    if !summary.all_converged() {
+        for p in summary.points.iter().filter(|p| !p.converged) {
+            eprintln!(
+                "error: point {} failed: {} {}",
+                p.index, p.status, p.message
+            );
+        }
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_sweep(s: &ocp::sweep::Summary, dir: &std::path::Path) {
+    if s.points.len() <= 50 {
+        for p in &s.points {
+            let set: Vec<String> = p
+                .settings
+                .iter()
+                .map(|(k, v)| format!("{k}={v:.6}"))
+                .collect();
+            println!(
+                "  {:>4}  {}  {:<22} objective {:>16}  {:>4} iterations{}",
+                p.index,
+                set.join(" "),
+                p.status,
+                p.objective
+                    .map(|o| format!("{o:.10}"))
+                    .unwrap_or_else(|| "-".into()),
+                p.iterations,
+                if p.attempts > 1 {
+                    " (retried cold)"
+                } else {
+                    ""
+                }
+            );
+        }
+    }
+    println!(
+        "{}: {} points{}, {} converged, {} failed or missing ({} solved by this run); summary in {}",
+        s.problem,
+        s.points.len(),
+        s.shard.as_ref().map(|x| format!(" (shard {x})")).unwrap_or_default(),
+        s.converged,
+        s.failed,
+        s.solved_now,
+        dir.join("summary.csv").display()
+    );
+}
+
 fn run(cli: &Cli) -> Result<ExitCode, Failure> {
     match &cli.command {
+        Command::Sweep(a) => run_sweep(cli, a),
+        Command::SweepWorker {
+            dir,
+            index,
+            guess_from,
+            guess,
+            no_watch,
+        } => {
+            let g = guess_from.zip(guess.clone());
+            match ocp::sweep::worker_main(dir, *index, g, !*no_watch).map_err(sweep_failure)? {
+                None => Ok(ExitCode::from(130)),
+                Some(r) if r.converged => Ok(ExitCode::SUCCESS),
+                Some(_) => Ok(ExitCode::from(1)),
+            }
+        }
         Command::Check { file, json, mesh } => {
             let (_, problem) = driver::load(file, &overrides(mesh)).map_err(classify)?;
             let tr =

@@ -268,6 +268,23 @@ impl Model {
         multibody::solve_in_place(&mut m, out, mb.ndof);
     }
 
+    /// The generalised force Q_i = −F_i ∂l_i/∂q of muscle `i` at activation `a`.
+    pub fn muscle_generalized_force<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: D,
+        i: usize,
+        out: &mut [D],
+    ) {
+        let k = self.multibody.kinematics(q, u);
+        let p = self.muscle_path(&k, i);
+        let f = self.muscles[i].params.state(a, p.length, p.velocity).force;
+        for (o, r) in out.iter_mut().zip(&p.moment_arms) {
+            *o = -(f * *r);
+        }
+    }
+
     /// The part of u̇ that muscle `i` causes at activation `a`: M⁻¹ Q_i. Summed over the muscles
     /// and added to [`Model::bias_accelerations`], it gives u̇ (u̇ is affine in the muscle
     /// forces), so that each piece touches only (q, u, a_i): the Hessian is partially separable.

@@ -7,6 +7,7 @@
 //! Events and the objective see *endpoint slots* ([`EndpointSlot`]).
 
 mod data;
+mod tracking;
 
 pub use data::{load_table, Table};
 
@@ -15,6 +16,7 @@ use crate::expr::{self, Ast, ExprError, Resolved, Resolver, Tape};
 use crate::nlp::IpoptOptions;
 use crate::spec::{
     nearest, Bounds, CostKind, GuessSpec, MeshSpec, ProblemSpec, ScalingSpec, SpecError, SpecFile,
+    TrackKind,
 };
 use crate::spec::{ControlSpec, PhaseSpec, StateSpec};
 use indexmap::IndexMap;
@@ -78,6 +80,9 @@ pub struct Phase {
     /// The musculoskeletal model whose dynamics this phase uses, if any. Its states are
     /// `q` (coordinates), `u` (speeds), then `a_<muscle>`; its controls `e_<muscle>`, first.
     pub model: Option<Arc<Model>>,
+    /// Implicit skeletal dynamics: the tapes `udot_<q>` (one per coordinate) that the u-state
+    /// defects use; the transcription adds the inverse-dynamics residual rows.
+    pub implicit_udot: Option<Vec<Tape>>,
     /// Path constraints.
     pub path: Vec<Constraint>,
     /// Integrals (their bounds are on the integral's value).
@@ -243,6 +248,36 @@ pub struct Problem {
     pub refine: Option<crate::transcription::refine::RefineSettings>,
     /// A table to take the initial guess from.
     pub guess: Option<Table>,
+    /// The variables of `tracking` cost terms, with their references (for outputs and plots).
+    pub tracking: Vec<Tracked>,
+}
+
+/// A variable of a `tracking` cost term and its reference.
+#[derive(Debug, Clone)]
+pub struct Tracked {
+    /// The cost term.
+    pub cost: String,
+    /// The phase.
+    pub phase: usize,
+    /// The tracked state or control.
+    pub variable: String,
+    /// True for a control.
+    pub control: bool,
+    /// The recording's signal.
+    pub signal: String,
+    /// What is compared.
+    pub kind: TrackKind,
+    /// The normalisation s.
+    pub scale: f64,
+    /// The recording.
+    pub file: std::path::PathBuf,
+    /// Problem times of the reference samples (the window, uniformly resampled).
+    pub time: Vec<f64>,
+    /// The reference (filtered; for `speed` its derivative) at `time`.
+    pub reference: Vec<f64>,
+    /// The mapped recording before resampling and filtering, in problem time (empty for
+    /// `speed` terms).
+    pub measured: (Vec<f64>, Vec<f64>),
 }
 
 fn expr_error(file: &SpecFile, path: &str, src: &str, e: &ExprError) -> SpecError {
@@ -515,6 +550,15 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         }
     }
 
+    // tracking terms: recordings loaded and processed, registered as hidden tables
+    let tracks = tracking::load_tracks(file, &phase_names)?;
+    for tr in &tracks {
+        tables.insert(tr.table.clone(), tr.hidden.clone());
+    }
+    let phase_times = tracking::phase_times(file, &phase_names, &tracks)?;
+    let mut cost_integrals: HashMap<(usize, usize), usize> = HashMap::new();
+    let mut tracking: Vec<Tracked> = Vec::new();
+
     let mut phases = Vec::new();
     for (pi, ps) in spec.phases.iter().enumerate() {
         let pp = format!("phases[{pi}]");
@@ -530,7 +574,14 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             ));
         }
         let (eff_states, eff_controls) = match &model {
-            Some(m) => model_variables(file, &pp, ps, m)?,
+            Some(m) => model_variables(
+                file,
+                &pp,
+                ps,
+                m,
+                spec.model.as_ref().map(|u| u.dynamics)
+                    == Some(crate::spec::ModelDynamicsSpec::Implicit),
+            )?,
             None => (ps.states.clone(), ps.controls.clone()),
         };
         if eff_states.is_empty() {
@@ -720,6 +771,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             if let CostKind::Effort {
                 phase,
                 controls: which,
+                states: effort_states,
             } = &c.kind
             {
                 let mine = match phase {
@@ -727,10 +779,38 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                     Some(ph) => phase_index(&phase_names, ph) == Some(pi),
                 };
                 if mine {
-                    let list: Vec<String> = match which {
-                        Some(v) => v.clone(),
-                        None => eff_controls.iter().map(|c| c.name.clone()).collect(),
+                    let names: Vec<&str> = eff_controls.iter().map(|c| c.name.as_str()).collect();
+                    let mut list: Vec<String> = match which {
+                        Some(v) => tracking::expand_names(v, &names),
+                        None if effort_states.is_some() => Vec::new(),
+                        // in a model phase: the muscle excitations (not the implicit udot_*)
+                        None => eff_controls
+                            .iter()
+                            .filter(|c| model.is_none() || c.name.starts_with("e_"))
+                            .map(|c| c.name.clone())
+                            .collect(),
                     };
+                    for (k, n) in list.iter().enumerate() {
+                        if !eff_controls.iter().any(|c| &c.name == n) {
+                            return Err(file.error_at(
+                                &format!("objective.costs[{ci}].controls[{k}]"),
+                                format!("phase '{}' has no control '{n}'", phase_names[pi]),
+                            ));
+                        }
+                    }
+                    if let Some(v) = effort_states {
+                        let names: Vec<&str> = eff_states.iter().map(|s| s.name.as_str()).collect();
+                        let more = tracking::expand_names(v, &names);
+                        for (k, n) in more.iter().enumerate() {
+                            if !names.contains(&n.as_str()) {
+                                return Err(file.error_at(
+                                    &format!("objective.costs[{ci}].states[{k}]"),
+                                    format!("phase '{}' has no state '{n}'", phase_names[pi]),
+                                ));
+                            }
+                        }
+                        list.extend(more);
+                    }
                     if list.is_empty() {
                         return Err(file.error_at(
                             &format!("objective.costs[{ci}]"),
@@ -740,15 +820,8 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                             ),
                         ));
                     }
-                    for (k, n) in list.iter().enumerate() {
-                        if !eff_controls.iter().any(|c| &c.name == n) {
-                            return Err(file.error_at(
-                                &format!("objective.costs[{ci}].controls[{k}]"),
-                                format!("phase '{}' has no control '{n}'", phase_names[pi]),
-                            ));
-                        }
-                    }
                     let src: Vec<String> = list.iter().map(|n| format!("{n}^2")).collect();
+                    cost_integrals.insert((ci, pi), integrals.len());
                     integrals.push(Constraint {
                         name: format!("__cost_{}", c.name),
                         tape: compile(&format!("objective.costs[{ci}]"), &src.join(" + "))?,
@@ -761,6 +834,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                     continue;
                 };
                 if idx == pi {
+                    cost_integrals.insert((ci, pi), integrals.len());
                     integrals.push(Constraint {
                         name: format!("__cost_{}", c.name),
                         tape: compile(&format!("objective.costs[{ci}].integrand"), integrand)?,
@@ -768,6 +842,33 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                     });
                 }
             }
+        }
+        // tracking terms too, over the hidden tables of their recordings
+        for tr in tracks.iter().filter(|t| t.phases.contains(&pi)) {
+            let vars = tracking::variables(
+                file,
+                tr,
+                &phase_names[pi],
+                &eff_states,
+                &eff_controls,
+                model.as_deref(),
+                &consts,
+            )?;
+            cost_integrals.insert((tr.ci, pi), integrals.len());
+            integrals.push(Constraint {
+                name: format!("__cost_{}", spec.objective.costs[tr.ci].name),
+                tape: compile(
+                    &format!("objective.costs[{}]", tr.ci),
+                    &tracking::integrand(tr, &vars),
+                )?,
+                bounds: Bounds::default(),
+            });
+            tracking.extend(tracking::tracked(
+                tr,
+                pi,
+                &spec.objective.costs[tr.ci].name,
+                vars,
+            ));
         }
         let mesh = ps.mesh.clone().unwrap_or_else(|| spec.mesh.clone());
         // point at the mesh the phase uses: its own, or the top-level one
@@ -780,9 +881,22 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             name: phase_names[pi].clone(),
             states,
             controls,
-            t0: ps.t0,
-            tf: ps.tf,
+            t0: phase_times
+                .get(&pi)
+                .map_or(ps.t0, |&(a, _)| Bounds::fixed(a)),
+            tf: phase_times
+                .get(&pi)
+                .map_or(ps.tf, |&(_, b)| Bounds::fixed(b)),
             duration: ps.duration,
+            implicit_udot: match (&model, spec.model.as_ref().map(|u| u.dynamics)) {
+                (Some(m), Some(crate::spec::ModelDynamicsSpec::Implicit)) => Some(
+                    m.coordinates
+                        .iter()
+                        .map(|c| compile(&format!("{pp}.states"), &format!("udot_{}", c.name)))
+                        .collect::<Result<Vec<_>, _>>()?,
+                ),
+                _ => None,
+            },
             dynamics,
             model: model.clone(),
             path,
@@ -878,17 +992,10 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                         }
                     },
                 };
-                let mut src = Vec::new();
                 let mut slots = Vec::new();
                 for p in ps_ {
-                    let name = format!("__cost_{}", c.name);
-                    let index = phases[p]
-                        .integrals
-                        .iter()
-                        .position(|q| q.name == name)
-                        .expect("added above");
+                    let index = cost_integrals[&(ci, p)];
                     slots.push(er.slot(EndpointSlot::Integral { phase: p, index }));
-                    src.push(format!("s{}", src.len()));
                 }
                 objective.push(ObjectiveTerm {
                     name: c.name.clone(),
@@ -902,16 +1009,30 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                         file.error_at(&format!("{cp}.phase"), format!("no phase '{phase}'"))
                     );
                 };
-                let index = phases[p].integrals.len() - 1
-                    - spec.objective.costs[ci + 1..]
-                        .iter()
-                        .filter(|c| matches!(&c.kind, CostKind::Integral { phase: q, .. } if phase_index(&phase_names, q) == Some(p)))
-                        .count();
+                let index = cost_integrals[&(ci, p)];
                 let slot = er.slot(EndpointSlot::Integral { phase: p, index });
                 objective.push(ObjectiveTerm {
                     name: c.name.clone(),
                     weight: c.weight,
                     tape: linear_slot_tape(slot),
+                });
+            }
+            CostKind::Tracking { .. } => {
+                let tr = tracks.iter().find(|t| t.ci == ci).expect("loaded above");
+                let slots: Vec<usize> = tr
+                    .phases
+                    .iter()
+                    .map(|&p| {
+                        er.slot(EndpointSlot::Integral {
+                            phase: p,
+                            index: cost_integrals[&(ci, p)],
+                        })
+                    })
+                    .collect();
+                objective.push(ObjectiveTerm {
+                    name: c.name.clone(),
+                    weight: c.weight,
+                    tape: sum_tape(&slots),
                 });
             }
             CostKind::DataFit {
@@ -1099,6 +1220,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                 Some(t)
             }
         },
+        tracking,
     })
 }
 
@@ -1225,6 +1347,7 @@ fn model_variables(
     pp: &str,
     ps: &PhaseSpec,
     m: &Model,
+    implicit: bool,
 ) -> Result<(Vec<StateSpec>, Vec<ControlSpec>), SpecError> {
     let st = |name: &str,
               lower: Option<f64>,
@@ -1272,6 +1395,17 @@ fn model_variables(
             guess: Some(GuessSpec::Constant(0.1)),
         })
         .collect();
+    if implicit {
+        for c in &m.coordinates {
+            controls.push(ControlSpec {
+                name: format!("udot_{}", c.name),
+                unit: Some("rad/s^2".into()),
+                lower: Some(-1000.0),
+                upper: Some(1000.0),
+                guess: Some(GuessSpec::Constant(0.0)),
+            });
+        }
+    }
     for (i, u) in ps.states.iter().enumerate() {
         let Some(s) = states.iter_mut().find(|s| s.name == u.name) else {
             let hint = nearest(&u.name, states.iter().map(|s| s.name.as_str()))

@@ -169,6 +169,9 @@ pub struct ProblemSpec {
     /// Where the initial guess comes from (default: the per-variable guesses).
     #[serde(default)]
     pub guess: Option<GuessFileSpec>,
+    /// The recording that `tracking` cost terms without their own `track` follow.
+    #[serde(default)]
+    pub track: Option<TrackSpec>,
 }
 
 /// An initial guess from a file: a `solution.csv` of an earlier solve (its `phase` column
@@ -193,6 +196,23 @@ pub struct ModelUseSpec {
     /// Replaces the model's activation time constants.
     #[serde(default)]
     pub activation: Option<crate::biomech::ActivationSpec>,
+    /// How the skeletal dynamics enter the NLP: `implicit` (default: joint accelerations
+    /// `udot_<q>` become controls and M(q)·u̇ + h(q, u) = Σ Q_i(q, u, a_i) is a constraint at
+    /// every collocation point; no mass-matrix inverse inside the muscle terms) or `explicit`
+    /// (u̇ = M⁻¹(Q − h) in the defects).
+    #[serde(default)]
+    pub dynamics: ModelDynamicsSpec,
+}
+
+/// See [`ModelUseSpec::dynamics`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelDynamicsSpec {
+    /// Accelerations as variables, inverse dynamics as constraints.
+    #[default]
+    Implicit,
+    /// Forward dynamics inside the defects.
+    Explicit,
 }
 
 /// A published optimum.
@@ -546,9 +566,13 @@ pub enum CostKind {
         /// Phase name.
         #[serde(default)]
         phase: Option<String>,
-        /// Control names.
+        /// Control names (a trailing `*` matches every name with that prefix, e.g. `e_*`).
         #[serde(default)]
         controls: Option<Vec<String>>,
+        /// State names whose squares are added too (e.g. `[a_*]` for Σ a²). When `states` is
+        /// given and `controls` is not, only the states count.
+        #[serde(default)]
+        states: Option<Vec<String>>,
     },
     /// Σ_j Σ_s (s(t_j) − y_{s,j})² at measurement times t_j of a data table, with the state
     /// interpolated by the collocation polynomial (fixed-time phases).
@@ -562,6 +586,181 @@ pub enum CostKind {
         /// state name → data column.
         states: IndexMap<String, String>,
     },
+    /// ∫ Σ_v ((r_v(t) − v) / s_v)² over a phase (every phase if `phase` is absent), where the
+    /// reference r_v is a recorded signal after filtering and resampling (`kind: state`), its
+    /// time derivative (`kind: speed`, tracked by the coordinate's speed in a model phase), or
+    /// a recorded control (`kind: control`).
+    Tracking {
+        /// Phase name.
+        #[serde(default)]
+        phase: Option<String>,
+        /// The recording (default: the top-level `track`).
+        #[serde(default)]
+        track: Option<TrackSpec>,
+        /// `state` (default), `speed` or `control`.
+        #[serde(default)]
+        kind: TrackKind,
+        /// The tracked variables: a list of names, or a map name → `{signal, scale}` (default:
+        /// every signal of the recording's `columns`).
+        #[serde(default)]
+        states: Option<TrackedVars>,
+        /// The normalisation s of every variable without its own (a number or a constant
+        /// expression such as `pi/2`; default 1).
+        #[serde(default)]
+        scale: Option<NumExpr>,
+    },
+}
+
+/// What a tracking term compares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackKind {
+    /// States against the filtered signal.
+    #[default]
+    State,
+    /// Speeds against the derivative of the filtered signal.
+    Speed,
+    /// Controls against the filtered signal.
+    Control,
+}
+
+/// A number, or a constant expression (`pi/2`, `2*deg`) over the problem's constants.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum NumExpr {
+    /// A number.
+    Number(f64),
+    /// An expression.
+    Expr(String),
+}
+
+/// The variables of a tracking term.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum TrackedVars {
+    /// Names; each tracks the signal of the same name.
+    List(Vec<String>),
+    /// Name → which signal and which normalisation.
+    Map(IndexMap<String, TrackedVar>),
+}
+
+/// One tracked variable.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackedVar {
+    /// The signal (a key of the recording's `columns`; default: the variable's name, or for a
+    /// speed in a model phase, its coordinate's).
+    #[serde(default)]
+    pub signal: Option<String>,
+    /// The normalisation s (default: the term's `scale`, else 1).
+    #[serde(default)]
+    pub scale: Option<NumExpr>,
+}
+
+/// A recording to track: a motion file, which of its columns become which model signals, and
+/// how it is processed (resampled onto a uniform grid by cubic spline, low-passed by a
+/// zero-lag 2nd-order Butterworth, cut to a window, shifted in time).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackSpec {
+    /// OpenSim `.mot`/`.sto`, `.trc` or CSV, relative to the problem file.
+    pub file: PathBuf,
+    /// The time column (default `time`, any case).
+    #[serde(default)]
+    pub time: Option<String>,
+    /// Signal name (usually a model coordinate) → file column: a column name, or
+    /// `{column, sign, scale, offset, unit}`.
+    pub columns: IndexMap<String, ColumnMapSpec>,
+    /// Low-pass the resampled signals (default true).
+    #[serde(default = "yes")]
+    pub filter: bool,
+    /// Cut-off of the low-pass (Hz, default 10); the forward-backward gain there is 1/2.
+    #[serde(default = "ten")]
+    pub cutoff: f64,
+    /// Rate of the uniform resampling grid (Hz; default the recording's mean rate).
+    #[serde(default)]
+    pub rate: Option<f64>,
+    /// `[start, end]` of the recording to use (recording time; default all of it).
+    #[serde(default)]
+    pub window: Option<[f64; 2]>,
+    /// Added to recording times to give problem times (default 0).
+    #[serde(default)]
+    pub shift: f64,
+    /// Fix the tracked phase's t0 and tf to the window (plus `shift`), default false. The
+    /// phase's own t0/tf must then allow those values (e.g. `t0: {}`, `tf: {}`).
+    #[serde(default)]
+    pub timing: bool,
+}
+
+fn ten() -> f64 {
+    10.0
+}
+
+/// How a file column maps to a signal: `value = sign · scale · unit(x) + offset`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ColumnMapSpec {
+    /// The file column.
+    pub column: String,
+    /// +1 (default) or −1.
+    pub sign: f64,
+    /// Factor (default 1).
+    pub scale: f64,
+    /// Offset in model units (default 0).
+    pub offset: f64,
+    /// The file's unit: `deg`, `rad`, `mm`, `cm`, `m` (default: degrees if an OpenSim header
+    /// says `inDegrees=yes`, a `.trc` file's `Units`, else none).
+    pub unit: Option<String>,
+}
+
+impl<'de> Deserialize<'de> for ColumnMapSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<ColumnMapSpec, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Full {
+            column: String,
+            #[serde(default = "one")]
+            sign: f64,
+            #[serde(default = "one")]
+            scale: f64,
+            #[serde(default)]
+            offset: f64,
+            #[serde(default)]
+            unit: Option<String>,
+        }
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = ColumnMapSpec;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a column name or a map {column, sign, scale, offset, unit}")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<ColumnMapSpec, E> {
+                Ok(ColumnMapSpec {
+                    column: v.to_string(),
+                    sign: 1.0,
+                    scale: 1.0,
+                    offset: 0.0,
+                    unit: None,
+                })
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<ColumnMapSpec, A::Error> {
+                let f = Full::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                if f.sign != 1.0 && f.sign != -1.0 {
+                    return Err(de::Error::custom(format!(
+                        "sign must be 1 or -1, got {}",
+                        f.sign
+                    )));
+                }
+                Ok(ColumnMapSpec {
+                    column: f.column,
+                    sign: f.sign,
+                    scale: f.scale,
+                    offset: f.offset,
+                    unit: f.unit,
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// Solver settings (Ipopt).

@@ -118,6 +118,21 @@ enum Kernel {
         u: Vec<usize>,
         a: usize,
     },
+    /// Inverse dynamics M(q)u̇ + h(q, u) (ndof outputs) from the q, u and udot slots.
+    InverseDynamics {
+        model: usize,
+        q: Vec<usize>,
+        u: Vec<usize>,
+        udot: Vec<usize>,
+    },
+    /// The generalised force Q_i of muscle `muscle` (ndof outputs) from q, u, a_i.
+    MuscleForce {
+        model: usize,
+        muscle: usize,
+        q: Vec<usize>,
+        u: Vec<usize>,
+        a: usize,
+    },
     /// ȧ of one muscle from its a and e slots.
     Activation { model: usize, a: usize, e: usize },
 }
@@ -145,9 +160,10 @@ impl Kernel {
     fn outputs(&self, models: &[Arc<Model>]) -> usize {
         match self {
             Kernel::Expr(_) => 1,
-            Kernel::AccelBias { model, .. } | Kernel::AccelMuscle { model, .. } => {
-                models[*model].ndof()
-            }
+            Kernel::AccelBias { model, .. }
+            | Kernel::AccelMuscle { model, .. }
+            | Kernel::InverseDynamics { model, .. }
+            | Kernel::MuscleForce { model, .. } => models[*model].ndof(),
             Kernel::Activation { .. } => 1,
         }
     }
@@ -156,12 +172,15 @@ impl Kernel {
         let mut v = match self {
             Kernel::Expr(t) => tapes[*t].inputs().to_vec(),
             Kernel::AccelBias { q, u, .. } => q.iter().chain(u).copied().collect(),
-            Kernel::AccelMuscle { q, u, a, .. } => q
+            Kernel::AccelMuscle { q, u, a, .. } | Kernel::MuscleForce { q, u, a, .. } => q
                 .iter()
                 .chain(u)
                 .chain(std::iter::once(a))
                 .copied()
                 .collect(),
+            Kernel::InverseDynamics { q, u, udot, .. } => {
+                q.iter().chain(u).chain(udot).copied().collect()
+            }
             Kernel::Activation { a, e, .. } => vec![*a, *e],
         };
         v.sort_unstable();
@@ -172,10 +191,23 @@ impl Kernel {
     fn hessian_pairs(&self, tapes: &[Tape]) -> Vec<(usize, usize)> {
         match self {
             Kernel::Expr(t) => tapes[*t].hessian_pairs().to_vec(),
-            Kernel::AccelBias { .. } | Kernel::AccelMuscle { .. } => {
+            Kernel::InverseDynamics { udot, .. } => {
+                // affine in the accelerations: no (u̇_i, u̇_j) pairs
+                let ins = self.inputs(tapes);
+                let mut v = Vec::new();
+                for (i, &x) in ins.iter().enumerate() {
+                    for &y in &ins[..=i] {
+                        if !(udot.contains(&x) && udot.contains(&y)) {
+                            v.push((x.max(y), x.min(y)));
+                        }
+                    }
+                }
+                v
+            }
+            Kernel::AccelBias { .. } | Kernel::AccelMuscle { .. } | Kernel::MuscleForce { .. } => {
                 // the muscle part is affine in its activation: no (a_i, a_i) pair
                 let skip = match self {
-                    Kernel::AccelMuscle { a, .. } => Some(*a),
+                    Kernel::AccelMuscle { a, .. } | Kernel::MuscleForce { a, .. } => Some(*a),
                     _ => None,
                 };
                 let ins = self.inputs(tapes);
@@ -597,6 +629,14 @@ impl Transcription {
                     _ => None,
                 })
                 .collect();
+            let udot_tapes: Option<Vec<usize>> = ph.implicit_udot.as_ref().map(|ts| {
+                ts.iter()
+                    .map(|t| {
+                        tapes.push(t.clone());
+                        tapes.len() - 1
+                    })
+                    .collect()
+            });
             let model_idx = ph.model.as_ref().map(|m| {
                 models.push(m.clone());
                 models.len() - 1
@@ -660,6 +700,9 @@ impl Transcription {
                         }
                         let kernel = match &ph.dynamics[s] {
                             Dyn::Expr(_) => Kernel::Expr(dyn_tapes[s].expect("expression")),
+                            Dyn::ModelAcceleration(j) if udot_tapes.is_some() => {
+                                Kernel::Expr(udot_tapes.as_ref().expect("implicit")[*j])
+                            }
                             Dyn::ModelAcceleration(_) => {
                                 accel_rows.push(Target::Row(r));
                                 continue;
@@ -683,7 +726,57 @@ impl Transcription {
                             scale: alpha.clone(),
                         });
                     }
-                    if let (Some(m), Some(mi)) = (&ph.model, model_idx) {
+                    if let (Some(m), Some(mi), Some(_)) = (&ph.model, model_idx, &udot_tapes) {
+                        // implicit dynamics: M(q)u̇ + h(q, u) − Σ Q_i = 0 at this point
+                        let nd = m.ndof();
+                        let nm = m.muscles.len();
+                        let rows: Vec<Target> = m
+                            .coordinates
+                            .iter()
+                            .map(|c| {
+                                Target::Row(b.row(
+                                    0.0,
+                                    0.0,
+                                    format!(
+                                        "{}: dynamics residual {} at point {p}",
+                                        ph.name, c.name
+                                    ),
+                                ))
+                            })
+                            .collect();
+                        let q: Vec<usize> = (0..nd).collect();
+                        let u: Vec<usize> = (nd..2 * nd).collect();
+                        let first_udot = nx + nm;
+                        b.raw_elements.push(RawElement {
+                            kernel: Kernel::InverseDynamics {
+                                model: mi,
+                                q: q.clone(),
+                                u: u.clone(),
+                                udot: (first_udot..first_udot + nd).collect(),
+                            },
+                            targets: rows.clone(),
+                            weight: 1.0,
+                            nslots,
+                            slots: slots.clone(),
+                            scale: Affine::constant(1.0),
+                        });
+                        for muscle in 0..nm {
+                            b.raw_elements.push(RawElement {
+                                kernel: Kernel::MuscleForce {
+                                    model: mi,
+                                    muscle,
+                                    q: q.clone(),
+                                    u: u.clone(),
+                                    a: 2 * nd + muscle,
+                                },
+                                targets: rows.clone(),
+                                weight: -1.0,
+                                nslots,
+                                slots: slots.clone(),
+                                scale: Affine::constant(1.0),
+                            });
+                        }
+                    } else if let (Some(m), Some(mi)) = (&ph.model, model_idx) {
                         let nd = m.ndof();
                         let nm = m.muscles.len();
                         let q: Vec<usize> = (0..nd).collect();
@@ -1174,6 +1267,25 @@ impl Ctx<'_> {
                 let qv: Vec<D> = q.iter().map(|&i| slot_buf[i]).collect();
                 let uv: Vec<D> = u.iter().map(|&i| slot_buf[i]).collect();
                 self.models[*model].muscle_accelerations(&qv, &uv, slot_buf[*a], *muscle, out);
+            }
+            Kernel::InverseDynamics { model, q, u, udot } => {
+                let qv: Vec<D> = q.iter().map(|&i| slot_buf[i]).collect();
+                let uv: Vec<D> = u.iter().map(|&i| slot_buf[i]).collect();
+                let av: Vec<D> = udot.iter().map(|&i| slot_buf[i]).collect();
+                self.models[*model]
+                    .multibody
+                    .inverse_dynamics(&qv, &uv, &av, out);
+            }
+            Kernel::MuscleForce {
+                model,
+                muscle,
+                q,
+                u,
+                a,
+            } => {
+                let qv: Vec<D> = q.iter().map(|&i| slot_buf[i]).collect();
+                let uv: Vec<D> = u.iter().map(|&i| slot_buf[i]).collect();
+                self.models[*model].muscle_generalized_force(&qv, &uv, slot_buf[*a], *muscle, out);
             }
             Kernel::Activation { model, a, e } => {
                 out[0] = self.models[*model]
