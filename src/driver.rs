@@ -100,7 +100,10 @@ pub fn load(path: &Path, o: &Overrides) -> Result<(SpecFile, Problem), Error> {
             let abs = std::env::current_dir()
                 .map(|d| d.join(g))
                 .unwrap_or_else(|_| g.clone());
-            s.guess = Some(spec::GuessFileSpec { file: abs });
+            s.guess = Some(spec::GuessFileSpec {
+                file: Some(abs),
+                method: None,
+            });
         }
     }
     let problem = resolve(&file)?;
@@ -120,6 +123,9 @@ pub fn solve(
     let t = Instant::now();
     let mut meshes = initial_meshes(problem)?;
     let mut tr = Transcription::with_meshes(problem, &meshes)?;
+    if problem.ifdo_guess {
+        ifdo_guess(problem, &mut tr)?;
+    }
     if let Some(table) = &problem.guess {
         apply_guess(problem, &mut tr, table);
     }
@@ -218,6 +224,290 @@ pub fn solve(
         setup += t_setup.elapsed().as_secs_f64();
         iteration += 1;
     }
+}
+
+/// The IFDO path of every model phase (None for other phases), along a minimum-jerk motion from
+/// each phase's initial to its final posture (boundary values, or the previous phase's end when
+/// the start is free); activations start from the problem's fixed a(0), else from static
+/// optimisation, and continue across phases. Times come from the starting point `x0` of `tr`.
+pub fn ifdo_paths(
+    problem: &Problem,
+    tr: &Transcription,
+) -> Result<Vec<Option<(crate::inverse::MinimumJerk, Vec<crate::inverse::Frame>)>>, Error> {
+    use crate::inverse::{ifdo, IfdoSettings, MinimumJerk};
+    let settings = IfdoSettings::default();
+    let mut prev_q: Option<Vec<f64>> = None;
+    let mut prev_a: Option<Vec<f64>> = None;
+    let mut out = Vec::new();
+    for (pi, ph) in problem.phases.iter().enumerate() {
+        let Some(m) = &ph.model else {
+            prev_q = None;
+            prev_a = None;
+            out.push(None);
+            continue;
+        };
+        let nd = m.ndof();
+        let nm = m.muscles.len();
+        let lay = &tr.phases[pi];
+        let (t0, tf) = (lay.t0.value(&tr.x0), lay.tf.value(&tr.x0));
+        let fixed = |b: &crate::spec::Bounds| b.fixed_value();
+        let q0: Vec<f64> = (0..nd)
+            .map(|j| {
+                fixed(&ph.states[j].initial)
+                    .or_else(|| prev_q.as_ref().map(|p| p[j]))
+                    .unwrap_or(tr.x0[lay.state_var(0, j)])
+            })
+            .collect();
+        let q1: Vec<f64> = (0..nd)
+            .map(|j| fixed(&ph.states[j].final_).unwrap_or(q0[j]))
+            .collect();
+        let fixed_a: Vec<Option<f64>> = (0..nm)
+            .map(|i| fixed(&ph.states[2 * nd + i].initial))
+            .collect();
+        let a0: Option<Vec<f64>> = if fixed_a.iter().all(|v| v.is_some()) {
+            Some(fixed_a.into_iter().map(|v| v.unwrap_or(0.0)).collect())
+        } else {
+            prev_a.clone()
+        };
+        let motion = MinimumJerk {
+            t0,
+            tf,
+            q0,
+            q1: q1.clone(),
+        };
+        let frames = ifdo(m, &motion, t0, tf, a0.as_deref(), &settings).map_err(|e| {
+            Error::Transcription(crate::transcription::TranscriptionError::Guess(
+                e.to_string(),
+            ))
+        })?;
+        prev_q = Some(q1);
+        prev_a = frames.last().map(|f| f.a.clone());
+        out.push(Some((motion, frames)));
+    }
+    Ok(out)
+}
+
+/// Fills the model phases of the starting point from their IFDO paths ([`ifdo_paths`]): q, u
+/// and u̇ from the motion, a from the within-step solution of activation dynamics, e held.
+pub fn ifdo_guess(problem: &Problem, tr: &mut Transcription) -> Result<(), Error> {
+    let substeps = crate::inverse::IfdoSettings::default().substeps;
+    let paths = ifdo_paths(problem, tr)?;
+    for (pi, ph) in problem.phases.iter().enumerate() {
+        let (Some(m), Some((motion, frames))) = (&ph.model, &paths[pi]) else {
+            continue;
+        };
+        let nd = m.ndof();
+        let nm = m.muscles.len();
+        let lay = tr.phases[pi].clone();
+        let (mut q, mut u, mut ud) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
+        for p in 0..lay.num_points() {
+            let t = lay.time(&tr.x0, p);
+            crate::inverse::Motion::eval(motion, t, &mut q, &mut u, &mut ud);
+            let (a, e) = crate::inverse::sample(m, frames, t, substeps);
+            for j in 0..nd {
+                tr.x0[lay.state_var(p, j)] = q[j];
+                tr.x0[lay.state_var(p, nd + j)] = u[j];
+            }
+            for i in 0..nm {
+                tr.x0[lay.state_var(p, 2 * nd + i)] = a[i];
+            }
+            for (c, ctl) in ph.controls.iter().enumerate() {
+                let Some(v) = lay.control_var(p, c) else {
+                    continue;
+                };
+                if let Some(i) = ctl
+                    .name
+                    .strip_prefix("e_")
+                    .and_then(|n| m.muscles.iter().position(|mu| mu.name == n))
+                {
+                    tr.x0[v] = e[i];
+                } else if let Some(j) = ctl
+                    .name
+                    .strip_prefix("udot_")
+                    .and_then(|n| m.coordinates.iter().position(|c| c.name == n))
+                {
+                    tr.x0[v] = ud[j];
+                }
+            }
+        }
+    }
+    let (lo, hi) = {
+        let (l, h) = tr.variable_bounds_vec();
+        (l.to_vec(), h.to_vec())
+    };
+    for (i, v) in tr.x0.iter_mut().enumerate() {
+        if lo[i] <= hi[i] {
+            *v = v.clamp(lo[i], hi[i]);
+        }
+    }
+    tr.init_integral_guesses();
+    Ok(())
+}
+
+/// Runs the inverse path of a problem's model phases and writes `inverse.csv`, `inverse.sto`,
+/// `summary.json` and plots into `dir`.
+pub fn write_inverse(problem: &Problem, dir: &Path) -> Result<serde_json::Value, Error> {
+    let tr = Transcription::new(problem)?;
+    let paths = ifdo_paths(problem, &tr)?;
+    std::fs::create_dir_all(dir).map_err(|e| {
+        Error::Transcription(crate::transcription::TranscriptionError::Guess(format!(
+            "cannot create {}: {e}",
+            dir.display()
+        )))
+    })?;
+    let io = |e: std::io::Error| {
+        Error::Transcription(crate::transcription::TranscriptionError::Guess(format!(
+            "cannot write into {}: {e}",
+            dir.display()
+        )))
+    };
+    let mut header: Vec<String> = Vec::new();
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let mut summary = Vec::new();
+    let mut plots = Vec::new();
+    for (pi, ph) in problem.phases.iter().enumerate() {
+        let (Some(m), Some((_, frames))) = (&ph.model, &paths[pi]) else {
+            continue;
+        };
+        if header.is_empty() {
+            header.push("time".into());
+            for c in &m.coordinates {
+                header.push(c.name.clone());
+            }
+            for c in &m.coordinates {
+                header.push(c.speed.clone());
+            }
+            for c in &m.coordinates {
+                header.push(format!("udot_{}", c.name));
+            }
+            for c in &m.coordinates {
+                header.push(format!("M_{}", c.name));
+            }
+            for p in ["a_", "e_", "F_"] {
+                for mu in &m.muscles {
+                    header.push(format!("{p}{}", mu.name));
+                }
+            }
+            for c in &m.coordinates {
+                header.push(format!("residual_{}", c.name));
+            }
+        }
+        let mut worst: f64 = 0.0;
+        for f in frames {
+            if let Some(last) = rows.last() {
+                if f.t <= last[0] {
+                    continue;
+                }
+            }
+            let mut r = vec![f.t];
+            r.extend(&f.q);
+            r.extend(&f.u);
+            r.extend(&f.udot);
+            r.extend(&f.moments);
+            r.extend(&f.a);
+            r.extend(&f.e);
+            r.extend(&f.forces);
+            r.extend(&f.residuals);
+            worst = f.residuals.iter().fold(worst, |w, r| w.max(r.abs()));
+            rows.push(r);
+        }
+        let t: Vec<f64> = frames.iter().map(|f| f.t).collect();
+        let series = |get: &dyn Fn(&crate::inverse::Frame) -> &Vec<f64>, names: Vec<String>| {
+            names
+                .into_iter()
+                .enumerate()
+                .map(|(k, n)| crate::plot::Series {
+                    name: n,
+                    x: t.clone(),
+                    y: frames.iter().map(|f| get(f)[k]).collect(),
+                    dashed: false,
+                    color: Some(k),
+                })
+                .collect::<Vec<_>>()
+        };
+        let muscles: Vec<String> = m.muscles.iter().map(|mu| mu.name.clone()).collect();
+        let coords: Vec<String> = m.coordinates.iter().map(|c| c.name.clone()).collect();
+        let mut act = series(
+            &|f| &f.a,
+            muscles.iter().map(|n| format!("a_{n}")).collect(),
+        );
+        let mut exc = series(
+            &|f| &f.e,
+            muscles.iter().map(|n| format!("e_{n}")).collect(),
+        );
+        for s in exc.iter_mut() {
+            s.dashed = true;
+        }
+        act.append(&mut exc);
+        let mk = |title: String, y: &str, s: Vec<crate::plot::Series>| crate::plot::Plot {
+            title,
+            x_label: "time (s)".into(),
+            y_label: y.into(),
+            series: s,
+            markers: vec![],
+            y_range: None,
+        };
+        plots.push(mk(
+            format!("{}: joint moments (inverse dynamics)", ph.name),
+            "moment (N m)",
+            series(&|f| &f.moments, coords.clone()),
+        ));
+        plots.push(mk(
+            format!(
+                "{}: IFDO activations (solid) and excitations (dashed)",
+                ph.name
+            ),
+            "activation, excitation (0-1)",
+            act,
+        ));
+        plots.push(mk(
+            format!("{}: IFDO muscle forces", ph.name),
+            "force (N)",
+            series(&|f| &f.forces, muscles.clone()),
+        ));
+        plots.push(mk(
+            format!("{}: residual generalised forces", ph.name),
+            "residual (N m)",
+            series(&|f| &f.residuals, coords.clone()),
+        ));
+        summary.push(serde_json::json!({
+            "phase": ph.name,
+            "frames": frames.len(),
+            "max_abs_residual": worst,
+        }));
+    }
+    let mut csv = header.join(",");
+    csv.push('\n');
+    let mut sto = format!(
+        "{}_inverse\nversion=1\nnRows={}\nnColumns={}\ninDegrees=no\nendheader\n{}\n",
+        problem.name,
+        rows.len(),
+        header.len(),
+        header.join("\t")
+    );
+    for r in &rows {
+        let cells: Vec<String> = r.iter().map(|v| format!("{v:.10e}")).collect();
+        csv.push_str(&cells.join(","));
+        csv.push('\n');
+        sto.push_str(&cells.join("\t"));
+        sto.push('\n');
+    }
+    crate::solution::atomic_write(&dir.join("inverse.csv"), csv.as_bytes()).map_err(io)?;
+    crate::solution::atomic_write(&dir.join("inverse.sto"), sto.as_bytes()).map_err(io)?;
+    crate::solution::atomic_write(
+        &dir.join("inverse.svg"),
+        crate::plot::panel_svg(&plots, 2).as_bytes(),
+    )
+    .map_err(io)?;
+    let summary = serde_json::json!({ "problem": problem.name, "phases": summary });
+    crate::solution::atomic_write(
+        &dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)
+            .expect("json")
+            .as_bytes(),
+    )
+    .map_err(io)?;
+    Ok(summary)
 }
 
 /// Linear interpolation of (t, y) at `x` (clamped at the ends); NaN values are skipped.

@@ -26,6 +26,7 @@ pub mod biomech;
 pub mod driver;
 #[allow(missing_docs)]
 pub mod expr;
+pub mod inverse;
 pub mod motion;
 pub mod nlp;
 pub mod plot;

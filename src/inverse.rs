@@ -1,0 +1,488 @@
+//! The inverse path: inverse dynamics of a motion, load sharing (clarabel), and IFDO
+//! (inverse–forward dynamic optimisation, Happee 1994/1995): at each frame the reachable force
+//! range comes from the muscles' own activation dynamics over one step, load sharing is solved
+//! inside it, and the excitation that produces the chosen activation is found by inverting the
+//! discrete activation map; the march re-integrates, so activations are a forward simulation of
+//! the excitations (notes/ifdo.md §2).
+//!
+//! Conventions: the joint moments M are the generalised forces the skeleton needs,
+//! M = M(q)u̇ + h(q, u) (RNEA). A muscle with force F produces −F ∂l/∂q, so load sharing solves
+//! B F = M with B_ji = −∂l_i/∂q_j. Forces are affine in activation at a known (q, u):
+//! F_i = A_i a_i + P_i (rigid tendon).
+
+use crate::biomech::Model;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use serde::{Deserialize, Serialize};
+
+/// Load-sharing criteria (the optimisation lecture's list).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Criterion {
+    /// Σ a² (what an OCP minimising ∫Σe² wants as its guess).
+    #[default]
+    SquaredActivation,
+    /// Σ (F/PCSA)², with PCSA ∝ F0.
+    SquaredStress,
+    /// Σ F/PCSA (an LP: recruits muscles one at a time).
+    SumStress,
+    /// max F/PCSA (an LP with an epigraph variable).
+    MinMaxStress,
+}
+
+/// Errors of the inverse path.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum InverseError {
+    /// The load-sharing solver failed (not for infeasibility: residuals absorb that).
+    #[error("load sharing failed at t = {time}: {message}")]
+    LoadSharing {
+        /// frame time
+        time: f64,
+        /// what clarabel said
+        message: String,
+    },
+    /// The motion is unusable.
+    #[error("motion: {0}")]
+    Motion(String),
+}
+
+/// One frame of the inverse path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Time.
+    pub t: f64,
+    /// Coordinates.
+    pub q: Vec<f64>,
+    /// Speeds.
+    pub u: Vec<f64>,
+    /// Accelerations.
+    pub udot: Vec<f64>,
+    /// Required joint moments (generalised forces).
+    pub moments: Vec<f64>,
+    /// Activations.
+    pub a: Vec<f64>,
+    /// Excitations held over (t, t + h] (the last frame repeats the previous one).
+    pub e: Vec<f64>,
+    /// Muscle forces.
+    pub forces: Vec<f64>,
+    /// Residual generalised forces that the muscles could not supply.
+    pub residuals: Vec<f64>,
+}
+
+/// A motion: q(t), u(t), u̇(t).
+pub trait Motion {
+    /// Coordinates, speeds and accelerations at `t`.
+    fn eval(&self, t: f64, q: &mut [f64], u: &mut [f64], udot: &mut [f64]);
+}
+
+/// A minimum-jerk blend from `q0` to `q1` over [t0, tf] (zero speed and acceleration at both
+/// ends), the guess motion through boundary and via postures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MinimumJerk {
+    /// Start time.
+    pub t0: f64,
+    /// End time.
+    pub tf: f64,
+    /// Start posture.
+    pub q0: Vec<f64>,
+    /// End posture.
+    pub q1: Vec<f64>,
+}
+
+impl Motion for MinimumJerk {
+    fn eval(&self, t: f64, q: &mut [f64], u: &mut [f64], udot: &mut [f64]) {
+        let d = self.tf - self.t0;
+        let s = ((t - self.t0) / d).clamp(0.0, 1.0);
+        let p = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        let dp = 30.0 * s * s * (1.0 - s) * (1.0 - s) / d;
+        let ddp = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (d * d);
+        for j in 0..q.len() {
+            let dq = self.q1[j] - self.q0[j];
+            q[j] = self.q0[j] + dq * p;
+            u[j] = dq * dp;
+            udot[j] = dq * ddp;
+        }
+    }
+}
+
+/// The discrete activation map Φ_h(a; e): RK4 with `substeps` steps, e held constant.
+pub fn activation_step(model: &Model, a: f64, e: f64, h: f64, substeps: usize) -> f64 {
+    let act = &model.activation;
+    let dt = h / substeps as f64;
+    let mut x = a;
+    for _ in 0..substeps {
+        let k1 = act.derivative(e, x);
+        let k2 = act.derivative(e, x + 0.5 * dt * k1);
+        let k3 = act.derivative(e, x + 0.5 * dt * k2);
+        let k4 = act.derivative(e, x + dt * k3);
+        x += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    }
+    x.clamp(0.0, 1.0)
+}
+
+/// The excitation e ∈ [0, 1] with Φ_h(a; e) = target. Φ is increasing in e (notes/ifdo.md
+/// §2.1), so a bracketed Illinois (modified regula falsi) iteration converges in a few steps.
+pub fn invert_activation(model: &Model, a: f64, target: f64, h: f64, substeps: usize) -> f64 {
+    let f = |e: f64| activation_step(model, a, e, h, substeps) - target;
+    let (mut lo, mut hi) = (0.0, 1.0);
+    let (mut flo, mut fhi) = (f(lo), f(hi));
+    if flo >= 0.0 {
+        return 0.0;
+    }
+    if fhi <= 0.0 {
+        return 1.0;
+    }
+    let mut side = 0;
+    let mut e = 0.5;
+    for _ in 0..60 {
+        e = (lo * fhi - hi * flo) / (fhi - flo);
+        let fe = f(e);
+        if fe.abs() < 1e-13 || hi - lo < 1e-13 {
+            break;
+        }
+        if fe < 0.0 {
+            lo = e;
+            flo = fe;
+            if side == -1 {
+                fhi *= 0.5;
+            }
+            side = -1;
+        } else {
+            hi = e;
+            fhi = fe;
+            if side == 1 {
+                flo *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    e
+}
+
+/// Per-frame muscle data: B (ndof × nm, row-major), A, P.
+fn muscle_terms(model: &Model, q: &[f64], u: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let nd = model.ndof();
+    let nm = model.muscles.len();
+    let k = model.multibody.kinematics(q, u);
+    let mut b = vec![0.0; nd * nm];
+    let mut a_coef = vec![0.0; nm];
+    let mut p_coef = vec![0.0; nm];
+    for i in 0..nm {
+        let path = model.muscle_path(&k, i);
+        let s0 = model.muscles[i]
+            .params
+            .state(0.0, path.length, path.velocity);
+        let s1 = model.muscles[i]
+            .params
+            .state(1.0, path.length, path.velocity);
+        p_coef[i] = s0.force;
+        a_coef[i] = s1.force - s0.force;
+        for j in 0..nd {
+            b[j * nm + i] = -path.moment_arms[j];
+        }
+    }
+    (b, a_coef, p_coef)
+}
+
+/// Solves one load-sharing problem in the activations:
+/// minimise criterion + W Σ|r| subject to B (A∘a + P) + r = M, lo ≤ a ≤ hi.
+/// Returns (a, r).
+#[allow(clippy::too_many_arguments)]
+pub fn load_sharing(
+    model: &Model,
+    b: &[f64],
+    a_coef: &[f64],
+    p_coef: &[f64],
+    moments: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    criterion: Criterion,
+    residual_weight: f64,
+) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let nd = moments.len();
+    let nm = a_coef.len();
+    let minmax = criterion == Criterion::MinMaxStress;
+    // variables: a (nm), r+ (nd), r- (nd), [s (1) for min-max]
+    let n = nm + 2 * nd + usize::from(minmax);
+    let f0: Vec<f64> = model
+        .muscles
+        .iter()
+        .map(|m| m.params.max_isometric_force)
+        .collect();
+    let mut q = vec![0.0; n];
+    let mut pdiag = vec![0.0; n];
+    for i in 0..nm {
+        match criterion {
+            Criterion::SquaredActivation => pdiag[i] = 2.0,
+            Criterion::SquaredStress => {
+                // (A a + P)²/F0² → a² A²/F0² + 2 a A P/F0²
+                pdiag[i] = 2.0 * a_coef[i] * a_coef[i] / (f0[i] * f0[i]);
+                q[i] = 2.0 * a_coef[i] * p_coef[i] / (f0[i] * f0[i]);
+            }
+            Criterion::SumStress => q[i] = a_coef[i] / f0[i],
+            Criterion::MinMaxStress => {}
+        }
+        // a tiny regularisation keeps LP-type criteria unique
+        pdiag[i] = pdiag[i].max(1e-8);
+    }
+    for j in 0..2 * nd {
+        q[nm + j] = residual_weight;
+    }
+    if minmax {
+        q[n - 1] = 1.0;
+    }
+    let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), pdiag.clone());
+    let (mut ri, mut ci, mut vi) = (Vec::new(), Vec::new(), Vec::new());
+    let mut rhs = Vec::new();
+    // equalities
+    for j in 0..nd {
+        let row = rhs.len();
+        let mut c = moments[j];
+        for i in 0..nm {
+            let v = b[j * nm + i];
+            c -= v * p_coef[i];
+            if v * a_coef[i] != 0.0 {
+                ri.push(row);
+                ci.push(i);
+                vi.push(v * a_coef[i]);
+            }
+        }
+        ri.push(row);
+        ci.push(nm + j);
+        vi.push(1.0);
+        ri.push(row);
+        ci.push(nm + nd + j);
+        vi.push(-1.0);
+        rhs.push(c);
+    }
+    // inequalities (s = rhs − A x ≥ 0)
+    for i in 0..nm {
+        let row = rhs.len();
+        ri.push(row);
+        ci.push(i);
+        vi.push(1.0);
+        rhs.push(hi[i]);
+        let row = rhs.len();
+        ri.push(row);
+        ci.push(i);
+        vi.push(-1.0);
+        rhs.push(-lo[i]);
+        if minmax {
+            // (A a + P)/F0 − s ≤ 0
+            let row = rhs.len();
+            ri.push(row);
+            ci.push(i);
+            vi.push(a_coef[i] / f0[i]);
+            ri.push(row);
+            ci.push(n - 1);
+            vi.push(-1.0);
+            rhs.push(-p_coef[i] / f0[i]);
+        }
+    }
+    for j in 0..2 * nd {
+        let row = rhs.len();
+        ri.push(row);
+        ci.push(nm + j);
+        vi.push(-1.0);
+        rhs.push(0.0);
+    }
+    let m = rhs.len();
+    let a = CscMatrix::new_from_triplets(m, n, ri, ci, vi);
+    let cones = [
+        SupportedConeT::ZeroConeT(nd),
+        SupportedConeT::NonnegativeConeT(m - nd),
+    ];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
+        .build()
+        .map_err(|e| format!("{e:?}"))?;
+    let mut s =
+        DefaultSolver::new(&p, &q, &a, &rhs, &cones, settings).map_err(|e| format!("{e:?}"))?;
+    s.solve();
+    match s.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        other => return Err(format!("clarabel status {other:?}")),
+    }
+    let x = &s.solution.x;
+    let act: Vec<f64> = (0..nm).map(|i| x[i].clamp(lo[i], hi[i])).collect();
+    let r: Vec<f64> = (0..nd).map(|j| x[nm + j] - x[nm + nd + j]).collect();
+    Ok((act, r))
+}
+
+/// Settings of an IFDO run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IfdoSettings {
+    /// Frame step (s).
+    pub step: f64,
+    /// RK4 substeps of the activation map.
+    pub substeps: usize,
+    /// Load-sharing criterion.
+    pub criterion: Criterion,
+    /// Weight of the L1 residual penalty.
+    pub residual_weight: f64,
+}
+
+impl Default for IfdoSettings {
+    fn default() -> Self {
+        IfdoSettings {
+            step: 0.005,
+            substeps: 8,
+            criterion: Criterion::SquaredActivation,
+            residual_weight: 1e3,
+        }
+    }
+}
+
+/// Runs IFDO along `motion` over [t0, tf]. `a0`: the initial activations, or `None` for static
+/// optimisation at t0 with bounds [0, 1].
+pub fn ifdo(
+    model: &Model,
+    motion: &dyn Motion,
+    t0: f64,
+    tf: f64,
+    a0: Option<&[f64]>,
+    s: &IfdoSettings,
+) -> Result<Vec<Frame>, InverseError> {
+    if tf.partial_cmp(&t0) != Some(std::cmp::Ordering::Greater) || s.step.is_nan() || s.step <= 0.0 {
+        return Err(InverseError::Motion(format!(
+            "empty time span [{t0}, {tf}]"
+        )));
+    }
+    let nd = model.ndof();
+    let nm = model.muscles.len();
+    let k = ((tf - t0) / s.step).ceil().max(1.0) as usize;
+    let h = (tf - t0) / k as f64;
+    let mut frames: Vec<Frame> = Vec::with_capacity(k + 1);
+    let (mut q, mut u, mut ud) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
+    let mut moments = vec![0.0; nd];
+    let eval =
+        |t: f64, q: &mut Vec<f64>, u: &mut Vec<f64>, ud: &mut Vec<f64>, mo: &mut Vec<f64>| {
+            motion.eval(t, q, u, ud);
+            model.multibody.inverse_dynamics(q, u, ud, mo);
+        };
+    eval(t0, &mut q, &mut u, &mut ud, &mut moments);
+    let (b, ac, pc) = muscle_terms(model, &q, &u);
+    let mut a = match a0 {
+        Some(v) => v.to_vec(),
+        None => {
+            load_sharing(
+                model,
+                &b,
+                &ac,
+                &pc,
+                &moments,
+                &vec![0.0; nm],
+                &vec![1.0; nm],
+                s.criterion,
+                s.residual_weight,
+            )
+            .map_err(|m| InverseError::LoadSharing {
+                time: t0,
+                message: m,
+            })?
+            .0
+        }
+    };
+    let forces = |a: &[f64], ac: &[f64], pc: &[f64]| -> Vec<f64> {
+        (0..nm).map(|i| ac[i] * a[i] + pc[i]).collect()
+    };
+    let residual = |f: &[f64], b: &[f64], m: &[f64]| -> Vec<f64> {
+        (0..nd)
+            .map(|j| m[j] - (0..nm).map(|i| b[j * nm + i] * f[i]).sum::<f64>())
+            .collect()
+    };
+    let f = forces(&a, &ac, &pc);
+    frames.push(Frame {
+        t: t0,
+        q: q.clone(),
+        u: u.clone(),
+        udot: ud.clone(),
+        moments: moments.clone(),
+        a: a.clone(),
+        e: vec![0.0; nm],
+        residuals: residual(&f, &b, &moments),
+        forces: f,
+    });
+    for step in 1..=k {
+        let t = t0 + h * step as f64;
+        eval(t, &mut q, &mut u, &mut ud, &mut moments);
+        let (b, ac, pc) = muscle_terms(model, &q, &u);
+        let lo: Vec<f64> = a
+            .iter()
+            .map(|&x| activation_step(model, x, 0.0, h, s.substeps))
+            .collect();
+        let hi: Vec<f64> = a
+            .iter()
+            .map(|&x| activation_step(model, x, 1.0, h, s.substeps))
+            .collect();
+        let (target, _) = load_sharing(
+            model,
+            &b,
+            &ac,
+            &pc,
+            &moments,
+            &lo,
+            &hi,
+            s.criterion,
+            s.residual_weight,
+        )
+        .map_err(|m| InverseError::LoadSharing {
+            time: t,
+            message: m,
+        })?;
+        let e: Vec<f64> = (0..nm)
+            .map(|i| invert_activation(model, a[i], target[i], h, s.substeps))
+            .collect();
+        // re-integrate, never copy
+        let next: Vec<f64> = (0..nm)
+            .map(|i| activation_step(model, a[i], e[i], h, s.substeps))
+            .collect();
+        if let Some(prev) = frames.last_mut() {
+            prev.e = e.clone();
+        }
+        a = next;
+        let f = forces(&a, &ac, &pc);
+        frames.push(Frame {
+            t,
+            q: q.clone(),
+            u: u.clone(),
+            udot: ud.clone(),
+            moments: moments.clone(),
+            a: a.clone(),
+            e: e.clone(),
+            residuals: residual(&f, &b, &moments),
+            forces: f,
+        });
+    }
+    Ok(frames)
+}
+
+/// The activation at time `t` inside the IFDO path: the within-step solution Φ_{t − t_k}(a_k; e_k),
+/// and the excitation held there.
+pub fn sample(model: &Model, frames: &[Frame], t: f64, substeps: usize) -> (Vec<f64>, Vec<f64>) {
+    let k = frames
+        .windows(2)
+        .position(|w| t <= w[1].t)
+        .unwrap_or(frames.len().saturating_sub(2));
+    let fk = &frames[k];
+    let dt = (t - fk.t).max(0.0);
+    let a =
+        fk.a.iter()
+            .zip(&fk.e)
+            .map(|(&a, &e)| {
+                if dt > 0.0 {
+                    activation_step(model, a, e, dt, substeps)
+                } else {
+                    a
+                }
+            })
+            .collect();
+    (a, fk.e.clone())
+}
