@@ -296,13 +296,9 @@ impl Model {
         i: usize,
         out: &mut [D],
     ) {
+        self.muscle_generalized_force(q, u, a, i, out);
         let mb = &self.multibody;
         let k = mb.kinematics(q, u);
-        let p = self.muscle_path(&k, i);
-        let f = self.muscles[i].params.state(a, p.length, p.velocity).force;
-        for (o, r) in out.iter_mut().zip(&p.moment_arms) {
-            *o = -(f * *r);
-        }
         let mut m = mb.mass_matrix_from(&k);
         multibody::solve_in_place(&mut m, out, mb.ndof);
     }
@@ -435,26 +431,15 @@ fn resolve_model(
                 format!("duplicate body name '{}'", b.name),
             ));
         }
-        let parent = if b.parent == "ground" {
-            None
-        } else {
-            match bodies.iter().position(|x| x.name == b.parent) {
-                Some(p) => Some(p),
-                None => {
-                    let names = bodies.iter().map(|x| x.name.as_str()).chain(["ground"]);
-                    let hint = nearest(&b.parent, names)
-                        .map(|n| format!("; did you mean `{n}`?"))
-                        .unwrap_or_default();
-                    return Err(e(
-                        &format!("{bp}.parent"),
-                        format!(
-                            "unknown parent '{}' (parents must come first){hint}",
-                            b.parent
-                        ),
-                    ));
-                }
-            }
-        };
+        let parent = find_body(&bodies, &b.parent).map_err(|hint| {
+            e(
+                &format!("{bp}.parent"),
+                format!(
+                    "unknown parent '{}' (parents must come first){hint}",
+                    b.parent
+                ),
+            )
+        })?;
         if !(b.mass.is_finite() && b.mass >= 0.0) {
             return Err(e(
                 &format!("{bp}.mass"),
@@ -559,23 +544,12 @@ fn resolve_model(
         }
         let mut path = Vec::new();
         for (k, p) in m.path.iter().enumerate() {
-            let body = if p.body == "ground" {
-                None
-            } else {
-                match bodies.iter().position(|b| b.name == p.body) {
-                    Some(b) => Some(b),
-                    None => {
-                        let names = bodies.iter().map(|x| x.name.as_str()).chain(["ground"]);
-                        let hint = nearest(&p.body, names)
-                            .map(|n| format!("; did you mean `{n}`?"))
-                            .unwrap_or_default();
-                        return Err(e(
-                            &format!("{mp}.path[{k}].body"),
-                            format!("unknown body '{}'{hint}", p.body),
-                        ));
-                    }
-                }
-            };
+            let body = find_body(&bodies, &p.body).map_err(|hint| {
+                e(
+                    &format!("{mp}.path[{k}].body"),
+                    format!("unknown body '{}'{hint}", p.body),
+                )
+            })?;
             path.push((body, p.point));
         }
         muscles.push(Muscle {
@@ -614,6 +588,22 @@ fn resolve_model(
             b: act.b,
         },
     })
+}
+
+/// A body by name (`ground` = None); on failure, a "did you mean" hint (possibly empty).
+fn find_body(bodies: &[Body], name: &str) -> Result<Option<usize>, String> {
+    if name == "ground" {
+        return Ok(None);
+    }
+    match bodies.iter().position(|b| b.name == name) {
+        Some(b) => Ok(Some(b)),
+        None => {
+            let names = bodies.iter().map(|x| x.name.as_str()).chain(["ground"]);
+            Err(nearest(name, names)
+                .map(|n| format!("; did you mean `{n}`?"))
+                .unwrap_or_default())
+        }
+    }
 }
 
 /// Path of a model file named in a problem file (relative to the problem's directory).

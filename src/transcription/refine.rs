@@ -113,19 +113,24 @@ pub fn interval_errors(problem: &Problem, tr: &Transcription, x: &[f64]) -> Vec<
                     for l in 0..=m {
                         state_at(lay, x, k, fine.support[l], &mut xs[l]);
                     }
-                    // f at the m fine collocation points
-                    let mut f = vec![vec![0.0; nx]; m];
-                    let mut slots = vec![0.0; nx + nu + np + 1];
+                    // the phase slots at the m fine collocation points
                     let mut u = vec![0.0; nu];
+                    let fine_slots: Vec<Vec<f64>> = (0..m)
+                        .map(|l| {
+                            let xi = fine.support[fine.collocated[l]];
+                            control_at(lay, x, k, xi, &mut u);
+                            let tau = ta + (tb - ta) * (xi + 1.0) / 2.0;
+                            let mut v = xs[fine.collocated[l]].clone();
+                            v.extend_from_slice(&u);
+                            v.extend_from_slice(&params);
+                            v.push(t0 + (tf - t0) * (1.0 + tau) / 2.0);
+                            v
+                        })
+                        .collect();
+                    // f there
+                    let mut f = vec![vec![0.0; nx]; m];
                     for l in 0..m {
-                        let xi = fine.support[fine.collocated[l]];
-                        control_at(lay, x, k, xi, &mut u);
-                        slots[..nx].copy_from_slice(&xs[fine.collocated[l]]);
-                        slots[nx..nx + nu].copy_from_slice(&u);
-                        slots[nx + nu..nx + nu + np].copy_from_slice(&params);
-                        let tau = ta + (tb - ta) * (xi + 1.0) / 2.0;
-                        slots[nx + nu + np] = t0 + (tf - t0) * (1.0 + tau) / 2.0;
-                        ph.state_derivative(&slots, &mut f[l]);
+                        ph.state_derivative(&fine_slots[l], &mut f[l]);
                     }
                     let mut emax: f64 = 0.0;
                     // Integrals are states too (q̇ = g): compare the interval's quadrature on
@@ -150,17 +155,9 @@ pub fn interval_errors(problem: &Problem, tr: &Transcription, x: &[f64]) -> Vec<
                             }
                         }
                         for (qi, q) in ph.integrals.iter().enumerate() {
-                            let mut fine_sum = 0.0;
-                            for l in 0..m {
-                                let xi = fine.support[fine.collocated[l]];
-                                control_at(lay, x, k, xi, &mut u);
-                                slots[..nx].copy_from_slice(&xs[fine.collocated[l]]);
-                                slots[nx..nx + nu].copy_from_slice(&u);
-                                slots[nx + nu..nx + nu + np].copy_from_slice(&params);
-                                let tau = ta + (tb - ta) * (xi + 1.0) / 2.0;
-                                slots[nx + nu + np] = t0 + (tf - t0) * (1.0 + tau) / 2.0;
-                                fine_sum += alpha * fine.weights[l] * q.tape.eval_f64(&slots);
-                            }
+                            let fine_sum: f64 = (0..m)
+                                .map(|l| alpha * fine.weights[l] * q.tape.eval_f64(&fine_slots[l]))
+                                .sum();
                             let total = x[lay.q_offset + qi].abs();
                             let e = (fine_sum - coarse[qi]).abs() / (1.0 + total);
                             emax = emax.max(if e.is_finite() { e } else { f64::INFINITY });
