@@ -440,15 +440,19 @@ impl Plot {
                     continue;
                 }
                 let mut pts = String::new();
+                // the data values, for hover read-outs in the HTML report
+                let mut data = String::new();
                 for (j, (x, y)) in seg.iter().enumerate() {
                     if j > 0 {
                         pts.push(' ');
+                        data.push(' ');
                     }
                     let _ = write!(pts, "{},{}", num(f.px(*x)), num(f.py(*y)));
+                    let _ = write!(data, "{x:.6e},{y:.6e}");
                 }
                 let _ = writeln!(
                     out,
-                    r#"<polyline points="{pts}" fill="none" stroke="{colour}" stroke-width="2" stroke-linejoin="round" stroke-linecap="round"{dash}/>"#
+                    r#"<polyline points="{pts}" data-xy="{data}" fill="none" stroke="{colour}" stroke-width="2" stroke-linejoin="round" stroke-linecap="round"{dash}/>"#
                 );
             }
             out.push_str("</g>\n");

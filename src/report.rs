@@ -1,0 +1,200 @@
+//! A self-contained HTML report of a solve: summary, cost terms, mesh history, and every plot
+//! of [`crate::solution::Solution::plots`] behind a menu, with hover read-outs and legend
+//! toggles. No network, no external scripts or fonts.
+
+use crate::solution::Solution;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+const STYLE: &str = r#"
+body { font-family: sans-serif; margin: 1.5em; color: #222; max-width: 1100px; }
+h1 { font-size: 1.4em; margin-bottom: 0.2em; }
+.status-ok { color: #1a7f37; font-weight: bold; }
+.status-bad { color: #b42318; font-weight: bold; }
+table { border-collapse: collapse; margin: 0.6em 0 1.2em 0; }
+td, th { border: 1px solid #ddd; padding: 3px 8px; text-align: right; font-size: 0.9em; }
+th { background: #f4f4f4; }
+td.l, th.l { text-align: left; }
+#controls { margin: 0.5em 0; }
+.plot { display: none; position: relative; }
+.plot.active { display: block; }
+.plot svg { width: 100%; height: auto; border: 1px solid #eee; }
+#tip { position: absolute; pointer-events: none; background: rgba(255,255,255,0.95);
+       border: 1px solid #999; padding: 4px 6px; font-size: 12px; display: none;
+       white-space: pre; z-index: 10; }
+.hidden-series { opacity: 0.08; }
+"#;
+
+const SCRIPT: &str = r#"
+(function () {
+  var select = document.getElementById('plot-select');
+  function show(id) {
+    document.querySelectorAll('.plot').forEach(function (p) {
+      p.classList.toggle('active', p.id === id);
+    });
+  }
+  select.addEventListener('change', function () { show(select.value); });
+  show(select.value);
+  // legend entries toggle their series
+  document.querySelectorAll('.plot').forEach(function (plot) {
+    plot.querySelectorAll('.legend [data-series]').forEach(function (entry) {
+      entry.style.cursor = 'pointer';
+      entry.addEventListener('click', function () {
+        var name = entry.getAttribute('data-series');
+        plot.querySelectorAll('.series').forEach(function (s) {
+          if (s.getAttribute('data-series') === name) { s.classList.toggle('hidden-series'); }
+        });
+        entry.classList.toggle('hidden-series');
+      });
+    });
+  });
+  // hover: the value of every visible series at the nearest point in x
+  var tip = document.getElementById('tip');
+  document.querySelectorAll('.plot svg').forEach(function (svg) {
+    var lines = [];
+    svg.querySelectorAll('.series').forEach(function (g) {
+      var name = g.getAttribute('data-series');
+      g.querySelectorAll('polyline').forEach(function (pl) {
+        var px = pl.getAttribute('points').trim().split(/\s+/).map(function (p) { return p.split(',').map(Number); });
+        var xy = (pl.getAttribute('data-xy') || '').trim().split(/\s+/).map(function (p) { return p.split(',').map(Number); });
+        lines.push({ g: g, name: name, px: px, xy: xy });
+      });
+    });
+    svg.addEventListener('mousemove', function (ev) {
+      var pt = svg.createSVGPoint(); pt.x = ev.clientX; pt.y = ev.clientY;
+      var p = pt.matrixTransform(svg.getScreenCTM().inverse());
+      var best = {};
+      lines.forEach(function (l) {
+        if (l.g.classList.contains('hidden-series') || l.xy.length !== l.px.length) { return; }
+        for (var i = 0; i < l.px.length; i++) {
+          var d = Math.abs(l.px[i][0] - p.x);
+          if (!(l.name in best) || d < best[l.name].d) { best[l.name] = { d: d, xy: l.xy[i] }; }
+        }
+      });
+      var text = [];
+      Object.keys(best).forEach(function (n) {
+        if (best[n].d < 15) { text.push(n + ': ' + best[n].xy[1].toPrecision(5) + '  (x = ' + best[n].xy[0].toPrecision(5) + ')'); }
+      });
+      if (text.length === 0) { tip.style.display = 'none'; return; }
+      tip.textContent = text.join('\n');
+      tip.style.display = 'block';
+      tip.style.left = (ev.pageX + 14) + 'px';
+      tip.style.top = (ev.pageY + 14) + 'px';
+    });
+    svg.addEventListener('mouseleave', function () { tip.style.display = 'none'; });
+  });
+})();
+"#;
+
+/// The report as an HTML document.
+pub fn render(sol: &Solution) -> String {
+    let plots = sol.plots();
+    let mut h = String::new();
+    let ok = sol.status.is_success();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{name}: ocp report</title><style>{STYLE}</style></head><body>\n<h1>{name}</h1>\n<p>Status: <span class=\"{cls}\">{status}</span> ({msg}); objective <b>{obj:.10}</b> after {it} Ipopt iterations; largest constraint violation {viol:.1e}.</p>\n",
+        name = esc(&sol.problem),
+        cls = if ok { "status-ok" } else { "status-bad" },
+        status = esc(sol.status.as_str()),
+        msg = esc(&sol.message),
+        obj = sol.objective,
+        it = sol.iterations,
+        viol = sol.max_violation,
+    );
+    if let Some(r) = &sol.reference {
+        let _ = writeln!(
+            h,
+            "<p>Reference optimum {:.10}: relative error {:.2e} ({}).</p>",
+            r.objective,
+            r.error_rel,
+            if r.ok { "within its tolerance" } else { "outside its tolerance" }
+        );
+    }
+    h.push_str("<table><tr><th class=\"l\">cost term</th><th>weight</th><th>value</th><th>weighted</th></tr>\n");
+    for c in &sol.costs {
+        let _ = writeln!(
+            h,
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{:.6e}</td><td>{:.6e}</td></tr>",
+            esc(&c.name),
+            c.weight,
+            c.value,
+            c.weighted
+        );
+    }
+    h.push_str("</table>\n");
+    let _ = writeln!(
+        h,
+        "<table><tr><th class=\"l\">NLP</th><th>variables</th><th>constraints</th><th>Jacobian nonzeros</th><th>Hessian nonzeros</th><th>setup (s)</th><th>callbacks (s)</th><th>Ipopt (s)</th><th>total (s)</th></tr><tr><td class=\"l\"></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td></tr></table>",
+        sol.nlp.variables,
+        sol.nlp.constraints,
+        sol.nlp.jacobian_nonzeros,
+        sol.nlp.hessian_nonzeros,
+        sol.timing_s.setup,
+        sol.timing_s.callbacks,
+        sol.timing_s.ipopt,
+        sol.timing_s.total
+    );
+    if !sol.mesh_history.is_empty() {
+        h.push_str("<table><tr><th>mesh</th><th class=\"l\">intervals per phase</th><th class=\"l\">points per phase</th><th>max error</th><th>Ipopt iterations</th><th>time (s)</th></tr>\n");
+        for m in &sol.mesh_history {
+            let _ = writeln!(
+                h,
+                "<tr><td>{}</td><td class=\"l\">{:?}</td><td class=\"l\">{:?}</td><td>{}</td><td>{}</td><td>{:.3}</td></tr>",
+                m.iteration,
+                m.intervals,
+                m.points,
+                m.max_error
+                    .map(|e| format!("{e:.2e}"))
+                    .unwrap_or_else(|| "-".into()),
+                m.ipopt_iterations,
+                m.time_s
+            );
+        }
+        h.push_str("</table>\n");
+    }
+    h.push_str("<div id=\"controls\"><label for=\"plot-select\">Plot: </label><select id=\"plot-select\">\n");
+    for (i, (name, p)) in plots.iter().enumerate() {
+        let _ = writeln!(
+            h,
+            "<option value=\"plot-{i}\" data-name=\"{}\">{}</option>",
+            esc(name),
+            esc(&p.title)
+        );
+    }
+    h.push_str("</select> <small>(click a legend entry to hide or show a line; hover for values)</small></div>\n");
+    for (i, (name, p)) in plots.iter().enumerate() {
+        let _ = writeln!(
+            h,
+            "<div class=\"plot\" id=\"plot-{i}\" data-name=\"{}\">{}</div>",
+            esc(name),
+            p.to_svg()
+        );
+    }
+    let _ = write!(h, "<div id=\"tip\"></div><script>{SCRIPT}</script></body></html>\n");
+    h
+}
+
+/// Writes `dir/report.html` and returns its path.
+pub fn write(sol: &Solution, dir: &Path) -> std::io::Result<PathBuf> {
+    let path = dir.join("report.html");
+    crate::solution::atomic_write(&path, render(sol).as_bytes())?;
+    Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escaping() {
+        assert_eq!(esc("<a & \"b\">"), "&lt;a &amp; &quot;b&quot;&gt;");
+    }
+}
