@@ -3,7 +3,7 @@
 # Run as root. Used by both Quick-start commands in README.md and by .ci/run.
 set -euo pipefail
 
-APT_PACKAGES=(coinor-libipopt-dev pkg-config libclang-dev clang cmake g++ libssl-dev)
+APT_PACKAGES=(coinor-libipopt-dev pkg-config libclang-dev clang cmake g++ libssl-dev ${OCP_EXTRA_PACKAGES:-})
 
 missing=()
 for p in "${APT_PACKAGES[@]}"; do

@@ -41,7 +41,14 @@ const SCRIPT: &str = r#"
     });
   }
   select.addEventListener('change', function () { show(select.value); });
+  // a link like report.html#plot=muscle_forces opens that plot (through the menu)
+  var m = /^#plot=(.+)$/.exec(window.location.hash);
+  if (m) {
+    var opt = select.querySelector('option[data-name="' + decodeURIComponent(m[1]) + '"]');
+    if (opt) { select.value = opt.value; select.dispatchEvent(new Event('change')); }
+  }
   show(select.value);
+  document.body.setAttribute('data-ready', select.value);
   // legend entries toggle their series
   document.querySelectorAll('.plot').forEach(function (plot) {
     plot.querySelectorAll('.legend [data-series]').forEach(function (entry) {
@@ -115,7 +122,11 @@ pub fn render(sol: &Solution) -> String {
             "<p>Reference optimum {:.10}: relative error {:.2e} ({}).</p>",
             r.objective,
             r.error_rel,
-            if r.ok { "within its tolerance" } else { "outside its tolerance" }
+            if r.ok {
+                "within its tolerance"
+            } else {
+                "outside its tolerance"
+            }
         );
     }
     h.push_str("<table><tr><th class=\"l\">cost term</th><th>weight</th><th>value</th><th>weighted</th></tr>\n");
@@ -178,7 +189,10 @@ pub fn render(sol: &Solution) -> String {
             p.to_svg()
         );
     }
-    let _ = write!(h, "<div id=\"tip\"></div><script>{SCRIPT}</script></body></html>\n");
+    let _ = writeln!(
+        h,
+        "<div id=\"tip\"></div><script>{SCRIPT}</script></body></html>"
+    );
     h
 }
 

@@ -6,7 +6,7 @@ use crate::plot::{Plot, Series};
 use crate::problem::{Problem, Sense};
 use crate::transcription::scheme::{barycentric_weights, SchemeKind};
 use crate::transcription::Transcription;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
 
@@ -25,7 +25,7 @@ pub enum SolutionError {
 }
 
 /// One phase of a solution.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PhaseSolution {
     /// Phase name.
     pub name: String,
@@ -36,12 +36,15 @@ pub struct PhaseSolution {
     /// Time of every mesh point (N_tot + 1).
     pub time: Vec<f64>,
     /// `states[s][p]`.
+    #[serde(with = "nan_json::nested")]
     pub states: Vec<Vec<f64>>,
     /// `controls[c][p]`; at the non-collocated end point the interval's control polynomial is
     /// extrapolated.
+    #[serde(with = "nan_json::nested")]
     pub controls: Vec<Vec<f64>>,
     /// `costates[s][p]` (Garg et al. 2011): −μ/w at collocation points, and at the phase's
     /// non-collocated end point −Σ_i D_{i,N} μ_i.
+    #[serde(with = "nan_json::nested")]
     pub costates: Vec<Vec<f64>>,
     /// Start time.
     pub t0: f64,
@@ -54,13 +57,13 @@ pub struct PhaseSolution {
     /// Interval boundaries on the normalised phase time [−1, 1].
     pub breaks: Vec<f64>,
     /// The collocation scheme.
-    #[serde(skip)]
     pub scheme: SchemeKind,
     /// Integral values (name, value).
     pub integrals: Vec<(String, f64)>,
     /// Model outputs at every point (name with unit, values): muscle forces `F_<m>` (N),
     /// normalised fibre lengths `lM_<m>` and velocities `vM_<m>`, and the muscles' generalised
     /// forces `tau_<q>` (N m, positive in the direction of +q).
+    #[serde(with = "nan_json::named")]
     pub outputs: Vec<(String, Vec<f64>)>,
 }
 
@@ -128,8 +131,51 @@ impl PhaseSolution {
     }
 }
 
+/// JSON has no NaN: write it as `null` and read `null` back as NaN.
+mod nan_json {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    fn to_opt(v: &[f64]) -> Vec<Option<f64>> {
+        v.iter().map(|x| x.is_finite().then_some(*x)).collect()
+    }
+    fn from_opt(v: Vec<Option<f64>>) -> Vec<f64> {
+        v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect()
+    }
+
+    pub mod nested {
+        use super::*;
+        pub fn serialize<S: Serializer>(v: &[Vec<f64>], s: S) -> Result<S::Ok, S::Error> {
+            v.iter().map(|r| to_opt(r)).collect::<Vec<_>>().serialize(s)
+        }
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Vec<f64>>, D::Error> {
+            Ok(Vec::<Vec<Option<f64>>>::deserialize(d)?
+                .into_iter()
+                .map(from_opt)
+                .collect())
+        }
+    }
+
+    pub mod named {
+        use super::*;
+        pub fn serialize<S: Serializer>(v: &[(String, Vec<f64>)], s: S) -> Result<S::Ok, S::Error> {
+            v.iter()
+                .map(|(n, r)| (n, to_opt(r)))
+                .collect::<Vec<_>>()
+                .serialize(s)
+        }
+        pub fn deserialize<'de, D: Deserializer<'de>>(
+            d: D,
+        ) -> Result<Vec<(String, Vec<f64>)>, D::Error> {
+            Ok(Vec::<(String, Vec<Option<f64>>)>::deserialize(d)?
+                .into_iter()
+                .map(|(n, r)| (n, from_opt(r)))
+                .collect())
+        }
+    }
+}
+
 /// NLP sizes.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct NlpSize {
     /// Variables.
     pub variables: usize,
@@ -142,7 +188,7 @@ pub struct NlpSize {
 }
 
 /// A cost term in the summary.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CostValue {
     /// Name.
     pub name: String,
@@ -155,7 +201,7 @@ pub struct CostValue {
 }
 
 /// The solution of one solve.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Solution {
     /// Problem name.
     pub problem: String,
@@ -182,7 +228,7 @@ pub struct Solution {
     /// Timing (s): setup (resolve + transcription), callbacks, ipopt, total.
     pub timing_s: TimingSummary,
     /// Per-iteration history.
-    #[serde(skip)]
+    #[serde(default)]
     pub history: Vec<IterInfo>,
     /// Reference optimum, if the problem gives one, and the relative error against it.
     pub reference: Option<ReferenceCheck>,
@@ -194,7 +240,7 @@ pub struct Solution {
 
 /// How well one variable follows its recorded reference (degrees for angles, degrees per
 /// second for angular speeds).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TrackingError {
     /// The cost term.
     pub cost: String,
@@ -309,7 +355,7 @@ fn tracking_errors(problem: &Problem, phases: &[PhaseSolution]) -> Vec<TrackingE
 }
 
 /// One mesh iteration of a solve.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MeshIteration {
     /// 0 = the initial mesh.
     pub iteration: usize,
@@ -330,7 +376,7 @@ pub struct MeshIteration {
 }
 
 /// Comparison with the problem's reference optimum.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct ReferenceCheck {
     /// Reference objective.
     pub objective: f64,
@@ -343,7 +389,7 @@ pub struct ReferenceCheck {
 }
 
 /// Timing of a whole `ocp solve`.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub struct TimingSummary {
     /// Resolution and transcription.
     pub setup: f64,
@@ -671,7 +717,24 @@ impl Solution {
         atomic_write(&dir.join("summary.json"), json.as_bytes())
             .map_err(io(&dir.join("summary.json")))?;
         self.write_plots(dir)?;
+        let full = serde_json::to_string(self).expect("serialisable");
+        atomic_write(&dir.join("solution.json"), full.as_bytes())
+            .map_err(io(&dir.join("solution.json")))?;
+        crate::report::write(self, dir).map_err(io(&dir.join("report.html")))?;
         Ok(())
+    }
+
+    /// Reads the `solution.json` that [`Solution::write`] put into `dir`.
+    pub fn read(dir: &Path) -> Result<Solution, SolutionError> {
+        let path = dir.join("solution.json");
+        let text = std::fs::read_to_string(&path).map_err(|source| SolutionError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        serde_json::from_str(&text).map_err(|e| SolutionError::Io {
+            path: path.display().to_string(),
+            source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+        })
     }
 }
 
@@ -1010,9 +1073,11 @@ impl Solution {
             })?;
             names.push(format!("{name}.svg"));
         }
+        // the tracked variables first, then the excitations
         let overview: Vec<Plot> = plots
             .iter()
-            .filter(|(n, _)| n.starts_with("tracking") || n == "activations")
+            .filter(|(n, _)| n.starts_with("tracking"))
+            .chain(plots.iter().filter(|(n, _)| n == "activations"))
             .map(|(_, p)| p.clone())
             .collect();
         let all: Vec<Plot> = plots.into_iter().map(|(_, p)| p).collect();

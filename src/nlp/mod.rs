@@ -92,7 +92,7 @@ pub trait Nlp {
 }
 
 /// How an Ipopt run ended. Every return code of Ipopt 3.11 has a variant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum Status {
@@ -212,7 +212,7 @@ impl std::fmt::Display for Status {
 }
 
 /// What the intermediate callback reports once per iteration.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IterInfo {
     /// Iteration number (0 = the starting point).
     pub iteration: usize,

@@ -19,7 +19,10 @@
 //! Only `std` and `f64` are used.
 
 /// Which points of the interval [-1, 1] are collocated.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
 pub enum SchemeKind {
     #[default]
     /// Legendre-Gauss-Radau (GPOPS-II): N points with tau_1 = -1 collocated; +1 is the

@@ -1,0 +1,88 @@
+//! End to end: the HTML report in headless Chromium (Debian's `chromium`, installed by
+//! `scripts/test.sh`). The page must run without console errors, open the plot asked for in
+//! the URL through its menu, and render; a screenshot is saved for people to look at.
+
+use std::path::Path;
+use std::process::Command;
+
+fn chromium() -> Option<&'static str> {
+    ["chromium", "chromium-browser"].into_iter().find(|c| {
+        Command::new(c)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    })
+}
+
+#[test]
+fn report_opens_in_headless_chromium_and_selects_a_plot() {
+    let Some(browser) = chromium() else {
+        assert!(
+            std::env::var("CI").is_err(),
+            "chromium is missing: scripts/test.sh installs it"
+        );
+        eprintln!("SKIPPED: no chromium on PATH (scripts/test.sh installs it)");
+        return;
+    };
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/squat.yaml");
+    let (_, sol) = ocp::driver::solve_file(&path, &Default::default()).unwrap();
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("browser-report");
+    sol.write(&dir).unwrap();
+    let plots = sol.plots();
+    let want = plots
+        .iter()
+        .position(|(n, _)| n == "muscle_forces")
+        .expect("the squat has a muscle-force plot");
+    let url = format!(
+        "file://{}#plot=muscle_forces",
+        dir.join("report.html").display()
+    );
+    let profile = dir.join("chromium-profile");
+    let common = [
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--enable-logging=stderr",
+        "--v=0",
+        "--virtual-time-budget=3000",
+    ];
+    let run = |extra: &[String]| {
+        let out = Command::new(browser)
+            .args(common)
+            .arg(format!("--user-data-dir={}", profile.display()))
+            .args(extra)
+            .arg(&url)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out
+    };
+    let dom = run(&["--dump-dom".into()]);
+    let html = String::from_utf8_lossy(&dom.stdout);
+    let err = String::from_utf8_lossy(&dom.stderr);
+    // page scripts ran to the end, chose the plot through the menu, and threw nothing
+    assert!(
+        html.contains(&format!("data-ready=\"plot-{want}\"")),
+        "the script did not finish"
+    );
+    assert!(html.contains(&format!("class=\"plot active\" id=\"plot-{want}\"")));
+    for bad in ["Uncaught", "CONSOLE", "net::ERR", "Failed to load"] {
+        assert!(!err.contains(bad), "browser reported `{bad}`:\n{err}");
+    }
+    let shot = dir.join("report.png");
+    run(&[
+        format!("--screenshot={}", shot.display()),
+        "--window-size=1200,1400".into(),
+    ]);
+    let png = std::fs::read(&shot).unwrap();
+    assert!(png.len() > 10_000 && png.starts_with(b"\x89PNG"));
+}
