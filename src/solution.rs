@@ -935,6 +935,19 @@ impl Solution {
                     self.series_of(&lm, &output, false),
                 ),
             ));
+            let vm: Vec<String> = onames
+                .iter()
+                .filter(|n| n.starts_with("vM_"))
+                .cloned()
+                .collect();
+            out.push((
+                "fiber_velocities".into(),
+                mk(
+                    "Normalised fibre velocities (positive = lengthening)",
+                    "fibre velocity / maximum velocity (-)",
+                    self.series_of(&vm, &output, false),
+                ),
+            ));
         } else {
             for n in &states {
                 out.push((
@@ -958,6 +971,25 @@ impl Solution {
             }
         }
         out.extend(self.tracking_plots(&markers));
+        // costates
+        let costate = |p: &PhaseSolution, n: &str| {
+            p.state_names
+                .iter()
+                .position(|s| s == n)
+                .map(|i| p.costates[i].clone())
+        };
+        let lam: Vec<Series> = self
+            .series_of(&states, &costate, false)
+            .into_iter()
+            .map(|mut s| {
+                s.name = format!("λ_{}", s.name);
+                s
+            })
+            .collect();
+        out.push((
+            "costates".into(),
+            mk("Costates (from the defect multipliers)", "costate", lam),
+        ));
         // convergence
         let it: Vec<f64> = (0..self.history.len()).map(|i| i as f64).collect();
         let lg = |f: &dyn Fn(&IterInfo) -> f64| -> Vec<f64> {
