@@ -29,7 +29,7 @@ phases:
 objective:
   costs:
     - {name: effort, type: effort, weight: 1.0}                       # w1 · ∫ Σ e²
-    - {name: tracking, type: tracking, weight: 100.0, scale: pi/2}     # w2 · ∫ Σ ((q_ref − q)/(π/2))²
+    - {name: tracking, type: tracking, weight: 1000.0, scale: pi/2}    # w2 · ∫ Σ ((q_ref − q)/(π/2))²
 mesh:
   intervals: 30
   points: 3

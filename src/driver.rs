@@ -348,7 +348,55 @@ pub fn ifdo_guess(problem: &Problem, tr: &mut Transcription) -> Result<(), Error
 /// `summary.json` and plots into `dir`.
 pub fn write_inverse(problem: &Problem, dir: &Path) -> Result<serde_json::Value, Error> {
     let tr = Transcription::new(problem)?;
-    let paths = ifdo_paths(problem, &tr)?;
+    let paths: Vec<Option<Vec<crate::inverse::Frame>>> = ifdo_paths(problem, &tr)?
+        .into_iter()
+        .map(|p| p.map(|(_, f)| f))
+        .collect();
+    write_frames(problem, &paths, dir)
+}
+
+/// Like [`write_inverse`], along a recorded motion (`ocp inverse --motion`): the recording's
+/// columns named like the model's coordinates, filtered at `cutoff` Hz, over its whole span;
+/// a(0) from static optimisation. Single-phase model problems only.
+pub fn write_inverse_recorded(
+    problem: &Problem,
+    motion: &Path,
+    cutoff: f64,
+    dir: &Path,
+) -> Result<serde_json::Value, Error> {
+    let guess =
+        |m: String| Error::Transcription(crate::transcription::TranscriptionError::Guess(m));
+    let models: Vec<_> = problem
+        .phases
+        .iter()
+        .filter_map(|p| p.model.clone())
+        .collect();
+    if problem.phases.len() != 1 || models.len() != 1 {
+        return Err(guess(
+            "`--motion` needs a problem with one model phase".into(),
+        ));
+    }
+    let m = &models[0];
+    let rec = crate::inverse::RecordedMotion::read(m, motion, cutoff)
+        .map_err(|e| guess(format!("{}: {e}", motion.display())))?;
+    let (t0, tf) = rec.span;
+    let frames = crate::inverse::ifdo(
+        m,
+        &rec,
+        t0,
+        tf,
+        None,
+        &crate::inverse::IfdoSettings::default(),
+    )
+    .map_err(|e| guess(e.to_string()))?;
+    write_frames(problem, &[Some(frames)], dir)
+}
+
+fn write_frames(
+    problem: &Problem,
+    paths: &[Option<Vec<crate::inverse::Frame>>],
+    dir: &Path,
+) -> Result<serde_json::Value, Error> {
     std::fs::create_dir_all(dir).map_err(|e| {
         Error::Transcription(crate::transcription::TranscriptionError::Guess(format!(
             "cannot create {}: {e}",
@@ -366,7 +414,7 @@ pub fn write_inverse(problem: &Problem, dir: &Path) -> Result<serde_json::Value,
     let mut summary = Vec::new();
     let mut plots = Vec::new();
     for (pi, ph) in problem.phases.iter().enumerate() {
-        let (Some(m), Some((_, frames))) = (&ph.model, &paths[pi]) else {
+        let (Some(m), Some(frames)) = (&ph.model, &paths[pi]) else {
             continue;
         };
         if header.is_empty() {

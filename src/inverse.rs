@@ -108,6 +108,75 @@ impl Motion for MinimumJerk {
     }
 }
 
+/// A recorded motion: each coordinate's filtered signal (crate::motion: zero-lag Butterworth,
+/// uniform resampling) through a cubic spline; u is the spline's derivative and u̇ the derivative
+/// of a spline through u.
+#[derive(Debug, Clone)]
+pub struct RecordedMotion {
+    q: Vec<crate::motion::CubicSpline>,
+    u: Vec<crate::motion::CubicSpline>,
+    /// The recording's time span (the window).
+    pub span: (f64, f64),
+}
+
+impl RecordedMotion {
+    /// Reads `file` (columns named like the model's coordinates, in the file's units; OpenSim
+    /// `inDegrees=yes` is honoured) and filters it at `cutoff` Hz.
+    pub fn read(
+        model: &Model,
+        file: &std::path::Path,
+        cutoff: f64,
+    ) -> Result<RecordedMotion, String> {
+        let rec = crate::motion::read(file, None).map_err(|e| e.to_string())?;
+        let maps: Vec<crate::motion::ColumnMap> = model
+            .coordinates
+            .iter()
+            .map(|c| crate::motion::ColumnMap {
+                signal: c.name.clone(),
+                column: c.name.clone(),
+                sign: 1.0,
+                scale: 1.0,
+                offset: 0.0,
+                unit: None,
+            })
+            .collect();
+        let sig = crate::motion::process(
+            &rec,
+            &maps,
+            &crate::motion::Processing {
+                cutoff: Some(cutoff),
+                rate: None,
+                window: None,
+            },
+        )
+        .map_err(|e| e.to_string())?;
+        let mut q = Vec::new();
+        let mut u = Vec::new();
+        for c in &model.coordinates {
+            let (v, d) = sig
+                .signal(&c.name)
+                .ok_or_else(|| format!("no signal {}", c.name))?;
+            q.push(crate::motion::CubicSpline::new(&sig.time, v));
+            u.push(crate::motion::CubicSpline::new(&sig.time, d));
+        }
+        Ok(RecordedMotion {
+            q,
+            u,
+            span: sig.window,
+        })
+    }
+}
+
+impl Motion for RecordedMotion {
+    fn eval(&self, t: f64, q: &mut [f64], u: &mut [f64], udot: &mut [f64]) {
+        for j in 0..q.len() {
+            q[j] = self.q[j].eval(t);
+            u[j] = self.u[j].eval(t);
+            udot[j] = self.u[j].derivative(t);
+        }
+    }
+}
+
 /// The discrete activation map Φ_h(a; e): RK4 with `substeps` steps, e held constant.
 pub fn activation_step(model: &Model, a: f64, e: f64, h: f64, substeps: usize) -> f64 {
     let act = &model.activation;
@@ -350,7 +419,8 @@ pub fn ifdo(
     a0: Option<&[f64]>,
     s: &IfdoSettings,
 ) -> Result<Vec<Frame>, InverseError> {
-    if tf.partial_cmp(&t0) != Some(std::cmp::Ordering::Greater) || s.step.is_nan() || s.step <= 0.0 {
+    if tf.partial_cmp(&t0) != Some(std::cmp::Ordering::Greater) || s.step.is_nan() || s.step <= 0.0
+    {
         return Err(InverseError::Motion(format!(
             "empty time span [{t0}, {tf}]"
         )));

@@ -31,6 +31,7 @@ pub mod motion;
 pub mod nlp;
 pub mod plot;
 pub mod problem;
+pub mod report;
 pub mod solution;
 pub mod spec;
 pub mod sweep;

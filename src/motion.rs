@@ -118,7 +118,7 @@ pub fn read(path: &Path, time: Option<&str>) -> Result<Recording, MotionError> {
     };
     // strictly increasing time
     for k in 1..rec.time.len() {
-        if !(rec.time[k] > rec.time[k - 1]) {
+        if rec.time[k].partial_cmp(&rec.time[k - 1]) != Some(std::cmp::Ordering::Greater) {
             return Err(rec.error(
                 rec.lines[k],
                 format!(
@@ -731,8 +731,9 @@ pub fn filtfilt(x: &[f64], fs: f64, fc: f64) -> Vec<f64> {
         return x.to_vec();
     }
     let (b, a) = butterworth2(fs, fc);
-    // pad with about one period of the cut-off (at least SciPy's 3 · 3), bounded by the signal
-    let pad = ((fs / fc).ceil() as usize).max(9).min(n - 1);
+    // pad with six periods of the cut-off (at least SciPy's 3 · 3), bounded by the signal:
+    // the start-up transients of the passes (e^(−2π fc t / √2)) decay within it
+    let pad = ((6.0 * fs / fc).ceil() as usize).max(9).min(n - 1);
     let mut ext = Vec::with_capacity(n + 2 * pad);
     for k in (1..=pad).rev() {
         ext.push(2.0 * x[0] - x[k]);

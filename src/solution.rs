@@ -22,6 +22,14 @@ pub enum SolutionError {
         /// the cause
         source: std::io::Error,
     },
+    /// Reading a solution back failed.
+    #[error("cannot read {path}: {message}")]
+    Read {
+        /// the file
+        path: String,
+        /// what went wrong
+        message: String,
+    },
 }
 
 /// One phase of a solution.
@@ -727,13 +735,13 @@ impl Solution {
     /// Reads the `solution.json` that [`Solution::write`] put into `dir`.
     pub fn read(dir: &Path) -> Result<Solution, SolutionError> {
         let path = dir.join("solution.json");
-        let text = std::fs::read_to_string(&path).map_err(|source| SolutionError::Io {
+        let text = std::fs::read_to_string(&path).map_err(|e| SolutionError::Read {
             path: path.display().to_string(),
-            source,
+            message: e.to_string(),
         })?;
-        serde_json::from_str(&text).map_err(|e| SolutionError::Io {
+        serde_json::from_str(&text).map_err(|e| SolutionError::Read {
             path: path.display().to_string(),
-            source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+            message: e.to_string(),
         })
     }
 }

@@ -291,15 +291,25 @@ fn keys(m: &serde_yaml::Mapping) -> String {
     }
 }
 
-/// Walks `segs` from `node`; `done` accumulates the canonical path. With `create`, a missing
-/// last map key is created (empty), and a missing `states`/`controls` item is added by name
-/// (model phases override the model's variables by name); the problem's validation judges
-/// whether it is allowed.
+/// What [`walk`] may add to the tree.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Create {
+    /// Nothing: the path must exist.
+    No,
+    /// A missing last map key (not a constant: a typo there would change nothing).
+    Field,
+    /// Also a missing `states`/`controls` item by name (model phases override the model's
+    /// variables by name).
+    Items,
+}
+
+/// Walks `segs` from `node`; `done` accumulates the canonical path. What is created (see
+/// [`Create`]) is left to the problem's validation to judge.
 fn walk<'a>(
     node: &'a mut Value,
     segs: &[Seg],
     done: &mut String,
-    create: bool,
+    create: Create,
 ) -> Result<&'a mut Value, String> {
     let Some((first, rest)) = segs.split_first() else {
         return Ok(node);
@@ -312,7 +322,8 @@ fn walk<'a>(
     let next: &'a mut Value = match (node, first) {
         (Value::Mapping(m), Seg::Key(k)) => {
             if !m.contains_key(k.as_str()) {
-                if create && rest.is_empty() {
+                let constant = done == "constants" || done.ends_with(".constants");
+                if create != Create::No && rest.is_empty() && !constant {
                     m.insert(Value::String(k.clone()), Value::Null);
                 } else {
                     return Err(format!(
@@ -344,7 +355,7 @@ fn walk<'a>(
                         .map(|n| n - 1);
                     match by_name.or(by_default) {
                         Some(i) => i,
-                        None if create
+                        None if create == Create::Items
                             && rest.len() == 1
                             && (done.ends_with(".states") || done.ends_with(".controls")) =>
                         {
@@ -361,10 +372,11 @@ fn walk<'a>(
                             return Err(format!(
                                 "{here} has no item named `{k}` ({})",
                                 if names.is_empty() {
-                                    format!(
-                                        "its items are unnamed; use [0]..[{}]",
-                                        s.len().max(1) - 1
-                                    )
+                                    match s.len() {
+                                        0 => "it is empty".to_string(),
+                                        1 => "its item is unnamed; use [0]".to_string(),
+                                        n => format!("its items are unnamed; use [0]..[{}]", n - 1),
+                                    }
                                 } else {
                                     format!("names: {}", names.join(", "))
                                 }
@@ -499,11 +511,16 @@ impl Plan {
                 )));
             }
         }
+        let create = if model_tree.is_some() {
+            Create::Items
+        } else {
+            Create::Field
+        };
         for s in settings.iter_mut() {
             let segs = parse_path(&s.path)
                 .map_err(|m| SweepError::Input(format!("--set {}: {m}", s.arg())))?;
             let bad = |m: String| SweepError::Input(format!("--set {}: {m}", s.arg()));
-            let try_in = |root: &Value, segs: &[Seg], create: bool| -> Result<String, String> {
+            let try_in = |root: &Value, segs: &[Seg], create: Create| -> Result<String, String> {
                 let mut t = root.clone();
                 let mut done = String::new();
                 let v = walk(&mut t, segs, &mut done, create)?;
@@ -511,13 +528,13 @@ impl Plan {
                 Ok(done)
             };
             let (canonical, in_model) = if segs[0] == Seg::Key("model".into()) && segs.len() > 1 {
-                match try_in(&tree, &segs, false) {
+                match try_in(&tree, &segs, Create::No) {
                     Ok(c) => (c, false),
                     Err(in_problem) => match &model_tree {
-                        None => (try_in(&tree, &segs, true).map_err(bad)?, false),
-                        Some(mt) => match try_in(mt, &segs[1..], false) {
+                        None => (try_in(&tree, &segs, create).map_err(bad)?, false),
+                        Some(mt) => match try_in(mt, &segs[1..], Create::No) {
                             Ok(c) => (format!("model.{c}"), true),
-                            Err(in_model) => match try_in(&tree, &segs, true) {
+                            Err(in_model) => match try_in(&tree, &segs, create) {
                                 Ok(c) => (c, false),
                                 Err(_) => {
                                     return Err(bad(format!(
@@ -529,7 +546,7 @@ impl Plan {
                     },
                 }
             } else {
-                (try_in(&tree, &segs, true).map_err(bad)?, false)
+                (try_in(&tree, &segs, create).map_err(bad)?, false)
             };
             s.canonical = canonical;
             s.in_model = in_model;
@@ -631,9 +648,9 @@ impl Plan {
             let mut done = String::new();
             let v = if s.in_model {
                 let mt = model_tree.as_mut().expect("model tree");
-                walk(mt, &segs[1..], &mut done, false)
+                walk(mt, &segs[1..], &mut done, Create::No)
             } else {
-                walk(&mut tree, &segs, &mut done, true)
+                walk(&mut tree, &segs, &mut done, Create::Items)
             }
             .map_err(|m| SweepError::Input(format!("--set {}: {m}", s.arg())))?;
             *v = yaml_number(s.values[c], s.deg);
@@ -826,9 +843,12 @@ pub fn prepare(plan: &Plan, dir: &Path, resume: bool) -> Result<(), SweepError> 
             return Err(e);
         }
         if let Err(e) = driver::load(&file, &Overrides::default()) {
-            let field = match &e {
-                driver::Error::Spec(s) => s.path.clone(),
-                _ => String::new(),
+            // the point file is removed: name the field, not the file's line
+            let (field, what) = match &e {
+                driver::Error::Spec(s) if !s.path.is_empty() => {
+                    (s.path.clone(), format!("{}: {}", s.path, s.message))
+                }
+                _ => (String::new(), e.to_string()),
             };
             let sets: Vec<String> = plan
                 .blame(&field)
@@ -837,7 +857,7 @@ pub fn prepare(plan: &Plan, dir: &Path, resume: bool) -> Result<(), SweepError> 
                 .collect();
             cleanup(&written);
             return Err(SweepError::Input(format!(
-                "{}: point {i} ({}) is invalid: {e}",
+                "{}: point {i} ({}) is invalid: {what}",
                 sets.join(" "),
                 plan.describe(i)
             )));
@@ -1186,12 +1206,14 @@ pub fn run(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Summary, SweepE
         todo: std::collections::VecDeque<usize>,
         done: Vec<Option<PointResult>>,
         failed_now: Vec<(usize, String)>,
+        solved_now: usize,
         error: Option<SweepError>,
     }
     let state = Arc::new(Mutex::new(State {
         todo,
         done,
         failed_now: Vec::new(),
+        solved_now: 0,
         error: None,
     }));
     let interrupted = || crate::nlp::interrupt_flag().load(Ordering::SeqCst);
@@ -1245,16 +1267,12 @@ pub fn run(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Summary, SweepE
                         Err(_) => break None,
                     }
                     if interrupted() {
-                        // give the worker (which saw the same Ctrl-C) a moment to stop cleanly
-                        let t = Instant::now();
-                        while t.elapsed() < Duration::from_secs(5) {
-                            if let Ok(Some(_)) = child.try_wait() {
-                                break;
-                            }
-                            std::thread::sleep(Duration::from_millis(20));
-                        }
+                        // the point in flight is lost, finished ones are safe (a result is
+                        // renamed into place in one step)
                         let _ = child.kill();
                         let _ = child.wait();
+                        let tmp = points_dir.join(format!(".tmp-{i}-{}", child.id()));
+                        let _ = std::fs::remove_dir_all(tmp);
                         return;
                     }
                     std::thread::sleep(Duration::from_millis(20));
@@ -1269,6 +1287,7 @@ pub fn run(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Summary, SweepE
                                 .push((i, format!("{} ({})", r.status, r.message)));
                         }
                         st.done[i] = Some(r);
+                        st.solved_now += 1;
                         if log_text.trim().is_empty() {
                             let _ = std::fs::remove_file(&log);
                         }
@@ -1331,7 +1350,7 @@ pub fn run(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Summary, SweepE
         plan,
         rows,
         opts.shard.map(|(i, n)| format!("{i}/{n}")),
-        total_todo - st.todo.len(),
+        st.solved_now,
         was_interrupted,
     );
     write_summary(&summary, &dir)?;
@@ -1854,7 +1873,7 @@ mod tests {
             &mut v,
             &parse_path("phases.down.states.q1.final").unwrap(),
             &mut done,
-            false,
+            Create::No,
         )
         .unwrap();
         assert_eq!(done, "phases[0].states[0].final");
@@ -1863,7 +1882,7 @@ mod tests {
             &mut v,
             &parse_path("phases.p2.tf").unwrap(),
             &mut done,
-            false,
+            Create::No,
         )
         .unwrap();
         assert_eq!(done, "phases[1].tf");
@@ -1872,7 +1891,7 @@ mod tests {
             &mut v,
             &parse_path("phases.up.tf").unwrap(),
             &mut done,
-            false,
+            Create::No,
         )
         .unwrap_err();
         assert!(e.contains("no item named `up`"), "{e}");

@@ -268,3 +268,58 @@ fn inverse_outputs_for_the_squat() {
         .contains("IFDO muscle forces"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn inverse_and_report_commands() {
+    let exe = env!("CARGO_BIN_EXE_ocp");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("ocp-inverse-cli-{}", std::process::id()));
+    let out = std::process::Command::new(exe)
+        .args(["inverse", "-q", "-o"])
+        .arg(&dir)
+        .arg(root.join("problems/squat.yaml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["inverse.csv", "inverse.sto", "inverse.svg", "summary.json"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    // a recorded motion (columns q1, q2 in degrees) drives the same path
+    let out = std::process::Command::new(exe)
+        .args(["inverse", "-q", "--motion"])
+        .arg(root.join("data/squat_recordings/labval_video_squat.mot"))
+        .arg("-o")
+        .arg(dir.join("recorded"))
+        .arg(root.join("problems/squat_tracking.yaml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("recorded/summary.json")).unwrap())
+            .unwrap();
+    assert!(s["phases"][0]["frames"].as_u64().unwrap() > 100);
+    // a problem without a model is refused with exit code 2
+    let out = std::process::Command::new(exe)
+        .args(["inverse", "-q"])
+        .arg(root.join("problems/benchmarks/lqr_integrator.yaml"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    // `ocp report` on a directory without a solution: exit 2 and a clear message
+    let out = std::process::Command::new(exe)
+        .args(["report"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("holds no solution"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

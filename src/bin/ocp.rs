@@ -88,6 +88,27 @@ enum Command {
         #[command(flatten)]
         mesh: MeshArgs,
     },
+    /// The inverse path of a model problem: inverse dynamics and IFDO along the guess motion
+    /// through its boundary and via postures, or along a recorded motion.
+    Inverse {
+        /// The problem file (YAML) with a `model:`.
+        file: PathBuf,
+        /// A recording (.mot/.sto/CSV with a time column and columns named like the model's
+        /// coordinates) to use instead of the guess motion (single-phase problems).
+        #[arg(long)]
+        motion: Option<PathBuf>,
+        /// Low-pass cut-off for the recording (Hz).
+        #[arg(long, default_value_t = 10.0)]
+        cutoff: f64,
+        /// Output directory (default: results/<problem name>_inverse).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+    /// (Re)write DIR/report.html from the solution.json an earlier `ocp solve` wrote there.
+    Report {
+        /// The output directory of a solve.
+        dir: PathBuf,
+    },
     /// Solve a problem on a grid of settings, in parallel worker processes
     /// (`ocp sweep merge` joins the result directories of shards).
     #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
@@ -140,7 +161,7 @@ struct SweepArgs {
     #[arg(long)]
     warm_start: bool,
     /// Output directory: points/<index>/, summary.csv, summary.json, objective.svg.
-    #[arg(short, long, required = true)]
+    #[arg(short, long, required = true, value_name = "DIR")]
     output: Option<PathBuf>,
 }
 
@@ -152,7 +173,7 @@ enum SweepCommand {
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
         /// Where to write summary.csv, summary.json and objective.svg.
-        #[arg(short, long)]
+        #[arg(short, long, value_name = "DIR")]
         output: PathBuf,
     },
 }
@@ -272,7 +293,7 @@ fn run_sweep(cli: &Cli, a: &SweepArgs) -> Result<ExitCode, Failure> {
     }
     if summary.interrupted {
         eprintln!(
-            "error: interrupted; continue with --resume ({} points not solved)",
+            "error: interrupted; continue with --resume (points not solved: {})",
             summary
                 .points
                 .iter()
@@ -332,6 +353,46 @@ fn print_sweep(s: &ocp::sweep::Summary, dir: &std::path::Path) {
 
 fn run(cli: &Cli) -> Result<ExitCode, Failure> {
     match &cli.command {
+        Command::Inverse {
+            file,
+            motion,
+            cutoff,
+            output,
+        } => {
+            let (_, problem) = driver::load(file, &Overrides::default()).map_err(classify)?;
+            if !problem.phases.iter().any(|p| p.model.is_some()) {
+                return Err(Failure::Input(anyhow::anyhow!(
+                    "{}: `ocp inverse` needs a problem with a `model:`",
+                    file.display()
+                )));
+            }
+            let dir = output.clone().unwrap_or_else(|| {
+                PathBuf::from("results").join(format!("{}_inverse", problem.name))
+            });
+            let summary = match motion {
+                None => driver::write_inverse(&problem, &dir).map_err(classify)?,
+                Some(m) => {
+                    driver::write_inverse_recorded(&problem, m, *cutoff, &dir).map_err(classify)?
+                }
+            };
+            if !cli.quiet {
+                println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+                println!("written to {}", dir.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Report { dir } => {
+            let sol = ocp::solution::Solution::read(dir)
+                .with_context(|| format!("{} holds no solution of `ocp solve`", dir.display()))
+                .map_err(Failure::Input)?;
+            let path = ocp::report::write(&sol, dir)
+                .with_context(|| format!("writing the report into {}", dir.display()))
+                .map_err(Failure::Internal)?;
+            if !cli.quiet {
+                println!("{}", path.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Sweep(a) => run_sweep(cli, a),
         Command::SweepWorker {
             dir,

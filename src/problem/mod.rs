@@ -248,6 +248,8 @@ pub struct Problem {
     pub refine: Option<crate::transcription::refine::RefineSettings>,
     /// A table to take the initial guess from.
     pub guess: Option<Table>,
+    /// Build the initial guess of the model phases by IFDO.
+    pub ifdo_guess: bool,
     /// The variables of `tracking` cost terms, with their references (for outputs and plots).
     pub tracking: Vec<Tracked>,
 }
@@ -1184,6 +1186,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             linear_solver: spec.solver.linear_solver.parse().map_err(
                 |e: crate::nlp::NlpError| file.error_at("solver.linear_solver", e.to_string()),
             )?,
+            mu_init: spec.solver.mu_init,
             ..IpoptOptions::default()
         };
     solver
@@ -1206,20 +1209,29 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         solver,
         scaling: spec.scaling,
         refine: refine_settings(file, &spec.mesh)?,
-        guess: match &spec.guess {
+        guess: match spec.guess.as_ref().and_then(|g| g.file.as_ref()) {
             None => None,
             Some(g) => {
-                let t = data::read_file(&file.dir.join(&g.file))
+                let t = data::read_file(&file.dir.join(g))
                     .map_err(|m| file.error_at("guess.file", m))?;
                 if t.column("time").is_none() {
                     return Err(file.error_at(
                         "guess.file",
-                        format!("{} has no `time` column", g.file.display()),
+                        format!("{} has no `time` column", g.display()),
                     ));
                 }
                 Some(t)
             }
         },
+        ifdo_guess: model.is_some()
+            && match spec.guess.as_ref() {
+                None => true,
+                Some(g) => match g.method {
+                    Some(crate::spec::GuessMethod::Ifdo) => true,
+                    Some(crate::spec::GuessMethod::Linear) => false,
+                    None => g.file.is_none(),
+                },
+            },
         tracking,
     })
 }

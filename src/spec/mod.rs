@@ -174,14 +174,31 @@ pub struct ProblemSpec {
     pub track: Option<TrackSpec>,
 }
 
-/// An initial guess from a file: a `solution.csv` of an earlier solve (its `phase` column
-/// assigns rows to phases), or any CSV/.sto/.mot with a `time` column. Columns named like a
-/// state or control are interpolated linearly in time onto the mesh; others are ignored.
+/// Where the initial guess comes from: `{method: ifdo}` (default for model problems: the IFDO
+/// inverse path along a minimum-jerk motion through the boundary and via postures),
+/// `{method: linear}` (the per-variable guesses), or `{file: ...}`: a `solution.csv` of an
+/// earlier solve (its `phase` column assigns rows to phases), or any CSV/.sto/.mot with a `time`
+/// column; columns named like a state or control are interpolated linearly in time onto the
+/// mesh, others are ignored.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GuessFileSpec {
     /// The file, relative to the problem file.
-    pub file: PathBuf,
+    #[serde(default)]
+    pub file: Option<PathBuf>,
+    /// `ifdo` or `linear` (default: `ifdo` for model problems without a file, else `linear`).
+    #[serde(default)]
+    pub method: Option<GuessMethod>,
+}
+
+/// See [`GuessFileSpec::method`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GuessMethod {
+    /// The IFDO inverse path (model problems).
+    Ifdo,
+    /// Linear between boundary values / the per-variable guesses.
+    Linear,
 }
 
 /// The model of a problem and the settings the problem changes on it.
@@ -783,6 +800,8 @@ pub struct SolverSpec {
     pub hessian: HessianMode,
     /// `mumps` (only choice).
     pub linear_solver: String,
+    /// Ipopt's initial barrier parameter (`mu_init`). Default: Ipopt's (0.1).
+    pub mu_init: Option<f64>,
 }
 
 impl Default for SolverSpec {
@@ -796,6 +815,7 @@ impl Default for SolverSpec {
             print_level: 0,
             hessian: HessianMode::Exact,
             linear_solver: "mumps".into(),
+            mu_init: None,
         }
     }
 }
