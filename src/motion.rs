@@ -748,113 +748,33 @@ pub fn filtfilt(x: &[f64], fs: f64, fc: f64) -> Vec<f64> {
     back.into_iter().rev().skip(pad).take(n).collect()
 }
 
-/// A not-a-knot cubic spline (natural for 3 points, linear for 2), with derivatives; linear
-/// extrapolation outside the knots.
+/// A not-a-knot cubic spline (the one `interp1` uses; a parabola for 3 points, linear for 2),
+/// with derivatives; linear extrapolation outside the knots.
 #[derive(Debug, Clone)]
 pub struct CubicSpline {
-    xs: Vec<f64>,
-    ys: Vec<f64>,
-    /// second derivatives at the knots
-    m: Vec<f64>,
+    inner: crate::expr::spline::Spline,
 }
 
 impl CubicSpline {
     /// Through `(xs, ys)`; `xs` strictly increasing, at least 2 points.
     pub fn new(xs: &[f64], ys: &[f64]) -> CubicSpline {
-        let n = xs.len();
-        assert!(n >= 2 && ys.len() == n, "a spline needs 2 or more points");
-        let h: Vec<f64> = xs.windows(2).map(|w| w[1] - w[0]).collect();
-        let s: Vec<f64> = (0..n - 1).map(|i| (ys[i + 1] - ys[i]) / h[i]).collect();
-        let m = match n {
-            2 => vec![0.0; 2],
-            3 => vec![2.0 * (s[1] - s[0]) / (h[0] + h[1]); 3],
-            _ => not_a_knot(&h, &s),
-        };
         CubicSpline {
-            xs: xs.to_vec(),
-            ys: ys.to_vec(),
-            m,
+            inner: crate::expr::spline::Spline::new(xs.to_vec(), ys.to_vec())
+                .expect("a spline needs 2 or more strictly increasing knots"),
         }
-    }
-
-    fn locate(&self, x: f64) -> usize {
-        let n = self.xs.len();
-        self.xs
-            .partition_point(|&v| v <= x)
-            .saturating_sub(1)
-            .min(n - 2)
     }
 
     /// Value at `x`.
     pub fn eval(&self, x: f64) -> f64 {
-        let n = self.xs.len();
-        if x < self.xs[0] {
-            return self.ys[0] + (x - self.xs[0]) * self.derivative(self.xs[0]);
-        }
-        if x > self.xs[n - 1] {
-            return self.ys[n - 1] + (x - self.xs[n - 1]) * self.derivative(self.xs[n - 1]);
-        }
-        let i = self.locate(x);
-        let h = self.xs[i + 1] - self.xs[i];
-        let (a, b) = (self.xs[i + 1] - x, x - self.xs[i]);
-        self.m[i] * a.powi(3) / (6.0 * h)
-            + self.m[i + 1] * b.powi(3) / (6.0 * h)
-            + (self.ys[i] / h - self.m[i] * h / 6.0) * a
-            + (self.ys[i + 1] / h - self.m[i + 1] * h / 6.0) * b
+        self.inner.eval(x)
     }
 
-    /// First derivative at `x` (the end slopes outside the knots).
+    /// First derivative at `x` (the end slopes outside the knots), by a dual number.
     pub fn derivative(&self, x: f64) -> f64 {
-        let n = self.xs.len();
-        let x = x.clamp(self.xs[0], self.xs[n - 1]);
-        let i = self.locate(x);
-        let h = self.xs[i + 1] - self.xs[i];
-        let (a, b) = (self.xs[i + 1] - x, x - self.xs[i]);
-        -self.m[i] * a * a / (2.0 * h)
-            + self.m[i + 1] * b * b / (2.0 * h)
-            + (self.ys[i + 1] - self.ys[i]) / h
-            - (self.m[i + 1] - self.m[i]) * h / 6.0
+        self.inner
+            .eval(num_dual::Dual64::from_re(x).derivative())
+            .eps
     }
-}
-
-/// Knot second derivatives of the not-a-knot spline (n >= 4 knots), by the Thomas algorithm.
-fn not_a_knot(h: &[f64], s: &[f64]) -> Vec<f64> {
-    let n = h.len() + 1;
-    let k = n - 2;
-    let mut sub = vec![0.0; k];
-    let mut diag = vec![0.0; k];
-    let mut sup = vec![0.0; k];
-    let mut rhs = vec![0.0; k];
-    for j in 0..k {
-        let i = j + 1;
-        sub[j] = h[i - 1];
-        diag[j] = 2.0 * (h[i - 1] + h[i]);
-        sup[j] = h[i];
-        rhs[j] = 6.0 * (s[i] - s[i - 1]);
-    }
-    let (h0, h1) = (h[0], h[1]);
-    diag[0] += h0 * (h0 + h1) / h1;
-    sup[0] -= h0 * h0 / h1;
-    sub[0] = 0.0;
-    let (a, b) = (h[n - 3], h[n - 2]);
-    diag[k - 1] += b * (a + b) / a;
-    sub[k - 1] -= b * b / a;
-    sup[k - 1] = 0.0;
-    for j in 1..k {
-        let w = sub[j] / diag[j - 1];
-        diag[j] -= w * sup[j - 1];
-        rhs[j] -= w * rhs[j - 1];
-    }
-    let mut inner = vec![0.0; k];
-    inner[k - 1] = rhs[k - 1] / diag[k - 1];
-    for j in (0..k - 1).rev() {
-        inner[j] = (rhs[j] - sup[j] * inner[j + 1]) / diag[j];
-    }
-    let mut m = Vec::with_capacity(n);
-    m.push(((h0 + h1) * inner[0] - h0 * inner[1]) / h1);
-    m.extend_from_slice(&inner);
-    m.push(((a + b) * inner[k - 1] - b * inner[k - 2]) / a);
-    m
 }
 
 #[cfg(test)]

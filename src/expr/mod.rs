@@ -44,7 +44,7 @@
 
 mod compile;
 mod parser;
-mod spline;
+pub(crate) mod spline;
 mod tape;
 
 #[cfg(test)]
