@@ -518,10 +518,30 @@ fn write_frames(
             "residual (N m)",
             series(&|f| &f.residuals, coords.clone()),
         ));
+        // where the muscles could not produce the moments: the first frames, per coordinate
+        let mut gaps = Vec::new();
+        let mut count = 0usize;
+        for f in frames.iter() {
+            for (j, r) in f.residuals.iter().enumerate() {
+                if r.abs() > 1e-6 * f.moments[j].abs().max(1.0) {
+                    count += 1;
+                    if gaps.len() < 20 {
+                        gaps.push(serde_json::json!({
+                            "t": f.t,
+                            "coordinate": m.coordinates[j].name,
+                            "residual": r,
+                            "moment": f.moments[j],
+                        }));
+                    }
+                }
+            }
+        }
         summary.push(serde_json::json!({
             "phase": ph.name,
             "frames": frames.len(),
             "max_abs_residual": worst,
+            "frames_with_residuals": count,
+            "first_residuals": gaps,
         }));
     }
     let mut csv = header.join(",");

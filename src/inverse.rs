@@ -30,6 +30,8 @@ pub enum Criterion {
     SumStress,
     /// max F/PCSA (an LP with an epigraph variable).
     MinMaxStress,
+    /// Σ (F/PCSA)³ (power cones: s_i ≥ g_i³ as (s_i, 1, g_i) ∈ K_pow(1/3)).
+    CubedStress,
 }
 
 /// Errors of the inverse path.
@@ -274,8 +276,10 @@ pub fn load_sharing(
     let nd = moments.len();
     let nm = a_coef.len();
     let minmax = criterion == Criterion::MinMaxStress;
-    // variables: a (nm), r+ (nd), r- (nd), [s (1) for min-max]
-    let n = nm + 2 * nd + usize::from(minmax);
+    let cubed = criterion == Criterion::CubedStress;
+    // variables: a (nm), r+ (nd), r- (nd), [s (1) for min-max], [s_i (nm) for cubed]
+    let n = nm + 2 * nd + usize::from(minmax) + if cubed { nm } else { 0 };
+    let s0 = nm + 2 * nd; // first epigraph variable
     let f0: Vec<f64> = model
         .muscles
         .iter()
@@ -292,7 +296,7 @@ pub fn load_sharing(
                 q[i] = 2.0 * a_coef[i] * p_coef[i] / (f0[i] * f0[i]);
             }
             Criterion::SumStress => q[i] = a_coef[i] / f0[i],
-            Criterion::MinMaxStress => {}
+            Criterion::MinMaxStress | Criterion::CubedStress => {}
         }
         // a tiny regularisation keeps LP-type criteria unique
         pdiag[i] = pdiag[i].max(1e-8);
@@ -302,6 +306,11 @@ pub fn load_sharing(
     }
     if minmax {
         q[n - 1] = 1.0;
+    }
+    if cubed {
+        for i in 0..nm {
+            q[s0 + i] = 1.0;
+        }
     }
     let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), pdiag.clone());
     let (mut ri, mut ci, mut vi) = (Vec::new(), Vec::new(), Vec::new());
@@ -358,12 +367,30 @@ pub fn load_sharing(
         vi.push(-1.0);
         rhs.push(0.0);
     }
+    let m_lin = rhs.len();
+    let mut cones = vec![
+        SupportedConeT::ZeroConeT(nd),
+        SupportedConeT::NonnegativeConeT(m_lin - nd),
+    ];
+    if cubed {
+        // (s_i, 1, g_i) ∈ K_pow(1/3) ⇔ s_i^(1/3) ≥ |g_i|, g_i = (A_i a_i + P_i)/F0_i
+        for i in 0..nm {
+            let row = rhs.len();
+            ri.push(row);
+            ci.push(s0 + i);
+            vi.push(-1.0);
+            rhs.push(0.0);
+            rhs.push(1.0);
+            let row3 = row + 2;
+            ri.push(row3);
+            ci.push(i);
+            vi.push(-a_coef[i] / f0[i]);
+            rhs.push(p_coef[i] / f0[i]);
+            cones.push(SupportedConeT::PowerConeT(1.0 / 3.0));
+        }
+    }
     let m = rhs.len();
     let a = CscMatrix::new_from_triplets(m, n, ri, ci, vi);
-    let cones = [
-        SupportedConeT::ZeroConeT(nd),
-        SupportedConeT::NonnegativeConeT(m - nd),
-    ];
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)

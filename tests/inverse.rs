@@ -87,6 +87,7 @@ fn load_sharing_matches_brute_force_on_two_muscles() {
         Criterion::SquaredStress,
         Criterion::SumStress,
         Criterion::MinMaxStress,
+        Criterion::CubedStress,
     ] {
         let (a, r) =
             load_sharing(&m, &b, &a_coef, &p_coef, &[moment], &lo, &hi, crit, 1e4).unwrap();
@@ -108,6 +109,7 @@ fn load_sharing_matches_brute_force_on_two_muscles() {
                 Criterion::SquaredStress => g1 * g1 + g2 * g2,
                 Criterion::SumStress => g1 + g2,
                 Criterion::MinMaxStress => g1.max(g2),
+                Criterion::CubedStress => g1.powi(3) + g2.powi(3),
             }
         };
         let rest = moment - b[0] * p_coef[0] - b[1] * p_coef[1];
