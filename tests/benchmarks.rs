@@ -405,3 +405,13 @@ fn a_previous_solution_is_read_back_as_the_initial_guess() {
     assert!(viol < 1e-8, "violation {viol}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_cost_term_with_weight_zero_reports_its_value() {
+    // min ∫u² + 0·(tf), ẋ = u: the zero-weight term still shows its (unweighted) value
+    let src = "name: w0\nphases:\n  - t0: 0\n    tf: 2\n    states: [{name: x, initial: 1, final: 0}]\n    controls: [{name: u}]\n    dynamics: {x: u}\nobjective:\n  costs:\n    - {name: effort, type: effort}\n    - {name: time, type: expression, expr: \"tf\", weight: 0}\nmesh: {intervals: 2, points: 3}\n";
+    let sol = solve_str(src);
+    let t = sol.costs.iter().find(|c| c.name == "time").unwrap();
+    assert_eq!((t.value, t.weighted), (2.0, 0.0));
+    assert!((sol.objective - 0.5).abs() < 1e-9, "{}", sol.objective);
+}

@@ -1162,8 +1162,11 @@ impl Transcription {
                             tapes: &self.tapes,
                             models: &self.models,
                         };
-                        ctx.eval(el, &z, &mut self.slot_buf, &mut self.ws, &mut out);
-                        out[0] / el.weight
+                        // the unweighted value: evaluate with weight 1 (a weight may be 0)
+                        let mut unit = el.clone();
+                        unit.weight = 1.0;
+                        ctx.eval(&unit, &z, &mut self.slot_buf, &mut self.ws, &mut out);
+                        out[0]
                     })
                     .sum();
                 (name, w, v)
