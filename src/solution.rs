@@ -92,6 +92,18 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
     for c in &m.coordinates {
         out.push((format!("tau_{}", c.name), vec![0.0; np]));
     }
+    // muscle power −F·v_MT (W, positive while the muscle shortens under tension) and moment
+    // arms ∂l/∂q (m)
+    for mu in &m.muscles {
+        out.push((format!("P_{}", mu.name), vec![0.0; np]));
+    }
+    for mu in &m.muscles {
+        for c in &m.coordinates {
+            out.push((format!("r_{}_{}", mu.name, c.name), vec![0.0; np]));
+        }
+    }
+    let base_p = 3 * nm + nd;
+    let base_r = base_p + nm;
     let mut gf = vec![0.0; nd];
     for p in 0..np {
         let q: Vec<f64> = (0..nd).map(|j| states[j][p]).collect();
@@ -105,6 +117,13 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
         }
         for j in 0..nd {
             out[3 * nm + j].1[p] = gf[j];
+        }
+        let k = m.multibody.kinematics(&q, &u);
+        for (i, path) in m.muscle_paths(&k).iter().enumerate() {
+            out[base_p + i].1[p] = -ms[i].force * path.velocity;
+            for j in 0..nd {
+                out[base_r + i * nd + j].1[p] = path.moment_arms[j];
+            }
         }
     }
     out
@@ -948,6 +967,32 @@ impl Solution {
                 .filter(|n| n.starts_with("vM_"))
                 .cloned()
                 .collect();
+            let pw: Vec<String> = onames
+                .iter()
+                .filter(|n| n.starts_with("P_"))
+                .cloned()
+                .collect();
+            out.push((
+                "muscle_power".into(),
+                mk(
+                    "Muscle power (positive = shortening under tension)",
+                    "power (W)",
+                    self.series_of(&pw, &output, false),
+                ),
+            ));
+            let ra: Vec<String> = onames
+                .iter()
+                .filter(|n| n.starts_with("r_"))
+                .cloned()
+                .collect();
+            out.push((
+                "moment_arms".into(),
+                mk(
+                    "Moment arms ∂l/∂q (positive: lengthens as q grows)",
+                    "moment arm (m)",
+                    self.series_of(&ra, &output, false),
+                ),
+            ));
             out.push((
                 "fiber_velocities".into(),
                 mk(

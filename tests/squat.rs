@@ -231,3 +231,36 @@ fn squat_nlp_derivatives_match_finite_differences() {
         }
     }
 }
+
+#[test]
+fn muscle_power_and_moment_arm_outputs_are_consistent() {
+    // P = −F·v_MT with v_MT = Σ_j (∂l/∂q_j) u_j, and the SOL moment arm about the ankle is
+    // dC r1 cos q1 / l1 (squat.md §5)
+    let sol = solve(&squat_file());
+    let p = &sol.phases[0];
+    let out = |n: &str| {
+        &p.outputs
+            .iter()
+            .find(|(m, _)| m == n)
+            .unwrap_or_else(|| panic!("{n}"))
+            .1
+    };
+    let u = |j: usize| &p.states[2 + j];
+    for m in ["SOL", "TA", "BFSH", "VAS", "GAS"] {
+        let (f, pw) = (out(&format!("F_{m}")), out(&format!("P_{m}")));
+        let (r1, r2) = (out(&format!("r_{m}_q1")), out(&format!("r_{m}_q2")));
+        for k in 0..p.time.len() {
+            let v = r1[k] * u(0)[k] + r2[k] * u(1)[k];
+            assert!(
+                (pw[k] + f[k] * v).abs() <= 1e-9 * (1.0 + pw[k].abs()),
+                "{m} at {k}"
+            );
+        }
+    }
+    let r = out("r_SOL_q1");
+    let (dc, r1) = (0.2, 0.05);
+    for (rk, &q1) in r.iter().zip(&p.states[0]) {
+        let l1 = (dc * dc + r1 * r1 + 2.0 * dc * r1 * q1.sin()).sqrt();
+        assert!((rk - dc * r1 * q1.cos() / l1).abs() < 1e-12);
+    }
+}
