@@ -980,9 +980,17 @@ impl Solution {
                     self.series_of(&pw, &output, false),
                 ),
             ));
+            // only the moment arms a muscle has (a one-joint muscle's other arm is zero)
             let ra: Vec<String> = onames
                 .iter()
                 .filter(|n| n.starts_with("r_"))
+                .filter(|n| {
+                    self.phases.iter().any(|p| {
+                        p.outputs
+                            .iter()
+                            .any(|(m, v)| m == *n && v.iter().any(|x| x.abs() > 1e-12))
+                    })
+                })
                 .cloned()
                 .collect();
             out.push((
