@@ -29,6 +29,7 @@ use crate::spec::{Bounds, GuessSpec, SchemeSpec, SpacingSpec};
 use num_dual::{Dual2SVec64, DualNum, DualSVec64, HyperDual64};
 use scheme::{Element as RefElement, Mesh, SchemeKind};
 use std::collections::HashMap;
+use std::ops::Range;
 use std::sync::Arc;
 
 /// Errors of building the NLP.
@@ -107,30 +108,30 @@ enum Kernel {
     /// −M⁻¹h: the model's accelerations without muscles (ndof outputs) from the q, u slots.
     AccelBias {
         model: usize,
-        q: Vec<usize>,
-        u: Vec<usize>,
+        q: Range<usize>,
+        u: Range<usize>,
     },
     /// M⁻¹Q_i: the accelerations muscle `muscle` causes (ndof outputs), from q, u, a_i.
     AccelMuscle {
         model: usize,
         muscle: usize,
-        q: Vec<usize>,
-        u: Vec<usize>,
+        q: Range<usize>,
+        u: Range<usize>,
         a: usize,
     },
     /// Inverse dynamics M(q)u̇ + h(q, u) (ndof outputs) from the q, u and udot slots.
     InverseDynamics {
         model: usize,
-        q: Vec<usize>,
-        u: Vec<usize>,
-        udot: Vec<usize>,
+        q: Range<usize>,
+        u: Range<usize>,
+        udot: Range<usize>,
     },
     /// The generalised force Q_i of muscle `muscle` (ndof outputs) from q, u, a_i.
     MuscleForce {
         model: usize,
         muscle: usize,
-        q: Vec<usize>,
-        u: Vec<usize>,
+        q: Range<usize>,
+        u: Range<usize>,
         a: usize,
     },
     /// ȧ of one muscle from its a and e slots.
@@ -171,15 +172,14 @@ impl Kernel {
     fn inputs(&self, tapes: &[Tape]) -> Vec<usize> {
         let mut v = match self {
             Kernel::Expr(t) => tapes[*t].inputs().to_vec(),
-            Kernel::AccelBias { q, u, .. } => q.iter().chain(u).copied().collect(),
+            Kernel::AccelBias { q, u, .. } => q.clone().chain(u.clone()).collect(),
             Kernel::AccelMuscle { q, u, a, .. } | Kernel::MuscleForce { q, u, a, .. } => q
-                .iter()
-                .chain(u)
-                .chain(std::iter::once(a))
-                .copied()
+                .clone()
+                .chain(u.clone())
+                .chain(std::iter::once(*a))
                 .collect(),
             Kernel::InverseDynamics { q, u, udot, .. } => {
-                q.iter().chain(u).chain(udot).copied().collect()
+                q.clone().chain(u.clone()).chain(udot.clone()).collect()
             }
             Kernel::Activation { a, e, .. } => vec![*a, *e],
         };
@@ -744,15 +744,14 @@ impl Transcription {
                                 ))
                             })
                             .collect();
-                        let q: Vec<usize> = (0..nd).collect();
-                        let u: Vec<usize> = (nd..2 * nd).collect();
+                        let (q, u) = (0..nd, nd..2 * nd);
                         let first_udot = nx + nm;
                         b.raw_elements.push(RawElement {
                             kernel: Kernel::InverseDynamics {
                                 model: mi,
                                 q: q.clone(),
                                 u: u.clone(),
-                                udot: (first_udot..first_udot + nd).collect(),
+                                udot: first_udot..first_udot + nd,
                             },
                             targets: rows.clone(),
                             weight: 1.0,
@@ -779,8 +778,7 @@ impl Transcription {
                     } else if let (Some(m), Some(mi)) = (&ph.model, model_idx) {
                         let nd = m.ndof();
                         let nm = m.muscles.len();
-                        let q: Vec<usize> = (0..nd).collect();
-                        let u: Vec<usize> = (nd..2 * nd).collect();
+                        let (q, u) = (0..nd, nd..2 * nd);
                         let mut kernels = vec![Kernel::AccelBias {
                             model: mi,
                             q: q.clone(),
@@ -1256,9 +1254,11 @@ impl Ctx<'_> {
         match &el.kernel {
             Kernel::Expr(t) => out[0] = self.tapes[*t].eval(slot_buf, ws),
             Kernel::AccelBias { model, q, u } => {
-                let qv: Vec<D> = q.iter().map(|&i| slot_buf[i]).collect();
-                let uv: Vec<D> = u.iter().map(|&i| slot_buf[i]).collect();
-                self.models[*model].bias_accelerations(&qv, &uv, out);
+                self.models[*model].bias_accelerations(
+                    &slot_buf[q.clone()],
+                    &slot_buf[u.clone()],
+                    out,
+                );
             }
             Kernel::AccelMuscle {
                 model,
@@ -1267,17 +1267,17 @@ impl Ctx<'_> {
                 u,
                 a,
             } => {
-                let qv: Vec<D> = q.iter().map(|&i| slot_buf[i]).collect();
-                let uv: Vec<D> = u.iter().map(|&i| slot_buf[i]).collect();
-                self.models[*model].muscle_accelerations(&qv, &uv, slot_buf[*a], *muscle, out);
+                let (qv, uv) = (&slot_buf[q.clone()], &slot_buf[u.clone()]);
+                self.models[*model].muscle_accelerations(qv, uv, slot_buf[*a], *muscle, out);
             }
             Kernel::InverseDynamics { model, q, u, udot } => {
-                let qv: Vec<D> = q.iter().map(|&i| slot_buf[i]).collect();
-                let uv: Vec<D> = u.iter().map(|&i| slot_buf[i]).collect();
-                let av: Vec<D> = udot.iter().map(|&i| slot_buf[i]).collect();
-                self.models[*model]
-                    .multibody
-                    .inverse_dynamics(&qv, &uv, &av, out);
+                let (qv, uv) = (&slot_buf[q.clone()], &slot_buf[u.clone()]);
+                self.models[*model].multibody.inverse_dynamics(
+                    qv,
+                    uv,
+                    &slot_buf[udot.clone()],
+                    out,
+                );
             }
             Kernel::MuscleForce {
                 model,
@@ -1286,9 +1286,8 @@ impl Ctx<'_> {
                 u,
                 a,
             } => {
-                let qv: Vec<D> = q.iter().map(|&i| slot_buf[i]).collect();
-                let uv: Vec<D> = u.iter().map(|&i| slot_buf[i]).collect();
-                self.models[*model].muscle_generalized_force(&qv, &uv, slot_buf[*a], *muscle, out);
+                let (qv, uv) = (&slot_buf[q.clone()], &slot_buf[u.clone()]);
+                self.models[*model].muscle_generalized_force(qv, uv, slot_buf[*a], *muscle, out);
             }
             Kernel::Activation { model, a, e } => {
                 out[0] = self.models[*model]
