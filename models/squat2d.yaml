@@ -16,6 +16,7 @@ bodies:
   - name: shank
     parent: ground
     joint: {coordinate: q1, axis: -1}
+    joint_name: ankle
     location: [-0.15, 0.08]
     mass: 7.5
     com: [0.0, 0.2]
@@ -23,12 +24,14 @@ bodies:
   - name: thigh
     parent: shank
     joint: {coordinate: q2, axis: 1}
+    joint_name: knee
     location: [0.0, 0.435]
     mass: 15.15
     com: [0.0, 0.2]
     inertia: 0.126
   - name: hat
     parent: thigh
+    joint_name: hip
     location: [0.0, 0.4]
     mass: 51.22
 activation: {tau_a: 0.015, tau_d: 0.060, b: 0.1}

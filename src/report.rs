@@ -171,6 +171,8 @@ pub fn render(sol: &Solution) -> String {
         }
         h.push_str("</table>\n");
     }
+    margins_table(&mut h, sol);
+    reactions_table(&mut h, sol);
     h.push_str("<div id=\"controls\"><label for=\"plot-select\">Plot: </label><select id=\"plot-select\">\n");
     for (i, (name, p)) in plots.iter().enumerate() {
         let _ = writeln!(
@@ -194,6 +196,249 @@ pub fn render(sol: &Solution) -> String {
         "<div id=\"tip\"></div><script>{SCRIPT}</script></body></html>"
     );
     h
+}
+
+/// Path and event constraints with their smallest margins, and the variable bounds that are
+/// active somewhere.
+fn margins_table(h: &mut String, sol: &Solution) {
+    let rows: Vec<_> = sol
+        .margins
+        .iter()
+        .filter(|m| m.kind == "path" || m.kind == "event" || m.active_fraction > 0.0)
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let lim = |v: Option<f64>| v.map(|x| format!("{x:.6}")).unwrap_or_else(|| "-".into());
+    h.push_str("<h2 id=\"margins\">Constraint margins</h2>\n<p><small>Inequality constraints, and the bounds of the variables that reach them: the smallest distance to a limit (negative = violated) and the share of points where the limit is active.</small></p>\n<table id=\"margins-table\"><tr><th class=\"l\">kind</th><th class=\"l\">phase</th><th class=\"l\">name</th><th>lower</th><th>upper</th><th>smallest margin</th><th>at t (s)</th><th class=\"l\">nearest limit</th><th>active at</th></tr>\n");
+    for m in rows {
+        let _ = writeln!(
+            h,
+            "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{:.3e}</td><td>{}</td><td class=\"l\">{}</td><td>{:.0} %</td></tr>",
+            esc(&m.kind),
+            esc(m.phase.as_deref().unwrap_or("-")),
+            esc(&m.name),
+            lim(m.lower),
+            lim(m.upper),
+            m.min_margin,
+            m.at_time.map(|t| format!("{t:.4}")).unwrap_or_else(|| "-".into()),
+            esc(&m.nearest),
+            100.0 * m.active_fraction
+        );
+    }
+    h.push_str("</table>\n");
+}
+
+/// Peak joint reaction force of every joint, in N and in body weights.
+fn reactions_table(h: &mut String, sol: &Solution) {
+    let mut peaks: Vec<(String, f64, f64)> = Vec::new();
+    for p in &sol.phases {
+        for (n, v) in &p.outputs {
+            let Some(j) = n.strip_prefix("R_") else {
+                continue;
+            };
+            if j.ends_with("_x") || j.ends_with("_y") {
+                continue;
+            }
+            let (k, t) = v.iter().zip(&p.time).filter(|(v, _)| v.is_finite()).fold(
+                (f64::NEG_INFINITY, f64::NAN),
+                |a, (&v, &t)| {
+                    if v > a.0 {
+                        (v, t)
+                    } else {
+                        a
+                    }
+                },
+            );
+            match peaks.iter_mut().find(|e| e.0 == j) {
+                Some(e) if k > e.1 => {
+                    e.1 = k;
+                    e.2 = t;
+                }
+                Some(_) => {}
+                None => peaks.push((j.to_string(), k, t)),
+            }
+        }
+    }
+    if peaks.is_empty() {
+        return;
+    }
+    h.push_str("<h2 id=\"reactions\">Joint reaction forces</h2>\n<table id=\"reactions-table\"><tr><th class=\"l\">joint</th><th>peak |R| (N)</th><th>peak (body weights)</th><th>at t (s)</th></tr>\n");
+    for (j, k, t) in peaks {
+        let bw = sol
+            .body_weight
+            .filter(|w| *w > 0.0)
+            .map(|w| format!("{:.2}", k / w))
+            .unwrap_or_else(|| "-".into());
+        let _ = writeln!(
+            h,
+            "<tr><td class=\"l\">{}</td><td>{k:.1}</td><td>{bw}</td><td>{t:.4}</td></tr>",
+            esc(&j)
+        );
+    }
+    h.push_str("</table>\n");
+}
+
+/// The label of a sweep point: its settings as typed (degrees where given in degrees).
+fn point_label(s: &crate::sweep::Summary, p: &crate::sweep::PointResult) -> String {
+    s.settings
+        .iter()
+        .map(|set| {
+            let v = p.settings.get(&set.path).copied().unwrap_or(f64::NAN);
+            if set.deg {
+                format!("{}={:.4}°", set.path, v.to_degrees())
+            } else {
+                format!("{}={v}", set.path)
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Most points whose trajectories a sweep report overlays.
+pub const SWEEP_OVERLAY_POINTS: usize = 24;
+
+/// The report of a sweep in `dir`: counts, the objective plot, a table of the points with
+/// links to their own reports, and the states of the converged points overlaid (up to
+/// [`SWEEP_OVERLAY_POINTS`]), behind the same menu as a solve's report.
+pub fn render_sweep(s: &crate::sweep::Summary, dir: &Path) -> String {
+    let mut h = String::new();
+    let ok = s.failed == 0 && !s.interrupted;
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{name}: ocp sweep report</title><style>{STYLE}</style></head><body>\n<h1>Sweep of {name}</h1>\n<p><span class=\"{cls}\">{conv} of {n} points converged</span>{fail}{intr}; settings: {sets}.</p>\n",
+        name = esc(&s.problem),
+        cls = if ok { "status-ok" } else { "status-bad" },
+        conv = s.converged,
+        n = s.points.len(),
+        fail = if s.failed > 0 { format!(", {} failed", s.failed) } else { String::new() },
+        intr = if s.interrupted { " (interrupted)" } else { "" },
+        sets = esc(&s.settings.iter().map(|x| x.arg()).collect::<Vec<_>>().join("; ")),
+    );
+    h.push_str("<table id=\"sweep-table\"><tr><th>point</th>");
+    for set in &s.settings {
+        let _ = write!(h, "<th>{}</th>", esc(&set.axis_label()));
+    }
+    h.push_str("<th class=\"l\">status</th><th>objective</th><th>iterations</th><th>time (s)</th><th class=\"l\">report</th></tr>\n");
+    for p in &s.points {
+        let _ = write!(h, "<tr><td>{}</td>", p.index);
+        for set in &s.settings {
+            let v = p.settings.get(&set.path).copied().unwrap_or(f64::NAN);
+            let v = if set.deg { v.to_degrees() } else { v };
+            let _ = write!(h, "<td>{v:.6}</td>");
+        }
+        let rel = format!("points/{}/report.html", p.index);
+        let link = if dir.join(&rel).exists() {
+            format!("<a href=\"{rel}\">open</a>")
+        } else {
+            "-".into()
+        };
+        let _ = writeln!(
+            h,
+            "<td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td class=\"l\">{link}</td></tr>",
+            esc(&p.status),
+            p.objective.map(|o| format!("{o:.8}")).unwrap_or_else(|| "-".into()),
+            p.iterations,
+            p.time_s
+        );
+    }
+    h.push_str("</table>\n");
+    // plots: the objective, then the states of the converged points
+    let mut plots: Vec<(String, String, String)> = vec![(
+        "objective".into(),
+        "Objective over the sweep".into(),
+        crate::sweep::summary_svg(s),
+    )];
+    let mut sols: Vec<(String, Solution)> = Vec::new();
+    for p in s.points.iter().filter(|p| p.converged) {
+        if sols.len() == SWEEP_OVERLAY_POINTS {
+            break;
+        }
+        if let Ok(sol) = Solution::read(&dir.join("points").join(p.index.to_string())) {
+            sols.push((point_label(s, p), sol));
+        }
+    }
+    let mut names: Vec<String> = Vec::new();
+    for (_, sol) in &sols {
+        for ph in &sol.phases {
+            for n in &ph.state_names {
+                if !names.contains(n) {
+                    names.push(n.clone());
+                }
+            }
+        }
+    }
+    for n in &names {
+        let angle = n.starts_with('q') && sols.iter().any(|(_, x)| !x.phases[0].outputs.is_empty());
+        let series: Vec<crate::plot::Series> = sols
+            .iter()
+            .enumerate()
+            .map(|(k, (label, sol))| {
+                let (mut x, mut y) = (Vec::new(), Vec::new());
+                for ph in &sol.phases {
+                    if let Some(i) = ph.state_names.iter().position(|m| m == n) {
+                        x.extend_from_slice(&ph.time);
+                        y.extend(
+                            ph.states[i]
+                                .iter()
+                                .map(|v| if angle { v.to_degrees() } else { *v }),
+                        );
+                    }
+                    x.push(ph.tf);
+                    y.push(f64::NAN);
+                }
+                crate::plot::Series {
+                    name: label.clone(),
+                    x,
+                    y,
+                    dashed: false,
+                    color: Some(k),
+                }
+            })
+            .collect();
+        let p = crate::plot::Plot {
+            title: format!("{n} at every converged point"),
+            x_label: "time (s)".into(),
+            y_label: if angle {
+                format!("{n} (deg)")
+            } else {
+                n.clone()
+            },
+            series,
+            markers: Vec::new(),
+            y_range: None,
+        };
+        plots.push((format!("state_{n}"), p.title.clone(), p.to_svg()));
+    }
+    h.push_str("<div id=\"controls\"><label for=\"plot-select\">Plot: </label><select id=\"plot-select\">\n");
+    for (i, (name, title, _)) in plots.iter().enumerate() {
+        let _ = writeln!(
+            h,
+            "<option value=\"plot-{i}\" data-name=\"{}\">{}</option>",
+            esc(name),
+            esc(title)
+        );
+    }
+    h.push_str("</select> <small>(click a legend entry to hide or show a line; hover for values)</small></div>\n");
+    for (i, (name, _, svg)) in plots.iter().enumerate() {
+        let _ = writeln!(
+            h,
+            "<div class=\"plot\" id=\"plot-{i}\" data-name=\"{}\">{svg}</div>",
+            esc(name)
+        );
+    }
+    let _ = writeln!(
+        h,
+        "<div id=\"tip\"></div><script>{SCRIPT}</script></body></html>"
+    );
+    h
+}
+
+/// Writes `dir/report.html` for a sweep and returns its path.
+pub fn write_sweep(s: &crate::sweep::Summary, dir: &Path) -> std::io::Result<PathBuf> {
+    let path = dir.join("report.html");
+    crate::solution::atomic_write(&path, render_sweep(s, dir).as_bytes())?;
+    Ok(path)
 }
 
 /// Writes `dir/report.html` and returns its path.

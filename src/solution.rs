@@ -73,6 +73,10 @@ pub struct PhaseSolution {
     /// forces `tau_<q>` (N m, positive in the direction of +q).
     #[serde(with = "nan_json::named")]
     pub outputs: Vec<(String, Vec<f64>)>,
+    /// Path constraint values at every point (NaN at points without controls, where path
+    /// constraints are not imposed).
+    #[serde(default, with = "nan_json::named")]
+    pub path: Vec<(String, Vec<f64>)>,
 }
 
 fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String, Vec<f64>)> {
@@ -102,8 +106,15 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
             out.push((format!("r_{}_{}", mu.name, c.name), vec![0.0; np]));
         }
     }
+    // joint reaction forces (N, world axes): the force the parent exerts on the body
+    for b in &m.multibody.bodies {
+        out.push((format!("R_{}_x", b.joint_name), vec![0.0; np]));
+        out.push((format!("R_{}_y", b.joint_name), vec![0.0; np]));
+        out.push((format!("R_{}", b.joint_name), vec![0.0; np]));
+    }
     let base_p = 3 * nm + nd;
     let base_r = base_p + nm;
+    let base_j = base_r + nm * nd;
     let mut gf = vec![0.0; nd];
     for p in 0..np {
         let q: Vec<f64> = (0..nd).map(|j| states[j][p]).collect();
@@ -124,6 +135,11 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
             for j in 0..nd {
                 out[base_r + i * nd + j].1[p] = path.moment_arms[j];
             }
+        }
+        for (b, r) in m.joint_reactions(&q, &u, &a).iter().enumerate() {
+            out[base_j + 3 * b].1[p] = r[0];
+            out[base_j + 3 * b + 1].1[p] = r[1];
+            out[base_j + 3 * b + 2].1[p] = r[0].hypot(r[1]);
         }
     }
     out
@@ -263,6 +279,98 @@ pub struct Solution {
     pub mesh_history: Vec<MeshIteration>,
     /// Every variable of a `tracking` cost term: its error against the reference.
     pub tracking: Vec<TrackingError>,
+    /// How close every inequality constraint and bounded variable came to its limits.
+    #[serde(default)]
+    pub margins: Vec<Margin>,
+    /// Body weight of the model (N), for model-based problems.
+    #[serde(default)]
+    pub body_weight: Option<f64>,
+}
+
+/// How close one inequality constraint, or the bounds of one variable, came to its limits.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Margin {
+    /// `path`, `event`, `state` or `control`.
+    pub kind: String,
+    /// The phase (none for events).
+    pub phase: Option<String>,
+    /// The constraint's or variable's name.
+    pub name: String,
+    /// Lower limit (none = unbounded).
+    pub lower: Option<f64>,
+    /// Upper limit (none = unbounded).
+    pub upper: Option<f64>,
+    /// Smallest distance to a limit over the points, min(value − lower, upper − value);
+    /// negative = violated.
+    pub min_margin: f64,
+    /// Time of the smallest margin (none for events).
+    pub at_time: Option<f64>,
+    /// The limit nearest there: `lower` or `upper`.
+    pub nearest: String,
+    /// Fraction of the points at which it is active (margin below [`ACTIVE_TOL`] times
+    /// max(1, |limit|)).
+    pub active_fraction: f64,
+}
+
+/// A constraint counts as active where its margin is below this times max(1, |limit|).
+pub const ACTIVE_TOL: f64 = 1e-6;
+
+fn finite(v: f64) -> Option<f64> {
+    (v.is_finite() && v.abs() < 1e19).then_some(v)
+}
+
+/// The margin of values `v` (with their times) against limits: None when unbounded or an
+/// equality.
+fn margin_of(
+    kind: &str,
+    phase: Option<&str>,
+    name: &str,
+    points: impl Iterator<Item = (Option<f64>, f64, f64, f64)>,
+) -> Option<Margin> {
+    // points: (time, value, lower, upper)
+    let mut best: Option<(f64, Option<f64>, &'static str)> = None;
+    let (mut n, mut active) = (0usize, 0usize);
+    let (mut lo_seen, mut hi_seen) = (None, None);
+    for (t, v, lo, hi) in points {
+        let (lo, hi) = (finite(lo), finite(hi));
+        if lo.is_none() && hi.is_none() || lo == hi || !v.is_finite() {
+            continue;
+        }
+        lo_seen = lo_seen.or(lo);
+        hi_seen = hi_seen.or(hi);
+        let ml = lo.map(|l| (v - l, l, "lower"));
+        let mu = hi.map(|h| (h - v, h, "upper"));
+        let (m, lim, which) = match (ml, mu) {
+            (Some(a), Some(b)) => {
+                if a.0 <= b.0 {
+                    a
+                } else {
+                    b
+                }
+            }
+            (Some(a), None) | (None, Some(a)) => a,
+            (None, None) => unreachable!("skipped above"),
+        };
+        n += 1;
+        if m <= ACTIVE_TOL * lim.abs().max(1.0) {
+            active += 1;
+        }
+        if best.is_none_or(|b| m < b.0) {
+            best = Some((m, t, which));
+        }
+    }
+    let (m, t, which) = best?;
+    Some(Margin {
+        kind: kind.into(),
+        phase: phase.map(str::to_string),
+        name: name.into(),
+        lower: lo_seen,
+        upper: hi_seen,
+        min_margin: m,
+        at_time: t,
+        nearest: which.into(),
+        active_fraction: active as f64 / n as f64,
+    })
 }
 
 /// How well one variable follows its recorded reference (degrees for angles, degrees per
@@ -466,6 +574,12 @@ impl Solution {
         setup_s: f64,
     ) -> Solution {
         let x = &res.x;
+        let g = tr.constraint_values(x);
+        let (gl, gu) = tr.constraint_bounds_vec();
+        let (gl, gu) = (gl.to_vec(), gu.to_vec());
+        let (xl, xu) = tr.variable_bounds_vec();
+        let (xl, xu) = (xl.to_vec(), xu.to_vec());
+        let mut margins = Vec::new();
         let mut phases = Vec::new();
         for (pi, ph) in problem.phases.iter().enumerate() {
             let lay = &tr.phases[pi];
@@ -511,7 +625,52 @@ impl Solution {
                 }
             }
             let states_for_outputs = states.clone();
+            let path: Vec<(String, Vec<f64>)> = ph
+                .path
+                .iter()
+                .zip(&lay.path_rows)
+                .map(|(c, rows)| {
+                    let mut v = vec![f64::NAN; np];
+                    for &(p, r) in rows {
+                        v[p] = g[r];
+                    }
+                    (c.name.clone(), v)
+                })
+                .collect();
+            for (c, (_, v)) in ph.path.iter().zip(&path) {
+                margins.extend(margin_of(
+                    "path",
+                    Some(&ph.name),
+                    &c.name,
+                    v.iter()
+                        .enumerate()
+                        .map(|(p, &v)| (Some(time[p]), v, c.bounds.lo(), c.bounds.hi())),
+                ));
+            }
+            for (si, st) in ph.states.iter().enumerate() {
+                margins.extend(margin_of(
+                    "state",
+                    Some(&ph.name),
+                    &st.name,
+                    (0..np).map(|p| {
+                        let v = lay.state_var(p, si);
+                        (Some(time[p]), x[v], xl[v], xu[v])
+                    }),
+                ));
+            }
+            for (ci, co) in ph.controls.iter().enumerate() {
+                margins.extend(margin_of(
+                    "control",
+                    Some(&ph.name),
+                    &co.name,
+                    (0..np).filter_map(|p| {
+                        let v = lay.control_var(p, ci)?;
+                        Some((Some(time[p]), x[v], xl[v], xu[v]))
+                    }),
+                ));
+            }
             phases.push(PhaseSolution {
+                path,
                 name: ph.name.clone(),
                 state_names: ph.states.iter().map(|s| s.name.clone()).collect(),
                 control_names: ph.controls.iter().map(|c| c.name.clone()).collect(),
@@ -560,17 +719,26 @@ impl Solution {
             Sense::Maximize => -total,
             Sense::Minimize => total,
         };
-        let g = tr.constraint_values(x);
-        let (gl, gu) = tr.constraint_bounds_vec();
-        let (xl, xu) = tr.variable_bounds_vec();
+        for (ev, &r) in problem.events.iter().zip(&tr.event_rows) {
+            margins.extend(margin_of(
+                "event",
+                None,
+                &ev.name,
+                std::iter::once((None, g[r], gl[r], gu[r])),
+            ));
+        }
+        let body_weight = problem
+            .phases
+            .iter()
+            .find_map(|p| p.model.as_ref().map(|m| m.body_weight()));
         let viol = |v: f64, l: f64, u: f64| (l - v).max(v - u).max(0.0);
         let max_violation = g
             .iter()
-            .zip(gl.iter().zip(gu))
+            .zip(gl.iter().zip(&gu))
             .map(|(&v, (&l, &u))| viol(v, l, u))
             .chain(
                 x.iter()
-                    .zip(xl.iter().zip(xu))
+                    .zip(xl.iter().zip(&xu))
                     .map(|(&v, (&l, &u))| viol(v, l, u)),
             )
             .fold(0.0, f64::max);
@@ -586,6 +754,8 @@ impl Solution {
         let tracking = tracking_errors(problem, &phases);
         Solution {
             tracking,
+            margins,
+            body_weight,
             problem: problem.name.clone(),
             status: res.status,
             message: res.status.describe().to_string(),
@@ -1009,6 +1179,29 @@ impl Solution {
                     self.series_of(&vm, &output, false),
                 ),
             ));
+            // joint reaction forces: magnitudes (solid) and their vertical components (dashed)
+            let rj: Vec<String> = onames
+                .iter()
+                .filter(|n| n.starts_with("R_") && !n.ends_with("_x") && !n.ends_with("_y"))
+                .cloned()
+                .collect();
+            if !rj.is_empty() {
+                let mut series = self.series_of(&rj, &output, false);
+                let ry: Vec<String> = rj.iter().map(|n| format!("{n}_y")).collect();
+                series.extend(self.series_of(&ry, &output, true));
+                let bw = self
+                    .body_weight
+                    .map(|w| format!("; body weight {w:.0} N"))
+                    .unwrap_or_default();
+                out.push((
+                    "joint_reactions".into(),
+                    mk(
+                        &format!("Joint reaction forces: |R| (solid), vertical (dashed){bw}"),
+                        "force (N)",
+                        series,
+                    ),
+                ));
+            }
         } else {
             for n in &states {
                 out.push((
@@ -1032,6 +1225,44 @@ impl Solution {
             }
         }
         out.extend(self.tracking_plots(&markers));
+        // path constraints: distance to the nearest limit (negative = violated)
+        let path_names: Vec<String> = {
+            let mut v: Vec<String> = Vec::new();
+            for p in &self.phases {
+                for (n, _) in &p.path {
+                    if !v.contains(n) {
+                        v.push(n.clone());
+                    }
+                }
+            }
+            v
+        };
+        let margin = |p: &PhaseSolution, n: &str| -> Option<Vec<f64>> {
+            let (_, vals) = p.path.iter().find(|(m, _)| m == n)?;
+            let lim = self.margins.iter().find(|m| {
+                m.kind == "path" && m.name == n && m.phase.as_deref() == Some(p.name.as_str())
+            })?;
+            Some(
+                vals.iter()
+                    .map(|&v| {
+                        let a = lim.lower.map_or(f64::INFINITY, |l| v - l);
+                        let b = lim.upper.map_or(f64::INFINITY, |u| u - v);
+                        a.min(b)
+                    })
+                    .collect(),
+            )
+        };
+        let ms = self.series_of(&path_names, &margin, false);
+        if ms.iter().any(|s| s.y.iter().any(|v| v.is_finite())) {
+            out.push((
+                "constraint_margins".into(),
+                mk(
+                    "Path constraint margins: distance to the nearest limit (0 = active, < 0 = violated)",
+                    "margin (constraint units)",
+                    ms,
+                ),
+            ));
+        }
         // costates
         let costate = |p: &PhaseSolution, n: &str| {
             p.state_names

@@ -746,7 +746,8 @@ pub fn is_finished(dir: &Path, i: usize) -> bool {
     d.join("summary.json").is_file() && d.join("point.json").is_file()
 }
 
-const SWEEP_FILE: &str = "sweep.json";
+/// The plan of a sweep in its directory (what `ocp report DIR` looks for).
+pub const SWEEP_FILE: &str = "sweep.json";
 
 /// Reads `DIR/sweep.json`.
 pub fn read_plan(dir: &Path) -> Result<Plan, SweepError> {
@@ -1395,7 +1396,7 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-/// Writes `summary.csv`, `summary.json` and `objective.svg` into `dir`.
+/// Writes `summary.csv`, `summary.json`, `objective.svg` and `report.html` into `dir`.
 pub fn write_summary(s: &Summary, dir: &Path) -> Result<(), SweepError> {
     std::fs::create_dir_all(dir).map_err(internal(format!("creating {}", dir.display())))?;
     let mut csv = String::from("index");
@@ -1433,6 +1434,10 @@ pub fn write_summary(s: &Summary, dir: &Path) -> Result<(), SweepError> {
     let f = dir.join("objective.svg");
     atomic_write(&f, summary_svg(s).as_bytes())
         .map_err(internal(format!("writing {}", f.display())))?;
+    crate::report::write_sweep(s, dir).map_err(internal(format!(
+        "writing {}",
+        dir.join("report.html").display()
+    )))?;
     Ok(())
 }
 

@@ -29,15 +29,24 @@ fn report_opens_in_headless_chromium_and_selects_a_plot() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("browser-report");
     sol.write(&dir).unwrap();
     let plots = sol.plots();
-    let want = plots
-        .iter()
-        .position(|(n, _)| n == "muscle_forces")
-        .expect("the squat has a muscle-force plot");
-    let url = format!(
-        "file://{}#plot=muscle_forces",
-        dir.join("report.html").display()
-    );
     let profile = dir.join("chromium-profile");
+    for (k, name) in ["muscle_forces", "joint_reactions"].into_iter().enumerate() {
+        let want = plots
+            .iter()
+            .position(|(n, _)| n == name)
+            .unwrap_or_else(|| panic!("the squat has a plot {name}"));
+        let url = format!("file://{}#plot={name}", dir.join("report.html").display());
+        check_page(
+            browser,
+            &profile,
+            &url,
+            want,
+            &dir.join(format!("report-{k}.png")),
+        );
+    }
+}
+
+fn check_page(browser: &str, profile: &Path, url: &str, want: usize, shot: &Path) {
     let common = [
         "--headless",
         "--no-sandbox",
@@ -56,7 +65,7 @@ fn report_opens_in_headless_chromium_and_selects_a_plot() {
             .args(common)
             .arg(format!("--user-data-dir={}", profile.display()))
             .args(extra)
-            .arg(&url)
+            .arg(url)
             .output()
             .unwrap();
         assert!(
@@ -78,11 +87,10 @@ fn report_opens_in_headless_chromium_and_selects_a_plot() {
     for bad in ["Uncaught", "CONSOLE", "net::ERR", "Failed to load"] {
         assert!(!err.contains(bad), "browser reported `{bad}`:\n{err}");
     }
-    let shot = dir.join("report.png");
     run(&[
         format!("--screenshot={}", shot.display()),
         "--window-size=1200,1400".into(),
     ]);
-    let png = std::fs::read(&shot).unwrap();
+    let png = std::fs::read(shot).unwrap();
     assert!(png.len() > 10_000 && png.starts_with(b"\x89PNG"));
 }

@@ -47,3 +47,90 @@ fn report_lists_every_plot_and_needs_nothing_from_the_network() {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+/// Bryson–Denham (Bryson & Ho 1975): with x ≤ l = 1/9 the state rides its limit exactly on
+/// t ∈ [3l, 1 − 3l] = [1/3, 2/3]. The margins must say so, whether the limit is a bound on x
+/// or a path constraint, and the report must show them.
+#[test]
+fn margins_find_the_constrained_arc_of_bryson_denham() {
+    let base = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/benchmarks/bryson_denham.yaml"),
+    )
+    .unwrap();
+    let as_path = base
+        .replace(
+            "{name: x, upper: 0.1111111111111111, initial: 0.0, final: 0.0}",
+            "{name: x, initial: 0.0, final: 0.0}",
+        )
+        .replace(
+            "    integrals:",
+            "    path:\n      - {name: x_limit, expr: \"x\", upper: 0.1111111111111111}\n    integrals:",
+        );
+    assert_ne!(as_path, base);
+    for (src, kind, name) in [(&base, "state", "x"), (&as_path, "path", "x_limit")] {
+        let file = ocp::spec::parse_str(src, Path::new("inline.yaml")).unwrap();
+        let problem = ocp::problem::resolve(&file).unwrap();
+        let sol = ocp::driver::solve(&problem, None).unwrap().1;
+        assert!(sol.status.is_success());
+        assert!((sol.objective - 4.0).abs() < 1e-4, "{}", sol.objective);
+        let m = sol
+            .margins
+            .iter()
+            .find(|m| m.kind == kind && m.name == name)
+            .unwrap_or_else(|| panic!("no margin for {kind} {name}: {:?}", sol.margins));
+        assert_eq!(m.nearest, "upper");
+        assert_eq!(m.upper, Some(1.0 / 9.0));
+        assert!(m.min_margin.abs() < 1e-6, "{}", m.min_margin);
+        let t = m.at_time.unwrap();
+        assert!((1.0 / 3.0 - 0.02..=2.0 / 3.0 + 0.02).contains(&t), "{t}");
+        // active on (about) the middle third of the points, never outside [1/3, 2/3]
+        let ph = &sol.phases[0];
+        let x = &ph.states[0];
+        for (ti, xi) in ph.time.iter().zip(x) {
+            if *ti < 1.0 / 3.0 - 0.05 || *ti > 2.0 / 3.0 + 0.05 {
+                assert!(1.0 / 9.0 - xi > 1e-4, "t = {ti}: x = {xi}");
+            }
+        }
+        assert!(
+            m.active_fraction > 0.15 && m.active_fraction < 0.6,
+            "{}",
+            m.active_fraction
+        );
+        // the unconstrained velocity has no margin entry, the control none either
+        assert!(!sol.margins.iter().any(|m| m.name == "v" || m.name == "u"));
+        let html = ocp::report::render(&sol);
+        assert!(html.contains("<table id=\"margins-table\">"));
+        assert!(html.contains(&format!("<td class=\"l\">{name}</td>")));
+        let has_plot = sol.plots().iter().any(|(n, _)| n == "constraint_margins");
+        assert_eq!(has_plot, kind == "path");
+        if kind == "path" {
+            let (_, v) = &ph.path[0];
+            let active = v
+                .iter()
+                .zip(&ph.time)
+                .filter(|(v, _)| (1.0 / 9.0 - **v).abs() < 1e-6)
+                .count();
+            assert!(active > 3, "{active}");
+        }
+    }
+}
+
+#[test]
+fn squat_report_shows_joint_reactions_and_active_bounds() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/squat.yaml");
+    let (_, sol) = ocp::driver::solve_file(&path, &Default::default()).unwrap();
+    let html = ocp::report::render(&sol);
+    assert!(html.contains("<table id=\"reactions-table\">"));
+    for j in ["ankle", "knee", "hip"] {
+        assert!(html.contains(&format!("<td class=\"l\">{j}</td>")), "{j}");
+    }
+    assert!(sol.plots().iter().any(|(n, _)| n == "joint_reactions"));
+    // the body weight is the model's: (7.5 + 15.15 + 51.22) kg × 9.81
+    let bw = sol.body_weight.unwrap();
+    assert!((bw - 73.87 * 9.81).abs() < 1e-9, "{bw}");
+    // the excitations of the minimum-effort squat rest on their lower bound part of the time
+    assert!(sol
+        .margins
+        .iter()
+        .any(|m| m.kind == "control" && m.nearest == "lower" && m.active_fraction > 0.1));
+}

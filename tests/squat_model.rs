@@ -849,3 +849,110 @@ fn every_malformed_model_file_has_an_expectation() {
     let cases: BTreeSet<String> = MALFORMED.iter().map(|c| c.0.to_string()).collect();
     assert_eq!(files, cases);
 }
+
+/// Joint reaction forces against Newton for each subtree, computed another way: the rate of
+/// change of the subtree's linear momentum (central differences along the motion), minus its
+/// weight, minus the forces of the muscles that cross into it from outside.
+#[test]
+fn joint_reactions_match_the_momentum_balance_of_each_subtree() {
+    let m = squat();
+    let mb = &m.multibody;
+    let nb = mb.bodies.len();
+    // the subtree of every body
+    let in_subtree = |root: usize, j: usize| {
+        let mut b = Some(j);
+        while let Some(i) = b {
+            if i == root {
+                return true;
+            }
+            b = mb.bodies[i].parent;
+        }
+        false
+    };
+    let momentum = |q: &[f64], u: &[f64], root: usize| -> [f64; 2] {
+        let k = mb.kinematics(q, u);
+        let mut p = [0.0; 2];
+        for j in (0..nb).filter(|&j| in_subtree(root, j)) {
+            let (_, v) = mb.point(&k, Some(j), mb.bodies[j].com);
+            p[0] += mb.bodies[j].mass * v[0];
+            p[1] += mb.bodies[j].mass * v[1];
+        }
+        p
+    };
+    let cases = [
+        ([0.0, 0.0], [0.0, 0.0], [0.0; 5]),
+        ([0.3, 0.7], [1.0, -2.0], [0.2, 0.05, 0.1, 0.6, 0.3]),
+        ([0.52, 1.05], [-0.5, 0.8], [0.9, 0.0, 0.4, 1.0, 0.7]),
+    ];
+    for (q, u, a) in cases {
+        let r = m.joint_reactions(&q, &u, &a);
+        let mut gf = [0.0; 2];
+        let states = m.muscle_forces(&q, &u, &a, &mut gf);
+        let mut udot = [0.0; 2];
+        mb.forward_dynamics(&q, &u, &gf, &mut udot);
+        let k = mb.kinematics(&q, &u);
+        let h = 1e-5;
+        for root in 0..nb {
+            let qp = [q[0] + h * u[0], q[1] + h * u[1]];
+            let up = [u[0] + h * udot[0], u[1] + h * udot[1]];
+            let qm = [q[0] - h * u[0], q[1] - h * u[1]];
+            let um = [u[0] - h * udot[0], u[1] - h * udot[1]];
+            let (pp, pm) = (momentum(&qp, &up, root), momentum(&qm, &um, root));
+            let mass: f64 = (0..nb)
+                .filter(|&j| in_subtree(root, j))
+                .map(|j| mb.bodies[j].mass)
+                .sum();
+            // muscles: a segment with one end inside the subtree pulls that end outwards
+            let mut fm = [0.0; 2];
+            for (mu, s) in m.muscles.iter().zip(&states) {
+                for w in mu.path.windows(2) {
+                    let inside = |b: Option<usize>| b.is_some_and(|b| in_subtree(root, b));
+                    let (pa, _) = mb.point(&k, w[0].0, w[0].1);
+                    let (pb, _) = mb.point(&k, w[1].0, w[1].1);
+                    let d = [pb[0] - pa[0], pb[1] - pa[1]];
+                    let l = d[0].hypot(d[1]);
+                    let sign = match (inside(w[0].0), inside(w[1].0)) {
+                        (true, false) => 1.0,
+                        (false, true) => -1.0,
+                        _ => 0.0,
+                    };
+                    fm[0] += sign * s.force * d[0] / l;
+                    fm[1] += sign * s.force * d[1] / l;
+                }
+            }
+            for c in 0..2 {
+                let dp = (pp[c] - pm[c]) / (2.0 * h);
+                let expected = dp - mass * mb.gravity[c] - fm[c];
+                assert_close(
+                    r[root][c],
+                    expected,
+                    1e-6 * (1.0 + expected.abs()),
+                    &format!(
+                        "reaction at {} ({c}) for q={q:?}",
+                        mb.bodies[root].joint_name
+                    ),
+                );
+            }
+        }
+        // standing still with no muscle force, the knee carries the thigh and the trunk
+    }
+    // the skeleton held still (by joint moments, no muscles): each joint carries the weight
+    // above it
+    let k = mb.kinematics(&[0.4, 0.9], &[0.0, 0.0]);
+    let r = mb.joint_reactions(&k, &[0.0, 0.0], &[]);
+    let masses: Vec<f64> = mb.bodies.iter().map(|b| b.mass).collect();
+    for (j, above) in [masses.iter().sum(), masses[1] + masses[2], masses[2]]
+        .into_iter()
+        .enumerate()
+    {
+        assert_close(r[j][1], above * 9.81, 1e-9, "static reaction");
+        assert_close(r[j][0], 0.0, 1e-9, "static shear");
+    }
+    assert_eq!(
+        mb.bodies
+            .iter()
+            .map(|b| b.joint_name.as_str())
+            .collect::<Vec<_>>(),
+        ["ankle", "knee", "hip"]
+    );
+}

@@ -193,6 +193,36 @@ fn one_dimensional_sweep_plots_objective_against_the_parameter() {
     }
     let svg = std::fs::read_to_string(out.join("objective.svg")).unwrap();
     assert!(svg.contains("constants.g") && svg.contains("data-series=\"objective\""));
+    // the sweep's report: every point with a working link to its own report, the objective
+    // plot, and each state overlaid for the three points
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("3 of 3 points converged"));
+    for i in 0..3 {
+        let link = format!("<a href=\"points/{i}/report.html\">open</a>");
+        assert!(html.contains(&link), "{link}");
+        assert!(out.join(format!("points/{i}/report.html")).exists());
+    }
+    assert!(html.contains("data-name=\"objective\""));
+    for state in ["x", "y", "v"] {
+        assert!(
+            html.contains(&format!("data-name=\"state_{state}\"")),
+            "{state}"
+        );
+    }
+    for g in ["constants.g=9.8", "constants.g=19.6", "constants.g=39.2"] {
+        assert!(html.contains(&format!("data-series=\"{g}\"")), "{g}");
+    }
+    for bad in ["src=\"http", "href=\"http", "<link "] {
+        assert!(!html.contains(bad), "{bad}");
+    }
+    // `ocp report DIR` rebuilds it from the points
+    std::fs::remove_file(out.join("report.html")).unwrap();
+    let o = run(&["report", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(out.join("report.html")).unwrap(),
+        html
+    );
 }
 
 /// About 3 s in the dev profile with two workers (four squat solves of about 0.8 s each).

@@ -104,7 +104,8 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
-    /// (Re)write DIR/report.html from the solution.json an earlier `ocp solve` wrote there.
+    /// (Re)write DIR/report.html from the solution.json an earlier `ocp solve` wrote there,
+    /// or, for the directory of `ocp sweep`, the sweep's summary and report.
     Report {
         /// The output directory of a solve.
         dir: PathBuf,
@@ -378,6 +379,20 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             if !cli.quiet {
                 println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
                 println!("written to {}", dir.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Report { dir } if dir.join(ocp::sweep::SWEEP_FILE).exists() => {
+            // a sweep directory: rebuild its summary and report from the points
+            ocp::sweep::merge(std::slice::from_ref(dir), dir).map_err(|e| {
+                if e.is_input_error() {
+                    Failure::Input(e.into())
+                } else {
+                    Failure::Internal(e.into())
+                }
+            })?;
+            if !cli.quiet {
+                println!("{}", dir.join("report.html").display());
             }
             Ok(ExitCode::SUCCESS)
         }

@@ -77,6 +77,10 @@ pub struct BodySpec {
     /// Moment of inertia about the centre of mass (kg m²).
     #[serde(default)]
     pub inertia: f64,
+    /// Name of the joint with the parent, for outputs such as reaction forces (default
+    /// `<parent>_<name>`).
+    #[serde(default)]
+    pub joint_name: Option<String>,
 }
 
 /// A path point.
@@ -328,6 +332,58 @@ impl Model {
             .collect()
     }
 
+    /// Forces that the muscles exert on the bodies: (body, world force) at every path point
+    /// on a body, for muscle forces `forces` (N, tension positive). Each straight segment
+    /// pulls its two end points towards each other.
+    pub fn muscle_point_forces<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D>,
+        forces: &[D],
+    ) -> Vec<(usize, V2<D>)> {
+        let mut out = Vec::new();
+        for (m, &f) in self.muscles.iter().zip(forces) {
+            for w in m.path.windows(2) {
+                let (pa, _) = self.multibody.point(k, w[0].0, w[0].1);
+                let (pb, _) = self.multibody.point(k, w[1].0, w[1].1);
+                let d: V2<D> = [pb[0] - pa[0], pb[1] - pa[1]];
+                let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                let e = [d[0] / len * f, d[1] / len * f];
+                if let Some(a) = w[0].0 {
+                    out.push((a, e));
+                }
+                if let Some(b) = w[1].0 {
+                    out.push((b, [-e[0], -e[1]]));
+                }
+            }
+        }
+        out
+    }
+
+    /// Joint reaction forces (world axes, N) at every body's joint, from the forward
+    /// dynamics of (q, u, a): the force the parent exerts on the body, with the muscle forces
+    /// acting on the bodies along their paths (so a muscle that crosses a joint presses it).
+    pub fn joint_reactions<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: &[D],
+    ) -> Vec<V2<D>> {
+        let mut gf = vec![D::zero(); self.ndof()];
+        let states = self.muscle_forces(q, u, a, &mut gf);
+        let mut udot = vec![D::zero(); self.ndof()];
+        self.multibody.forward_dynamics(q, u, &gf, &mut udot);
+        let k = self.multibody.kinematics(q, u);
+        let f: Vec<D> = states.iter().map(|s| s.force).collect();
+        let ext = self.muscle_point_forces(&k, &f);
+        self.multibody.joint_reactions(&k, &udot, &ext)
+    }
+
+    /// Body weight (N): total mass times |g|.
+    pub fn body_weight(&self) -> f64 {
+        let m: f64 = self.multibody.bodies.iter().map(|b| b.mass).sum();
+        m * self.multibody.gravity[0].hypot(self.multibody.gravity[1])
+    }
+
     /// u̇ for coordinates q, speeds u and activations a.
     pub fn accelerations<D: DualNum<Primitive = f64> + Copy>(
         &self,
@@ -497,6 +553,10 @@ fn resolve_model(
             mass: b.mass * scale,
             com: b.com,
             inertia: b.inertia * scale,
+            joint_name: b
+                .joint_name
+                .clone()
+                .unwrap_or_else(|| format!("{}_{}", b.parent, b.name)),
         });
     }
     if let Some(c) = used.iter().position(|u| !u) {

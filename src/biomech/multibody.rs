@@ -67,6 +67,8 @@ pub struct Body {
     pub com: [f64; 2],
     /// Moment of inertia about the centre of mass (kg m²).
     pub inertia: f64,
+    /// Name of the joint with the parent (a weld is a joint too: it carries a reaction).
+    pub joint_name: String,
 }
 
 /// A planar tree of bodies rooted at the ground.
@@ -78,6 +80,14 @@ pub struct Multibody {
     pub ndof: usize,
     /// Gravity (m/s²) in world coordinates.
     pub gravity: [f64; 2],
+}
+
+/// Accelerations of every body (forward pass of Newton–Euler).
+struct BodyAccelerations<D> {
+    alpha: Vec<D>,
+    acc: Vec<V2<D>>,
+    acc_com: Vec<V2<D>>,
+    com: Vec<V2<D>>,
 }
 
 /// Positions and velocities of every body for one (q, u).
@@ -178,20 +188,22 @@ impl Multibody {
         self.rnea(&k, udot, true, tau);
     }
 
-    /// Recursive Newton–Euler on precomputed kinematics (its angular velocities are used).
-    pub fn rnea<D: DualNum<Primitive = f64> + Copy>(
+    /// Forward pass of Newton–Euler: angular accelerations, joint-origin accelerations, centre
+    /// of mass accelerations (with gravity: relative to a ground that accelerates at −g, so
+    /// that `m a_c` already contains `−m g`) and the world offsets joint → centre of mass.
+    fn accelerations_of<D: DualNum<Primitive = f64> + Copy>(
         &self,
         k: &Kinematics<D>,
         udot: &[D],
         gravity: bool,
-        tau: &mut [D],
-    ) {
+    ) -> BodyAccelerations<D> {
         let n = self.bodies.len();
-        // forward pass: accelerations; with gravity the ground accelerates at −g
-        let mut alpha: Vec<D> = Vec::with_capacity(n);
-        let mut acc: Vec<V2<D>> = Vec::with_capacity(n);
-        let mut acc_com: Vec<V2<D>> = Vec::with_capacity(n);
-        let mut com: Vec<V2<D>> = Vec::with_capacity(n);
+        let mut out = BodyAccelerations {
+            alpha: Vec::with_capacity(n),
+            acc: Vec::with_capacity(n),
+            acc_com: Vec::with_capacity(n),
+            com: Vec::with_capacity(n),
+        };
         let g = if gravity {
             [D::from(-self.gravity[0]), D::from(-self.gravity[1])]
         } else {
@@ -199,7 +211,7 @@ impl Multibody {
         };
         for (i, b) in self.bodies.iter().enumerate() {
             let (pal, pacc, pw, pa) = match b.parent {
-                Some(p) => (alpha[p], acc[p], k.omega[p], k.angle[p]),
+                Some(p) => (out.alpha[p], out.acc[p], k.omega[p], k.angle[p]),
                 None => (D::zero(), g, D::zero(), D::zero()),
             };
             let r = rot(pa, b.location);
@@ -211,20 +223,33 @@ impl Multibody {
             let d = rot(k.angle[i], b.com);
             let w = k.omega[i];
             let a_c = add(add(a_o, scale(perp(d), al)), scale(d, -(w * w)));
-            alpha.push(al);
-            acc.push(a_o);
-            acc_com.push(a_c);
-            com.push(d);
+            out.alpha.push(al);
+            out.acc.push(a_o);
+            out.acc_com.push(a_c);
+            out.com.push(d);
         }
+        out
+    }
+
+    /// Recursive Newton–Euler on precomputed kinematics (its angular velocities are used).
+    pub fn rnea<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D>,
+        udot: &[D],
+        gravity: bool,
+        tau: &mut [D],
+    ) {
+        let n = self.bodies.len();
+        let ba = self.accelerations_of(k, udot, gravity);
         // backward pass: force and moment (about the body's joint origin) from the parent
         let mut force: Vec<V2<D>> = vec![[D::zero(); 2]; n];
         let mut moment: Vec<D> = vec![D::zero(); n];
         tau.iter_mut().for_each(|t| *t = D::zero());
         for i in (0..n).rev() {
             let b = &self.bodies[i];
-            let ma = scale(acc_com[i], D::from(b.mass));
+            let ma = scale(ba.acc_com[i], D::from(b.mass));
             let f = add(force[i], ma);
-            let m = moment[i] + alpha[i] * b.inertia + cross(com[i], ma);
+            let m = moment[i] + ba.alpha[i] * b.inertia + cross(ba.com[i], ma);
             if let Joint::Revolute { coordinate, axis } = b.joint {
                 tau[coordinate] += m * axis;
             }
@@ -234,6 +259,32 @@ impl Multibody {
                 moment[p] += m + cross(lever, f);
             }
         }
+    }
+
+    /// Joint reaction forces: for every body, the force (world axes, N) that its parent (or the
+    /// ground) exerts on it at its joint, for accelerations `udot` and external point forces
+    /// `external` = (body, force in world axes) acting on the bodies (muscles, contacts).
+    /// Newton for the subtree of each body: R_i = Σ_subtree m (a_c − g) − Σ_subtree F_ext.
+    pub fn joint_reactions<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D>,
+        udot: &[D],
+        external: &[(usize, V2<D>)],
+    ) -> Vec<V2<D>> {
+        let n = self.bodies.len();
+        let ba = self.accelerations_of(k, udot, true);
+        let mut force: Vec<V2<D>> = (0..n)
+            .map(|i| scale(ba.acc_com[i], D::from(self.bodies[i].mass)))
+            .collect();
+        for (b, f) in external {
+            force[*b] = sub(force[*b], *f);
+        }
+        for i in (0..n).rev() {
+            if let Some(p) = self.bodies[i].parent {
+                force[p] = add(force[p], force[i]);
+            }
+        }
+        force
     }
 
     /// Mass matrix (row-major) from the positions in `k`: columns are RNEA with unit

@@ -285,6 +285,8 @@ pub struct PhaseLayout {
     pub nu: usize,
     /// First defect row of each (interval, collocation point).
     pub defect_rows: Vec<Vec<usize>>,
+    /// For each path constraint: (point, row) at every collocation point.
+    pub path_rows: Vec<Vec<(usize, usize)>>,
     /// Reference elements by interval.
     pub elements: Vec<RefElement>,
 }
@@ -340,6 +342,8 @@ pub struct Transcription {
     pub warm: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
     /// Row names, for diagnostics.
     pub row_names: Vec<String>,
+    /// The row of every event constraint.
+    pub event_rows: Vec<usize>,
     models: Vec<Arc<Model>>,
     ws: Vec<f64>,
     slot_buf: Vec<f64>,
@@ -603,6 +607,7 @@ impl Transcription {
                 nx,
                 nu,
                 defect_rows: vec![],
+                path_rows: vec![],
                 elements,
             });
         }
@@ -671,6 +676,7 @@ impl Transcription {
             let mut integral_elems: Vec<Vec<RawElement>> =
                 (0..ph.integrals.len()).map(|_| vec![]).collect();
             let mut defect_rows = Vec::new();
+            let mut path_rows: Vec<Vec<(usize, usize)>> = vec![Vec::new(); ph.path.len()];
             for ki in 0..lay.elements.len() {
                 let el = lay.elements[ki].clone();
                 let dt = lay.mesh.breaks[ki + 1] - lay.mesh.breaks[ki];
@@ -810,6 +816,7 @@ impl Transcription {
                             pc.bounds.hi(),
                             format!("{}: path {} at point {p}", ph.name, pc.name),
                         );
+                        path_rows[c].push((p, r));
                         b.raw_elements.push(RawElement {
                             kernel: Kernel::Expr(path_base + c),
                             targets: vec![Target::Row(r)],
@@ -833,6 +840,7 @@ impl Transcription {
                 defect_rows.push(rows_k);
             }
             lay.defect_rows = defect_rows;
+            lay.path_rows = path_rows;
             for (m, q) in ph.integrals.iter().enumerate() {
                 let r = b.row(0.0, 0.0, format!("{}: integral {}", ph.name, q.name));
                 b.linear.push((r, lay.q_offset + m, 1.0));
@@ -908,10 +916,12 @@ impl Transcription {
             .map(ep_affine)
             .collect::<Result<_, _>>()?;
         let ep_slots: Vec<(usize, Affine)> = ep.iter().cloned().enumerate().collect();
+        let mut event_rows = Vec::with_capacity(problem.events.len());
         for ev in &problem.events {
             let t = tapes.len();
             tapes.push(ev.tape.clone());
             let r = b.row(ev.bounds.lo(), ev.bounds.hi(), format!("event {}", ev.name));
+            event_rows.push(r);
             b.raw_elements.push(RawElement {
                 kernel: Kernel::Expr(t),
                 targets: vec![Target::Row(r)],
@@ -1111,6 +1121,7 @@ impl Transcription {
             x0: b.x0,
             warm: None,
             row_names: b.row_names,
+            event_rows,
             models,
             ws: Vec::new(),
             slot_buf: Vec::new(),
