@@ -398,13 +398,13 @@ pub struct TrackingError {
     /// Number of reference samples compared.
     pub samples: usize,
     /// Times of the reference samples.
-    #[serde(skip)]
+    #[serde(default)]
     pub time: Vec<f64>,
     /// The reference there (in `unit`).
-    #[serde(skip)]
+    #[serde(default)]
     pub reference: Vec<f64>,
     /// The solution there (in `unit`).
-    #[serde(skip)]
+    #[serde(default)]
     pub solution: Vec<f64>,
 }
 
@@ -786,7 +786,16 @@ impl Solution {
         if let Some(ps) = v.get_mut("phases").and_then(|p| p.as_array_mut()) {
             for p in ps {
                 if let Some(o) = p.as_object_mut() {
-                    for k in ["time", "states", "controls", "costates"] {
+                    for k in ["time", "states", "controls", "costates", "outputs", "path"] {
+                        o.remove(k);
+                    }
+                }
+            }
+        }
+        if let Some(ts) = v.get_mut("tracking").and_then(|p| p.as_array_mut()) {
+            for t in ts {
+                if let Some(o) = t.as_object_mut() {
+                    for k in ["time", "reference", "solution"] {
                         o.remove(k);
                     }
                 }

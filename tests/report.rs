@@ -7,6 +7,7 @@ fn report_lists_every_plot_and_needs_nothing_from_the_network() {
     for problem in [
         "problems/squat.yaml",
         "problems/benchmarks/two_burn_orbit_raise.yaml",
+        "problems/squat_tracking.yaml",
     ] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(problem);
         let (_, sol) = ocp::driver::solve_file(&path, &Default::default()).unwrap();
