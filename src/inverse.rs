@@ -233,8 +233,9 @@ pub fn invert_activation(model: &Model, a: f64, target: f64, h: f64, substeps: u
     e
 }
 
-/// Per-frame muscle data: B (ndof × nm, row-major), A, P.
-fn muscle_terms(model: &Model, q: &[f64], u: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+/// Per-frame muscle data: B (ndof × nm, row-major; B·F are the generalised forces), and the
+/// affine force coefficients F = A∘a + P.
+pub fn muscle_terms(model: &Model, q: &[f64], u: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let nd = model.ndof();
     let nm = model.muscles.len();
     let k = model.multibody.kinematics(q, u);

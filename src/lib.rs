@@ -32,6 +32,7 @@ pub mod nlp;
 pub mod plot;
 pub mod problem;
 pub mod report;
+pub mod simulate;
 pub mod solution;
 pub mod spec;
 pub mod sweep;

@@ -171,6 +171,26 @@ pub fn render(sol: &Solution) -> String {
         }
         h.push_str("</table>\n");
     }
+    if let Some(v) = &sol.verification {
+        let _ = writeln!(
+            h,
+            "<h2 id=\"verification\">Forward re-simulation</h2>\n<p><small>Each phase integrated from its collocation start with the solution's own controls ({:?}, rtol {:.0e}; {} steps, {:.3} s): the largest deviation of every state from the collocation states.</small></p>\n<table id=\"verification-table\"><tr><th class=\"l\">phase</th><th class=\"l\">state</th><th>max |simulated − collocation|</th><th>at t (s)</th></tr>",
+            v.options.method, v.options.rtol, v.stats.steps, v.time_s
+        );
+        for p in &v.phases {
+            for d in &p.states {
+                let _ = writeln!(
+                    h,
+                    "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{:.3e}</td><td>{:.4}</td></tr>",
+                    esc(&p.phase),
+                    esc(&d.state),
+                    d.max_abs,
+                    d.at_time
+                );
+            }
+        }
+        h.push_str("</table>\n");
+    }
     margins_table(&mut h, sol);
     reactions_table(&mut h, sol);
     h.push_str("<div id=\"controls\"><label for=\"plot-select\">Plot: </label><select id=\"plot-select\">\n");

@@ -285,6 +285,9 @@ pub struct Solution {
     /// Body weight of the model (N), for model-based problems.
     #[serde(default)]
     pub body_weight: Option<f64>,
+    /// Forward re-simulation of the solution with its own controls (`ocp solve --verify`).
+    #[serde(default)]
+    pub verification: Option<crate::simulate::model::Verification>,
 }
 
 /// How close one inequality constraint, or the bounds of one variable, came to its limits.
@@ -756,6 +759,7 @@ impl Solution {
             tracking,
             margins,
             body_weight,
+            verification: None,
             problem: problem.name.clone(),
             status: res.status,
             message: res.status.describe().to_string(),

@@ -77,7 +77,14 @@ enum Command {
         /// Initial guess from a file: an earlier solution.csv, or a CSV/.sto with a time column.
         #[arg(long)]
         guess: Option<PathBuf>,
+        /// Re-simulate the solution forward with its own controls (Radau IIA, rtol 1e-8) and
+        /// report the largest state deviation per phase in the summary.
+        #[arg(long)]
+        verify: bool,
     },
+    /// Integrate a problem forward in time: with the controls of an earlier solution or of a
+    /// table (`--controls`), or under IFDOC feedback following a motion (`--follow`).
+    Simulate(SimulateArgs),
     /// Validate a problem file without solving and print a summary.
     Check {
         /// The problem file (YAML).
@@ -382,6 +389,7 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Simulate(a) => simulate(cli, a),
         Command::Report { dir } if dir.join(ocp::sweep::SWEEP_FILE).exists() => {
             // a sweep directory: rebuild its summary and report from the points
             ocp::sweep::merge(std::slice::from_ref(dir), dir).map_err(|e| {
@@ -445,6 +453,7 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             mesh_tolerance,
             no_refine,
             guess,
+            verify,
         } => {
             let o = Overrides {
                 tolerance: *tolerance,
@@ -484,6 +493,13 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             bar.finish_and_clear();
             sol.timing_s.setup += load_s;
             sol.timing_s.total += load_s;
+            if *verify {
+                let o = ocp::simulate::model::verify_options();
+                match ocp::simulate::model::verify(&problem, &sol, &o) {
+                    Ok(v) => sol.verification = Some(v),
+                    Err(e) => tracing::warn!("--verify: the re-simulation failed: {e}"),
+                }
+            }
             let dir = output
                 .clone()
                 .unwrap_or_else(|| PathBuf::from("results").join(&problem.name));
@@ -511,6 +527,153 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Arguments of `ocp simulate`.
+#[derive(clap::Args, Debug)]
+#[command(group(clap::ArgGroup::new("drive").required(true).args(["controls", "follow"])))]
+struct SimulateArgs {
+    /// The problem file (YAML).
+    file: PathBuf,
+    /// Controls: the output directory of an earlier `ocp solve` (its solution.json: each phase
+    /// starts from the collocation state and is compared with it), or a CSV/.sto/.mot table
+    /// with a time column and one column per control (linearly interpolated).
+    #[arg(long)]
+    controls: Option<PathBuf>,
+    /// IFDOC: follow a motion under feedback: the output directory of an earlier `ocp solve`,
+    /// or a recording with one column per coordinate.
+    #[arg(long)]
+    follow: Option<PathBuf>,
+    /// Integrator.
+    #[arg(long, value_enum, default_value_t = ocp::simulate::Method::Rk45)]
+    method: ocp::simulate::Method,
+    /// Step (fixed-step methods) or first step (adaptive), s.
+    #[arg(long, default_value_t = 1e-3)]
+    step: f64,
+    /// Keep the step fixed also for rk45 and radau.
+    #[arg(long)]
+    fixed_step: bool,
+    /// Relative tolerance (adaptive methods).
+    #[arg(long, default_value_t = 1e-8)]
+    rtol: f64,
+    /// Absolute tolerance (adaptive methods).
+    #[arg(long, default_value_t = 1e-10)]
+    atol: f64,
+    /// IFDOC control step (s).
+    #[arg(long, default_value_t = 0.0025)]
+    control_step: f64,
+    /// IFDOC feedback natural frequency (rad/s): Kp = ω², Kd = 2ω.
+    #[arg(long, default_value_t = 20.0)]
+    omega: f64,
+    /// Low-pass cut-off for a recording followed by IFDOC (Hz).
+    #[arg(long, default_value_t = 10.0)]
+    cutoff: f64,
+    /// Points per phase written for table controls.
+    #[arg(long, default_value_t = 200)]
+    outputs: usize,
+    /// Output directory (default: results/<problem name>_simulation).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+}
+
+fn simulate(cli: &Cli, a: &SimulateArgs) -> Result<ExitCode, Failure> {
+    use ocp::simulate::model as sm;
+    let input = |e: String| Failure::Input(anyhow::anyhow!(e));
+    let (_, problem) = driver::load(&a.file, &Overrides::default()).map_err(classify)?;
+    let o = ocp::simulate::Options {
+        method: a.method,
+        step: a.step,
+        adaptive: !a.fixed_step,
+        rtol: a.rtol,
+        atol: a.atol,
+        ..Default::default()
+    };
+    if !(a.step > 0.0 && a.rtol > 0.0 && a.atol > 0.0 && a.control_step > 0.0) {
+        return Err(input(
+            "--step, --rtol, --atol and --control-step must be positive".into(),
+        ));
+    }
+    let dir = a
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("results").join(format!("{}_simulation", problem.name)));
+    let sim_err = |e: ocp::simulate::SimError| match e {
+        ocp::simulate::SimError::Input(m) => input(m),
+        e => Failure::Internal(anyhow::anyhow!("simulation failed: {e}")),
+    };
+    let read_solution = |p: &std::path::Path| {
+        ocp::solution::Solution::read(p)
+            .with_context(|| format!("{} holds no solution of `ocp solve`", p.display()))
+            .map_err(Failure::Input)
+    };
+    let summary = if let Some(src) = &a.follow {
+        let phase = match problem.phases.as_slice() {
+            [p] if p.model.is_some() => p,
+            _ if problem.phases.iter().all(|p| p.model.is_some()) => &problem.phases[0],
+            _ => return Err(input("--follow needs a model problem".into())),
+        };
+        let model = phase.model.as_ref().expect("model phase");
+        let s = sm::IfdocSettings {
+            step: a.control_step,
+            omega: a.omega,
+            ..Default::default()
+        };
+        let nd = model.ndof();
+        let (res, dir_note) = if src.is_dir() {
+            let sol = read_solution(src)?;
+            let motion = sm::SolutionMotion {
+                phases: &sol.phases,
+                ndof: nd,
+            };
+            let first = &sol.phases[0];
+            let x0: Vec<f64> = first
+                .states
+                .iter()
+                .map(|v| v[0])
+                .take(2 * nd + model.muscles.len())
+                .collect();
+            let t0 = first.t0;
+            let tf = sol.phases.last().expect("a phase").tf;
+            (
+                sm::ifdoc(model, &motion, t0, tf, &x0, &s, &o).map_err(sim_err)?,
+                format!("the solution in {}", src.display()),
+            )
+        } else {
+            let rec = ocp::inverse::RecordedMotion::read(model, src, a.cutoff)
+                .map_err(|e| input(format!("{}: {e}", src.display())))?;
+            let (t0, tf) = rec.span;
+            let a0 = sm::initial_activations(model, &rec, t0, s.criterion).map_err(sim_err)?;
+            let (mut q, mut u, mut ud) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
+            ocp::inverse::Motion::eval(&rec, t0, &mut q, &mut u, &mut ud);
+            let x0: Vec<f64> = q.into_iter().chain(u).chain(a0).collect();
+            (
+                sm::ifdoc(model, &rec, t0, tf, &x0, &s, &o).map_err(sim_err)?,
+                format!("the recording {}", src.display()),
+            )
+        };
+        let mut j = sm::write_ifdoc(&res, model, &s, &dir)
+            .with_context(|| format!("writing into {}", dir.display()))
+            .map_err(Failure::Internal)?;
+        j["followed"] = serde_json::json!(dir_note);
+        j
+    } else {
+        let src = a.controls.as_ref().expect("clap requires one");
+        let sim = if src.is_dir() {
+            let sol = read_solution(src)?;
+            sm::resimulate(&problem, &sol, &o).map_err(sim_err)?
+        } else {
+            let rec = ocp::motion::read(src, None).map_err(|e| Failure::Input(e.into()))?;
+            sm::simulate_recorded(&problem, &rec, &o, a.outputs.max(1)).map_err(sim_err)?
+        };
+        sm::write_simulation(&sim, &dir)
+            .with_context(|| format!("writing into {}", dir.display()))
+            .map_err(Failure::Internal)?
+    };
+    if !cli.quiet {
+        println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+        println!("written to {}", dir.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn check_summary(
