@@ -11,6 +11,8 @@
 
 pub mod multibody;
 pub mod muscle;
+pub mod shoulder;
+pub mod spatial;
 
 use crate::spec::{nearest, Locator, SpecError};
 use multibody::{Body, Joint, Kinematics, Multibody, V2};
@@ -406,6 +408,36 @@ fn err(file: &Path, loc: &Locator, path: &str, msg: impl Into<String>) -> SpecEr
         column,
         path: path.to_string(),
         message: msg.into(),
+    }
+}
+
+/// A model of any kind, as [`load`] returns it.
+#[derive(Debug, Clone)]
+pub enum AnyModel {
+    /// A planar model (`models/squat2d.yaml`).
+    Planar(Model),
+    /// A spatial model from tables (`format: das3_tables`, `models/shoulder_das3.yaml`).
+    Shoulder(Box<shoulder::Shoulder>),
+}
+
+/// Loads any model file: a table-based spatial model when its top-level `format` says so,
+/// else a planar model (with `settings` applied).
+pub fn load(file: &Path, settings: &ModelSettings) -> Result<AnyModel, SpecError> {
+    let src = std::fs::read_to_string(file).map_err(|e| SpecError {
+        file: file.to_path_buf(),
+        line: 1,
+        column: 1,
+        path: String::new(),
+        message: format!("cannot read the model file: {e}"),
+    })?;
+    let is_tables = serde_yaml::from_str::<serde_yaml::Value>(&src)
+        .ok()
+        .and_then(|v| v.get("format").cloned())
+        .is_some();
+    if is_tables {
+        shoulder::load(file, &src).map(|m| AnyModel::Shoulder(Box::new(m)))
+    } else {
+        load_model(file, settings).map(AnyModel::Planar)
     }
 }
 

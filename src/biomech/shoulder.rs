@@ -1,0 +1,911 @@
+//! The 3-D shoulder (DAS3, derived from the DSEM) from its CSV tables: the spatial tree of
+//! thorax, clavicle, scapula, humerus, ulna, radius and hand (11 DOF, the spherical SC, AC and
+//! GH joints as Y-Z-X, Y-Z-X and Y-Z-Y body-fixed sequences), the closed chain (TS and AI on
+//! the thorax ellipsoid, the conoid ligament), muscle paths and the input-angle correction.
+//!
+//! A model file `format: das3_tables` names the folder of the tables (`tables:`) and the
+//! closed-chain variant:
+//!
+//! ```yaml
+//! name: shoulder_das3
+//! format: das3_tables
+//! tables: das3            # relative to this file
+//! scapulothoracic: rigid  # rigid (DSEM: F(TS) = F(AI) = 0) or penalty (DAS3 contact)
+//! conoid: rigid           # rigid (constant length) or spring (DAS3, tension only)
+//! ```
+//!
+//! Muscle paths are the straight lines through their origin, via and insertion points; the
+//! wrap objects are read and reported, but wrapping is not applied yet (see `wrapped`).
+
+use super::spatial::{self, SBody, SJoint, SKinematics, Spatial, V3};
+use crate::spec::SpecError;
+use num_dual::{Dual64, DualNum};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// The model file of a table-based shoulder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShoulderSpec {
+    /// Name.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// `das3_tables`.
+    pub format: String,
+    /// Folder of the CSV tables, relative to the model file.
+    pub tables: PathBuf,
+    /// The scapulothoracic closed chain.
+    #[serde(default)]
+    pub scapulothoracic: ChainMode,
+    /// The conoid ligament.
+    #[serde(default)]
+    pub conoid: ChainMode,
+    /// Reference posture (11 angles, rad, DOF order) whose conoid length is the rigid
+    /// conoid's length; default: the DAS3 passive equilibrium.
+    #[serde(default)]
+    pub reference_posture: Option<Vec<f64>>,
+}
+
+/// Rigid holonomic constraint or DAS3's compliant element.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChainMode {
+    /// A holonomic constraint (DSEM).
+    #[default]
+    Rigid,
+    /// DAS3: compressive penalty contact (scapulothoracic) or tension-only spring (conoid).
+    #[serde(alias = "spring")]
+    Penalty,
+}
+
+/// One coordinate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Coordinate {
+    /// Name.
+    pub name: String,
+    /// Default (rad).
+    pub default: f64,
+    /// Range (rad).
+    pub range: (f64, f64),
+}
+
+/// A scapula contact point on the thorax ellipsoid.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Contact {
+    /// TS or AI.
+    pub name: String,
+    /// The body.
+    pub body: usize,
+    /// Point in the body frame.
+    pub point: [f64; 3],
+    /// Penalty stiffness (N/m).
+    pub k: f64,
+    /// Smoothing ε.
+    pub eps: f64,
+}
+
+/// The conoid ligament.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Conoid {
+    /// Origin body and point.
+    pub origin: (usize, [f64; 3]),
+    /// Insertion body and point.
+    pub insertion: (usize, [f64; 3]),
+    /// Slack length of the DAS3 spring (m).
+    pub slack: f64,
+    /// Spring stiffness (N/m).
+    pub k: f64,
+    /// Smoothing (m).
+    pub eps: f64,
+    /// Length of the rigid constraint (m).
+    pub reference_length: f64,
+}
+
+/// A wrap object.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WrapObject {
+    /// Name.
+    pub name: String,
+    /// `ellipsoid`, `sphere` or `cylinder`.
+    pub shape: String,
+    /// Body.
+    pub body: usize,
+    /// Centre in the body frame.
+    pub centre: [f64; 3],
+    /// Body-fixed X-Y-Z rotation angles.
+    pub rotation: [f64; 3],
+    /// Radii.
+    pub radii: [f64; 3],
+    /// Cylinder length.
+    pub length: Option<f64>,
+    /// Quadrant (`all`, `x`, `-y`, ...).
+    pub quadrant: String,
+}
+
+/// A muscle element.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Element {
+    /// Name.
+    pub name: String,
+    /// Group.
+    pub group: String,
+    /// Path points (body, point in the body frame).
+    pub path: Vec<(Option<usize>, [f64; 3])>,
+    /// Wrap objects it uses (indices into [`Shoulder::wraps`]).
+    pub wraps: Vec<usize>,
+    /// F0 (N).
+    pub max_isometric_force: f64,
+    /// l0 (m).
+    pub optimal_fiber_length: f64,
+    /// Tendon slack length (m).
+    pub tendon_slack_length: f64,
+    /// Pennation at l0 (rad).
+    pub pennation: f64,
+    /// Activation and deactivation time constants (s).
+    pub tau: (f64, f64),
+}
+
+/// The shoulder model.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Shoulder {
+    /// Name.
+    pub name: String,
+    /// The tree (with the massless frames between the rotations of SC, AC and GH).
+    #[serde(skip)]
+    pub tree: Spatial,
+    /// Coordinates in DOF order.
+    pub coordinates: Vec<Coordinate>,
+    /// The named segments: (name, body index).
+    pub segments: Vec<(String, usize)>,
+    /// The thorax ellipsoid: centre and radii (thorax = world frame).
+    pub ellipsoid: ([f64; 3], [f64; 3]),
+    /// TS and AI.
+    pub contacts: Vec<Contact>,
+    /// The conoid.
+    pub conoid: Conoid,
+    /// Muscle elements.
+    pub elements: Vec<Element>,
+    /// Wrap objects.
+    pub wraps: Vec<WrapObject>,
+    /// Scapulothoracic variant.
+    pub scapulothoracic: ChainMode,
+    /// Conoid variant.
+    pub conoid_mode: ChainMode,
+    /// Rhythm regression: (output, [intercept, a, b, c, rest angle]).
+    pub rhythm: Vec<(String, [f64; 5])>,
+}
+
+/// The DAS3 passive equilibrium posture (VALIDATION.md §1), rad.
+pub fn das3_equilibrium() -> Vec<f64> {
+    [
+        -21.246, 7.551, 12.761, 35.555, -24.940, -17.947, 24.878, 28.549, 15.642, 37.638, 81.441,
+    ]
+    .iter()
+    .map(|d: &f64| d.to_radians())
+    .collect()
+}
+
+/// A CSV table with the line of every row.
+struct Csv {
+    file: PathBuf,
+    header: Vec<String>,
+    rows: Vec<(usize, Vec<String>)>,
+}
+
+impl Csv {
+    fn read(path: &Path) -> Result<Csv, SpecError> {
+        let err = |line: usize, m: String| SpecError {
+            file: path.to_path_buf(),
+            line,
+            column: 1,
+            path: String::new(),
+            message: m,
+        };
+        let mut r = csv::ReaderBuilder::new()
+            .has_headers(true)
+            .flexible(true)
+            .from_path(path)
+            .map_err(|e| err(1, format!("cannot read the table: {e}")))?;
+        let header: Vec<String> = r
+            .headers()
+            .map_err(|e| err(1, format!("bad header: {e}")))?
+            .iter()
+            .map(|s| s.trim().to_string())
+            .collect();
+        let mut rows = Vec::new();
+        for rec in r.records() {
+            let rec = rec.map_err(|e| {
+                let line = e.position().map(|p| p.line() as usize).unwrap_or(1);
+                err(line, format!("bad row: {e}"))
+            })?;
+            let line = rec.position().map(|p| p.line() as usize).unwrap_or(0);
+            rows.push((line, rec.iter().map(|s| s.trim().to_string()).collect()));
+        }
+        Ok(Csv {
+            file: path.to_path_buf(),
+            header,
+            rows,
+        })
+    }
+
+    fn err(&self, line: usize, m: impl Into<String>) -> SpecError {
+        SpecError {
+            file: self.file.clone(),
+            line,
+            column: 1,
+            path: String::new(),
+            message: m.into(),
+        }
+    }
+
+    fn col(&self, name: &str) -> Result<usize, SpecError> {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| self.err(1, format!("no column '{name}'")))
+    }
+
+    fn str<'a>(&self, row: &'a (usize, Vec<String>), name: &str) -> Result<&'a str, SpecError> {
+        let c = self.col(name)?;
+        row.1.get(c).map(|s| s.as_str()).ok_or_else(|| {
+            self.err(
+                row.0,
+                format!(
+                    "row has {} fields, the header {}",
+                    row.1.len(),
+                    self.header.len()
+                ),
+            )
+        })
+    }
+
+    fn num(&self, row: &(usize, Vec<String>), name: &str) -> Result<f64, SpecError> {
+        let s = self.str(row, name)?;
+        let v: f64 = s
+            .parse()
+            .map_err(|_| self.err(row.0, format!("column '{name}': '{s}' is not a number")))?;
+        if !v.is_finite() {
+            return Err(self.err(row.0, format!("column '{name}': {v} is not finite")));
+        }
+        Ok(v)
+    }
+
+    fn v3(&self, row: &(usize, Vec<String>), names: [&str; 3]) -> Result<[f64; 3], SpecError> {
+        Ok([
+            self.num(row, names[0])?,
+            self.num(row, names[1])?,
+            self.num(row, names[2])?,
+        ])
+    }
+
+    fn check_widths(&self) -> Result<(), SpecError> {
+        for r in &self.rows {
+            if r.1.len() != self.header.len() {
+                return Err(self.err(
+                    r.0,
+                    format!(
+                        "row has {} fields, the header {}",
+                        r.1.len(),
+                        self.header.len()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Loads a table-based shoulder model.
+pub fn load(file: &Path, src: &str) -> Result<Shoulder, SpecError> {
+    let spec: ShoulderSpec = serde_yaml::from_str(src).map_err(|e| {
+        let (line, column) = e
+            .location()
+            .map(|l| (l.line(), l.column()))
+            .unwrap_or((1, 1));
+        SpecError {
+            file: file.to_path_buf(),
+            line,
+            column,
+            path: String::new(),
+            message: e.to_string(),
+        }
+    })?;
+    let top = |path: &str, m: String| {
+        let loc = crate::spec::Locator::new(src);
+        let (line, column) = loc.find(path);
+        SpecError {
+            file: file.to_path_buf(),
+            line,
+            column,
+            path: path.into(),
+            message: m,
+        }
+    };
+    if spec.format != "das3_tables" {
+        return Err(top(
+            "format",
+            format!("unknown format '{}'; expected das3_tables", spec.format),
+        ));
+    }
+    let dir = file.parent().unwrap_or(Path::new(".")).join(&spec.tables);
+    if !dir.is_dir() {
+        return Err(top("tables", format!("no folder {}", dir.display())));
+    }
+    let t = |n: &str| Csv::read(&dir.join(n));
+    let joints = t("joints.csv")?;
+    let segments = t("segments.csv")?;
+    let coords = t("coordinates.csv")?;
+    for c in [&joints, &segments, &coords] {
+        c.check_widths()?;
+    }
+    // coordinates
+    let mut coordinates = Vec::new();
+    for r in &coords.rows {
+        coordinates.push(Coordinate {
+            name: coords.str(r, "coordinate")?.to_string(),
+            default: coords.num(r, "default_rad")?,
+            range: (coords.num(r, "min_rad")?, coords.num(r, "max_rad")?),
+        });
+    }
+    // bodies: one per joint row (the child), with mass properties from the segments table
+    let mut bodies: Vec<SBody> = Vec::new();
+    let mut index: HashMap<String, usize> = HashMap::new();
+    for r in &joints.rows {
+        let parent_name = joints.str(r, "parent_body")?;
+        let child = joints.str(r, "child_body")?.to_string();
+        let parent = match parent_name {
+            "ground" => None,
+            p => Some(*index.get(p).ok_or_else(|| {
+                joints.err(
+                    r.0,
+                    format!("unknown parent body '{p}' (bodies must come after their parents)"),
+                )
+            })?),
+        };
+        let jt = joints.str(r, "type")?;
+        let joint = match jt {
+            "weld" => SJoint::Weld,
+            "revolute" => {
+                let name = joints.str(r, "coordinate")?;
+                let coordinate = coordinates
+                    .iter()
+                    .position(|c| c.name == name)
+                    .ok_or_else(|| joints.err(r.0, format!("unknown coordinate '{name}'")))?;
+                let a = joints.v3(r, ["axis_x", "axis_y", "axis_z"])?;
+                let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                if !(n > 0.5 && n < 1.5) {
+                    return Err(joints.err(r.0, format!("axis {a:?} is not a unit vector")));
+                }
+                SJoint::Revolute {
+                    coordinate,
+                    axis: [a[0] / n, a[1] / n, a[2] / n],
+                }
+            }
+            other => return Err(joints.err(r.0, format!("unknown joint type '{other}'"))),
+        };
+        let location = joints.v3(
+            r,
+            [
+                "loc_x_in_parent_m",
+                "loc_y_in_parent_m",
+                "loc_z_in_parent_m",
+            ],
+        )?;
+        index.insert(child.clone(), bodies.len());
+        bodies.push(SBody {
+            name: child,
+            parent,
+            location,
+            joint,
+            mass: 0.0,
+            com: [0.0; 3],
+            inertia: [[0.0; 3]; 3],
+        });
+    }
+    let mut seg_list = Vec::new();
+    for r in &segments.rows {
+        let name = segments.str(r, "segment")?;
+        let &b = index.get(name).ok_or_else(|| {
+            segments.err(r.0, format!("segment '{name}' is not a body of joints.csv"))
+        })?;
+        let m = segments.num(r, "mass_kg")?;
+        if m < 0.0 {
+            return Err(segments.err(r.0, format!("negative mass {m}")));
+        }
+        let com = segments.v3(r, ["com_x_m", "com_y_m", "com_z_m"])?;
+        let [ixx, iyy, izz] = segments.v3(r, ["Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2"])?;
+        let [ixy, ixz, iyz] = segments.v3(r, ["Ixy_kgm2", "Ixz_kgm2", "Iyz_kgm2"])?;
+        bodies[b].mass = m;
+        bodies[b].com = com;
+        bodies[b].inertia = [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]];
+        seg_list.push((name.to_string(), b));
+    }
+    let body = |tbl: &Csv, line: usize, n: &str| -> Result<Option<usize>, SpecError> {
+        match n {
+            "ground" => Ok(None),
+            n => index
+                .get(n)
+                .copied()
+                .map(Some)
+                .ok_or_else(|| tbl.err(line, format!("unknown body '{n}'"))),
+        }
+    };
+    let some_body = |tbl: &Csv, line: usize, n: &str| -> Result<usize, SpecError> {
+        body(tbl, line, n)?
+            .ok_or_else(|| tbl.err(line, "a point on the ground is not allowed here"))
+    };
+    // closed chain
+    let ell = t("thorax_ellipsoid.csv")?;
+    ell.check_widths()?;
+    let er = ell
+        .rows
+        .first()
+        .ok_or_else(|| ell.err(1, "the table is empty"))?;
+    let ellipsoid = (
+        ell.v3(er, ["centre_x_m", "centre_y_m", "centre_z_m"])?,
+        ell.v3(er, ["radius_x_m", "radius_y_m", "radius_z_m"])?,
+    );
+    let cp = t("scapula_contact_points.csv")?;
+    cp.check_widths()?;
+    let mut contacts = Vec::new();
+    for r in &cp.rows {
+        if cp.str(r, "in_use")? != "1" {
+            continue;
+        }
+        contacts.push(Contact {
+            name: cp.str(r, "point")?.to_string(),
+            body: some_body(&cp, r.0, cp.str(r, "body")?)?,
+            point: cp.v3(r, ["x_m", "y_m", "z_m"])?,
+            k: cp.num(r, "contact_stiffness_k_N_per_m")?,
+            eps: cp.num(r, "contact_eps")?,
+        });
+    }
+    let co = t("conoid.csv")?;
+    co.check_widths()?;
+    let cr = co
+        .rows
+        .first()
+        .ok_or_else(|| co.err(1, "the table is empty"))?;
+    let mut conoid = Conoid {
+        origin: (
+            some_body(&co, cr.0, co.str(cr, "origin_body")?)?,
+            co.v3(cr, ["origin_x_m", "origin_y_m", "origin_z_m"])?,
+        ),
+        insertion: (
+            some_body(&co, cr.0, co.str(cr, "insertion_body")?)?,
+            co.v3(cr, ["insertion_x_m", "insertion_y_m", "insertion_z_m"])?,
+        ),
+        slack: co.num(cr, "slack_length_m")?,
+        k: co.num(cr, "stiffness_N_per_m")?,
+        eps: co.num(cr, "eps_m")?,
+        reference_length: 0.0,
+    };
+    // wrap objects
+    let wo = t("wrap_objects.csv")?;
+    wo.check_widths()?;
+    let mut wraps = Vec::new();
+    for r in &wo.rows {
+        let shape = wo.str(r, "shape")?.to_string();
+        if !["ellipsoid", "sphere", "cylinder"].contains(&shape.as_str()) {
+            return Err(wo.err(r.0, format!("unknown wrap shape '{shape}'")));
+        }
+        let rad = |n: &str| -> Result<f64, SpecError> {
+            if wo.str(r, n)?.is_empty() {
+                Ok(f64::NAN)
+            } else {
+                wo.num(r, n)
+            }
+        };
+        wraps.push(WrapObject {
+            name: wo.str(r, "wrap_object")?.to_string(),
+            body: some_body(&wo, r.0, wo.str(r, "body")?)?,
+            centre: wo.v3(r, ["centre_x_m", "centre_y_m", "centre_z_m"])?,
+            rotation: wo.v3(r, ["rot_x_rad", "rot_y_rad", "rot_z_rad"])?,
+            radii: [rad("radius_x_m")?, rad("radius_y_m")?, rad("radius_z_m")?],
+            length: if shape == "cylinder" {
+                Some(wo.num(r, "cylinder_length_m")?)
+            } else {
+                None
+            },
+            quadrant: wo.str(r, "quadrant")?.to_string(),
+            shape,
+        });
+    }
+    // muscles and their path points
+    let mu = t("muscles.csv")?;
+    mu.check_widths()?;
+    let pp = t("muscle_path_points.csv")?;
+    pp.check_widths()?;
+    let mut paths: HashMap<String, Vec<(usize, Option<usize>, [f64; 3])>> = HashMap::new();
+    for r in &pp.rows {
+        let el = pp.str(r, "element")?.to_string();
+        let k: usize = pp
+            .str(r, "point_index")?
+            .parse()
+            .map_err(|_| pp.err(r.0, "point_index is not a whole number"))?;
+        let b = body(&pp, r.0, pp.str(r, "body")?)?;
+        paths
+            .entry(el)
+            .or_default()
+            .push((k, b, pp.v3(r, ["x_m", "y_m", "z_m"])?));
+    }
+    let mut elements = Vec::new();
+    for r in &mu.rows {
+        let name = mu.str(r, "element")?.to_string();
+        let mut pts = paths.remove(&name).ok_or_else(|| {
+            mu.err(
+                r.0,
+                format!("element '{name}' has no points in muscle_path_points.csv"),
+            )
+        })?;
+        pts.sort_by_key(|p| p.0);
+        let n: usize = mu
+            .str(r, "n_path_points")?
+            .parse()
+            .map_err(|_| mu.err(r.0, "n_path_points is not a whole number"))?;
+        if pts.len() != n || pts.len() < 2 {
+            return Err(mu.err(
+                r.0,
+                format!(
+                    "element '{name}': {n} path points here, {} in muscle_path_points.csv",
+                    pts.len()
+                ),
+            ));
+        }
+        let mut wl = Vec::new();
+        for w in ["wrap1_object", "wrap2_object"] {
+            let wn = mu.str(r, w)?;
+            if !wn.is_empty() {
+                let i = wraps.iter().position(|o| o.name == wn).ok_or_else(|| {
+                    mu.err(r.0, format!("element '{name}': unknown wrap object '{wn}'"))
+                })?;
+                wl.push(i);
+            }
+        }
+        elements.push(Element {
+            group: mu.str(r, "muscle_group")?.to_string(),
+            path: pts.into_iter().map(|(_, b, p)| (b, p)).collect(),
+            wraps: wl,
+            max_isometric_force: mu.num(r, "max_isometric_force_N")?,
+            optimal_fiber_length: mu.num(r, "optimal_fiber_length_m")?,
+            tendon_slack_length: mu.num(r, "tendon_slack_length_m")?,
+            pennation: mu.num(r, "pennation_at_optimal_rad")?,
+            tau: (mu.num(r, "tau_act_s")?, mu.num(r, "tau_deact_s")?),
+            name,
+        });
+    }
+    if let Some(extra) = paths.keys().next() {
+        return Err(pp.err(1, format!("path points of an unknown element '{extra}'")));
+    }
+    let rh = t("shoulder_rhythm_degroot_brand_2001.csv")?;
+    rh.check_widths()?;
+    let mut rhythm = Vec::new();
+    for r in &rh.rows {
+        rhythm.push((
+            rh.str(r, "output_angle")?.to_string(),
+            [
+                rh.num(r, "intercept_deg")?,
+                rh.num(r, "coef_humerus_plane_Hy")?,
+                rh.num(r, "coef_humerus_elevation_Hz")?,
+                rh.num(r, "coef_rest_angle")?,
+                rh.num(r, "rest_angle_deg")?,
+            ],
+        ));
+    }
+    let ndof = coordinates.len();
+    let tree = Spatial {
+        bodies,
+        ndof,
+        gravity: [0.0, -9.80665, 0.0],
+    };
+    let mut model = Shoulder {
+        name: spec.name.clone(),
+        tree,
+        coordinates,
+        segments: seg_list,
+        ellipsoid,
+        contacts,
+        conoid: conoid.clone(),
+        elements,
+        wraps,
+        scapulothoracic: spec.scapulothoracic,
+        conoid_mode: spec.conoid,
+        rhythm,
+    };
+    let reference = match &spec.reference_posture {
+        Some(p) if p.len() == ndof && p.iter().all(|v| v.is_finite()) => p.clone(),
+        Some(p) => {
+            return Err(top(
+                "reference_posture",
+                format!("{} finite angles needed, got {}", ndof, p.len()),
+            ))
+        }
+        None => das3_equilibrium(),
+    };
+    conoid.reference_length = model.conoid_length(&reference);
+    model.conoid = conoid;
+    Ok(model)
+}
+
+impl Shoulder {
+    /// Number of DOF.
+    pub fn ndof(&self) -> usize {
+        self.tree.ndof
+    }
+
+    /// Body index by name.
+    pub fn body(&self, name: &str) -> Option<usize> {
+        self.tree.bodies.iter().position(|b| b.name == name)
+    }
+
+    /// Kinematics at rest (u = 0).
+    pub fn kinematics<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> SKinematics<D> {
+        let zero = vec![D::zero(); q.len()];
+        self.tree.kinematics(q, &zero)
+    }
+
+    /// The ellipsoid function F(P) = Σ((P − M)/A)² − 1 (F < 0: inside).
+    pub fn ellipsoid_value<D: DualNum<Primitive = f64> + Copy>(&self, p: V3<D>) -> D {
+        let (m, a) = self.ellipsoid;
+        (0..3)
+            .map(|i| {
+                let x = (p[i] - m[i]) / a[i];
+                x * x
+            })
+            .fold(D::zero(), |s, v| s + v)
+            - 1.0
+    }
+
+    /// World positions of TS and AI.
+    pub fn contact_points<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &SKinematics<D>,
+    ) -> Vec<V3<D>> {
+        self.contacts
+            .iter()
+            .map(|c| self.tree.point(k, Some(c.body), c.point).0)
+            .collect()
+    }
+
+    /// DAS3's penalty force on each contact point (thorax frame, N): compressive only,
+    /// −k (ΣA²) diag(1/A²)(P − M) F⁻ with F⁻ = ½(F − √(F² + ε²)).
+    pub fn contact_forces(&self, q: &[f64]) -> Vec<[f64; 3]> {
+        let k = self.kinematics(q);
+        let (m, a) = self.ellipsoid;
+        let sa: f64 = a.iter().map(|x| x * x).sum();
+        self.contacts
+            .iter()
+            .zip(self.contact_points(&k))
+            .map(|(c, p)| {
+                let f = self.ellipsoid_value(p);
+                let fm = 0.5 * (f - (f * f + c.eps * c.eps).sqrt());
+                [0, 1, 2].map(|i| -c.k * sa * (p[i] - m[i]) / (a[i] * a[i]) * fm)
+            })
+            .collect()
+    }
+
+    /// Conoid origin–insertion distance (m).
+    pub fn conoid_length<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> D {
+        let k = self.kinematics(q);
+        let (o, _) = self
+            .tree
+            .point(&k, Some(self.conoid.origin.0), self.conoid.origin.1);
+        let (i, _) = self
+            .tree
+            .point(&k, Some(self.conoid.insertion.0), self.conoid.insertion.1);
+        spatial::norm(spatial::sub(i, o))
+    }
+
+    /// DAS3's tension-only conoid spring force (N): k·½(d + √(d² + ε²)), d = length − slack.
+    pub fn conoid_force(&self, q: &[f64]) -> f64 {
+        let d = self.conoid_length(q) - self.conoid.slack;
+        let e = self.conoid.eps;
+        self.conoid.k * 0.5 * (d + (d * d + e * e).sqrt())
+    }
+
+    /// The closed-chain residuals: F(TS), F(AI), conoid length − reference length.
+    pub fn chain_residuals<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
+        let k = self.kinematics(q);
+        let mut r: Vec<D> = self
+            .contact_points(&k)
+            .into_iter()
+            .map(|p| self.ellipsoid_value(p))
+            .collect();
+        r.push(self.conoid_length(q) - self.conoid.reference_length);
+        r
+    }
+
+    /// World position of a segment's origin (the joint centre), e.g. the GH centre.
+    pub fn origin_of(&self, segment: &str, q: &[f64]) -> Option<[f64; 3]> {
+        let b = self.body(segment)?;
+        Some(self.kinematics(q).origin[b])
+    }
+
+    /// Length of element `i` (straight lines through its path points).
+    pub fn element_length<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &SKinematics<D>,
+        i: usize,
+    ) -> D {
+        let e = &self.elements[i];
+        let pts: Vec<V3<D>> = e
+            .path
+            .iter()
+            .map(|(b, p)| self.tree.point(k, *b, *p).0)
+            .collect();
+        pts.windows(2)
+            .map(|w| spatial::norm(spatial::sub(w[1], w[0])))
+            .fold(D::zero(), |s, v| s + v)
+    }
+
+    /// Lengths (m) and moment arms −∂l/∂q (m, `arms[i][j]`) of every element, by forward dual
+    /// numbers (one pass per coordinate).
+    pub fn lengths_and_moment_arms(&self, q: &[f64]) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let n = self.ndof();
+        let ne = self.elements.len();
+        let mut arms = vec![vec![0.0; n]; ne];
+        let mut lengths = vec![0.0; ne];
+        for j in 0..n {
+            let qd: Vec<Dual64> = (0..n)
+                .map(|i| {
+                    if i == j {
+                        Dual64::new(q[i], 1.0)
+                    } else {
+                        Dual64::from(q[i])
+                    }
+                })
+                .collect();
+            let k = self.kinematics(&qd);
+            for (i, arm) in arms.iter_mut().enumerate() {
+                let l = self.element_length(&k, i);
+                arm[j] = -l.eps;
+                lengths[i] = l.re;
+            }
+        }
+        (lengths, arms)
+    }
+}
+
+/// The result of [`Shoulder::correct_angles`].
+#[derive(Debug, Clone, Serialize)]
+pub struct Correction {
+    /// The corrected angles (rad).
+    pub angles: Vec<f64>,
+    /// Closed-chain residuals there: F(TS), F(AI), conoid length − reference (m).
+    pub residuals: Vec<f64>,
+    /// Σ(θ_meas − θ)² (rad²).
+    pub objective: f64,
+    /// Ipopt's status.
+    pub status: crate::nlp::Status,
+    /// Ipopt iterations.
+    pub iterations: usize,
+}
+
+struct CorrectionNlp<'a> {
+    model: &'a Shoulder,
+    measured: &'a [f64],
+}
+
+impl CorrectionNlp<'_> {
+    fn jac(&self, x: &[f64]) -> Vec<Vec<f64>> {
+        let n = x.len();
+        let mut rows = vec![vec![0.0; n]; 3];
+        for j in 0..n {
+            let xd: Vec<Dual64> = (0..n)
+                .map(|i| {
+                    if i == j {
+                        Dual64::new(x[i], 1.0)
+                    } else {
+                        Dual64::from(x[i])
+                    }
+                })
+                .collect();
+            for (r, v) in self.model.chain_residuals(&xd).iter().enumerate() {
+                rows[r][j] = v.eps;
+            }
+        }
+        rows
+    }
+}
+
+impl crate::nlp::Nlp for CorrectionNlp<'_> {
+    fn num_variables(&self) -> usize {
+        self.measured.len()
+    }
+    fn num_constraints(&self) -> usize {
+        3
+    }
+    fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.fill(f64::NEG_INFINITY);
+        upper.fill(f64::INFINITY);
+    }
+    fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.fill(0.0);
+        upper.fill(0.0);
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        x.copy_from_slice(self.measured);
+    }
+    fn objective(&mut self, x: &[f64], _: bool) -> crate::nlp::EvalResult<f64> {
+        Ok(x.iter()
+            .zip(self.measured)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum())
+    }
+    fn gradient(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> crate::nlp::EvalResult {
+        for (gi, (a, b)) in g.iter_mut().zip(x.iter().zip(self.measured)) {
+            *gi = 2.0 * (a - b);
+        }
+        Ok(())
+    }
+    fn constraints(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> crate::nlp::EvalResult {
+        g.copy_from_slice(&self.model.chain_residuals(x));
+        Ok(())
+    }
+    fn jacobian_nonzeros(&self) -> usize {
+        3 * self.measured.len()
+    }
+    fn jacobian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        let n = self.measured.len();
+        for r in 0..3 {
+            for j in 0..n {
+                rows[r * n + j] = r;
+                cols[r * n + j] = j;
+            }
+        }
+    }
+    fn jacobian_values(&mut self, x: &[f64], _: bool, vals: &mut [f64]) -> crate::nlp::EvalResult {
+        let n = x.len();
+        for (r, row) in self.jac(x).iter().enumerate() {
+            vals[r * n..(r + 1) * n].copy_from_slice(row);
+        }
+        Ok(())
+    }
+}
+
+impl Shoulder {
+    /// Input-angle correction (the first lecture, eq. 13): the angles closest to `measured`
+    /// (least squares, rad) with TS and AI on the thorax ellipsoid and the conoid at its
+    /// reference length, solved with Ipopt (limited-memory Hessian, tolerance 1e-12).
+    pub fn correct_angles(&self, measured: &[f64]) -> Result<Correction, crate::nlp::NlpError> {
+        if measured.len() != self.ndof() || measured.iter().any(|v| !v.is_finite()) {
+            return Err(crate::nlp::NlpError::Inconsistent(format!(
+                "{} finite angles needed, got {}",
+                self.ndof(),
+                measured.len()
+            )));
+        }
+        let mut nlp = CorrectionNlp {
+            model: self,
+            measured,
+        };
+        let opts = crate::nlp::IpoptOptions {
+            tolerance: 1e-12,
+            hessian: crate::nlp::HessianMode::LimitedMemory,
+            max_iterations: 500,
+            ..Default::default()
+        };
+        let res = crate::nlp::Ipopt::new(opts).solve(&mut nlp)?;
+        Ok(Correction {
+            residuals: self.chain_residuals(&res.x),
+            objective: res.objective,
+            status: res.status,
+            iterations: res.iterations,
+            angles: res.x,
+        })
+    }
+
+    /// The de Groot & Brand (2001) rhythm as coded in DAS3: thorax→clavicle Y, Z and
+    /// thorax→scapula Y, Z, X angles (deg) for humerothoracic plane of elevation `hy` and
+    /// elevation `hz` (deg): intercept + a·Hy + b·Hz + c·rest, coefficients from
+    /// `shoulder_rhythm_degroot_brand_2001.csv`.
+    pub fn rhythm(&self, hy: f64, hz: f64) -> Vec<(String, f64)> {
+        self.rhythm
+            .iter()
+            .map(|(n, k)| (n.clone(), k[0] + k[1] * hy + k[2] * hz + k[3] * k[4]))
+            .collect()
+    }
+}

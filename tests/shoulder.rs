@@ -1,0 +1,314 @@
+//! The DAS3 shoulder from its tables: reference values of ../shared/data/shoulder/VALIDATION.md
+//! §1, moment arms against finite differences, inverse dynamics against the power balance,
+//! the input-angle correction, and malformed tables.
+
+#![allow(clippy::needless_range_loop, clippy::type_complexity)]
+
+use ocp::biomech::shoulder::{das3_equilibrium, Shoulder};
+use ocp::biomech::{load, AnyModel};
+use std::path::{Path, PathBuf};
+
+fn model_file() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml")
+}
+
+fn shoulder() -> Shoulder {
+    match load(&model_file(), &Default::default()).unwrap() {
+        AnyModel::Shoulder(s) => *s,
+        AnyModel::Planar(_) => panic!("the shoulder file loads as a spatial model"),
+    }
+}
+
+fn close(x: f64, y: f64, tol: f64, what: &str) {
+    assert!((x - y).abs() <= tol, "{what}: {x} vs {y} (tolerance {tol})");
+}
+
+#[test]
+fn the_whole_arm_loads_through_the_common_loader() {
+    let s = shoulder();
+    assert_eq!(s.ndof(), 11);
+    assert_eq!(s.elements.len(), 138);
+    let names: Vec<&str> = s.segments.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "thorax",
+            "clavicle_r",
+            "scapula_r",
+            "humerus_r",
+            "ulna_r",
+            "radius_r",
+            "hand_r"
+        ]
+    );
+    let coords: Vec<&str> = s.coordinates.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(
+        coords,
+        ["SC_y", "SC_z", "SC_x", "AC_y", "AC_z", "AC_x", "GH_y", "GH_z", "GH_yy", "EL_x", "PS_y"]
+    );
+    // 103 elements use a wrap object, bic_l two (data README)
+    assert_eq!(
+        s.elements.iter().filter(|e| !e.wraps.is_empty()).count(),
+        103
+    );
+    assert_eq!(s.wraps.len(), 12);
+    // the squat file still loads as a planar model through the same entry
+    let squat = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/squat2d.yaml");
+    assert!(matches!(
+        load(&squat, &Default::default()).unwrap(),
+        AnyModel::Planar(_)
+    ));
+}
+
+/// VALIDATION.md §1: the DAS3 passive equilibrium posture. The documented values are given to
+/// 3–4 digits; the contact forces to 0.1 N of our computed (83.28, 123.69, 218.03) and
+/// (43.00, 28.41, 211.63), which are within 0.3 % of DAS3's documented ones.
+#[test]
+fn closed_chain_at_the_das3_equilibrium() {
+    let s = shoulder();
+    let q = das3_equilibrium();
+    let k = s.kinematics(&q);
+    let p = s.contact_points(&k);
+    assert_eq!(s.contacts[0].name, "TS");
+    close(s.ellipsoid_value(p[0]), -0.0231, 5e-5, "F(TS)");
+    close(s.ellipsoid_value(p[1]), -0.0132, 5e-5, "F(AI)");
+    let f = s.contact_forces(&q);
+    for (got, want) in [
+        (f[0], [83.28, 123.69, 218.03]),
+        (f[1], [43.00, 28.41, 211.63]),
+    ] {
+        for i in 0..3 {
+            close(got[i], want[i], 0.1, "contact force");
+        }
+    }
+    // documented by DAS3 (N): within 0.3 %
+    for (got, want) in [
+        (f[0], [83.26, 123.66, 217.98]),
+        (f[1], [42.94, 28.38, 211.37]),
+    ] {
+        for i in 0..3 {
+            close(
+                got[i],
+                want[i],
+                3e-3 * want[i].abs() + 0.05,
+                "documented contact force",
+            );
+        }
+    }
+    // pressed onto the thorax: the force points outward, along +∇F
+    let (m, a) = s.ellipsoid;
+    for (pt, fc) in p.iter().zip(&f) {
+        let grad: f64 = (0..3).map(|i| (pt[i] - m[i]) / (a[i] * a[i]) * fc[i]).sum();
+        assert!(grad > 0.0);
+    }
+    close(s.conoid_length(&q), 0.0291, 5e-5, "conoid distance");
+    // a stretched spring: about 0.94 kN at 80 kN/m
+    close(s.conoid_force(&q), 0.94e3, 0.01e3, "conoid force");
+    let gh = s.origin_of("humerus_1", &q).unwrap();
+    for (g, w) in gh.iter().zip([0.1689, -0.0256, 0.0681]) {
+        close(*g, w, 5e-5, "GH centre");
+    }
+    // the rigid conoid's reference length is the equilibrium's
+    close(s.chain_residuals(&q)[2], 0.0, 1e-15, "conoid residual");
+}
+
+/// Moment arms are −∂l/∂q: dual numbers against central differences for every element and
+/// coordinate, at the equilibrium.
+#[test]
+fn moment_arms_are_the_derivatives_of_the_lengths() {
+    let s = shoulder();
+    let q = das3_equilibrium();
+    let (l, arms) = s.lengths_and_moment_arms(&q);
+    let length = |q: &[f64], i: usize| s.element_length(&s.kinematics(q), i);
+    let h = 1e-6;
+    let mut checked = 0;
+    for i in 0..s.elements.len() {
+        assert!(l[i] > 0.0 && l[i] < 1.0, "{}: {}", s.elements[i].name, l[i]);
+        for j in 0..11 {
+            let (mut qp, mut qm) = (q.clone(), q.clone());
+            qp[j] += h;
+            qm[j] -= h;
+            let fd = -(length(&qp, i) - length(&qm, i)) / (2.0 * h);
+            close(
+                arms[i][j],
+                fd,
+                1e-7,
+                &format!("{} / {}", s.elements[i].name, s.coordinates[j].name),
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 138 * 11);
+}
+
+/// VALIDATION.md §1 [computed]: straight-line moment arms at the all-mid-range posture agree
+/// with DAS3's for these elements (mm); our paths are the same straight lines, so to 0.05 mm.
+#[test]
+fn geometric_moment_arms_at_mid_range() {
+    let s = shoulder();
+    let q: Vec<f64> = s
+        .coordinates
+        .iter()
+        .map(|c| 0.5 * (c.range.0 + c.range.1))
+        .collect();
+    let (_, arms) = s.lengths_and_moment_arms(&q);
+    let arm = |e: &str, d: &str| {
+        let i = s.elements.iter().position(|x| x.name == e).unwrap();
+        let j = s.coordinates.iter().position(|x| x.name == d).unwrap();
+        arms[i][j] * 1000.0
+    };
+    for (e, d, mm) in [
+        ("brachiorad_1", "EL_x", 80.5),
+        ("pect_min_3", "AC_x", -63.1),
+        ("lat_dorsi_1", "AC_y", 57.6),
+        ("ter_maj_2", "GH_z", -76.7),
+    ] {
+        let got = arm(e, d);
+        println!("{e} / {d}: {got:.2} mm (VALIDATION: {mm})");
+        close(got, mm, 0.06, &format!("{e} / {d}"));
+    }
+}
+
+/// Inverse dynamics of the spatial tree against the power balance τ·u = dE/dt (no external
+/// forces, gravity in E), at generic states.
+#[test]
+fn spatial_inverse_dynamics_satisfies_the_power_balance() {
+    let s = shoulder();
+    let tree = &s.tree;
+    let q = das3_equilibrium();
+    let u: Vec<f64> = (0..11)
+        .map(|j| 0.3 * ((j as f64) * 1.7).sin() + 0.1)
+        .collect();
+    let ud: Vec<f64> = (0..11).map(|j| 2.0 * ((j as f64) * 0.9).cos()).collect();
+    let mut tau = vec![0.0; 11];
+    tree.inverse_dynamics(&q, &u, &ud, &[], &mut tau);
+    let h = 1e-6;
+    let at = |s_: f64| {
+        let qs: Vec<f64> = (0..11)
+            .map(|j| q[j] + s_ * u[j] + 0.5 * s_ * s_ * ud[j])
+            .collect();
+        let us: Vec<f64> = (0..11).map(|j| u[j] + s_ * ud[j]).collect();
+        tree.energy(&qs, &us)
+    };
+    let de = (at(h) - at(-h)) / (2.0 * h);
+    let power: f64 = tau.iter().zip(&u).map(|(t, v)| t * v).sum();
+    close(power, de, 1e-6 * (1.0 + de.abs()), "τ·u vs dE/dt");
+    // holding still, every joint moment is the gravity moment: −∂V/∂q
+    let zero = vec![0.0; 11];
+    tree.inverse_dynamics(&q, &zero, &zero, &[], &mut tau);
+    for j in 0..11 {
+        let (mut qp, mut qm) = (q.clone(), q.clone());
+        qp[j] += h;
+        qm[j] -= h;
+        let dv = (tree.energy(&qp, &zero) - tree.energy(&qm, &zero)) / (2.0 * h);
+        close(tau[j], dv, 1e-6, &format!("gravity moment {j}"));
+    }
+}
+
+/// Input-angle correction: from perturbed angles to a posture on the constraints (1e-9), and
+/// a posture already on them does not move.
+#[test]
+fn input_angle_correction() {
+    let s = shoulder();
+    let mut measured = das3_equilibrium();
+    for (j, d) in [(0, 3.0), (1, -2.0), (3, 4.0), (4, 2.5), (5, -3.0)] {
+        measured[j] += f64::to_radians(d);
+    }
+    let c = s.correct_angles(&measured).unwrap();
+    assert!(c.status.is_success(), "{:?}", c.status);
+    for r in &c.residuals {
+        assert!(r.abs() < 1e-9, "{:?}", c.residuals);
+    }
+    // the GH, elbow and forearm angles are not part of the chain: unchanged
+    for j in 6..11 {
+        close(c.angles[j], measured[j], 1e-9, "free angle");
+    }
+    // and it moved the girdle angles as little as it had to: less than the perturbation
+    let moved: f64 = c.objective.sqrt().to_degrees();
+    println!(
+        "correction moved {moved:.3}° in {} iterations, residuals {:?}",
+        c.iterations, c.residuals
+    );
+    assert!(moved > 0.1 && moved < 7.0, "{moved}");
+    let again = s.correct_angles(&c.angles).unwrap();
+    for (a, b) in again.angles.iter().zip(&c.angles) {
+        close(*a, *b, 1e-8, "a corrected posture stays");
+    }
+}
+
+fn broken_tables(name: &str, file: &str, edit: impl Fn(String) -> String) -> PathBuf {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("shoulder-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(d.join("das3")).unwrap();
+    std::fs::copy(src.join("shoulder_das3.yaml"), d.join("shoulder_das3.yaml")).unwrap();
+    for e in std::fs::read_dir(src.join("das3")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), d.join("das3").join(e.file_name())).unwrap();
+    }
+    let f = d.join("das3").join(file);
+    let text = std::fs::read_to_string(&f).unwrap();
+    let new = edit(text.clone());
+    assert_ne!(new, text, "the edit changed nothing");
+    std::fs::write(&f, new).unwrap();
+    d.join("shoulder_das3.yaml")
+}
+
+#[test]
+fn malformed_tables_name_the_file_and_line() {
+    let cases: Vec<(&str, &str, Box<dyn Fn(String) -> String>, &str, usize)> = vec![
+        (
+            "unknown-body",
+            "muscle_path_points.csv",
+            Box::new(|t: String| {
+                t.replacen(
+                    "trap_scap_1,2,insertion,scapula_r",
+                    "trap_scap_1,2,insertion,scapula_x",
+                    1,
+                )
+            }),
+            "unknown body 'scapula_x'",
+            3,
+        ),
+        (
+            "unknown-wrap",
+            "muscles.csv",
+            Box::new(|t: String| t.replacen(",deltoid,sphere,", ",deltoidd,sphere,", 1)),
+            "unknown wrap object 'deltoidd'",
+            0,
+        ),
+        (
+            "columns",
+            "segments.csv",
+            Box::new(|t: String| t.replacen("0.156,0.0983", "0.156,,0.0983", 1)),
+            "row has 20 fields, the header 19",
+            3,
+        ),
+        (
+            "nan",
+            "joints.csv",
+            Box::new(|t: String| {
+                t.replacen(
+                    "sc1,revolute,thorax,clavicle_1,0.0014",
+                    "sc1,revolute,thorax,clavicle_1,NaN",
+                    1,
+                )
+            }),
+            "column 'loc_x_in_parent_m': NaN is not finite",
+            3,
+        ),
+    ];
+    for (name, file, edit, msg, line) in cases {
+        let f = broken_tables(name, file, edit);
+        let e = load(&f, &Default::default()).unwrap_err();
+        let text = e.to_string();
+        println!("{text}");
+        assert!(text.contains(msg), "{name}: {text}");
+        assert!(e.file.ends_with(file), "{name}: {}", e.file.display());
+        if line > 0 {
+            assert_eq!(e.line, line, "{name}: {text}");
+        } else {
+            assert!(e.line > 1, "{name}: {text}");
+        }
+    }
+}
