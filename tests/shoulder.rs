@@ -312,3 +312,73 @@ fn malformed_tables_name_the_file_and_line() {
         }
     }
 }
+
+#[test]
+fn model_show_prints_and_writes_the_posture_report() {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("shoulder-show");
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let posture = d.join("posture.csv");
+    std::fs::write(&posture, "coordinate,angle_deg\nGH_z,60\nEL_x,90\n").unwrap();
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_ocp"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let mf = model_file();
+    let out = d.join("out");
+    let o = run(&[
+        "model",
+        "show",
+        mf.to_str().unwrap(),
+        "--posture",
+        posture.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    close(
+        j["posture_deg"]["GH_z"].as_f64().unwrap(),
+        60.0,
+        1e-9,
+        "posture",
+    );
+    close(
+        j["posture_deg"]["SC_y"].as_f64().unwrap(),
+        -21.246,
+        1e-9,
+        "default angle",
+    );
+    // the same numbers as the library
+    let s = shoulder();
+    let q = s.read_posture(&posture).unwrap();
+    close(
+        j["closed_chain"]["ellipsoid_F_TS"].as_f64().unwrap(),
+        s.chain_residuals(&q)[0],
+        1e-12,
+        "F(TS)",
+    );
+    let csv = std::fs::read_to_string(out.join("moment_arms.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 139);
+    assert!(csv.starts_with("element,length_m,wrapped,arm_SC_y_mm"));
+    assert!(std::fs::read_to_string(out.join("landmarks.csv"))
+        .unwrap()
+        .contains("\nGH,"));
+    // a bad posture names its file and line, exit code 2
+    std::fs::write(&posture, "coordinate,angle_deg\nGH_q,60\n").unwrap();
+    let o = run(&[
+        "model",
+        "show",
+        mf.to_str().unwrap(),
+        "--posture",
+        posture.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("posture.csv:2:1: unknown coordinate 'GH_q'"),
+        "{err}"
+    );
+}

@@ -82,6 +82,9 @@ enum Command {
         #[arg(long)]
         verify: bool,
     },
+    /// Inspect a model file.
+    #[command(subcommand)]
+    Model(ModelCommand),
     /// Integrate a problem forward in time: with the controls of an earlier solution or of a
     /// table (`--controls`), or under IFDOC feedback following a motion (`--follow`).
     Simulate(SimulateArgs),
@@ -390,6 +393,11 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Simulate(a) => simulate(cli, a),
+        Command::Model(ModelCommand::Show {
+            file,
+            posture,
+            output,
+        }) => model_show(file, posture.as_deref(), output.as_deref()),
         Command::Report { dir } if dir.join(ocp::sweep::SWEEP_FILE).exists() => {
             // a sweep directory: rebuild its summary and report from the points
             ocp::sweep::merge(std::slice::from_ref(dir), dir).map_err(|e| {
@@ -527,6 +535,62 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `ocp model ...`.
+#[derive(Subcommand, Debug)]
+enum ModelCommand {
+    /// Lengths, moment arms, closed-chain residuals and landmarks of a model at a posture.
+    Show {
+        /// The model file.
+        file: PathBuf,
+        /// Posture: CSV with rows `coordinate,angle_deg` (default: the DAS3 passive
+        /// equilibrium for the shoulder, zeros for a planar model).
+        #[arg(long)]
+        posture: Option<PathBuf>,
+        /// Also write moment_arms.csv and landmarks.csv into this directory.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+}
+
+fn model_show(
+    file: &std::path::Path,
+    posture: Option<&std::path::Path>,
+    output: Option<&std::path::Path>,
+) -> Result<ExitCode, Failure> {
+    let m = ocp::biomech::load(file, &Default::default()).map_err(|e| Failure::Input(e.into()))?;
+    let json = match m {
+        ocp::biomech::AnyModel::Shoulder(s) => {
+            let q = match posture {
+                Some(p) => s.read_posture(p).map_err(|e| Failure::Input(e.into()))?,
+                None => ocp::biomech::shoulder::das3_equilibrium(),
+            };
+            s.show(&q, output)
+                .with_context(|| "writing the tables")
+                .map_err(Failure::Internal)?
+        }
+        ocp::biomech::AnyModel::Planar(m) => {
+            if posture.is_some() {
+                return Err(Failure::Input(anyhow::anyhow!(
+                    "--posture is for the shoulder model; a planar model is shown at q = 0"
+                )));
+            }
+            let q = vec![0.0; m.ndof()];
+            let k = m.multibody.kinematics(&q, &q);
+            let paths = m.muscle_paths(&k);
+            serde_json::json!({
+                "model": m.name,
+                "muscles": m.muscles.iter().zip(&paths).map(|(mu, p)| serde_json::json!({
+                    "muscle": mu.name,
+                    "length_m": p.length,
+                    "moment_arms_m": m.coordinates.iter().zip(&p.moment_arms).map(|(c, r)| (c.name.clone(), *r)).collect::<std::collections::BTreeMap<_, _>>(),
+                })).collect::<Vec<_>>(),
+            })
+        }
+    };
+    println!("{}", serde_json::to_string_pretty(&json).expect("json"));
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Arguments of `ocp simulate`.

@@ -19,7 +19,7 @@
 
 use super::spatial::{self, SBody, SJoint, SKinematics, Spatial, V3};
 use crate::spec::SpecError;
-use num_dual::{Dual64, DualNum};
+use num_dual::{Dual64, DualNum, DualSVec64};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -666,7 +666,7 @@ impl Shoulder {
     ) -> Vec<V3<D>> {
         self.contacts
             .iter()
-            .map(|c| self.tree.point(k, Some(c.body), c.point).0)
+            .map(|c| self.tree.position(k, Some(c.body), c.point))
             .collect()
     }
 
@@ -742,12 +742,29 @@ impl Shoulder {
     }
 
     /// Lengths (m) and moment arms −∂l/∂q (m, `arms[i][j]`) of every element, by forward dual
-    /// numbers (one pass per coordinate).
+    /// numbers: one pass with 11-direction duals (the DAS3 DOF count; other models fall back
+    /// to one pass per coordinate).
     pub fn lengths_and_moment_arms(&self, q: &[f64]) -> (Vec<f64>, Vec<Vec<f64>>) {
+        const N: usize = 11;
         let n = self.ndof();
         let ne = self.elements.len();
         let mut arms = vec![vec![0.0; n]; ne];
         let mut lengths = vec![0.0; ne];
+        if n == N {
+            let qd: Vec<DualSVec64<N>> = (0..n)
+                .map(|i| DualSVec64::<N>::from_re(q[i]).derivative(i))
+                .collect();
+            let k = self.kinematics(&qd);
+            for (i, arm) in arms.iter_mut().enumerate() {
+                let l = self.element_length(&k, i);
+                lengths[i] = l.re;
+                let eps = l.eps.unwrap_generic(nalgebra::Const::<N>, nalgebra::U1);
+                for j in 0..n {
+                    arm[j] = -eps[j];
+                }
+            }
+            return (lengths, arms);
+        }
         for j in 0..n {
             let qd: Vec<Dual64> = (0..n)
                 .map(|i| {
@@ -907,5 +924,123 @@ impl Shoulder {
             .iter()
             .map(|(n, k)| (n.clone(), k[0] + k[1] * hy + k[2] * hz + k[3] * k[4]))
             .collect()
+    }
+}
+
+impl Shoulder {
+    /// Reads a posture: a CSV file with rows `coordinate,angle_deg` (header row first); the
+    /// coordinates not listed keep the DAS3 equilibrium angle.
+    pub fn read_posture(&self, file: &Path) -> Result<Vec<f64>, SpecError> {
+        let t = Csv::read(file)?;
+        t.check_widths()?;
+        let mut q = das3_equilibrium();
+        let (cn, cv) = (t.col("coordinate")?, t.col("angle_deg")?);
+        for r in &t.rows {
+            let name = &r.1[cn];
+            let j = self
+                .coordinates
+                .iter()
+                .position(|c| &c.name == name)
+                .ok_or_else(|| t.err(r.0, format!("unknown coordinate '{name}'")))?;
+            let v: f64 = r.1[cv]
+                .parse()
+                .ok()
+                .filter(|v: &f64| v.is_finite())
+                .ok_or_else(|| t.err(r.0, format!("'{}' is not a finite angle", r.1[cv])))?;
+            q[j] = v.to_radians();
+        }
+        Ok(q)
+    }
+
+    /// What `ocp model show` prints for a posture: closed-chain residuals and forces, the
+    /// joint centres and contact points, and the lengths and moment arms of every element
+    /// (also written as `moment_arms.csv` and `landmarks.csv` when `dir` is given).
+    pub fn show(&self, q: &[f64], dir: Option<&Path>) -> std::io::Result<serde_json::Value> {
+        let k = self.kinematics(q);
+        let res = self.chain_residuals(q);
+        let forces = self.contact_forces(q);
+        let mut landmarks: Vec<(String, [f64; 3])> = Vec::new();
+        for (name, joint) in [
+            ("clavicle_1", "SC"),
+            ("scapula_1", "AC"),
+            ("humerus_1", "GH"),
+            ("ulna_r", "HU"),
+            ("radius_r", "UR"),
+            ("hand_r", "RC"),
+        ] {
+            if let Some(b) = self.body(name) {
+                landmarks.push((joint.to_string(), k.origin[b]));
+            }
+        }
+        for (c, p) in self.contacts.iter().zip(self.contact_points(&k)) {
+            landmarks.push((c.name.clone(), p));
+        }
+        let (lengths, arms) = self.lengths_and_moment_arms(q);
+        if let Some(dir) = dir {
+            std::fs::create_dir_all(dir)?;
+            let mut csv = String::from("element,length_m,wrapped");
+            for c in &self.coordinates {
+                csv.push_str(&format!(",arm_{}_mm", c.name));
+            }
+            csv.push('\n');
+            for (i, e) in self.elements.iter().enumerate() {
+                csv.push_str(&format!(
+                    "{},{:.6},{}",
+                    e.name,
+                    lengths[i],
+                    if e.wraps.is_empty() {
+                        "no"
+                    } else {
+                        "not applied"
+                    }
+                ));
+                for a in &arms[i] {
+                    csv.push_str(&format!(",{:.3}", a * 1000.0));
+                }
+                csv.push('\n');
+            }
+            crate::solution::atomic_write(&dir.join("moment_arms.csv"), csv.as_bytes())?;
+            let mut l = String::from("landmark,x_m,y_m,z_m\n");
+            for (n, p) in &landmarks {
+                l.push_str(&format!("{n},{:.6},{:.6},{:.6}\n", p[0], p[1], p[2]));
+            }
+            crate::solution::atomic_write(&dir.join("landmarks.csv"), l.as_bytes())?;
+        }
+        // the largest moment arms of every coordinate
+        let extremes: Vec<serde_json::Value> = self
+            .coordinates
+            .iter()
+            .enumerate()
+            .map(|(j, c)| {
+                let (imax, imin) = (0..arms.len()).fold((0, 0), |(a, b), i| {
+                    (
+                        if arms[i][j] > arms[a][j] { i } else { a },
+                        if arms[i][j] < arms[b][j] { i } else { b },
+                    )
+                });
+                serde_json::json!({
+                    "coordinate": c.name,
+                    "largest_positive": {"element": self.elements[imax].name, "mm": arms[imax][j] * 1000.0},
+                    "largest_negative": {"element": self.elements[imin].name, "mm": arms[imin][j] * 1000.0},
+                })
+            })
+            .collect();
+        Ok(serde_json::json!({
+            "model": self.name,
+            "posture_deg": self.coordinates.iter().zip(q).map(|(c, v)| (c.name.clone(), v.to_degrees())).collect::<indexmap::IndexMap<_, _>>(),
+            "closed_chain": {
+                "ellipsoid_F_TS": res[0],
+                "ellipsoid_F_AI": res[1],
+                "conoid_length_m": self.conoid_length(q),
+                "conoid_reference_length_m": self.conoid.reference_length,
+                "conoid_spring_force_N": self.conoid_force(q),
+                "contact_force_TS_N": forces[0],
+                "contact_force_AI_N": forces[1],
+                "note": "F < 0: inside the thorax ellipsoid; contact forces are DAS3's penalty forces, pushing the scapula outward (compressive)",
+            },
+            "landmarks_m": landmarks.iter().map(|(n, p)| (n.clone(), *p)).collect::<indexmap::IndexMap<_, _>>(),
+            "moment_arm_extremes": extremes,
+            "wrapping": "wrap objects are read but not applied: lengths and moment arms are those of the straight paths through the path points",
+        }))
     }
 }

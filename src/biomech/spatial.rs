@@ -185,6 +185,23 @@ impl Spatial {
         k
     }
 
+    /// World position of point `p` (body frame) of `body` (None = ground).
+    pub fn position<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &SKinematics<D>,
+        body: Option<usize>,
+        p: [f64; 3],
+    ) -> V3<D> {
+        match body {
+            None => c(p),
+            Some(b) => {
+                let r = &k.rot[b];
+                let o = k.origin[b];
+                [0, 1, 2].map(|i| o[i] + r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2])
+            }
+        }
+    }
+
     /// World position and velocity of point `p` (body frame) of `body` (None = ground).
     pub fn point<D: DualNum<Primitive = f64> + Copy>(
         &self,

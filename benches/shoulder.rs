@@ -1,0 +1,46 @@
+//! The DAS3 shoulder: lengths and moment arms of all 138 elements with their derivatives at
+//! one posture (issue target: well under 100 µs on one core), and the closed-chain residuals.
+//!
+//! Run with `cargo bench --bench shoulder`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use ocp::biomech::shoulder::{das3_equilibrium, Shoulder};
+use ocp::biomech::{load, AnyModel};
+use std::hint::black_box;
+use std::path::Path;
+
+fn shoulder() -> Shoulder {
+    let f = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml");
+    match load(&f, &Default::default()).expect("load") {
+        AnyModel::Shoulder(s) => *s,
+        AnyModel::Planar(_) => panic!("not the shoulder"),
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let s = shoulder();
+    let q = das3_equilibrium();
+    c.bench_function("shoulder: 138 lengths + moment arms (11 DOF)", |b| {
+        b.iter(|| black_box(s.lengths_and_moment_arms(black_box(&q))))
+    });
+    let qd: Vec<num_dual::DualSVec64<11>> = (0..11)
+        .map(|i| num_dual::DualSVec64::<11>::from_re(q[i]).derivative(i))
+        .collect();
+    c.bench_function("shoulder: kinematics on 11-direction duals", |b| {
+        b.iter(|| black_box(s.kinematics(black_box(&qd))))
+    });
+    let k = s.kinematics(&qd);
+    c.bench_function("shoulder: 138 lengths on 11-direction duals", |b| {
+        b.iter(|| {
+            for i in 0..s.elements.len() {
+                black_box(s.element_length(black_box(&k), i));
+            }
+        })
+    });
+    c.bench_function("shoulder: closed-chain residuals", |b| {
+        b.iter(|| black_box(s.chain_residuals(black_box(&q))))
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
