@@ -169,6 +169,38 @@ fn geometric_moment_arms_at_mid_range() {
     }
 }
 
+/// VALIDATION.md §1 [verified]: DAS3's largest GH and elbow moment arms at mid-range (from
+/// its polynomial path surrogates, with wrapping). Our paths (sphere and cylinder wraps where a
+/// segment crosses them) agree within 3.5 mm for these elements: the surrogates' own fitting
+/// error is of that order (their RMS length error is 30 mm for the worst, thoracoscapular,
+/// elements, VALIDATION.md §1), and both models use the same points. Not listed: pect_maj_t_3
+/// (GH_y, 6 mm off) and the forearm's pron_quad_3 and supinator_1, whose cylinder wraps
+/// OpenSim forces onto a quadrant's side, which is not modelled yet.
+#[test]
+fn moment_arms_near_das3_at_mid_range() {
+    let s = shoulder();
+    let q: Vec<f64> = s
+        .coordinates
+        .iter()
+        .map(|c| 0.5 * (c.range.0 + c.range.1))
+        .collect();
+    let (_, arms) = s.lengths_and_moment_arms(&q);
+    for (e, d, mm) in [
+        ("delt_scap11", "GH_z", 28.3),
+        ("ter_maj_2", "GH_z", -73.7),
+        ("delt_scap_3", "GH_y", -17.7),
+        ("ter_min_3", "GH_yy", -14.9),
+        ("brachiorad_1", "EL_x", 81.6),
+        ("tric_lat_1", "EL_x", -19.7),
+    ] {
+        let i = s.elements.iter().position(|x| x.name == e).unwrap();
+        let j = s.coordinates.iter().position(|x| x.name == d).unwrap();
+        let got = arms[i][j] * 1000.0;
+        println!("{e} / {d}: {got:.2} mm (DAS3: {mm})");
+        close(got, mm, 3.5, &format!("{e} / {d}"));
+    }
+}
+
 /// Inverse dynamics of the spatial tree against the power balance τ·u = dE/dt (no external
 /// forces, gravity in E), at generic states.
 #[test]
@@ -363,6 +395,7 @@ fn model_show_prints_and_writes_the_posture_report() {
     let csv = std::fs::read_to_string(out.join("moment_arms.csv")).unwrap();
     assert_eq!(csv.lines().count(), 139);
     assert!(csv.starts_with("element,length_m,wrapped,arm_SC_y_mm"));
+    assert!(csv.contains("\ndelt_scap11,") && csv.contains(",sphere/cylinder,"));
     assert!(std::fs::read_to_string(out.join("landmarks.csv"))
         .unwrap()
         .contains("\nGH,"));
@@ -381,4 +414,117 @@ fn model_show_prints_and_writes_the_posture_report() {
         err.contains("posture.csv:2:1: unknown coordinate 'GH_q'"),
         "{err}"
     );
+}
+
+mod wrapping {
+    use num_dual::Dual64;
+    use ocp::biomech::wrap::{cylinder, sphere, Quadrant};
+
+    fn d(v: [f64; 3]) -> [Dual64; 3] {
+        v.map(Dual64::from)
+    }
+
+    /// Straight through the centre of a unit sphere from 2 m away on both sides: two tangents
+    /// of √3 and a great-circle arc of π − 2·acos(1/2) = π/3.
+    #[test]
+    fn sphere_and_cylinder_against_closed_forms() {
+        let (l, w) = sphere(d([-2.0, 0.0, 0.0]), d([2.0, 0.0, 0.0]), 1.0, Quadrant::All);
+        assert!(w);
+        let want = 2.0 * 3f64.sqrt() + std::f64::consts::PI / 3.0;
+        assert!((l.re - want).abs() < 1e-12, "{} vs {want}", l.re);
+        // rotating the configuration does not change the length
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        let rot = |v: [f64; 3]| [c * v[0] - s * v[2], v[1], s * v[0] + c * v[2]];
+        let (l2, _) = sphere(
+            d(rot([-2.0, 0.1, 0.0])),
+            d(rot([2.0, -0.1, 0.0])),
+            1.0,
+            Quadrant::All,
+        );
+        let (l3, _) = sphere(d([-2.0, 0.1, 0.0]), d([2.0, -0.1, 0.0]), 1.0, Quadrant::All);
+        assert!((l2.re - l3.re).abs() < 1e-12);
+        // a helix: the same planar path with a rise of h, unrolled
+        let h = 0.7;
+        let (lc, w) = cylinder(d([-2.0, 0.0, 0.0]), d([2.0, 0.0, h]), 1.0, Quadrant::All);
+        assert!(w);
+        assert!((lc.re - (want * want + h * h).sqrt()).abs() < 1e-12);
+        // a segment that misses stays straight
+        let (ls, w) = sphere(d([-2.0, 1.5, 0.0]), d([2.0, 1.5, 0.0]), 1.0, Quadrant::All);
+        assert!(!w && (ls.re - 4.0).abs() < 1e-12);
+        // quadrants: the short arc here passes y > 0; `-y` forbids it
+        let (_, w) = cylinder(
+            d([-2.0, 0.2, 0.0]),
+            d([2.0, 0.2, 0.0]),
+            1.0,
+            Quadrant::parse("-y").unwrap(),
+        );
+        assert!(!w);
+        let (_, w) = cylinder(
+            d([-2.0, 0.2, 0.0]),
+            d([2.0, 0.2, 0.0]),
+            1.0,
+            Quadrant::parse("y").unwrap(),
+        );
+        assert!(w);
+        assert_eq!(Quadrant::parse("bad"), None);
+    }
+
+    /// Sliding S so that the segment goes from missing the sphere to crossing it: the length
+    /// and its derivative are continuous where the path starts touching (C¹).
+    #[test]
+    fn length_and_derivative_are_continuous_at_first_contact() {
+        // P = (−2, 1, 0), S = (2, y, 0): the segment touches the unit sphere at y = y*, found
+        // by bisection on the wrap flag
+        let len = |y: f64| {
+            let s = [Dual64::from(2.0), Dual64::new(y, 1.0), Dual64::from(0.0)];
+            sphere(d([-2.0, 1.0, 0.0]), s, 1.0, Quadrant::All)
+        };
+        let (mut lo, mut hi) = (-1.0, 1.0); // wraps at lo, misses at hi
+        assert!(len(lo).1 && !len(hi).1);
+        for _ in 0..60 {
+            let m = 0.5 * (lo + hi);
+            if len(m).1 {
+                lo = m;
+            } else {
+                hi = m;
+            }
+        }
+        for delta in [1e-4, 1e-6] {
+            let (a, b) = (len(lo - delta).0, len(hi + delta).0);
+            assert!(
+                (a.re - b.re).abs() < 3.0 * delta,
+                "value jump {}",
+                a.re - b.re
+            );
+            assert!(
+                (a.eps - b.eps).abs() < 1e2 * delta.sqrt(),
+                "slope jump {} at δ = {delta}",
+                a.eps - b.eps
+            );
+        }
+        // the same for the cylinder, with a rise
+        let lenc = |y: f64| {
+            let s = [Dual64::from(2.0), Dual64::new(y, 1.0), Dual64::from(0.5)];
+            cylinder(d([-2.0, 1.0, 0.0]), s, 1.0, Quadrant::All)
+        };
+        let (mut lo, mut hi) = (-1.0, 1.0);
+        for _ in 0..60 {
+            let m = 0.5 * (lo + hi);
+            if lenc(m).1 {
+                lo = m;
+            } else {
+                hi = m;
+            }
+        }
+        let (a, b) = (lenc(lo - 1e-6).0, lenc(hi + 1e-6).0);
+        assert!(
+            (a.re - b.re).abs() < 3e-6 && (a.eps - b.eps).abs() < 0.1,
+            "{a:?} {b:?}"
+        );
+        // derivatives from duals equal central differences on a wrapped path
+        let y = -0.5;
+        let (l, _) = len(y);
+        let fd = (len(y + 1e-6).0.re - len(y - 1e-6).0.re) / 2e-6;
+        assert!((l.eps - fd).abs() < 1e-7, "{} vs {fd}", l.eps);
+    }
 }

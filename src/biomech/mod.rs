@@ -13,6 +13,7 @@ pub mod multibody;
 pub mod muscle;
 pub mod shoulder;
 pub mod spatial;
+pub mod wrap;
 
 use crate::spec::{nearest, Locator, SpecError};
 use multibody::{Body, Joint, Kinematics, Multibody, V2};

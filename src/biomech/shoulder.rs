@@ -14,8 +14,9 @@
 //! conoid: rigid           # rigid (constant length) or spring (DAS3, tension only)
 //! ```
 //!
-//! Muscle paths are the straight lines through their origin, via and insertion points; the
-//! wrap objects are read and reported, but wrapping is not applied yet (see `wrapped`).
+//! Muscle paths are the straight lines through their origin, via and insertion points, wrapped
+//! over the sphere and cylinder wrap objects where a segment crosses them (see
+//! [`super::wrap`]); the thorax ellipsoid (serratus anterior and others) is not applied yet.
 
 use super::spatial::{self, SBody, SJoint, SKinematics, Spatial, V3};
 use crate::spec::SpecError;
@@ -123,6 +124,8 @@ pub struct WrapObject {
     pub length: Option<f64>,
     /// Quadrant (`all`, `x`, `-y`, ...).
     pub quadrant: String,
+    /// Wrap frame → body rotation, from the body-fixed X-Y-Z angles.
+    pub frame: [[f64; 3]; 3],
 }
 
 /// A muscle element.
@@ -511,8 +514,19 @@ pub fn load(file: &Path, src: &str) -> Result<Shoulder, SpecError> {
                 None
             },
             quadrant: wo.str(r, "quadrant")?.to_string(),
+            frame: {
+                let [ax, ay, az] = wo.v3(r, ["rot_x_rad", "rot_y_rad", "rot_z_rad"])?;
+                let rx = spatial::axis_angle([1.0, 0.0, 0.0], ax);
+                let ry = spatial::axis_angle([0.0, 1.0, 0.0], ay);
+                let rz = spatial::axis_angle([0.0, 0.0, 1.0], az);
+                spatial::matmul(&spatial::matmul(&rx, &ry), &rz)
+            },
             shape,
         });
+        let q = wo.str(r, "quadrant")?;
+        if super::wrap::Quadrant::parse(q).is_none() {
+            return Err(wo.err(r.0, format!("unknown quadrant '{q}'")));
+        }
     }
     // muscles and their path points
     let mu = t("muscles.csv")?;
@@ -731,14 +745,47 @@ impl Shoulder {
         i: usize,
     ) -> D {
         let e = &self.elements[i];
-        let pts: Vec<V3<D>> = e
-            .path
-            .iter()
-            .map(|(b, p)| self.tree.point(k, *b, *p).0)
-            .collect();
-        pts.windows(2)
-            .map(|w| spatial::norm(spatial::sub(w[1], w[0])))
-            .fold(D::zero(), |s, v| s + v)
+        let mut prev = self.tree.position(k, e.path[0].0, e.path[0].1);
+        let mut l = D::zero();
+        for (b, p) in &e.path[1..] {
+            let x = self.tree.position(k, *b, *p);
+            l += self.segment_length(k, e, prev, x);
+            prev = x;
+        }
+        l
+    }
+
+    /// Length of one straight path segment, or of its wrap over the first of the element's
+    /// sphere or cylinder wrap objects that it touches (see [`super::wrap`]; ellipsoids and
+    /// finite cylinder ends are not applied).
+    fn segment_length<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &SKinematics<D>,
+        e: &Element,
+        a: V3<D>,
+        b: V3<D>,
+    ) -> D {
+        for &w in &e.wraps {
+            let o = &self.wraps[w];
+            let shape = match o.shape.as_str() {
+                "sphere" => super::wrap::sphere::<D>,
+                "cylinder" => super::wrap::cylinder::<D>,
+                _ => continue,
+            };
+            let q = super::wrap::Quadrant::parse(&o.quadrant).unwrap_or(super::wrap::Quadrant::All);
+            let to_wrap = |x: V3<D>| -> V3<D> {
+                let local = spatial::mul_t(&k.rot[o.body], spatial::sub(x, k.origin[o.body]));
+                let rel = [0, 1, 2].map(|i| local[i] - o.centre[i]);
+                let r = o.frame;
+                // wrap frame → body is r: wrap coordinates are rᵀ rel
+                [0, 1, 2].map(|i| rel[0] * r[0][i] + rel[1] * r[1][i] + rel[2] * r[2][i])
+            };
+            let (len, wrapped) = shape(to_wrap(a), to_wrap(b), o.radii[0], q);
+            if wrapped {
+                return len;
+            }
+        }
+        spatial::norm(spatial::sub(b, a))
     }
 
     /// Lengths (m) and moment arms −∂l/∂q (m, `arms[i][j]`) of every element, by forward dual
@@ -988,10 +1035,15 @@ impl Shoulder {
                     "{},{:.6},{}",
                     e.name,
                     lengths[i],
-                    if e.wraps.is_empty() {
-                        "no"
-                    } else {
-                        "not applied"
+                    match e
+                        .wraps
+                        .iter()
+                        .map(|&w| self.wraps[w].shape.as_str())
+                        .find(|s| *s == "ellipsoid")
+                    {
+                        _ if e.wraps.is_empty() => "none",
+                        Some(_) => "ellipsoid not applied",
+                        None => "sphere/cylinder",
                     }
                 ));
                 for a in &arms[i] {
@@ -1040,7 +1092,7 @@ impl Shoulder {
             },
             "landmarks_m": landmarks.iter().map(|(n, p)| (n.clone(), *p)).collect::<indexmap::IndexMap<_, _>>(),
             "moment_arm_extremes": extremes,
-            "wrapping": "wrap objects are read but not applied: lengths and moment arms are those of the straight paths through the path points",
+            "wrapping": "sphere and cylinder wraps are applied where the straight segment crosses the object on its allowed side; the thorax ellipsoid and OpenSim's forced wrapping on a quadrant's side are not yet: those paths are straight",
         }))
     }
 }
