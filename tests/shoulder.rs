@@ -528,3 +528,37 @@ mod wrapping {
         assert!((l.eps - fd).abs() < 1e-7, "{} vs {fd}", l.eps);
     }
 }
+
+/// The rhythm gives the girdle for an abduction, the correction puts it on the closed chain;
+/// the scapula rotates laterally as the arm rises (about 0.3–0.45°/°, VALIDATION.md §2).
+#[test]
+fn rhythm_then_correction_along_an_abduction() {
+    let s = shoulder();
+    let mut lateral = Vec::new();
+    for elev in [0.0, 30.0, 60.0, 90.0] {
+        let (raw, c) = s.rhythm_posture(0.0, elev, 0.0, 10.0, 10.0).unwrap();
+        assert!(c.status.is_success());
+        for r in &c.residuals {
+            assert!(r.abs() < 1e-9, "{elev}: {:?}", c.residuals);
+        }
+        // the humerus keeps its humerothoracic elevation through the correction? It moves
+        // with the scapula; the rhythm's own posture composes back exactly
+        let k = s.kinematics(&raw);
+        let h = s.body("humerus_r").unwrap();
+        let y = k.rot[h][1][1]; // cos(elevation) of the humerus long axis against +Y
+        close(
+            y.acos().to_degrees(),
+            elev,
+            1e-6,
+            "humerothoracic elevation of the rhythm posture",
+        );
+        let sc = s.body("scapula_r").unwrap();
+        let kc = s.kinematics(&c.angles);
+        // lateral (upward) rotation: the scapula's rotation about the thorax's Z axis
+        let r = kc.rot[sc];
+        lateral.push(r[1][0].atan2(r[0][0]).to_degrees());
+    }
+    let slope = (lateral[3] - lateral[0]) / 90.0;
+    println!("scapular rotation about Z: {lateral:?}, slope {slope:.3}°/°");
+    assert!(slope.abs() > 0.15 && slope.abs() < 0.6, "{slope}");
+}

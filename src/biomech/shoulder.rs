@@ -1096,3 +1096,84 @@ impl Shoulder {
         }))
     }
 }
+
+fn ry(a: f64) -> [[f64; 3]; 3] {
+    spatial::axis_angle([0.0, 1.0, 0.0], a)
+}
+fn rz(a: f64) -> [[f64; 3]; 3] {
+    spatial::axis_angle([0.0, 0.0, 1.0], a)
+}
+fn rx(a: f64) -> [[f64; 3]; 3] {
+    spatial::axis_angle([1.0, 0.0, 0.0], a)
+}
+fn transpose(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|i| [0, 1, 2].map(|j| m[j][i]))
+}
+/// Y-Z-X angles of R = Ry(a) Rz(b) Rx(c).
+fn yzx(r: &[[f64; 3]; 3]) -> [f64; 3] {
+    [
+        (-r[2][0]).atan2(r[0][0]),
+        r[1][0].clamp(-1.0, 1.0).asin(),
+        (-r[1][2]).atan2(r[1][1]),
+    ]
+}
+/// Y-Z-Y angles of R = Ry(a) Rz(b) Ry(c) (b in [0, π]).
+fn yzy(r: &[[f64; 3]; 3]) -> [f64; 3] {
+    [
+        r[2][1].atan2(-r[0][1]),
+        r[1][1].clamp(-1.0, 1.0).acos(),
+        r[1][2].atan2(r[1][0]),
+    ]
+}
+
+impl Shoulder {
+    /// A posture from the humerothoracic angles (deg: plane of elevation, elevation, axial
+    /// rotation, Y-Z-Y) and the elbow and forearm angles (deg), with the clavicle and scapula
+    /// from the de Groot & Brand rhythm (clavicle axial rotation kept at the DAS3
+    /// equilibrium's), then the input-angle correction onto the closed chain. Returns the
+    /// rhythm's posture and the corrected one.
+    pub fn rhythm_posture(
+        &self,
+        plane: f64,
+        elevation: f64,
+        axial: f64,
+        elbow: f64,
+        forearm: f64,
+    ) -> Result<(Vec<f64>, Correction), crate::nlp::NlpError> {
+        let r = self.rhythm(plane, elevation);
+        let get = |n: &str| {
+            r.iter()
+                .find(|(k, _)| k == n)
+                .map(|(_, v)| v.to_radians())
+                .unwrap_or(0.0)
+        };
+        let eq = das3_equilibrium();
+        let (cy, cz, cx) = (get("clavicle_thorax_Y"), get("clavicle_thorax_Z"), eq[2]);
+        let rc = spatial::matmul(&spatial::matmul(&ry(cy), &rz(cz)), &rx(cx));
+        let rs = spatial::matmul(
+            &spatial::matmul(&ry(get("scapula_thorax_Y")), &rz(get("scapula_thorax_Z"))),
+            &rx(get("scapula_thorax_X")),
+        );
+        let ac = yzx(&spatial::matmul(&transpose(&rc), &rs));
+        let rh = spatial::matmul(
+            &spatial::matmul(&ry(plane.to_radians()), &rz(elevation.to_radians())),
+            &ry(axial.to_radians()),
+        );
+        let gh = yzy(&spatial::matmul(&transpose(&rs), &rh));
+        let q = vec![
+            cy,
+            cz,
+            cx,
+            ac[0],
+            ac[1],
+            ac[2],
+            gh[0],
+            gh[1],
+            gh[2],
+            elbow.to_radians(),
+            forearm.to_radians(),
+        ];
+        let c = self.correct_angles(&q)?;
+        Ok((q, c))
+    }
+}
