@@ -114,19 +114,25 @@ pub enum Dyn {
 }
 
 impl Phase {
-    /// ẋ at one instant; `slots` are the phase slots (states, controls, parameters, t).
-    pub fn state_derivative(&self, slots: &[f64], out: &mut [f64]) {
+    /// ẋ at one instant; `slots` are the phase slots (states, controls, parameters, t), on
+    /// any dual number (the forward simulation's Jacobian) or f64.
+    pub fn state_derivative<D: num_dual::DualNum<Primitive = f64> + Copy>(
+        &self,
+        slots: &[D],
+        out: &mut [D],
+    ) {
         let nx = self.states.len();
-        let mut acc: Option<Vec<f64>> = None;
+        let mut ws: Vec<D> = Vec::new();
+        let mut acc: Option<Vec<D>> = None;
         for (s, d) in self.dynamics.iter().enumerate() {
             out[s] = match d {
-                Dyn::Expr(t) => t.eval_f64(slots),
+                Dyn::Expr(t) => t.eval(slots, &mut ws),
                 Dyn::ModelAcceleration(j) => {
                     let m = self.model.as_ref().expect("model phase");
                     let a = acc.get_or_insert_with(|| {
                         let nd = m.ndof();
                         let nm = m.muscles.len();
-                        let mut udot = vec![0.0; nd];
+                        let mut udot = vec![D::zero(); nd];
                         m.accelerations(
                             &slots[..nd],
                             &slots[nd..2 * nd],

@@ -55,34 +55,7 @@ impl System for PhaseSystem<'_> {
         slots.extend(u.iter().map(|&v| D::from(v)));
         slots.extend(self.params.iter().map(|&v| D::from(v)));
         slots.push(D::from(t));
-        let mut ws: Vec<D> = Vec::new();
-        let mut acc: Option<Vec<D>> = None;
-        for (s, d) in ph.dynamics.iter().enumerate() {
-            out[s] = match d {
-                Dyn::Expr(tape) => tape.eval(&slots, &mut ws),
-                Dyn::ModelAcceleration(j) => {
-                    let m = ph.model.as_ref().expect("model phase");
-                    let a = acc.get_or_insert_with(|| {
-                        let nd = m.ndof();
-                        let nm = m.muscles.len();
-                        let mut udot = vec![D::zero(); nd];
-                        m.accelerations(
-                            &slots[..nd],
-                            &slots[nd..2 * nd],
-                            &slots[2 * nd..2 * nd + nm],
-                            &mut udot,
-                        );
-                        udot
-                    });
-                    a[*j]
-                }
-                Dyn::ModelActivation(i) => {
-                    let m = ph.model.as_ref().expect("model phase");
-                    let nd = m.ndof();
-                    m.activation.derivative(slots[nx + i], slots[2 * nd + i])
-                }
-            };
-        }
+        ph.state_derivative(&slots, out);
     }
 
     fn pattern(&self) -> Vec<(usize, usize)> {
