@@ -423,3 +423,37 @@ fn simulate_and_verify_from_the_command_line() {
     let o = ocp(&["simulate", "problems/squat.yaml"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// Controls from a table on a problem with a closed-form answer: Bryson–Denham's double
+/// integrator (x' = v, v' = u, x(0) = 0, v(0) = 1) with u = 1 − 2t tabulated (linear, so the
+/// interpolation is exact): v = 1 + t − t², x = t + t²/2 − t³/3.
+#[test]
+fn table_controls_drive_the_double_integrator_exactly() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/benchmarks/bryson_denham.yaml");
+    let (_, problem) = ocp::driver::load(&path, &Default::default()).unwrap();
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("table-controls");
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("u.csv");
+    std::fs::write(&f, "time,u\n0,1\n0.25,0.5\n1,-1\n").unwrap();
+    let rec = ocp::motion::read(&f, None).unwrap();
+    for m in [Method::Rk45, Method::Radau, Method::Rk4] {
+        let o = Options {
+            method: m,
+            step: 1e-2,
+            ..Options::default()
+        };
+        let sim = sm::simulate_recorded(&problem, &rec, &o, 10).unwrap();
+        let p = &sim.phases[0];
+        assert_eq!(p.time.len(), 11);
+        for (k, t) in p.time.iter().enumerate() {
+            let (x, v) = (t + t * t / 2.0 - t * t * t / 3.0, 1.0 + t - t * t);
+            assert!((p.states[0][k] - x).abs() < 1e-9, "{m:?} x({t})");
+            assert!((p.states[1][k] - v).abs() < 1e-9, "{m:?} v({t})");
+        }
+    }
+    // a table that lacks the control is refused
+    std::fs::write(&f, "time,w\n0,1\n1,1\n").unwrap();
+    let rec = ocp::motion::read(&f, None).unwrap();
+    let e = sm::simulate_recorded(&problem, &rec, &Options::default(), 10).unwrap_err();
+    assert!(e.to_string().contains("no column 'u'"), "{e}");
+}
