@@ -9,10 +9,10 @@
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
-/// A bad recording: which file, which line (1-based; the header row for a missing column) and
-/// what is wrong.
+/// A bad recording: which file, which line (1-based; the header row for a missing column; 0
+/// for the file as a whole, which is then displayed without a line) and what is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{}:{line}: {message}", file.display())]
+#[error("{}{}: {message}", file.display(), if *line > 0 { format!(":{line}") } else { String::new() })]
 pub struct MotionError {
     /// The recording.
     pub file: PathBuf,
@@ -78,6 +78,9 @@ impl Recording {
     }
 }
 
+/// Most samples of the uniform grid a recording is resampled onto.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
 /// Largest recording read (bytes).
 pub const MAX_FILE_SIZE: u64 = 64 << 20;
 
@@ -93,18 +96,18 @@ pub fn read(path: &Path, time: Option<&str>) -> Result<Recording, MotionError> {
         line,
         message: m,
     };
-    let meta = std::fs::metadata(path).map_err(|e| at(0, format!("cannot read the file: {e}")))?;
-    if meta.len() > MAX_FILE_SIZE {
-        return Err(at(
-            0,
-            format!(
-                "the file is {} bytes; recordings are limited to {MAX_FILE_SIZE} bytes",
-                meta.len()
-            ),
-        ));
-    }
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| at(0, format!("cannot read the file as UTF-8 text: {e}")))?;
+    let bytes = crate::spec::read_limited(path, MAX_FILE_SIZE, "file").map_err(|m| at(0, m))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let upto = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+        let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;
+        at(line, "the file is not valid UTF-8 text".into())
+    })?;
+    read_str(&text, path, time)
+}
+
+/// Parses the text of a recording; `path` names the file in messages and its extension picks
+/// the format, as in [`read`].
+pub fn read_str(text: &str, path: &Path, time: Option<&str>) -> Result<Recording, MotionError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -116,6 +119,12 @@ pub fn read(path: &Path, time: Option<&str>) -> Result<Recording, MotionError> {
         "trc" => read_trc(path, &lines, time)?,
         _ => read_csv(path, &lines, time)?,
     };
+    if let Some(k) = rec.time.iter().position(|t| !t.is_finite()) {
+        return Err(rec.error(
+            rec.lines[k],
+            format!("the time `{}` is not a finite number", rec.time[k]),
+        ));
+    }
     // strictly increasing time
     for k in 1..rec.time.len() {
         if rec.time[k].partial_cmp(&rec.time[k - 1]) != Some(std::cmp::Ordering::Greater) {
@@ -623,7 +632,18 @@ pub fn process(
     if !(rate.is_finite() && rate > 0.0) {
         return Err(rec.error(rec.header_line, format!("bad resampling rate {rate} Hz")));
     }
-    let steps = ((t_last - t_first) * rate + 1e-6).floor() as usize;
+    let steps = ((t_last - t_first) * rate + 1e-6).floor();
+    if steps > MAX_SAMPLES as f64 {
+        return Err(rec.error(
+            rec.header_line,
+            format!(
+                "resampling {} s at {rate} Hz gives {steps} samples; at most {MAX_SAMPLES} are \
+                 allowed (lower `rate`)",
+                t_last - t_first
+            ),
+        ));
+    }
+    let steps = steps as usize;
     let grid: Vec<f64> = (0..=steps).map(|k| t_first + k as f64 / rate).collect();
     if grid.len() < 4 {
         return Err(rec.error(

@@ -258,6 +258,12 @@ pub struct Solution {
     pub iterations: usize,
     /// Failed evaluations.
     pub eval_failures: usize,
+    /// The first failed evaluation, `callback: what failed in which phase`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_eval_failure: Option<String>,
+    /// The last failed evaluation, in the same form.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last_eval_failure: Option<String>,
     /// Largest constraint or bound violation at the returned point.
     pub max_violation: f64,
     /// Objective terms.
@@ -762,10 +768,19 @@ impl Solution {
             verification: None,
             problem: problem.name.clone(),
             status: res.status,
-            message: res.status.describe().to_string(),
+            message: match (&res.last_eval_failure, res.status.is_success()) {
+                (Some(f), false) => format!(
+                    "{}; the last of {} failed evaluations: {f}",
+                    res.status.describe(),
+                    res.eval_failures
+                ),
+                _ => res.status.describe().to_string(),
+            },
             objective,
             iterations: res.iterations,
             eval_failures: res.eval_failures,
+            first_eval_failure: res.first_eval_failure.clone(),
+            last_eval_failure: res.last_eval_failure.clone(),
             max_violation,
             costs,
             parameters,

@@ -111,7 +111,7 @@ const CASES: &[Case] = &[
     case("linkage_unknown_phase.yaml", 18, 18, "linkage[0].phases[1]", "no phase 'c'"),
     case("linkage_state_not_in_both.yaml", 17, 14, "linkage[0].states[0]", "state 'x' is not in both phases"),
     // data tables
-    case("data_file_missing.yaml", 4, 11, "data.ref.file", "cannot read data file…does_not_exist.csv"),
+    case("data_file_missing.yaml", 4, 11, "data.ref.file", "cannot read the data file…does_not_exist.csv"),
     case("data_file_and_columns.yaml", 4, 5, "data.ref", "give either `file` or `columns`, not both"),
     case("data_columns_different_lengths.yaml", 6, 10, "data.ref.columns.x", "column 'x' has 2 values but the first column has 3"),
     case("data_nan.yaml", 6, 14, "data.ref.columns.x[1]", "column 'x' has a non-finite value at row 2"),

@@ -451,10 +451,20 @@ pub fn load_model(file: &Path, settings: &ModelSettings) -> Result<Model, SpecEr
         path: String::new(),
         message: m,
     };
-    let src = std::fs::read_to_string(file)
-        .map_err(|e| io(format!("cannot read the model file: {e}")))?;
-    let loc = Locator::new(&src);
-    let spec: ModelSpec = serde_yaml::from_str(&src).map_err(|e| {
+    let bytes = crate::spec::read_limited(file, crate::spec::MAX_FILE_SIZE as u64, "model file")
+        .map_err(io)?;
+    load_model_str(crate::spec::utf8(&bytes, file)?, file, settings)
+}
+
+/// Parses model-file text; `file` names it in messages.
+pub fn load_model_str(
+    src: &str,
+    file: &Path,
+    settings: &ModelSettings,
+) -> Result<Model, SpecError> {
+    let loc = Locator::new(src);
+    crate::spec::check_depth(&loc, file)?;
+    let spec: ModelSpec = serde_yaml::from_str(src).map_err(|e| {
         let (line, column) = e
             .location()
             .map(|l| (l.line(), l.column()))
@@ -499,7 +509,35 @@ fn resolve_model(
     if !(scale.is_finite() && scale > 0.0) {
         return Err(e("", format!("mass_scale must be positive, got {scale}")));
     }
+    if spec.coordinates.is_empty() {
+        return Err(e(
+            "coordinates",
+            "a model needs at least one coordinate".into(),
+        ));
+    }
+    if let Some(g) = spec.gravity.iter().find(|g| !g.is_finite()) {
+        return Err(e("gravity", format!("gravity must be finite, got {g}")));
+    }
     for (i, c) in spec.coordinates.iter().enumerate() {
+        for (lo, hi, what) in [
+            (c.lower, c.upper, "lower"),
+            (c.speed_lower, c.speed_upper, "speed_lower"),
+        ] {
+            if lo.is_some_and(f64::is_nan) || hi.is_some_and(f64::is_nan) {
+                return Err(e(
+                    &format!("coordinates[{i}]"),
+                    format!("NaN is not a valid bound of coordinate '{}'", c.name),
+                ));
+            }
+            if let (Some(a), Some(b)) = (lo, hi) {
+                if a > b {
+                    return Err(e(
+                        &format!("coordinates[{i}].{what}"),
+                        format!("lower bound {a} is above upper bound {b}"),
+                    ));
+                }
+            }
+        }
         if spec.coordinates[..i]
             .iter()
             .any(|d| d.name == c.name || d.speed == c.speed)

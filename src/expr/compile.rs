@@ -117,6 +117,51 @@ fn err(kind: ExprErrorKind, span: Span, message: impl Into<String>) -> ExprError
     ExprError::new(kind, span, message)
 }
 
+/// `in definition of 'name': message`, where a long chain of nested definitions (a = b + 1,
+/// b = c + 1, ...) keeps its first three names and counts the rest, so that the message
+/// stays short.
+fn in_definition(name: &str, message: &str) -> String {
+    const PREFIX: &str = "in definition of '";
+    let mut names = vec![name.to_string()];
+    let mut skipped = 0usize;
+    let mut rest = message;
+    while let Some(r) = rest.strip_prefix(PREFIX) {
+        let Some((n, tail)) = r.split_once('\'') else {
+            break;
+        };
+        if let Some(t) = tail.strip_prefix(": ") {
+            rest = t;
+        } else if let Some((k, t)) = tail
+            .strip_prefix(" (and ")
+            .and_then(|t| t.split_once(" nested definitions): "))
+        {
+            skipped += k.parse::<usize>().unwrap_or(0);
+            rest = t;
+        } else {
+            break;
+        }
+        names.push(n.to_string());
+    }
+    if names.len() <= 3 && skipped == 0 {
+        let mut out = String::new();
+        for n in &names {
+            out.push_str(&format!("{PREFIX}{n}': "));
+        }
+        return out + rest;
+    }
+    let shown = &names[..names.len().min(3)];
+    let more = names.len() - shown.len() + skipped;
+    let mut out = String::new();
+    for (i, n) in shown.iter().enumerate() {
+        if i + 1 == shown.len() && more > 0 {
+            out.push_str(&format!("{PREFIX}{n}' (and {more} nested definitions): "));
+        } else {
+            out.push_str(&format!("{PREFIX}{n}': "));
+        }
+    }
+    out + rest
+}
+
 fn plural(n: usize) -> &'static str {
     if n == 1 {
         "argument"
@@ -248,11 +293,7 @@ impl<'r> Compiler<'r> {
                 Ok(v)
             }
             Err(e) if e.kind == ExprErrorKind::Cycle => Err(ExprError { span, ..e }),
-            Err(e) => Err(err(
-                e.kind,
-                span,
-                format!("in definition of '{name}': {}", e.message),
-            )),
+            Err(e) => Err(err(e.kind, span, in_definition(name, &e.message))),
         }
     }
 

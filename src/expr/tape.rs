@@ -112,6 +112,25 @@ impl Tape {
         }
     }
 
+    /// A constant of the tape that is NaN or infinite (e.g. folded from `1/0` or
+    /// `sqrt(-1)`), if there is one.
+    pub fn non_finite_constant(&self) -> Option<f64> {
+        self.ops.iter().find_map(|op| match *op {
+            Op::Const(c)
+            | Op::AddC(_, c)
+            | Op::MulC(_, c)
+            | Op::DivC(_, c)
+            | Op::CSub(c, _)
+            | Op::CDiv(c, _)
+            | Op::Powf(_, c)
+                if !c.is_finite() =>
+            {
+                Some(c)
+            }
+            _ => None,
+        })
+    }
+
     /// The largest input slot used plus one: `eval` needs `inputs.len() >= min_inputs()`.
     pub fn min_inputs(&self) -> usize {
         self.inputs.last().map_or(0, |s| s + 1)

@@ -5,7 +5,9 @@
 //! panic becomes an [`NlpError::CallbackPanicked`] and never crosses the C boundary.
 
 use super::options::OptValue;
-use super::{IpoptOptions, IterInfo, Nlp, NlpError, Observer, SolveResult, Status, Timing};
+use super::{
+    EvalResult, IpoptOptions, IterInfo, Nlp, NlpError, Observer, SolveResult, Status, Timing,
+};
 use ipopt_sys as sys;
 use std::ffi::CString;
 use std::os::raw::{c_int, c_void};
@@ -40,6 +42,8 @@ struct UserData<'p, 'o> {
     observers: &'p mut [Observer<'o>],
     callback_time: Duration,
     eval_failures: usize,
+    first_failure: Option<String>,
+    last_failure: Option<String>,
     panic: Option<(&'static str, String)>,
     stop: Option<Status>,
     iterations: usize,
@@ -87,8 +91,27 @@ unsafe fn guarded(
     }
 }
 
-fn all_finite(v: &[f64]) -> bool {
-    v.iter().all(|x| x.is_finite())
+impl UserData<'_, '_> {
+    /// Notes why an evaluation failed (the count is kept by [`guarded`]); returns `false`.
+    fn failed(&mut self, callback: &str, why: String) -> bool {
+        let m = format!("{callback}: {why}");
+        if self.first_failure.is_none() {
+            self.first_failure = Some(m.clone());
+        }
+        self.last_failure = Some(m);
+        false
+    }
+
+    /// `r` of an evaluation that filled `v`: true when it succeeded with finite values.
+    fn check(&mut self, callback: &str, r: EvalResult, v: &[f64]) -> bool {
+        match r {
+            Err(e) => self.failed(callback, e.0),
+            Ok(()) => match v.iter().position(|x| !x.is_finite()) {
+                Some(i) => self.failed(callback, format!("entry {i} is {}", v[i])),
+                None => true,
+            },
+        }
+    }
 }
 
 unsafe fn slice<'a>(p: *const f64, n: usize) -> &'a [f64] {
@@ -204,7 +227,8 @@ unsafe extern "C" fn cb_eval_f(
                 *obj = f;
                 true
             }
-            _ => false,
+            Ok(f) => d.failed("objective", format!("the objective is {f}")),
+            Err(e) => d.failed("objective", e.0),
         }
     })
 }
@@ -218,7 +242,8 @@ unsafe extern "C" fn cb_eval_grad_f(
 ) -> sys::CNLP_Bool {
     guarded(ud, "gradient", |d| {
         let g = slice_mut(grad, n as usize);
-        d.nlp.gradient(slice(x, n as usize), new_x != 0, g).is_ok() && all_finite(g)
+        let r = d.nlp.gradient(slice(x, n as usize), new_x != 0, g);
+        d.check("gradient", r, g)
     })
 }
 
@@ -232,10 +257,8 @@ unsafe extern "C" fn cb_eval_g(
 ) -> sys::CNLP_Bool {
     guarded(ud, "constraints", |d| {
         let g = slice_mut(g, m as usize);
-        d.nlp
-            .constraints(slice(x, n as usize), new_x != 0, g)
-            .is_ok()
-            && all_finite(g)
+        let r = d.nlp.constraints(slice(x, n as usize), new_x != 0, g);
+        d.check("constraints", r, g)
     })
 }
 
@@ -264,10 +287,8 @@ unsafe extern "C" fn cb_eval_jac_g(
             true
         } else {
             let v = slice_mut(values, nele);
-            d.nlp
-                .jacobian_values(slice(x, n as usize), new_x != 0, v)
-                .is_ok()
-                && all_finite(v)
+            let r = d.nlp.jacobian_values(slice(x, n as usize), new_x != 0, v);
+            d.check("jacobian", r, v)
         }
     })
 }
@@ -301,10 +322,10 @@ unsafe extern "C" fn cb_eval_h(
         } else {
             let v = slice_mut(values, nele);
             let lam = slice(lambda, m as usize);
-            d.nlp
-                .hessian_values(slice(x, n as usize), new_x != 0, obj_factor, lam, v)
-                .is_ok()
-                && all_finite(v)
+            let r = d
+                .nlp
+                .hessian_values(slice(x, n as usize), new_x != 0, obj_factor, lam, v);
+            d.check("hessian", r, v)
         }
     })
 }
@@ -573,6 +594,8 @@ impl<'a> Ipopt<'a> {
             observers: &mut self.observers,
             callback_time: Duration::ZERO,
             eval_failures: 0,
+            first_failure: None,
+            last_failure: None,
             panic: None,
             stop: None,
             iterations: 0,
@@ -615,6 +638,8 @@ impl<'a> Ipopt<'a> {
             objective: res.obj_val,
             iterations: data.iterations,
             eval_failures: data.eval_failures,
+            first_eval_failure: data.first_failure.take(),
+            last_eval_failure: data.last_failure.take(),
             history: std::mem::take(&mut data.history),
             timing: Timing::from_durations(data.callback_time, total),
         };

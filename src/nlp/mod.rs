@@ -277,6 +277,11 @@ pub struct SolveResult {
     pub iterations: usize,
     /// Evaluations that failed (NaN/Inf or an `Err` from the NLP).
     pub eval_failures: usize,
+    /// The first failed evaluation: `callback: what` (e.g. `constraints: the dynamics of state
+    /// 'v' in phase 'p1' (collocation point 3) is NaN`).
+    pub first_eval_failure: Option<String>,
+    /// The last failed evaluation, in the same form.
+    pub last_eval_failure: Option<String>,
     /// One entry per iteration.
     pub history: Vec<IterInfo>,
     /// Wall-time split.

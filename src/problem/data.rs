@@ -62,8 +62,16 @@ pub fn load_table(dir: &Path, spec: &DataSpec) -> Result<Table, String> {
 /// Reads a CSV (comma, header row) or an OpenSim .mot/.sto (header up to `endheader`, then
 /// tab- or whitespace-separated columns with a header row).
 pub fn read_file(path: &Path) -> Result<Table, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read data file {}: {e}", path.display()))?;
+    let bytes = crate::spec::read_limited(path, crate::motion::MAX_FILE_SIZE, "data file")
+        .map_err(|m| format!("{} ({})", m, path.display()))?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| format!("the data file {} is not valid UTF-8 text", path.display()))?;
+    parse_table(&text, path)
+}
+
+/// Parses the text of a data file; `path` names it in messages and its extension picks the
+/// format, as in [`read_file`].
+pub fn parse_table(text: &str, path: &Path) -> Result<Table, String> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -78,7 +86,7 @@ pub fn read_file(path: &Path) -> Result<Table, String> {
         let skipped = text[..i + nl].lines().count();
         (&text[i + nl..], skipped + 1)
     } else {
-        (text.as_str(), 1)
+        (text, 1)
     };
     let mut lines = body
         .lines()

@@ -9,7 +9,7 @@
 mod data;
 mod tracking;
 
-pub use data::{load_table, Table};
+pub use data::{load_table, parse_table, Table};
 
 use crate::biomech::{load_model, Model, ModelSettings};
 use crate::expr::{self, Ast, ExprError, Resolved, Resolver, Tape};
@@ -288,6 +288,24 @@ pub struct Tracked {
     pub measured: (Vec<f64>, Vec<f64>),
 }
 
+/// A compiled expression must not hold a NaN or infinite constant: it would make every
+/// evaluation fail.
+fn finite_tape(file: &SpecFile, path: &str, src: &str, tape: Tape) -> Result<Tape, SpecError> {
+    match tape.non_finite_constant() {
+        None => Ok(tape),
+        Some(c) => Err(expr_error(
+            file,
+            path,
+            src,
+            &ExprError::new(
+                expr::ExprErrorKind::Other,
+                expr::Span::new(0, src.len()),
+                format!("the expression has the constant {c} (from a division by zero, a logarithm or root of a negative number, or an overflow)"),
+            ),
+        )),
+    }
+}
+
 fn expr_error(file: &SpecFile, path: &str, src: &str, e: &ExprError) -> SpecError {
     let mut err = file.error_at(path, format!("{e} (in `{src}`)"));
     // Point inside the expression when the scalar is on one line.
@@ -429,6 +447,20 @@ fn check_bounds(file: &SpecFile, path: &str, b: &Bounds) -> Result<(), SpecError
             }
         }
     }
+    if b.lower == Some(f64::INFINITY) || b.upper == Some(f64::NEG_INFINITY) {
+        let (side, v) = if b.lower == Some(f64::INFINITY) {
+            ("lower", "inf")
+        } else {
+            ("upper", "-inf")
+        };
+        return Err(file.error_at(
+            &format!("{path}.{side}"),
+            format!("{side} bound {v} admits no value (leave the side out for no bound)"),
+        ));
+    }
+    if let Some(g) = b.guess {
+        check_guess(file, &format!("{path}.guess"), g)?;
+    }
     if b.lo() > b.hi() {
         return Err(file.error_at(
             path,
@@ -436,6 +468,31 @@ fn check_bounds(file: &SpecFile, path: &str, b: &Bounds) -> Result<(), SpecError
         ));
     }
     Ok(())
+}
+
+fn check_guess(file: &SpecFile, path: &str, g: f64) -> Result<(), SpecError> {
+    if g.is_finite() {
+        Ok(())
+    } else {
+        Err(file.error_at(path, format!("a guess must be finite, got {g}")))
+    }
+}
+
+fn check_profile(
+    file: &SpecFile,
+    path: &str,
+    g: &Option<crate::spec::GuessSpec>,
+) -> Result<(), SpecError> {
+    match g {
+        Some(crate::spec::GuessSpec::Constant(v)) => check_guess(file, path, *v),
+        Some(crate::spec::GuessSpec::Profile(vs)) => {
+            for (k, v) in vs.iter().enumerate() {
+                check_guess(file, &format!("{path}[{k}]"), *v)?;
+            }
+            Ok(())
+        }
+        None => Ok(()),
+    }
 }
 
 fn opt_bounds(lower: Option<f64>, upper: Option<f64>) -> Bounds {
@@ -524,6 +581,9 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         check_name(file, &format!("{path}.name"), &p.name)?;
         let b = opt_bounds(p.lower, p.upper);
         check_bounds(file, &path, &b)?;
+        if let Some(g) = p.guess {
+            check_guess(file, &format!("{path}.guess"), g)?;
+        }
         if params.insert(&p.name, i).is_some() {
             return Err(file.error_at(
                 &format!("{path}.name"),
@@ -568,6 +628,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
     let mut tracking: Vec<Tracked> = Vec::new();
 
     let mut phases = Vec::new();
+    let mut nlp_bytes = 0.0;
     for (pi, ps) in spec.phases.iter().enumerate() {
         let pp = format!("phases[{pi}]");
         check_bounds(file, &format!("{pp}.t0"), &ps.t0)?;
@@ -604,6 +665,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             check_bounds(file, &sp, &b)?;
             check_bounds(file, &format!("{sp}.initial"), &s.initial)?;
             check_bounds(file, &format!("{sp}.final"), &s.final_)?;
+            check_profile(file, &format!("{sp}.guess"), &s.guess)?;
             for (which, eb) in [("initial", &s.initial), ("final", &s.final_)] {
                 if eb.lo().max(b.lo()) > eb.hi().min(b.hi()) {
                     return Err(file.error_at(
@@ -640,6 +702,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             check_name(file, &format!("{cp}.name"), &c.name)?;
             let b = opt_bounds(c.lower, c.upper);
             check_bounds(file, &cp, &b)?;
+            check_profile(file, &format!("{cp}.guess"), &c.guess)?;
             if names.insert(&c.name, nx + i).is_some() {
                 return Err(file.error_at(
                     &format!("{cp}.name"),
@@ -695,7 +758,9 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         };
         let compile = |path: &str, src: &str| -> Result<Tape, SpecError> {
             let ast = expr::parse(src).map_err(|e| expr_error(file, path, src, &e))?;
-            expr::compile(&ast, &resolver).map_err(|e| expr_error(file, path, src, &e))
+            let tape =
+                expr::compile(&ast, &resolver).map_err(|e| expr_error(file, path, src, &e))?;
+            finite_tape(file, path, src, tape)
         };
         // every aux must compile on its own (reports cycles at the definition)
         for (k, src) in &ps.aux {
@@ -911,6 +976,9 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             integrals,
             mesh,
         });
+        let ph = phases.last().expect("just pushed");
+        nlp_bytes += mesh_bytes(ph);
+        check_mesh_size(file, &mesh_path, ph, nlp_bytes)?;
     }
 
     // events and objective over endpoint slots
@@ -923,7 +991,8 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
     };
     let compile_ep = |path: &str, src: &str| -> Result<Tape, SpecError> {
         let ast = expr::parse(src).map_err(|e| expr_error(file, path, src, &e))?;
-        expr::compile(&ast, &er).map_err(|e| expr_error(file, path, src, &e))
+        let tape = expr::compile(&ast, &er).map_err(|e| expr_error(file, path, src, &e))?;
+        finite_tape(file, path, src, tape)
     };
     let mut events = Vec::new();
     for (i, e) in spec.events.iter().enumerate() {
@@ -934,6 +1003,12 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                     return Err(
                         file.error_at(&ep, "give either `equals` or `lower`/`upper`, not both")
                     );
+                }
+                if !v.is_finite() {
+                    return Err(file.error_at(
+                        &format!("{ep}.equals"),
+                        format!("`equals` must be finite, got {v}"),
+                    ));
                 }
                 Bounds::fixed(v)
             }
@@ -1314,6 +1389,76 @@ fn refine_settings(
         max_points: m.max_points,
         max_intervals: m.max_intervals,
     }))
+}
+
+/// A rough upper estimate of the memory (bytes) the NLP of a phase needs, Ipopt's and MUMPS's
+/// copies and fill-in included: every collocation point has its states, controls and path rows,
+/// and each defect row couples the interval's points with the point's states and controls.
+fn mesh_bytes(ph: &Phase) -> f64 {
+    let points = (ph.mesh.intervals as f64) * (ph.mesh.points as f64);
+    let ns = ph.states.len() as f64;
+    let nc = ph.controls.len() as f64 + ph.implicit_udot.as_ref().map_or(0, |u| u.len()) as f64;
+    let rows = ns + ph.path.len() as f64 + ph.implicit_udot.as_ref().map_or(0, |u| u.len()) as f64;
+    let vars = ns + nc;
+    let nonzeros = rows * (ph.mesh.points as f64 + 1.0 + vars);
+    // ~30 doubles and indices per nonzero (Jacobian, Hessian, KKT matrix, factor fill-in)
+    points * (30.0 * 8.0 * nonzeros + 200.0 * (vars + rows))
+}
+
+/// The memory a solve may plan to use: `OCP_MEMORY_LIMIT` (bytes, or with a `K`/`M`/`G`
+/// suffix) if set, else the `MemAvailable` of /proc/meminfo, else 4 GiB.
+pub fn memory_limit() -> f64 {
+    if let Ok(v) = std::env::var("OCP_MEMORY_LIMIT") {
+        let v = v.trim();
+        let (num, mult) = match v.char_indices().last() {
+            Some((i, 'K' | 'k')) => (&v[..i], 1024.0),
+            Some((i, 'M' | 'm')) => (&v[..i], 1024.0 * 1024.0),
+            Some((i, 'G' | 'g')) => (&v[..i], 1024.0 * 1024.0 * 1024.0),
+            _ => (v, 1.0),
+        };
+        if let Ok(x) = num.trim().parse::<f64>() {
+            if x.is_finite() && x > 0.0 {
+                return x * mult;
+            }
+        }
+    }
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find_map(|l| l.strip_prefix("MemAvailable:"))
+                .and_then(|r| r.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        })
+        .map(|kb| kb * 1024.0)
+        .unwrap_or(4.0 * 1024.0 * 1024.0 * 1024.0)
+}
+
+fn gib(b: f64) -> String {
+    format!("{:.1} GiB", b / (1024.0 * 1024.0 * 1024.0))
+}
+
+/// Refuses a mesh whose NLP (all phases so far, `total` bytes) would not fit into memory,
+/// before anything is allocated.
+fn check_mesh_size(file: &SpecFile, path: &str, ph: &Phase, total: f64) -> Result<(), SpecError> {
+    let limit = memory_limit();
+    if total > limit {
+        return Err(file.error_at(
+            &format!("{path}.intervals"),
+            format!(
+                "the mesh is too large: {} intervals × {} points with {} states and {} controls in \
+                 phase '{}' need about {} of memory for the NLP, more than the {} available \
+                 (OCP_MEMORY_LIMIT overrides); use fewer intervals or points",
+                ph.mesh.intervals,
+                ph.mesh.points,
+                ph.states.len(),
+                ph.controls.len(),
+                ph.name,
+                gib(total),
+                gib(limit)
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn check_mesh(file: &SpecFile, path: &str, m: &MeshSpec) -> Result<(), SpecError> {

@@ -11,7 +11,13 @@ pub struct Locator {
     values: HashMap<String, (usize, usize)>,
     keys: HashMap<String, (usize, usize)>,
     duplicate: Option<(String, (usize, usize))>,
+    too_deep: Option<(usize, usize)>,
 }
+
+/// Deepest nesting of YAML collections accepted in problem and model files (real files nest
+/// fewer than ten levels). Deeper input is refused before the YAML deserializer sees it: its
+/// scanner takes time quadratic in the depth of flow collections (100 000 nested `[` took 80 s).
+pub const MAX_DEPTH: usize = 100;
 
 enum Frame {
     Map { path: String, key: Option<String> },
@@ -33,7 +39,16 @@ impl Locator {
         let mut loc = Locator::default();
         let mut stack: Vec<Frame> = Vec::new();
         for ev in Parser::new_from_str(src) {
-            let Ok((ev, span)) = ev else { break };
+            let (ev, span) = match ev {
+                Ok(e) => e,
+                Err(e) => {
+                    // the scanner's own limit (256 nested flow collections)
+                    if e.info().contains("recursion limit") {
+                        loc.too_deep = Some((e.marker().line(), e.marker().col() + 1));
+                    }
+                    break;
+                }
+            };
             let pos = (span.start.line(), span.start.col() + 1);
             // The path of the node this event starts, if it is a value (not a key).
             let mut node_path: Option<String> = None;
@@ -76,6 +91,12 @@ impl Locator {
                 } else if let Some(p) = &node_path {
                     loc.values.entry(p.clone()).or_insert(pos);
                 }
+            }
+            if matches!(ev, Event::MappingStart(..) | Event::SequenceStart(..))
+                && stack.len() >= MAX_DEPTH
+            {
+                loc.too_deep = Some(pos);
+                break;
             }
             match ev {
                 Event::MappingStart(..) if !is_key => stack.push(Frame::Map {
@@ -131,6 +152,12 @@ impl Locator {
     /// `dynamics` would silently keep the last value.)
     pub fn duplicate_key(&self) -> Option<(&str, (usize, usize))> {
         self.duplicate.as_ref().map(|(p, pos)| (p.as_str(), *pos))
+    }
+
+    /// Where the nesting first went deeper than [`MAX_DEPTH`], if it did (the index then
+    /// covers only what came before).
+    pub fn too_deep(&self) -> Option<(usize, usize)> {
+        self.too_deep
     }
 
     /// Position of the key of `path` (falls back to `find`).

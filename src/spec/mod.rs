@@ -989,6 +989,40 @@ impl SpecFile {
     }
 }
 
+/// Reads at most `limit` bytes of a regular file: a directory, a device such as `/dev/zero` or
+/// a FIFO is refused before reading, and a file longer than `limit` (also one that grows while
+/// being read) is refused after `limit + 1` bytes, so no input can exhaust memory or block.
+/// The error is a message for the caller to place (`what` names the kind of file).
+pub fn read_limited(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>, String> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).map_err(|e| format!("cannot read the {what}: {e}"))?;
+    let meta = f
+        .metadata()
+        .map_err(|e| format!("cannot read the {what}: {e}"))?;
+    if meta.is_dir() {
+        return Err(format!("cannot read the {what}: it is a directory"));
+    }
+    if !meta.is_file() {
+        return Err(format!("cannot read the {what}: it is not a regular file"));
+    }
+    if meta.len() > limit {
+        return Err(format!(
+            "the {what} is {} bytes; at most {limit} bytes are allowed",
+            meta.len()
+        ));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    f.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read the {what}: {e}"))?;
+    if bytes.len() as u64 > limit {
+        return Err(format!(
+            "the {what} is more than {limit} bytes; at most {limit} bytes are allowed"
+        ));
+    }
+    Ok(bytes)
+}
+
 /// Reads and parses a problem file.
 pub fn load(path: &Path) -> Result<SpecFile, SpecError> {
     let err = |m: String| SpecError {
@@ -998,17 +1032,21 @@ pub fn load(path: &Path) -> Result<SpecFile, SpecError> {
         path: String::new(),
         message: m,
     };
-    let meta = std::fs::metadata(path).map_err(|e| err(format!("cannot read the file: {e}")))?;
-    if meta.len() as usize > MAX_FILE_SIZE {
-        return Err(err(format!(
-            "the file is {} bytes; problem files are limited to {} bytes",
-            meta.len(),
-            MAX_FILE_SIZE
-        )));
-    }
-    let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read the file: {e}")))?;
-    let src = String::from_utf8(bytes).map_err(|e| {
-        let upto = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+    let bytes = read_limited(path, MAX_FILE_SIZE as u64, "file").map_err(err)?;
+    parse_bytes(&bytes, path)
+}
+
+/// Parses the bytes of a problem file (checking UTF-8 first); `path` is used in messages and
+/// for relative data files.
+pub fn parse_bytes(bytes: &[u8], path: &Path) -> Result<SpecFile, SpecError> {
+    parse_str(utf8(bytes, path)?, path)
+}
+
+/// The bytes of file `path` as text, or an error at the line and column of the first byte that
+/// is not UTF-8.
+pub fn utf8<'a>(bytes: &'a [u8], path: &Path) -> Result<&'a str, SpecError> {
+    std::str::from_utf8(bytes).map_err(|e| {
+        let upto = &bytes[..e.valid_up_to()];
         let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;
         let col = upto.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
         SpecError {
@@ -1018,13 +1056,13 @@ pub fn load(path: &Path) -> Result<SpecFile, SpecError> {
             path: String::new(),
             message: "the file is not valid UTF-8".into(),
         }
-    })?;
-    parse_str(&src, path)
+    })
 }
 
 /// Parses problem-file text; `path` is used in messages and for relative data files.
 pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
     let locator = Locator::new(src);
+    check_depth(&locator, path)?;
     let spec: ProblemSpec = serde_yaml::from_str(src).map_err(|e| {
         // serde_yaml reports the first error it meets while deserializing, so a type error
         // before a syntax error (e.g. in an unclosed flow map, where the following lines are
@@ -1033,11 +1071,10 @@ pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
             Err(syntax) => syntax,
             Ok(_) => e,
         };
-        let (line, column) = e
-            .location()
-            .map(|l| (l.line(), l.column()))
-            .unwrap_or((1, 1));
         let raw = e.to_string();
+        let (line, column) = position_in(src, &raw)
+            .or_else(|| e.location().map(|l| (l.line(), l.column())))
+            .unwrap_or((1, 1));
         // serde_yaml prefixes the field path: "phases[0].states[1]: unknown field ..."
         let (fpath, msg) = split_path(&raw);
         let msg = strip_location(&msg);
@@ -1046,6 +1083,15 @@ pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
             format!("{msg}, or one of `name`, `weight`, `type`")
         } else {
             msg
+        };
+        let msg = match msg.as_str() {
+            "repetition limit exceeded" => "the aliases expand to too many nodes (repetition \
+                                            limit exceeded): is this an alias bomb?"
+                .to_string(),
+            "recursion limit exceeded" => {
+                "the YAML is nested too deeply (recursion limit exceeded)".to_string()
+            }
+            _ => msg,
         };
         let mut msg = add_suggestion(&msg);
         let at = src
@@ -1094,6 +1140,34 @@ pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
     })
 }
 
+/// Refuses YAML nested deeper than [`locate::MAX_DEPTH`] (see there).
+pub fn check_depth(locator: &Locator, path: &Path) -> Result<(), SpecError> {
+    match locator.too_deep() {
+        None => Ok(()),
+        Some((line, column)) => Err(SpecError {
+            file: path.to_path_buf(),
+            line,
+            column,
+            path: String::new(),
+            message: format!(
+                "the YAML is nested too deeply here (at most {} levels)",
+                locate::MAX_DEPTH
+            ),
+        }),
+    }
+}
+
+/// The line and column of a message's trailing `at position N` (a character offset, which
+/// the YAML reader gives for control characters instead of a location).
+fn position_in(src: &str, msg: &str) -> Option<(usize, usize)> {
+    let (_, n) = msg.rsplit_once(" at position ")?;
+    let n: usize = n.trim().parse().ok()?;
+    let before: Vec<char> = src.chars().take(n).collect();
+    let line = before.iter().filter(|&&c| c == '\n').count() + 1;
+    let column = before.iter().rev().take_while(|&&c| c != '\n').count() + 1;
+    Some((line, column))
+}
+
 /// `objective.costs[k]`.
 fn is_cost_path(p: &str) -> bool {
     p.strip_prefix("objective.costs[")
@@ -1117,7 +1191,10 @@ fn split_path(raw: &str) -> (String, String) {
 }
 
 fn strip_location(msg: &str) -> String {
-    match msg.rfind(" at line ") {
+    match msg
+        .rfind(" at line ")
+        .or_else(|| msg.rfind(" at position "))
+    {
         Some(i) => msg[..i].to_string(),
         None => msg.to_string(),
     }

@@ -349,6 +349,8 @@ pub struct Transcription {
     slot_buf: Vec<f64>,
     /// Number of objective elements per objective term (for the cost breakdown).
     term_elements: Vec<(String, f64, Vec<usize>)>,
+    /// Phase names, for diagnostics.
+    phase_names: Vec<String>,
 }
 
 /// The scheme of a phase.
@@ -1126,6 +1128,7 @@ impl Transcription {
             ws: Vec::new(),
             slot_buf: Vec::new(),
             term_elements,
+            phase_names: problem.phases.iter().map(|p| p.name.clone()).collect(),
         };
         tr.init_integral_guesses();
         if let Some(i) = tr.x0.iter().position(|v| !v.is_finite()) {
@@ -1219,6 +1222,68 @@ impl Transcription {
             }
         }
         Ok(())
+    }
+
+    /// What row `r` is, in words, for messages about failed evaluations: `the dynamics of
+    /// state 'v' in phase 'p1' (collocation point 3)`.
+    pub fn describe_row(&self, r: usize) -> String {
+        let Some(name) = self.row_names.get(r) else {
+            return format!("constraint {r}");
+        };
+        let Some((phase, rest)) = name.split_once(": ") else {
+            return name.clone();
+        };
+        let words = |kind: &str, what: &str| -> Option<String> {
+            let rest = rest.strip_prefix(kind)?;
+            let (item, point) = rest.rsplit_once(" at point ")?;
+            Some(format!(
+                "{what} '{item}' in phase '{phase}' (collocation point {point})"
+            ))
+        };
+        words("defect ", "the dynamics of state")
+            .or_else(|| words("path ", "the path constraint"))
+            .or_else(|| words("dynamics residual ", "the skeletal dynamics of coordinate"))
+            .unwrap_or_else(|| format!("{rest} in phase '{phase}'"))
+    }
+
+    /// The phase whose variable `v` is, if any.
+    fn phase_of_var(&self, v: usize) -> Option<&str> {
+        self.phases
+            .iter()
+            .zip(&self.phase_names)
+            .find_map(|(l, name)| {
+                let first = *l.point_offset.first()?;
+                let last = *l.point_offset.last()? + l.nx + l.nu;
+                let q = l.q_offset..l.q_offset + l.nq;
+                ((first..last).contains(&v) || q.contains(&v)).then_some(name.as_str())
+            })
+    }
+
+    /// What objective element `e` belongs to, in words.
+    fn describe_objective_element(&self, e: usize) -> String {
+        let term = self
+            .term_elements
+            .iter()
+            .find(|(_, _, idx)| idx.contains(&e))
+            .map(|(name, _, _)| name.as_str());
+        let phase = self.elements[e]
+            .vars
+            .iter()
+            .find_map(|&v| self.phase_of_var(v));
+        match (term, phase) {
+            (Some(t), Some(p)) => format!("the cost term '{t}' in phase '{p}'"),
+            (Some(t), None) => format!("the cost term '{t}'"),
+            (None, Some(p)) => format!("the objective in phase '{p}'"),
+            (None, None) => "the objective".into(),
+        }
+    }
+
+    /// What variable `v` is, in words.
+    fn describe_var(&self, v: usize) -> String {
+        match self.phase_of_var(v) {
+            Some(p) => format!("variable {v} (phase '{p}')"),
+            None => format!("variable {v}"),
+        }
     }
 
     /// Constraint values at `x` (for reports).
@@ -1453,18 +1518,25 @@ impl Nlp for Transcription {
             tapes: &self.tapes,
             models: &self.models,
         };
-        for el in &self.elements {
+        let mut bad = None;
+        for (e, el) in self.elements.iter().enumerate() {
             if el.targets[0] == Target::Objective {
                 z.clear();
                 z.extend(el.vars.iter().map(|&v| x[v]));
                 ctx.eval(el, &z, &mut self.slot_buf, &mut self.ws, &mut out);
+                if !out[0].is_finite() && bad.is_none() {
+                    bad = Some((e, out[0]));
+                }
                 f += out[0];
             }
         }
-        if f.is_finite() {
-            Ok(f)
-        } else {
-            Err(EvalError("non-finite objective".into()))
+        match bad {
+            Some((e, v)) => Err(EvalError(format!(
+                "{} is {v}",
+                self.describe_objective_element(e)
+            ))),
+            None if f.is_finite() => Ok(f),
+            None => Err(EvalError(format!("the objective is {f}"))),
         }
     }
     fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> EvalResult {
@@ -1482,10 +1554,21 @@ impl Nlp for Transcription {
                 }
             }
         }
-        Ok(())
+        match grad.iter().position(|g| !g.is_finite()) {
+            Some(v) => Err(EvalError(format!(
+                "the objective gradient with respect to {} is {}",
+                self.describe_var(v),
+                grad[v]
+            ))),
+            None => Ok(()),
+        }
     }
     fn constraints(&mut self, x: &[f64], _new_x: bool, g: &mut [f64]) -> EvalResult {
-        self.eval_constraints(x, g)
+        self.eval_constraints(x, g)?;
+        match g.iter().position(|v| !v.is_finite()) {
+            Some(r) => Err(EvalError(format!("{} is {}", self.describe_row(r), g[r]))),
+            None => Ok(()),
+        }
     }
     fn jacobian_nonzeros(&self) -> usize {
         self.jac_rows.len()
@@ -1516,7 +1599,15 @@ impl Nlp for Transcription {
                 }
             }
         }
-        Ok(())
+        match vals.iter().position(|v| !v.is_finite()) {
+            Some(k) => Err(EvalError(format!(
+                "the derivative of {} with respect to {} is {}",
+                self.describe_row(self.jac_rows[k]),
+                self.describe_var(self.jac_cols[k]),
+                vals[k]
+            ))),
+            None => Ok(()),
+        }
     }
     fn scaling(&self, obj: &mut f64, x_scale: &mut [f64], g_scale: &mut [f64]) -> bool {
         match &self.scales {
@@ -1564,6 +1655,14 @@ impl Nlp for Transcription {
             }
             ctx.hessian(el, x, &mult, vals);
         }
-        Ok(())
+        match vals.iter().position(|v| !v.is_finite()) {
+            Some(k) => Err(EvalError(format!(
+                "the second derivative of the Lagrangian with respect to {} and {} is {}",
+                self.describe_var(self.hess_rows[k]),
+                self.describe_var(self.hess_cols[k]),
+                vals[k]
+            ))),
+            None => Ok(()),
+        }
     }
 }

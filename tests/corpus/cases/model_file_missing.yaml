@@ -1,0 +1,13 @@
+name: m
+model: {file: ../models/no_such_model.yaml}
+phases:
+  - t0: 0
+    tf: 1
+    states:
+      - {name: x, initial: 0}
+    controls:
+      - {name: u, lower: -1, upper: 1}
+    dynamics:
+      x: "u"
+objective:
+  minimize: "p1.final(x)"

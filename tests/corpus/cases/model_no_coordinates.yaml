@@ -1,0 +1,8 @@
+name: m
+model: {file: ../models/no_coordinates.yaml}
+phases:
+  - t0: 0
+    tf: 1
+objective:
+  costs:
+    - {name: effort, type: effort}

@@ -1,0 +1,3 @@
+name: café
+phases: []
+objective: {minimize: "1"}

@@ -1,0 +1,16 @@
+name: m
+phases:
+  - t0: 0
+    tf: 1
+    states:
+      - {name: x, lower: -10, upper: 10}
+    controls:
+      - {name: u, lower: -10, upper: 10}
+    dynamics: {x: u}
+track:
+  file: ../recordings/extra_cell.mot
+  columns: {x: q1}
+  cutoff: 2
+objective:
+  costs:
+    - {name: fit, type: tracking}

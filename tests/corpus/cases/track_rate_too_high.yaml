@@ -1,0 +1,17 @@
+name: m
+phases:
+  - t0: 0
+    tf: 1
+    states:
+      - {name: x, initial: 0}
+    controls:
+      - {name: u, lower: -1, upper: 1}
+    dynamics:
+      x: "u"
+objective:
+  costs:
+    - {name: fit, type: tracking}
+track:
+  file: ../recordings/base.mot
+  columns: {x: q1}
+  rate: 1.0e+12

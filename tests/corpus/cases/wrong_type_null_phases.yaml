@@ -1,0 +1,4 @@
+name: m
+phases:
+objective:
+  minimize: "1"
