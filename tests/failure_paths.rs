@@ -7,6 +7,7 @@
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::time::{Duration, Instant, SystemTime};
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -225,10 +226,35 @@ fn ctrl_c_writes_the_last_iterate_and_says_so() {
     assert!(csv_rows(&dir.join("out")) > 400);
 }
 
-/// SIGKILL at many moments of `ocp solve`, the output folder holding an earlier complete
-/// result: afterwards every output file is either the earlier one or a complete new one.
+/// Waits until `ocp` starts writing into `out` (a temporary file appears or a file is newer
+/// than `since`), or until it exits; returns whether it started writing while still running.
+fn wait_for_writing(child: &mut std::process::Child, out: &Path, since: SystemTime) -> bool {
+    loop {
+        if child.try_wait().expect("try_wait").is_some() {
+            return false;
+        }
+        if let Ok(rd) = std::fs::read_dir(out) {
+            for e in rd.flatten() {
+                let tmp = e.file_name().to_string_lossy().contains(".tmp");
+                let newer = e
+                    .metadata()
+                    .and_then(|m| m.modified())
+                    .is_ok_and(|t| t > since);
+                if tmp || newer {
+                    return true;
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+}
+
+/// SIGKILL at many moments while `ocp solve` writes its outputs into a folder that holds an
+/// earlier complete result: afterwards every output file is either the earlier one or a
+/// complete new one. The kills are spread over the writing phase of a first, complete run
+/// (from its first written file to its exit).
 #[test]
-fn sigkill_at_any_moment_leaves_no_truncated_file() {
+fn sigkill_while_writing_leaves_no_truncated_file() {
     let dir = scratch("sigkill");
     let out = dir.join("out");
     let run = || {
@@ -240,14 +266,18 @@ fn sigkill_at_any_moment_leaves_no_truncated_file() {
             .stderr(Stdio::null());
         c
     };
-    // a first, complete result, and how long a run takes
-    let t = std::time::Instant::now();
-    let status = run().status().expect("run ocp");
-    let full = t.elapsed();
-    assert!(status.success());
+    assert!(run().status().expect("run ocp").success());
+    // a second complete run: how long its writing takes
+    let since = SystemTime::now();
+    let mut child = run().spawn().expect("spawn");
+    assert!(wait_for_writing(&mut child, &out, since), "no writing seen");
+    let t = Instant::now();
+    assert!(child.wait().expect("wait").success());
+    let writing = t.elapsed();
     let files: Vec<String> = std::fs::read_dir(&out)
         .expect("out")
         .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|f| !f.contains(".tmp"))
         .collect();
     for f in [
         "solution.csv",
@@ -258,32 +288,40 @@ fn sigkill_at_any_moment_leaves_no_truncated_file() {
     ] {
         assert!(files.iter().any(|g| g == f), "{f} missing from {files:?}");
     }
-    let old: Vec<(String, Vec<u8>)> = files
-        .iter()
-        .map(|f| (f.clone(), std::fs::read(out.join(f)).expect("read")))
-        .collect();
     let kills = 40;
-    let mut changed_runs = 0;
+    let (mut during, mut replaced) = (0, 0);
     for k in 0..kills {
-        // spread over the whole run, the writing at its end included
-        let delay = full.mul_f64(0.3 + 0.75 * k as f64 / kills as f64);
+        let old: Vec<(String, Vec<u8>)> = files
+            .iter()
+            .map(|f| (f.clone(), std::fs::read(out.join(f)).expect("read")))
+            .collect();
+        // temporaries a kill left behind would look like writing
+        for e in std::fs::read_dir(&out).expect("out").flatten() {
+            if e.file_name().to_string_lossy().contains(".tmp") {
+                std::fs::remove_file(e.path()).expect("remove temporary");
+            }
+        }
+        let since = SystemTime::now();
         let mut child = run().spawn().expect("spawn");
-        std::thread::sleep(delay);
+        if !wait_for_writing(&mut child, &out, since) {
+            continue;
+        }
+        std::thread::sleep(writing.mul_f64(k as f64 / kills as f64));
         let _ = child.kill(); // SIGKILL
-        let _ = child.wait();
-        let mut changed = false;
+        let status = child.wait().expect("wait");
+        during += usize::from(!status.success());
+        let mut changed = 0;
         for (f, before) in &old {
             let now = std::fs::read(out.join(f)).unwrap_or_else(|e| panic!("{f} gone: {e}"));
             if now != *before {
-                changed = true;
+                changed += 1;
                 let text = String::from_utf8(now).expect("UTF-8");
                 if let Err(e) = complete(f, &text) {
-                    panic!("kill {k} after {delay:?}: {f} is incomplete: {e}");
+                    panic!("kill {k} while writing: {f} is incomplete: {e}");
                 }
             }
         }
-        changed_runs += usize::from(changed);
-        // no file other than the outputs and temporaries
+        replaced += usize::from(changed > 0 && changed < old.len());
         for e in std::fs::read_dir(&out).expect("out") {
             let name = e.expect("entry").file_name().to_string_lossy().into_owned();
             assert!(
@@ -292,5 +330,107 @@ fn sigkill_at_any_moment_leaves_no_truncated_file() {
             );
         }
     }
-    eprintln!("{changed_runs} of {kills} killed runs had replaced some files");
+    eprintln!(
+        "{during} of {kills} kills landed while writing ({writing:?}); {replaced} left a mix of old and new files"
+    );
+    assert!(
+        during > kills / 2,
+        "only {during} kills landed while writing"
+    );
+}
+
+const SQRT_DYNAMICS: &str = "name: sqrt_dynamics
+phases:
+  - t0: 0
+    tf: 1
+    states:
+      - {name: x, initial: 0, final: 1}
+    controls:
+      - {name: u, lower: -10, upper: 10, guess: 5}
+    dynamics:
+      x: \"sqrt(u)\"
+    integrals:
+      - {name: J, integrand: \"u^2\"}
+objective:
+  minimize: \"p1.J\"
+mesh: {intervals: 5, points: 3}
+";
+
+/// ẋ = √u is NaN for u < 0, inside the bounds of u: Ipopt's first step from u = 5 goes there,
+/// the failed evaluation makes it cut the step, and the solve converges to u ≡ 1 (J = 1).
+#[test]
+fn nan_in_the_dynamics_off_the_path_is_a_failed_evaluation_the_solve_recovers_from() {
+    let dir = scratch("nan_recover");
+    let problem = dir.join("sqrt.yaml");
+    std::fs::write(&problem, SQRT_DYNAMICS).expect("write");
+    let out = ocp()
+        .args(["solve", "-q", "-o"])
+        .arg(dir.join("out"))
+        .arg(&problem)
+        .output()
+        .expect("run ocp");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let s = summary(&dir.join("out"));
+    assert_eq!(s["status"], "solved", "{s}");
+    assert!(
+        (s["objective"].as_f64().expect("objective") - 1.0).abs() < 1e-6,
+        "{s}"
+    );
+    let failures = s["eval_failures"].as_u64().expect("eval_failures");
+    assert!(failures >= 1, "no failed evaluation counted: {s}");
+    assert_eq!(
+        s["first_eval_failure"],
+        "constraints: the dynamics of state 'x' in phase 'p1' (collocation point 1) is NaN",
+        "{s}"
+    );
+}
+
+/// NaN already at the starting point (√(u − 20) with u ≤ 10): the solve cannot recover; it
+/// stops with a status whose message names the function and the phase, and writes the iterate.
+#[test]
+fn nan_at_the_start_ends_with_a_status_naming_function_and_phase() {
+    let dir = scratch("nan_start");
+    let problem = dir.join("sqrt.yaml");
+    std::fs::write(&problem, SQRT_DYNAMICS.replace("sqrt(u)", "sqrt(u - 20)")).expect("write");
+    let out = ocp()
+        .args(["solve", "-q", "-o"])
+        .arg(dir.join("out"))
+        .arg(&problem)
+        .output()
+        .expect("run ocp");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let s = summary(&dir.join("out"));
+    assert_eq!(s["status"], "invalid_number_detected", "{s}");
+    let msg = s["message"].as_str().expect("message");
+    assert!(
+        msg.starts_with("NaN or Inf in a function value or derivative; the last of ")
+            && msg.contains(" failed evaluations: jacobian: the derivative of the dynamics of state 'x' in phase 'p1' (collocation point 0) with respect to control 'u' at point 0 of phase 'p1' is NaN"),
+        "{msg}"
+    );
+    assert!(stderr.contains(msg), "{stderr}");
+    assert!(csv_rows(&dir.join("out")) > 5);
+}
+
+/// A cost term whose integrand is NaN at the initial guess: an input error naming the
+/// integral and the phase.
+#[test]
+fn nan_in_a_cost_at_the_guess_names_the_integral() {
+    let dir = scratch("nan_cost");
+    let problem = dir.join("log.yaml");
+    std::fs::write(
+        &problem,
+        SQRT_DYNAMICS
+            .replace("sqrt(u)", "u")
+            .replace("\"u^2\"", "\"log(u - 20)\""),
+    )
+    .expect("write");
+    let out = ocp().arg("check").arg(&problem).output().expect("run ocp");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert_eq!(
+        stderr.trim_end(),
+        "error: initial guess: the integral 'J' of phase 'p1' is NaN at the initial guess"
+    );
 }

@@ -349,8 +349,10 @@ pub struct Transcription {
     slot_buf: Vec<f64>,
     /// Number of objective elements per objective term (for the cost breakdown).
     term_elements: Vec<(String, f64, Vec<usize>)>,
-    /// Phase names, for diagnostics.
-    phase_names: Vec<String>,
+    /// Phase names with their state, control and integral names, for diagnostics.
+    phase_names: Vec<(String, Vec<String>, Vec<String>, Vec<String>)>,
+    /// Parameter names, for diagnostics.
+    param_names: Vec<String>,
 }
 
 /// The scheme of a phase.
@@ -1128,12 +1130,29 @@ impl Transcription {
             ws: Vec::new(),
             slot_buf: Vec::new(),
             term_elements,
-            phase_names: problem.phases.iter().map(|p| p.name.clone()).collect(),
+            phase_names: problem
+                .phases
+                .iter()
+                .map(|p| {
+                    let names = |v: &[crate::problem::Variable]| {
+                        v.iter().map(|x| x.name.clone()).collect::<Vec<_>>()
+                    };
+                    (
+                        p.name.clone(),
+                        names(&p.states),
+                        names(&p.controls),
+                        p.integrals.iter().map(|q| q.name.clone()).collect(),
+                    )
+                })
+                .collect(),
+            param_names: problem.parameters.iter().map(|p| p.name.clone()).collect(),
         };
         tr.init_integral_guesses();
         if let Some(i) = tr.x0.iter().position(|v| !v.is_finite()) {
             return Err(TranscriptionError::Guess(format!(
-                "variable {i} has a non-finite guess"
+                "the {} is {} at the initial guess",
+                tr.describe_var(i),
+                tr.x0[i]
             )));
         }
         Ok(tr)
@@ -1251,11 +1270,14 @@ impl Transcription {
         self.phases
             .iter()
             .zip(&self.phase_names)
-            .find_map(|(l, name)| {
+            .find_map(|(l, (name, ..))| {
                 let first = *l.point_offset.first()?;
                 let last = *l.point_offset.last()? + l.nx + l.nu;
                 let q = l.q_offset..l.q_offset + l.nq;
-                ((first..last).contains(&v) || q.contains(&v)).then_some(name.as_str())
+                let time = [l.t0, l.tf]
+                    .iter()
+                    .any(|t| matches!(t, TimeVar::Free(i) if *i == v));
+                ((first..last).contains(&v) || q.contains(&v) || time).then_some(name.as_str())
             })
     }
 
@@ -1278,12 +1300,36 @@ impl Transcription {
         }
     }
 
-    /// What variable `v` is, in words.
-    fn describe_var(&self, v: usize) -> String {
-        match self.phase_of_var(v) {
-            Some(p) => format!("variable {v} (phase '{p}')"),
-            None => format!("variable {v}"),
+    /// What variable `v` is, in words: `control 'u' at point 3 of phase 'p1'`.
+    pub fn describe_var(&self, v: usize) -> String {
+        for (l, (phase, states, controls, integrals)) in self.phases.iter().zip(&self.phase_names) {
+            for (p, &off) in l.point_offset.iter().enumerate() {
+                if (off..off + l.nx).contains(&v) {
+                    let s = states.get(v - off).map_or("?", String::as_str);
+                    return format!("state '{s}' at point {p} of phase '{phase}'");
+                }
+                if l.has_control[p] && (off + l.nx..off + l.nx + l.nu).contains(&v) {
+                    let c = controls.get(v - off - l.nx).map_or("?", String::as_str);
+                    return format!("control '{c}' at point {p} of phase '{phase}'");
+                }
+            }
+            if (l.q_offset..l.q_offset + l.nq).contains(&v) {
+                let q = integrals.get(v - l.q_offset).map_or("?", String::as_str);
+                return format!("integral '{q}' of phase '{phase}'");
+            }
+            for (t, which) in [(l.t0, "t0"), (l.tf, "tf")] {
+                if matches!(t, TimeVar::Free(i) if i == v) {
+                    return format!("{which} of phase '{phase}'");
+                }
+            }
         }
+        if let Some(name) = v
+            .checked_sub(self.param_offset)
+            .and_then(|k| self.param_names.get(k))
+        {
+            return format!("parameter '{name}'");
+        }
+        format!("variable {v}")
     }
 
     /// Constraint values at `x` (for reports).
