@@ -212,6 +212,26 @@ pub fn solve(
             let sol = done(&mut tr, &res, history);
             return Ok((tr, sol));
         }
+        // a refined mesh whose NLP would not fit into memory ends the refinement here, with
+        // the solution of the current mesh
+        let planned: f64 = problem
+            .phases
+            .iter()
+            .zip(meshes.iter().zip(&new))
+            .map(|(ph, (old, n))| {
+                let m = n.as_ref().unwrap_or(old);
+                let most = m.points.iter().copied().max().unwrap_or(1);
+                crate::problem::nlp_bytes(ph, m.total_points(), most)
+            })
+            .sum();
+        if planned > crate::problem::memory_limit() {
+            tracing::warn!(
+                "mesh refinement stopped: the refined mesh would need about {:.1} GiB",
+                planned / f64::from(1u32 << 30)
+            );
+            let sol = done(&mut tr, &res, history);
+            return Ok((tr, sol));
+        }
         let t_setup = Instant::now();
         meshes = meshes
             .into_iter()

@@ -1395,14 +1395,20 @@ fn refine_settings(
 /// copies and fill-in included: every collocation point has its states, controls and path rows,
 /// and each defect row couples the interval's points with the point's states and controls.
 fn mesh_bytes(ph: &Phase) -> f64 {
-    let points = (ph.mesh.intervals as f64) * (ph.mesh.points as f64);
+    nlp_bytes(ph, ph.mesh.intervals * ph.mesh.points, ph.mesh.points)
+}
+
+/// [`mesh_bytes`] for a mesh of `points` collocation points with at most `per_interval` per
+/// interval (the refined meshes of a solve).
+pub fn nlp_bytes(ph: &Phase, points: usize, per_interval: usize) -> f64 {
     let ns = ph.states.len() as f64;
-    let nc = ph.controls.len() as f64 + ph.implicit_udot.as_ref().map_or(0, |u| u.len()) as f64;
-    let rows = ns + ph.path.len() as f64 + ph.implicit_udot.as_ref().map_or(0, |u| u.len()) as f64;
+    let nudot = ph.implicit_udot.as_ref().map_or(0, |u| u.len()) as f64;
+    let nc = ph.controls.len() as f64 + nudot;
+    let rows = ns + ph.path.len() as f64 + nudot;
     let vars = ns + nc;
-    let nonzeros = rows * (ph.mesh.points as f64 + 1.0 + vars);
+    let nonzeros = rows * (per_interval as f64 + 1.0 + vars);
     // ~30 doubles and indices per nonzero (Jacobian, Hessian, KKT matrix, factor fill-in)
-    points * (30.0 * 8.0 * nonzeros + 200.0 * (vars + rows))
+    points as f64 * (30.0 * 8.0 * nonzeros + 200.0 * (vars + rows))
 }
 
 /// The memory a solve may plan to use: `OCP_MEMORY_LIMIT` (bytes, or with a `K`/`M`/`G`
