@@ -2,6 +2,7 @@
 //! `tests/fuzz_regressions/<target>/` goes through what the fuzz target `<target>` runs, and
 //! must give the outcome recorded in `CASES` (no panic, no hang, the expected error).
 
+use num_dual::{Dual2_64, DualNum};
 use std::path::{Path, PathBuf};
 
 /// (target, file, expected error substring; "" = must load without error)
@@ -18,6 +19,10 @@ const CASES: &[(&str, &str, &str)] = &[
         "deep_flow_nesting.yaml",
         "2:265: the YAML is nested too deeply here (at most 100 levels)",
     ),
+    // `y^111111111` compiled to powi, whose second derivative n(n−1) overflowed i32 in
+    // num-dual (a panic with overflow checks, a wrong Hessian without); 86 crashes of the
+    // first `expr` run, all this one
+    ("expr", "powi_overflow.txt", ""),
     // a model without coordinates loaded, then made the transcription index an empty vector
     (
         "model",
@@ -87,7 +92,22 @@ fn run(target: &str, data: &[u8]) -> Result<(), String> {
                 }
             }
             let tape = ocp::expr::compile(&ast, &R).map_err(|e| e.to_string())?;
-            tape.eval_f64(&[0.3, -1.7, 2.0]);
+            let inputs = [0.3, -1.7, 2.0];
+            tape.eval_f64(&inputs);
+            let mut ws = Vec::new();
+            for k in 0..3 {
+                let d: Vec<Dual2_64> = (0..3)
+                    .map(|i| {
+                        let v = Dual2_64::from_re(inputs[i]);
+                        if i == k {
+                            v.derivative()
+                        } else {
+                            v
+                        }
+                    })
+                    .collect();
+                tape.eval(&d, &mut ws);
+            }
             Ok(())
         }
         other => panic!("unknown fuzz target {other}"),

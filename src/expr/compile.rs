@@ -102,6 +102,9 @@ use Val::{C, R};
 
 const MAX_OPS: usize = 50_000_000;
 
+/// Largest integer exponent compiled to `powi` (see [`Compiler::pow`]).
+const MAX_POWI: i32 = 1000;
+
 struct Compiler<'r> {
     resolver: &'r dyn Resolver,
     ops: Vec<Op>,
@@ -505,7 +508,9 @@ impl<'r> Compiler<'r> {
             (_, C(0.0)) => C(1.0),
             (R(r), C(1.0)) => R(r),
             (R(r), C(0.5)) => self.emit(Op::Sqrt(r)),
-            (R(r), C(p)) if p.fract() == 0.0 && p.abs() <= i32::MAX as f64 => {
+            // num-dual's powi forms n(n−1)(n−2) in i32: beyond |n| = 1000 that could overflow
+            // (a panic with overflow checks, a wrong derivative without); powf has no such limit
+            (R(r), C(p)) if p.fract() == 0.0 && p.abs() <= MAX_POWI as f64 => {
                 self.emit(Op::Powi(r, p as i32))
             }
             (R(r), C(p)) => self.emit(Op::Powf(r, p)),
