@@ -2,7 +2,7 @@
 //! `tests/fuzz_regressions/<target>/` goes through what the fuzz target `<target>` runs, and
 //! must give the outcome recorded in `CASES` (no panic, no hang, the expected error).
 
-use num_dual::{Dual2_64, DualNum};
+use num_dual::Dual2_64;
 use std::path::{Path, PathBuf};
 
 /// (target, file, expected error substring; "" = must load without error)
