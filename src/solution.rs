@@ -136,7 +136,11 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
                 out[base_r + i * nd + j].1[p] = path.moment_arms[j];
             }
         }
-        for (b, r) in m.joint_reactions(&q, &u, &a).iter().enumerate() {
+        // the muscle forces and kinematics above, with u̇ from the forward dynamics
+        let mut udot = vec![0.0; nd];
+        m.multibody.forward_dynamics(&q, &u, &gf, &mut udot);
+        let forces: Vec<f64> = ms.iter().map(|s| s.force).collect();
+        for (b, r) in m.joint_reactions_at(&k, &udot, &forces).iter().enumerate() {
             out[base_j + 3 * b].1[p] = r[0];
             out[base_j + 3 * b + 1].1[p] = r[1];
             out[base_j + 3 * b + 2].1[p] = r[0].hypot(r[1]);

@@ -377,8 +377,19 @@ impl Model {
         self.multibody.forward_dynamics(q, u, &gf, &mut udot);
         let k = self.multibody.kinematics(q, u);
         let f: Vec<D> = states.iter().map(|s| s.force).collect();
-        let ext = self.muscle_point_forces(&k, &f);
-        self.multibody.joint_reactions(&k, &udot, &ext)
+        self.joint_reactions_at(&k, &udot, &f)
+    }
+
+    /// Joint reaction forces from kinematics, accelerations and muscle forces already at hand
+    /// (see [`Model::joint_reactions`]).
+    pub fn joint_reactions_at<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D>,
+        udot: &[D],
+        forces: &[D],
+    ) -> Vec<V2<D>> {
+        let ext = self.muscle_point_forces(k, forces);
+        self.multibody.joint_reactions(k, udot, &ext)
     }
 
     /// Body weight (N): total mass times |g|.

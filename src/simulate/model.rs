@@ -195,6 +195,15 @@ impl Simulation {
     }
 }
 
+/// Appends states given point by point (`rows[k][s]`) to per-state columns (`cols[s]`).
+fn push_columns(cols: &mut [Vec<f64>], rows: &[Vec<f64>]) {
+    for row in rows {
+        for (c, v) in cols.iter_mut().zip(row) {
+            c.push(*v);
+        }
+    }
+}
+
 fn param_values(sol: &Solution) -> Vec<f64> {
     sol.parameters.iter().map(|(_, v)| *v).collect()
 }
@@ -223,10 +232,7 @@ pub fn resimulate(problem: &Problem, sol: &Solution, o: &Options) -> Result<Simu
         }
         let nx = names.len();
         let mut x: Vec<f64> = ps.states.iter().map(|s| s[0]).collect();
-        let mut sim = vec![vec![x[0]; 0]; nx];
-        for (s, v) in sim.iter_mut().enumerate() {
-            v.push(x[s]);
-        }
+        let mut sim: Vec<Vec<f64>> = x.iter().map(|&v| vec![v]).collect();
         let mut start_pt = 0;
         for k in 0..ps.points.len() {
             let ctl = IntervalControls::new(ps, k);
@@ -236,11 +242,7 @@ pub fn resimulate(problem: &Problem, sol: &Solution, o: &Options) -> Result<Simu
             let times: Vec<f64> = ps.time[start_pt + 1..=start_pt + n].to_vec();
             let tr = integrate(&sys, ps.time[start_pt], &x, &times, o)?;
             stats.add(&tr.stats);
-            for st in &tr.states {
-                for s in 0..nx {
-                    sim[s].push(st[s]);
-                }
-            }
+            push_columns(&mut sim, &tr.states);
             x = tr.states.last().cloned().unwrap_or(x);
             start_pt += n;
         }
@@ -363,11 +365,7 @@ pub fn simulate_recorded(
         stats.add(&tr.stats);
         let nx = x0.len();
         let mut states: Vec<Vec<f64>> = (0..nx).map(|s| vec![x0[s]]).collect();
-        for st in &tr.states {
-            for s in 0..nx {
-                states[s].push(st[s]);
-            }
-        }
+        push_columns(&mut states, &tr.states);
         prev = tr.states.last().cloned();
         let mut time = vec![t0];
         time.extend(times);
