@@ -18,6 +18,9 @@
 //! over the sphere and cylinder wrap objects where a segment crosses them (see
 //! [`super::wrap`]); the thorax ellipsoid (serratus anterior and others) is not applied yet.
 
+pub mod dynamics;
+pub mod muscles;
+
 use super::spatial::{self, SBody, SJoint, SKinematics, Spatial, V3};
 use crate::spec::SpecError;
 use num_dual::{Dual64, DualNum, DualSVec64};
@@ -48,6 +51,15 @@ pub struct ShoulderSpec {
     /// conoid's length; default: the DAS3 passive equilibrium.
     #[serde(default)]
     pub reference_posture: Option<Vec<f64>>,
+    /// The contraction model of every element (`das3` or `de_groote`).
+    #[serde(default)]
+    pub muscle_model: muscles::ContractionModel,
+    /// Per-element overrides of `muscle_model`: element name → model.
+    #[serde(default)]
+    pub muscle_models: std::collections::BTreeMap<String, muscles::ContractionModel>,
+    /// The glenoid (GH stability); default: DSEM cadaver geometry (see [`dynamics::Glenoid`]).
+    #[serde(default)]
+    pub glenoid: Option<dynamics::GlenoidSpec>,
 }
 
 /// Rigid holonomic constraint or DAS3's compliant element.
@@ -149,6 +161,12 @@ pub struct Element {
     pub pennation: f64,
     /// Activation and deactivation time constants (s).
     pub tau: (f64, f64),
+    /// Normalised fibre length where the passive element starts (DAS3 `pee_slack_lopt`).
+    pub pee_slack: f64,
+    /// Maximum contraction velocity (optimal fibre lengths per second).
+    pub vmax: f64,
+    /// The contraction model of this element.
+    pub model: muscles::ContractionModel,
 }
 
 /// The shoulder model.
@@ -179,6 +197,10 @@ pub struct Shoulder {
     pub conoid_mode: ChainMode,
     /// Rhythm regression: (output, [intercept, a, b, c, rest angle]).
     pub rhythm: Vec<(String, [f64; 5])>,
+    /// DAS3 passive joint moments: (K1 N·m/rad, K2 N·m/rad², B N·m·s/rad).
+    pub passive_joint: (f64, f64, f64),
+    /// The glenoid cone of GH stability.
+    pub glenoid: dynamics::Glenoid,
 }
 
 /// The DAS3 passive equilibrium posture (VALIDATION.md §1), rad.
@@ -588,6 +610,9 @@ pub fn load(file: &Path, src: &str) -> Result<Shoulder, SpecError> {
             tendon_slack_length: mu.num(r, "tendon_slack_length_m")?,
             pennation: mu.num(r, "pennation_at_optimal_rad")?,
             tau: (mu.num(r, "tau_act_s")?, mu.num(r, "tau_deact_s")?),
+            pee_slack: mu.num(r, "pee_slack_lopt")?,
+            vmax: mu.num(r, "max_contraction_velocity_lopt_per_s")?,
+            model: spec.muscle_model,
             name,
         });
     }
@@ -609,6 +634,38 @@ pub fn load(file: &Path, src: &str) -> Result<Shoulder, SpecError> {
             ],
         ));
     }
+    // DAS3 passive joint moments (model_constants.csv)
+    let mc = t("model_constants.csv")?;
+    mc.check_widths()?;
+    let constant = |name: &str| -> Result<f64, SpecError> {
+        let r = mc
+            .rows
+            .iter()
+            .find(|r| mc.str(r, "parameter").ok() == Some(name))
+            .ok_or_else(|| mc.err(1, format!("no parameter '{name}'")))?;
+        mc.num(r, "value")
+    };
+    let passive_joint = (
+        constant("passive_joint_K1")?,
+        constant("passive_joint_K2")?,
+        constant("passive_joint_B")?,
+    );
+    for (name, m) in &spec.muscle_models {
+        let e = elements
+            .iter_mut()
+            .find(|e| &e.name == name)
+            .ok_or_else(|| {
+                top(
+                    &format!("muscle_models.{name}"),
+                    format!("unknown element '{name}'"),
+                )
+            })?;
+        e.model = *m;
+    }
+    let glenoid = match &spec.glenoid {
+        Some(g) => dynamics::Glenoid::from_spec(g).map_err(|m| top("glenoid", m))?,
+        None => dynamics::Glenoid::dsem(),
+    };
     let ndof = coordinates.len();
     let tree = Spatial {
         bodies,
@@ -628,6 +685,8 @@ pub fn load(file: &Path, src: &str) -> Result<Shoulder, SpecError> {
         scapulothoracic: spec.scapulothoracic,
         conoid_mode: spec.conoid,
         rhythm,
+        passive_joint,
+        glenoid,
     };
     let reference = match &spec.reference_posture {
         Some(p) if p.len() == ndof && p.iter().all(|v| v.is_finite()) => p.clone(),

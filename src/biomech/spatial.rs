@@ -231,6 +231,19 @@ impl Spatial {
         external: &[(usize, V3<D>, V3<D>)],
         tau: &mut [D],
     ) {
+        self.inverse_dynamics_forces(q, u, udot, external, tau);
+    }
+
+    /// [`Spatial::inverse_dynamics`], also returning for every body the force (world) that its
+    /// parent exerts on it through their joint, i.e. on the body's whole subtree.
+    pub fn inverse_dynamics_forces<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        udot: &[D],
+        external: &[(usize, V3<D>, V3<D>)],
+        tau: &mut [D],
+    ) -> Vec<V3<D>> {
         let k = self.kinematics(q, u);
         let n = self.bodies.len();
         let g = [
@@ -305,7 +318,18 @@ impl Spatial {
                 force[p] = add(force[p], f);
                 moment[p] = add(add(moment[p], m), cross(lever, f));
             }
+            force[i] = f;
         }
+        force
+    }
+
+    /// Whether each body is `root` or one of its descendants.
+    pub fn subtree(&self, root: usize) -> Vec<bool> {
+        let mut inside = vec![false; self.bodies.len()];
+        for (i, b) in self.bodies.iter().enumerate() {
+            inside[i] = i == root || b.parent.is_some_and(|p| inside[p]);
+        }
+        inside
     }
 
     /// Kinetic plus potential energy.
