@@ -10,6 +10,8 @@
 //! B F = M with B_ji = −∂l_i/∂q_j. Forces are affine in activation at a known (q, u):
 //! F_i = A_i a_i + P_i (rigid tendon).
 
+pub mod shoulder;
+
 use crate::biomech::Model;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -274,143 +276,277 @@ pub fn load_sharing(
     criterion: Criterion,
     residual_weight: f64,
 ) -> Result<(Vec<f64>, Vec<f64>), String> {
-    let nd = moments.len();
-    let nm = a_coef.len();
-    let minmax = criterion == Criterion::MinMaxStress;
-    let cubed = criterion == Criterion::CubedStress;
-    // variables: a (nm), r+ (nd), r- (nd), [s (1) for min-max], [s_i (nm) for cubed]
-    let n = nm + 2 * nd + usize::from(minmax) + if cubed { nm } else { 0 };
-    let s0 = nm + 2 * nd; // first epigraph variable
     let f0: Vec<f64> = model
         .muscles
         .iter()
         .map(|m| m.params.max_isometric_force)
         .collect();
-    let mut q = vec![0.0; n];
-    let mut pdiag = vec![0.0; n];
-    for i in 0..nm {
-        match criterion {
-            Criterion::SquaredActivation => pdiag[i] = 2.0,
-            Criterion::SquaredStress => {
-                // (A a + P)²/F0² → a² A²/F0² + 2 a A P/F0²
-                pdiag[i] = 2.0 * a_coef[i] * a_coef[i] / (f0[i] * f0[i]);
-                q[i] = 2.0 * a_coef[i] * p_coef[i] / (f0[i] * f0[i]);
+    let s = Sharing {
+        b,
+        a_coef,
+        p_coef,
+        f0: &f0,
+        moments,
+        lo,
+        hi,
+        criterion,
+        residual_weight,
+        extra: &[],
+        cones: &[],
+    }
+    .solve()?;
+    Ok((s.activations, s.residuals))
+}
+
+/// An extra generalised-force variable of a load-sharing problem (a constraint force of a
+/// closed chain, say): its column in the moment balance and its sign restriction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExtraForce {
+    /// Generalised force per unit of the variable (one entry per coordinate).
+    pub column: Vec<f64>,
+    /// Lower bound (`None`: free).
+    pub lower: Option<f64>,
+}
+
+/// An affine function of the load-sharing variables: c + Σ gᵢ aᵢ + Σ hₖ xₖ (x the extra
+/// forces).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Affine {
+    /// Constant.
+    pub constant: f64,
+    /// Per activation.
+    pub activation: Vec<f64>,
+    /// Per extra force.
+    pub extra: Vec<f64>,
+}
+
+/// A load-sharing problem in the activations, with extra force variables and second-order
+/// cones ‖(c₁, …, c_m)‖ ≤ c₀ over affine functions c (e.g. a joint reaction force inside a
+/// cone), solved exactly by clarabel:
+/// minimise criterion + W Σ|r| subject to B (A∘a + P) + Σ x_k w_k + r = M, lo ≤ a ≤ hi,
+/// the extras' bounds and the cones.
+#[derive(Debug, Clone, Copy)]
+pub struct Sharing<'a> {
+    /// B (coordinates × muscles, row-major).
+    pub b: &'a [f64],
+    /// Force per activation.
+    pub a_coef: &'a [f64],
+    /// Force at zero activation.
+    pub p_coef: &'a [f64],
+    /// Maximum isometric forces (the criteria's PCSA stand-in).
+    pub f0: &'a [f64],
+    /// Required generalised forces.
+    pub moments: &'a [f64],
+    /// Activation bounds.
+    pub lo: &'a [f64],
+    /// Activation bounds.
+    pub hi: &'a [f64],
+    /// Criterion.
+    pub criterion: Criterion,
+    /// Weight of the residual actuators.
+    pub residual_weight: f64,
+    /// Extra force variables.
+    pub extra: &'a [ExtraForce],
+    /// Second-order cones: [c₀, c₁, …] with ‖(c₁, …)‖ ≤ c₀.
+    pub cones: &'a [Vec<Affine>],
+}
+
+/// The solution of a [`Sharing`] problem.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Shared {
+    /// Activations.
+    pub activations: Vec<f64>,
+    /// Extra forces.
+    pub extra: Vec<f64>,
+    /// Residual generalised forces.
+    pub residuals: Vec<f64>,
+}
+
+impl Sharing<'_> {
+    /// Solves the problem.
+    pub fn solve(&self) -> Result<Shared, String> {
+        let (a_coef, p_coef, f0) = (self.a_coef, self.p_coef, self.f0);
+        let (lo, hi, b, moments) = (self.lo, self.hi, self.b, self.moments);
+        let criterion = self.criterion;
+        let nd = moments.len();
+        let nm = a_coef.len();
+        let ne = self.extra.len();
+        let minmax = criterion == Criterion::MinMaxStress;
+        let cubed = criterion == Criterion::CubedStress;
+        // variables: a (nm), x (ne), r+ (nd), r- (nd), [s (1) for min-max], [s_i (nm) cubed]
+        let r0 = nm + ne;
+        let n = r0 + 2 * nd + usize::from(minmax) + if cubed { nm } else { 0 };
+        let s0 = r0 + 2 * nd; // first epigraph variable
+        let mut q = vec![0.0; n];
+        let mut pdiag = vec![0.0; n];
+        for i in 0..nm {
+            match criterion {
+                Criterion::SquaredActivation => pdiag[i] = 2.0,
+                Criterion::SquaredStress => {
+                    // (A a + P)²/F0² → a² A²/F0² + 2 a A P/F0²
+                    pdiag[i] = 2.0 * a_coef[i] * a_coef[i] / (f0[i] * f0[i]);
+                    q[i] = 2.0 * a_coef[i] * p_coef[i] / (f0[i] * f0[i]);
+                }
+                Criterion::SumStress => q[i] = a_coef[i] / f0[i],
+                Criterion::MinMaxStress | Criterion::CubedStress => {}
             }
-            Criterion::SumStress => q[i] = a_coef[i] / f0[i],
-            Criterion::MinMaxStress | Criterion::CubedStress => {}
+            // a tiny regularisation keeps LP-type criteria unique
+            pdiag[i] = pdiag[i].max(1e-8);
         }
-        // a tiny regularisation keeps LP-type criteria unique
-        pdiag[i] = pdiag[i].max(1e-8);
-    }
-    for j in 0..2 * nd {
-        q[nm + j] = residual_weight;
-    }
-    if minmax {
-        q[n - 1] = 1.0;
-    }
-    if cubed {
-        for i in 0..nm {
-            q[s0 + i] = 1.0;
+        // the extras get the same tiny regularisation (unique constraint forces)
+        for k in 0..ne {
+            pdiag[nm + k] = 1e-10;
         }
-    }
-    let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), pdiag.clone());
-    let (mut ri, mut ci, mut vi) = (Vec::new(), Vec::new(), Vec::new());
-    let mut rhs = Vec::new();
-    // equalities
-    for j in 0..nd {
-        let row = rhs.len();
-        let mut c = moments[j];
+        for j in 0..2 * nd {
+            q[r0 + j] = self.residual_weight;
+        }
+        if minmax {
+            q[n - 1] = 1.0;
+        }
+        if cubed {
+            for i in 0..nm {
+                q[s0 + i] = 1.0;
+            }
+        }
+        let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), pdiag.clone());
+        let (mut ri, mut ci, mut vi) = (Vec::new(), Vec::new(), Vec::new());
+        let mut rhs = Vec::new();
+        // equalities
+        for j in 0..nd {
+            let row = rhs.len();
+            let mut c = moments[j];
+            for i in 0..nm {
+                let v = b[j * nm + i];
+                c -= v * p_coef[i];
+                if v * a_coef[i] != 0.0 {
+                    ri.push(row);
+                    ci.push(i);
+                    vi.push(v * a_coef[i]);
+                }
+            }
+            for (k, x) in self.extra.iter().enumerate() {
+                if x.column[j] != 0.0 {
+                    ri.push(row);
+                    ci.push(nm + k);
+                    vi.push(x.column[j]);
+                }
+            }
+            ri.push(row);
+            ci.push(r0 + j);
+            vi.push(1.0);
+            ri.push(row);
+            ci.push(r0 + nd + j);
+            vi.push(-1.0);
+            rhs.push(c);
+        }
+        // inequalities (s = rhs − A x ≥ 0)
         for i in 0..nm {
-            let v = b[j * nm + i];
-            c -= v * p_coef[i];
-            if v * a_coef[i] != 0.0 {
+            let row = rhs.len();
+            ri.push(row);
+            ci.push(i);
+            vi.push(1.0);
+            rhs.push(hi[i]);
+            let row = rhs.len();
+            ri.push(row);
+            ci.push(i);
+            vi.push(-1.0);
+            rhs.push(-lo[i]);
+            if minmax {
+                // (A a + P)/F0 − s ≤ 0
+                let row = rhs.len();
                 ri.push(row);
                 ci.push(i);
-                vi.push(v * a_coef[i]);
+                vi.push(a_coef[i] / f0[i]);
+                ri.push(row);
+                ci.push(n - 1);
+                vi.push(-1.0);
+                rhs.push(-p_coef[i] / f0[i]);
             }
         }
-        ri.push(row);
-        ci.push(nm + j);
-        vi.push(1.0);
-        ri.push(row);
-        ci.push(nm + nd + j);
-        vi.push(-1.0);
-        rhs.push(c);
-    }
-    // inequalities (s = rhs − A x ≥ 0)
-    for i in 0..nm {
-        let row = rhs.len();
-        ri.push(row);
-        ci.push(i);
-        vi.push(1.0);
-        rhs.push(hi[i]);
-        let row = rhs.len();
-        ri.push(row);
-        ci.push(i);
-        vi.push(-1.0);
-        rhs.push(-lo[i]);
-        if minmax {
-            // (A a + P)/F0 − s ≤ 0
-            let row = rhs.len();
-            ri.push(row);
-            ci.push(i);
-            vi.push(a_coef[i] / f0[i]);
-            ri.push(row);
-            ci.push(n - 1);
-            vi.push(-1.0);
-            rhs.push(-p_coef[i] / f0[i]);
+        for (k, x) in self.extra.iter().enumerate() {
+            if let Some(l) = x.lower {
+                let row = rhs.len();
+                ri.push(row);
+                ci.push(nm + k);
+                vi.push(-1.0);
+                rhs.push(-l);
+            }
         }
-    }
-    for j in 0..2 * nd {
-        let row = rhs.len();
-        ri.push(row);
-        ci.push(nm + j);
-        vi.push(-1.0);
-        rhs.push(0.0);
-    }
-    let m_lin = rhs.len();
-    let mut cones = vec![
-        SupportedConeT::ZeroConeT(nd),
-        SupportedConeT::NonnegativeConeT(m_lin - nd),
-    ];
-    if cubed {
-        // (s_i, 1, g_i) ∈ K_pow(1/3) ⇔ s_i^(1/3) ≥ |g_i|, g_i = (A_i a_i + P_i)/F0_i
-        for i in 0..nm {
+        for j in 0..2 * nd {
             let row = rhs.len();
             ri.push(row);
-            ci.push(s0 + i);
+            ci.push(r0 + j);
             vi.push(-1.0);
             rhs.push(0.0);
-            rhs.push(1.0);
-            let row3 = row + 2;
-            ri.push(row3);
-            ci.push(i);
-            vi.push(-a_coef[i] / f0[i]);
-            rhs.push(p_coef[i] / f0[i]);
-            cones.push(SupportedConeT::PowerConeT(1.0 / 3.0));
         }
+        let m_lin = rhs.len();
+        let mut cones = vec![
+            SupportedConeT::ZeroConeT(nd),
+            SupportedConeT::NonnegativeConeT(m_lin - nd),
+        ];
+        if cubed {
+            // (s_i, 1, g_i) ∈ K_pow(1/3) ⇔ s_i^(1/3) ≥ |g_i|, g_i = (A_i a_i + P_i)/F0_i
+            for i in 0..nm {
+                let row = rhs.len();
+                ri.push(row);
+                ci.push(s0 + i);
+                vi.push(-1.0);
+                rhs.push(0.0);
+                rhs.push(1.0);
+                let row3 = row + 2;
+                ri.push(row3);
+                ci.push(i);
+                vi.push(-a_coef[i] / f0[i]);
+                rhs.push(p_coef[i] / f0[i]);
+                cones.push(SupportedConeT::PowerConeT(1.0 / 3.0));
+            }
+        }
+        for cone in self.cones {
+            // s = c(x) = constant + g·a + h·x: rows of −g, −h with rhs = constant
+            for c in cone {
+                let row = rhs.len();
+                for (i, &g) in c.activation.iter().enumerate() {
+                    if g != 0.0 {
+                        ri.push(row);
+                        ci.push(i);
+                        vi.push(-g);
+                    }
+                }
+                for (k, &h) in c.extra.iter().enumerate() {
+                    if h != 0.0 {
+                        ri.push(row);
+                        ci.push(nm + k);
+                        vi.push(-h);
+                    }
+                }
+                rhs.push(c.constant);
+            }
+            cones.push(SupportedConeT::SecondOrderConeT(cone.len()));
+        }
+        let m = rhs.len();
+        let a = CscMatrix::new_from_triplets(m, n, ri, ci, vi);
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .tol_gap_abs(1e-10)
+            .tol_gap_rel(1e-10)
+            .tol_feas(1e-10)
+            .build()
+            .map_err(|e| format!("{e:?}"))?;
+        let mut s =
+            DefaultSolver::new(&p, &q, &a, &rhs, &cones, settings).map_err(|e| format!("{e:?}"))?;
+        s.solve();
+        match s.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            other => return Err(format!("clarabel status {other:?}")),
+        }
+        let x = &s.solution.x;
+        Ok(Shared {
+            activations: (0..nm).map(|i| x[i].clamp(lo[i], hi[i])).collect(),
+            extra: x[nm..nm + ne].to_vec(),
+            residuals: (0..nd).map(|j| x[r0 + j] - x[r0 + nd + j]).collect(),
+        })
     }
-    let m = rhs.len();
-    let a = CscMatrix::new_from_triplets(m, n, ri, ci, vi);
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .presolve_enable(false)
-        .tol_gap_abs(1e-10)
-        .tol_gap_rel(1e-10)
-        .tol_feas(1e-10)
-        .build()
-        .map_err(|e| format!("{e:?}"))?;
-    let mut s =
-        DefaultSolver::new(&p, &q, &a, &rhs, &cones, settings).map_err(|e| format!("{e:?}"))?;
-    s.solve();
-    match s.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-        other => return Err(format!("clarabel status {other:?}")),
-    }
-    let x = &s.solution.x;
-    let act: Vec<f64> = (0..nm).map(|i| x[i].clamp(lo[i], hi[i])).collect();
-    let r: Vec<f64> = (0..nd).map(|j| x[nm + j] - x[nm + nd + j]).collect();
-    Ok((act, r))
 }
 
 /// Settings of an IFDO run.

@@ -362,6 +362,58 @@ fn print_sweep(s: &ocp::sweep::Summary, dir: &std::path::Path) {
     );
 }
 
+/// `ocp inverse` on a shoulder task file (`shoulder_inverse:`).
+fn shoulder_inverse(
+    cli: &Cli,
+    file: &std::path::Path,
+    output: Option<&std::path::Path>,
+) -> Result<ExitCode, Failure> {
+    let task = ocp::inverse::shoulder::read_task(file).map_err(|e| Failure::Input(e.into()))?;
+    let dir = file.parent().unwrap_or(std::path::Path::new("."));
+    let model_file = ocp::biomech::model_path(dir, &task.shoulder_inverse.model);
+    let model = match ocp::biomech::load(&model_file, &Default::default())
+        .map_err(|e| Failure::Input(e.into()))?
+    {
+        ocp::biomech::AnyModel::Shoulder(s) => s,
+        ocp::biomech::AnyModel::Planar(_) => {
+            return Err(Failure::Input(anyhow::anyhow!(
+                "{}: shoulder_inverse.model must be a shoulder model (format: das3_tables)",
+                file.display()
+            )))
+        }
+    };
+    let out = output
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("results").join(&task.name));
+    let bar = if cli.quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(0).with_style(
+            ProgressStyle::with_template("{msg:>14} [{bar:30}] {pos}/{len} frames {elapsed}")
+                .expect("template")
+                .progress_chars("=> "),
+        );
+        b.set_draw_target(ProgressDrawTarget::stderr());
+        b
+    };
+    let result =
+        ocp::inverse::shoulder::run(&model, &task.shoulder_inverse, |stage, done, total| {
+            bar.set_length(total as u64);
+            bar.set_message(stage.to_string());
+            bar.set_position(done as u64);
+        })
+        .map_err(|e| Failure::Input(anyhow::anyhow!("{}: {e}", file.display())))?;
+    bar.finish_and_clear();
+    let summary = result
+        .write(&task.name, &out)
+        .map_err(|e| Failure::Internal(anyhow::anyhow!("writing {}: {e}", out.display())))?;
+    if !cli.quiet {
+        println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
+        println!("written to {} (report.html)", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn run(cli: &Cli) -> Result<ExitCode, Failure> {
     match &cli.command {
         Command::Inverse {
@@ -370,6 +422,9 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             cutoff,
             output,
         } => {
+            if ocp::inverse::shoulder::is_task(file) {
+                return shoulder_inverse(cli, file, output.as_deref());
+            }
             let (_, problem) = driver::load(file, &Overrides::default()).map_err(classify)?;
             if !problem.phases.iter().any(|p| p.model.is_some()) {
                 return Err(Failure::Input(anyhow::anyhow!(

@@ -942,15 +942,20 @@ impl crate::nlp::Nlp for CorrectionNlp<'_> {
         3
     }
     fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
-        lower.fill(f64::NEG_INFINITY);
-        upper.fill(f64::INFINITY);
+        // the DAS3 joint ranges (beyond them its passive moments grow by 5 kN·m/rad²)
+        for (j, c) in self.model.coordinates.iter().enumerate() {
+            lower[j] = c.range.0;
+            upper[j] = c.range.1;
+        }
     }
     fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
         lower.fill(0.0);
         upper.fill(0.0);
     }
     fn initial_point(&self, x: &mut [f64]) {
-        x.copy_from_slice(self.measured);
+        for (j, c) in self.model.coordinates.iter().enumerate() {
+            x[j] = self.measured[j].clamp(c.range.0, c.range.1);
+        }
     }
     fn objective(&mut self, x: &[f64], _: bool) -> crate::nlp::EvalResult<f64> {
         Ok(x.iter()
@@ -992,7 +997,8 @@ impl crate::nlp::Nlp for CorrectionNlp<'_> {
 impl Shoulder {
     /// Input-angle correction (the first lecture, eq. 13): the angles closest to `measured`
     /// (least squares, rad) with TS and AI on the thorax ellipsoid and the conoid at its
-    /// reference length, solved with Ipopt (limited-memory Hessian, tolerance 1e-12).
+    /// reference length, inside the DAS3 joint ranges, solved with Ipopt (limited-memory
+    /// Hessian, tolerance 1e-12).
     pub fn correct_angles(&self, measured: &[f64]) -> Result<Correction, crate::nlp::NlpError> {
         if measured.len() != self.ndof() || measured.iter().any(|v| !v.is_finite()) {
             return Err(crate::nlp::NlpError::Inconsistent(format!(
@@ -1199,6 +1205,23 @@ impl Shoulder {
         elbow: f64,
         forearm: f64,
     ) -> Result<(Vec<f64>, Correction), crate::nlp::NlpError> {
+        self.rhythm_posture_near(plane, elevation, axial, elbow, forearm, None)
+    }
+
+    /// [`Shoulder::rhythm_posture`] with the GH Y-Z-Y angles on the branch of non-negative
+    /// GH elevation ((a, b, c) or the equivalent (a + π, −b, c + π)), a and c shifted by 2π
+    /// to lie nearest to `near` (the previous frame of a motion). A motion that passes close
+    /// to GH elevation 0 (the gimbal of the Y-Z-Y sequence: the humerus along the scapula's
+    /// y axis) swings a and c by about 180° there, fast: start such motions beyond it.
+    pub fn rhythm_posture_near(
+        &self,
+        plane: f64,
+        elevation: f64,
+        axial: f64,
+        elbow: f64,
+        forearm: f64,
+        near: Option<&[f64]>,
+    ) -> Result<(Vec<f64>, Correction), crate::nlp::NlpError> {
         let r = self.rhythm(plane, elevation);
         let get = |n: &str| {
             r.iter()
@@ -1206,19 +1229,75 @@ impl Shoulder {
                 .map(|(_, v)| v.to_radians())
                 .unwrap_or(0.0)
         };
-        let eq = das3_equilibrium();
-        let (cy, cz, cx) = (get("clavicle_thorax_Y"), get("clavicle_thorax_Z"), eq[2]);
-        let rc = spatial::matmul(&spatial::matmul(&ry(cy), &rz(cz)), &rx(cx));
+        let (cy, cz) = (get("clavicle_thorax_Y"), get("clavicle_thorax_Z"));
         let rs = spatial::matmul(
             &spatial::matmul(&ry(get("scapula_thorax_Y")), &rz(get("scapula_thorax_Z"))),
             &rx(get("scapula_thorax_X")),
         );
-        let ac = yzx(&spatial::matmul(&transpose(&rc), &rs));
+        // The regression has no clavicle axial rotation (DAS3 estimates it apart, van der
+        // Helm's "axclav"): choose SC_x in its range so that the regression's clavicle and
+        // scapula orientations leave the closed chain least open (Σ of squared residuals,
+        // the conoid's in cm), AC following from both orientations.
+        let ac_for = |cx: f64| {
+            let rc = spatial::matmul(&spatial::matmul(&ry(cy), &rz(cz)), &rx(cx));
+            yzx(&spatial::matmul(&transpose(&rc), &rs))
+        };
+        let misfit = |cx: f64| {
+            let ac = ac_for(cx);
+            let mut q = das3_equilibrium();
+            q[..6].copy_from_slice(&[cy, cz, cx, ac[0], ac[1], ac[2]]);
+            let r = self.chain_residuals(&q);
+            r[0] * r[0] + r[1] * r[1] + (100.0 * r[2]).powi(2)
+        };
+        let (lo, hi) = self.coordinates[2].range;
+        let grid = 36;
+        let mut best = (f64::INFINITY, lo);
+        for g in 0..=grid {
+            let cx = lo + (hi - lo) * g as f64 / grid as f64;
+            let m = misfit(cx);
+            if m < best.0 {
+                best = (m, cx);
+            }
+        }
+        let h = (hi - lo) / grid as f64;
+        let (mut a, mut b) = ((best.1 - h).max(lo), (best.1 + h).min(hi));
+        let phi = 0.5 * (5f64.sqrt() - 1.0);
+        for _ in 0..40 {
+            let (x1, x2) = (b - phi * (b - a), a + phi * (b - a));
+            if misfit(x1) < misfit(x2) {
+                b = x2;
+            } else {
+                a = x1;
+            }
+        }
+        let cx = 0.5 * (a + b);
+        let ac = ac_for(cx);
         let rh = spatial::matmul(
             &spatial::matmul(&ry(plane.to_radians()), &rz(elevation.to_radians())),
             &ry(axial.to_radians()),
         );
-        let gh = yzy(&spatial::matmul(&transpose(&rs), &rh));
+        let mut gh = yzy(&spatial::matmul(&transpose(&rs), &rh));
+        if let Some(prev) = near {
+            let pi = std::f64::consts::PI;
+            let wrap = |v: f64, to: f64| v + (2.0 * pi) * ((to - v) / (2.0 * pi)).round();
+            // the branch with GH elevation ≥ 0 (DAS3's range is −30°…84°), a and c unwrapped
+            let b = if gh[1] >= 0.0 {
+                gh
+            } else {
+                [gh[0] + pi, -gh[1], gh[2] + pi]
+            };
+            let best = [b]
+                .into_iter()
+                .map(|c| [wrap(c[0], prev[6]), c[1], wrap(c[2], prev[8])])
+                .min_by(|a, b| {
+                    let d =
+                        |x: &[f64; 3]| (0..3).map(|i| (x[i] - prev[6 + i]).powi(2)).sum::<f64>();
+                    d(a).total_cmp(&d(b))
+                });
+            if let Some(b) = best {
+                gh = b;
+            }
+        }
         let q = vec![
             cy,
             cz,

@@ -1,0 +1,19 @@
+name: shoulder_abduction_slow_2kg
+description: >
+  Straight-arm abduction in the frontal plane, 0° to 150° in 2 s and back (the Bergmann 2011
+  protocol), 2 kg in the hand. DSEM-style inverse path: rhythm + input-angle correction, inverse
+  dynamics, load sharing over the 138 DAS3 elements with compressive scapulothoracic contact,
+  a tensile conoid and glenohumeral stability, within IFDO activation bounds.
+shoulder_inverse:
+  model: ../models/shoulder_das3.yaml
+  motion:
+    plane_deg: 0
+    from_deg: 20
+    to_deg: 120
+    raise_s: 2.0
+  hand_load_kg: 2
+  body_mass_kg: 75
+  criterion: squared_stress
+  gh_stability: true
+  ifdo: true
+  step_s: 0.02
