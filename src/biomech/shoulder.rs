@@ -910,6 +910,8 @@ pub struct Correction {
 struct CorrectionNlp<'a> {
     model: &'a Shoulder,
     measured: &'a [f64],
+    /// Keep the angles inside the DAS3 ranges.
+    bounded: bool,
 }
 
 impl CorrectionNlp<'_> {
@@ -942,6 +944,11 @@ impl crate::nlp::Nlp for CorrectionNlp<'_> {
         3
     }
     fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        if !self.bounded {
+            lower.fill(f64::NEG_INFINITY);
+            upper.fill(f64::INFINITY);
+            return;
+        }
         // the DAS3 joint ranges (beyond them its passive moments grow by 5 kN·m/rad²)
         for (j, c) in self.model.coordinates.iter().enumerate() {
             lower[j] = c.range.0;
@@ -954,7 +961,11 @@ impl crate::nlp::Nlp for CorrectionNlp<'_> {
     }
     fn initial_point(&self, x: &mut [f64]) {
         for (j, c) in self.model.coordinates.iter().enumerate() {
-            x[j] = self.measured[j].clamp(c.range.0, c.range.1);
+            x[j] = if self.bounded {
+                self.measured[j].clamp(c.range.0, c.range.1)
+            } else {
+                self.measured[j]
+            };
         }
     }
     fn objective(&mut self, x: &[f64], _: bool) -> crate::nlp::EvalResult<f64> {
@@ -997,9 +1008,20 @@ impl crate::nlp::Nlp for CorrectionNlp<'_> {
 impl Shoulder {
     /// Input-angle correction (the first lecture, eq. 13): the angles closest to `measured`
     /// (least squares, rad) with TS and AI on the thorax ellipsoid and the conoid at its
-    /// reference length, inside the DAS3 joint ranges, solved with Ipopt (limited-memory
-    /// Hessian, tolerance 1e-12).
+    /// reference length, solved with Ipopt (limited-memory Hessian, tolerance 1e-12) and
+    /// polished by Gauss–Newton steps onto the constraints.
     pub fn correct_angles(&self, measured: &[f64]) -> Result<Correction, crate::nlp::NlpError> {
+        self.correct_angles_within(measured, false)
+    }
+
+    /// [`Shoulder::correct_angles`], optionally inside the DAS3 joint ranges (`bounded`; the
+    /// DAS3 equilibrium itself has AC_z 3° below its range: DAS3's ranges are soft, its
+    /// passive moments grow as 5 kN·m/rad² beyond them).
+    pub fn correct_angles_within(
+        &self,
+        measured: &[f64],
+        bounded: bool,
+    ) -> Result<Correction, crate::nlp::NlpError> {
         if measured.len() != self.ndof() || measured.iter().any(|v| !v.is_finite()) {
             return Err(crate::nlp::NlpError::Inconsistent(format!(
                 "{} finite angles needed, got {}",
@@ -1010,6 +1032,7 @@ impl Shoulder {
         let mut nlp = CorrectionNlp {
             model: self,
             measured,
+            bounded,
         };
         let opts = crate::nlp::IpoptOptions {
             tolerance: 1e-12,
@@ -1017,7 +1040,41 @@ impl Shoulder {
             max_iterations: 500,
             ..Default::default()
         };
-        let res = crate::nlp::Ipopt::new(opts).solve(&mut nlp)?;
+        let mut res = crate::nlp::Ipopt::new(opts).solve(&mut nlp)?;
+        // polish onto the constraints (the barrier leaves ~1e-8 near active range bounds):
+        // minimum-norm Gauss–Newton steps in the coordinates that are off their bounds
+        for _ in 0..5 {
+            let r = self.chain_residuals(&res.x);
+            if r.iter().all(|v| v.abs() < 1e-14) {
+                break;
+            }
+            let j = nlp.jac(&res.x);
+            let free: Vec<bool> = self
+                .coordinates
+                .iter()
+                .zip(&res.x)
+                .map(|(c, &x)| x > c.range.0 + 1e-9 && x < c.range.1 - 1e-9)
+                .collect();
+            let n = res.x.len();
+            let mut jj = vec![vec![0.0; 3]; 3];
+            for a in 0..3 {
+                for b in 0..3 {
+                    jj[a][b] = (0..n).filter(|&k| free[k]).map(|k| j[a][k] * j[b][k]).sum();
+                }
+            }
+            let Some(y) = dynamics::solve_dense(jj, r) else {
+                break;
+            };
+            for k in (0..n).filter(|&k| free[k]) {
+                res.x[k] -= (0..3).map(|a| j[a][k] * y[a]).sum::<f64>();
+            }
+        }
+        res.objective = res
+            .x
+            .iter()
+            .zip(measured)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum();
         Ok(Correction {
             residuals: self.chain_residuals(&res.x),
             objective: res.objective,
@@ -1235,43 +1292,12 @@ impl Shoulder {
             &rx(get("scapula_thorax_X")),
         );
         // The regression has no clavicle axial rotation (DAS3 estimates it apart, van der
-        // Helm's "axclav"): choose SC_x in its range so that the regression's clavicle and
-        // scapula orientations leave the closed chain least open (Σ of squared residuals,
-        // the conoid's in cm), AC following from both orientations.
-        let ac_for = |cx: f64| {
-            let rc = spatial::matmul(&spatial::matmul(&ry(cy), &rz(cz)), &rx(cx));
-            yzx(&spatial::matmul(&transpose(&rc), &rs))
-        };
-        let misfit = |cx: f64| {
-            let ac = ac_for(cx);
-            let mut q = das3_equilibrium();
-            q[..6].copy_from_slice(&[cy, cz, cx, ac[0], ac[1], ac[2]]);
-            let r = self.chain_residuals(&q);
-            r[0] * r[0] + r[1] * r[1] + (100.0 * r[2]).powi(2)
-        };
-        let (lo, hi) = self.coordinates[2].range;
-        let grid = 36;
-        let mut best = (f64::INFINITY, lo);
-        for g in 0..=grid {
-            let cx = lo + (hi - lo) * g as f64 / grid as f64;
-            let m = misfit(cx);
-            if m < best.0 {
-                best = (m, cx);
-            }
-        }
-        let h = (hi - lo) / grid as f64;
-        let (mut a, mut b) = ((best.1 - h).max(lo), (best.1 + h).min(hi));
-        let phi = 0.5 * (5f64.sqrt() - 1.0);
-        for _ in 0..40 {
-            let (x1, x2) = (b - phi * (b - a), a + phi * (b - a));
-            if misfit(x1) < misfit(x2) {
-                b = x2;
-            } else {
-                a = x1;
-            }
-        }
-        let cx = 0.5 * (a + b);
-        let ac = ac_for(cx);
+        // Helm's "axclav"): SC_x stays at the DAS3 equilibrium's, AC follows from the two
+        // orientations. (Choosing SC_x to minimise the chain's misfit instead was tried: it
+        // finds a girdle whose scapula hardly rotates upward, 0.007°/° against 0.18°/°.)
+        let cx = das3_equilibrium()[2];
+        let rc = spatial::matmul(&spatial::matmul(&ry(cy), &rz(cz)), &rx(cx));
+        let ac = yzx(&spatial::matmul(&transpose(&rc), &rs));
         let rh = spatial::matmul(
             &spatial::matmul(&ry(plane.to_radians()), &rz(elevation.to_radians())),
             &ry(axial.to_radians()),
@@ -1311,7 +1337,7 @@ impl Shoulder {
             elbow.to_radians(),
             forearm.to_radians(),
         ];
-        let c = self.correct_angles(&q)?;
+        let c = self.correct_angles_within(&q, true)?;
         Ok((q, c))
     }
 }
