@@ -1,6 +1,6 @@
 name: shoulder_abduction_slow_2kg
 description: >
-  Straight-arm abduction in the frontal plane, 0° to 150° in 2 s and back (the Bergmann 2011
+  Straight-arm abduction in the frontal plane, 20° to 150° (target) in 2 s and back (the Bergmann 2011
   protocol), 2 kg in the hand. DSEM-style inverse path: rhythm + input-angle correction, inverse
   dynamics, load sharing over the 138 DAS3 elements with compressive scapulothoracic contact,
   a tensile conoid and glenohumeral stability, within IFDO activation bounds.
@@ -9,7 +9,7 @@ shoulder_inverse:
   motion:
     plane_deg: 0
     from_deg: 20
-    to_deg: 120
+    to_deg: 150
     raise_s: 2.0
   hand_load_kg: 2
   body_mass_kg: 75

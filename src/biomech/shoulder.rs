@@ -912,9 +912,34 @@ struct CorrectionNlp<'a> {
     measured: &'a [f64],
     /// Keep the angles inside the DAS3 ranges.
     bounded: bool,
+    /// Starting point (default: the measured angles).
+    start: Option<&'a [f64]>,
 }
 
+/// Weight of the cubic range penalty of the bounded correction (rad⁻³).
+const RANGE_PENALTY: f64 = 1e3;
+
 impl CorrectionNlp<'_> {
+    /// P Σ (max(0, q − hi)³ + max(0, lo − q)³) when bounded (C², so that a motion's corrected
+    /// postures stay smooth where a range is reached: a rhythm 16° beyond a limit ends about
+    /// 0.2° beyond it, where DAS3's passive moment K2 d² is 0.06 N·m); adds its gradient to
+    /// `g` when given.
+    fn range_penalty(&self, x: &[f64], mut g: Option<&mut [f64]>) -> f64 {
+        if !self.bounded {
+            return 0.0;
+        }
+        let mut p = 0.0;
+        for (j, c) in self.model.coordinates.iter().enumerate() {
+            let over = (x[j] - c.range.1).max(0.0);
+            let under = (c.range.0 - x[j]).max(0.0);
+            p += RANGE_PENALTY * (over.powi(3) + under.powi(3));
+            if let Some(g) = g.as_deref_mut() {
+                g[j] += 3.0 * RANGE_PENALTY * (over * over - under * under);
+            }
+        }
+        p
+    }
+
     fn jac(&self, x: &[f64]) -> Vec<Vec<f64>> {
         let n = x.len();
         let mut rows = vec![vec![0.0; n]; 3];
@@ -944,40 +969,28 @@ impl crate::nlp::Nlp for CorrectionNlp<'_> {
         3
     }
     fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
-        if !self.bounded {
-            lower.fill(f64::NEG_INFINITY);
-            upper.fill(f64::INFINITY);
-            return;
-        }
-        // the DAS3 joint ranges (beyond them its passive moments grow by 5 kN·m/rad²)
-        for (j, c) in self.model.coordinates.iter().enumerate() {
-            lower[j] = c.range.0;
-            upper[j] = c.range.1;
-        }
+        lower.fill(f64::NEG_INFINITY);
+        upper.fill(f64::INFINITY);
     }
     fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
         lower.fill(0.0);
         upper.fill(0.0);
     }
     fn initial_point(&self, x: &mut [f64]) {
-        for (j, c) in self.model.coordinates.iter().enumerate() {
-            x[j] = if self.bounded {
-                self.measured[j].clamp(c.range.0, c.range.1)
-            } else {
-                self.measured[j]
-            };
-        }
+        x.copy_from_slice(self.start.unwrap_or(self.measured));
     }
     fn objective(&mut self, x: &[f64], _: bool) -> crate::nlp::EvalResult<f64> {
         Ok(x.iter()
             .zip(self.measured)
             .map(|(a, b)| (a - b) * (a - b))
-            .sum())
+            .sum::<f64>()
+            + self.range_penalty(x, None))
     }
     fn gradient(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> crate::nlp::EvalResult {
         for (gi, (a, b)) in g.iter_mut().zip(x.iter().zip(self.measured)) {
             *gi = 2.0 * (a - b);
         }
+        self.range_penalty(x, Some(g));
         Ok(())
     }
     fn constraints(&mut self, x: &[f64], _: bool, g: &mut [f64]) -> crate::nlp::EvalResult {
@@ -1014,14 +1027,32 @@ impl Shoulder {
         self.correct_angles_within(measured, false)
     }
 
-    /// [`Shoulder::correct_angles`], optionally inside the DAS3 joint ranges (`bounded`; the
-    /// DAS3 equilibrium itself has AC_z 3° below its range: DAS3's ranges are soft, its
-    /// passive moments grow as 5 kN·m/rad² beyond them).
+    /// [`Shoulder::correct_angles`], optionally kept inside the DAS3 joint ranges (`bounded`:
+    /// a stiff cubic penalty beyond them, see `RANGE_PENALTY`; hard bounds made the corrected
+    /// postures of a motion kink where a range was reached, and the DAS3 equilibrium itself
+    /// has AC_z 3° below its range: DAS3's ranges are soft, its passive moments grow as
+    /// 5 kN·m/rad² beyond them).
     pub fn correct_angles_within(
         &self,
         measured: &[f64],
         bounded: bool,
     ) -> Result<Correction, crate::nlp::NlpError> {
+        self.correct_angles_from(measured, bounded, None)
+    }
+
+    /// [`Shoulder::correct_angles_within`] started from `start` (e.g. the previous frame's
+    /// corrected posture of a motion) instead of the measured angles.
+    pub fn correct_angles_from(
+        &self,
+        measured: &[f64],
+        bounded: bool,
+        start: Option<&[f64]>,
+    ) -> Result<Correction, crate::nlp::NlpError> {
+        if start.is_some_and(|s| s.len() != measured.len() || s.iter().any(|v| !v.is_finite())) {
+            return Err(crate::nlp::NlpError::Inconsistent(
+                "the starting posture must have one finite angle per coordinate".into(),
+            ));
+        }
         if measured.len() != self.ndof() || measured.iter().any(|v| !v.is_finite()) {
             return Err(crate::nlp::NlpError::Inconsistent(format!(
                 "{} finite angles needed, got {}",
@@ -1033,6 +1064,7 @@ impl Shoulder {
             model: self,
             measured,
             bounded,
+            start,
         };
         let opts = crate::nlp::IpoptOptions {
             tolerance: 1e-12,
@@ -1041,31 +1073,25 @@ impl Shoulder {
             ..Default::default()
         };
         let mut res = crate::nlp::Ipopt::new(opts).solve(&mut nlp)?;
-        // polish onto the constraints (the barrier leaves ~1e-8 near active range bounds):
-        // minimum-norm Gauss–Newton steps in the coordinates that are off their bounds
+        // polish onto the constraints (Ipopt stops at ~1e-8 with the range penalty active):
+        // minimum-norm Gauss–Newton steps
         for _ in 0..5 {
             let r = self.chain_residuals(&res.x);
             if r.iter().all(|v| v.abs() < 1e-14) {
                 break;
             }
             let j = nlp.jac(&res.x);
-            let free: Vec<bool> = self
-                .coordinates
-                .iter()
-                .zip(&res.x)
-                .map(|(c, &x)| x > c.range.0 + 1e-9 && x < c.range.1 - 1e-9)
-                .collect();
             let n = res.x.len();
             let mut jj = vec![vec![0.0; 3]; 3];
             for a in 0..3 {
                 for b in 0..3 {
-                    jj[a][b] = (0..n).filter(|&k| free[k]).map(|k| j[a][k] * j[b][k]).sum();
+                    jj[a][b] = (0..n).map(|k| j[a][k] * j[b][k]).sum();
                 }
             }
             let Some(y) = dynamics::solve_dense(jj, r) else {
                 break;
             };
-            for k in (0..n).filter(|&k| free[k]) {
+            for k in 0..n {
                 res.x[k] -= (0..3).map(|a| j[a][k] * y[a]).sum::<f64>();
             }
         }
@@ -1074,7 +1100,8 @@ impl Shoulder {
             .iter()
             .zip(measured)
             .map(|(a, b)| (a - b) * (a - b))
-            .sum();
+            .sum::<f64>()
+            + nlp.range_penalty(&res.x, None);
         Ok(Correction {
             residuals: self.chain_residuals(&res.x),
             objective: res.objective,
@@ -1337,7 +1364,7 @@ impl Shoulder {
             elbow.to_radians(),
             forearm.to_radians(),
         ];
-        let c = self.correct_angles_within(&q, true)?;
+        let c = self.correct_angles_from(&q, true, near)?;
         Ok((q, c))
     }
 }
