@@ -233,6 +233,8 @@ pub struct ShoulderInverse {
     pub body_weight: f64,
     /// The glenoid used.
     pub glenoid: Glenoid,
+    /// Moment arms (m, `[element][coordinate]`) at the turn of the motion.
+    pub moment_arms_at_turn: Vec<Vec<f64>>,
 }
 
 /// Errors of the shoulder inverse path.
@@ -533,7 +535,17 @@ pub fn run(
             .collect();
         frames[k].e = e;
     }
+    let turn = frames
+        .iter()
+        .min_by(|a, b| {
+            (a.t - spec.motion.raise_s)
+                .abs()
+                .total_cmp(&(b.t - spec.motion.raise_s).abs())
+        })
+        .map(|f| model.lengths_and_moment_arms(&f.q).1)
+        .unwrap_or_default();
     Ok(ShoulderInverse {
+        moment_arms_at_turn: turn,
         spec: spec.clone(),
         coordinates: model.coordinates.iter().map(|c| c.name.clone()).collect(),
         elements: model.elements.iter().map(|e| e.name.clone()).collect(),
@@ -566,11 +578,12 @@ pub struct ShoulderSummary {
     pub name: String,
     /// Frames.
     pub frames: usize,
-    /// Peak |F_GH| (N) and at which elevation (deg) and time (s).
+    /// Peak |F_GH| (N) and at which achieved elevation (deg) and time (s).
     pub peak_gh_force: (f64, f64, f64),
     /// Peak |F_GH| in % body weight.
     pub peak_gh_force_bw_percent: f64,
-    /// |F_GH| (% BW) of the raise at 30°, 60°, 90°, 120°, 150° of elevation (nearest frame).
+    /// |F_GH| (% BW) of the raise at 30°, 60°, 90°, 120°, 150° of achieved humerothoracic
+    /// elevation (nearest frame within 2°; elevations not reached are left out).
     pub gh_force_bw_percent_at: Vec<(f64, f64)>,
     /// Largest stability value (≤ 0: stable at every frame).
     pub worst_stability: f64,
@@ -610,11 +623,11 @@ impl ShoulderInverse {
                 raise
                     .iter()
                     .min_by(|a, b| {
-                        (a.1.elevation_target - el)
+                        (a.1.humerothoracic[1] - el)
                             .abs()
-                            .total_cmp(&(b.1.elevation_target - el).abs())
+                            .total_cmp(&(b.1.humerothoracic[1] - el).abs())
                     })
-                    .filter(|(_, f)| (f.elevation_target - el).abs() < 5.0)
+                    .filter(|(_, f)| (f.humerothoracic[1] - el).abs() < 2.0)
                     .map(|(i, _)| (el, 100.0 * mag[*i] / bw))
             })
             .collect();
@@ -635,7 +648,7 @@ impl ShoulderInverse {
         ShoulderSummary {
             name: name.to_string(),
             frames: self.frames.len(),
-            peak_gh_force: (pk, self.frames[pi].elevation_target, self.frames[pi].t),
+            peak_gh_force: (pk, self.frames[pi].humerothoracic[1], self.frames[pi].t),
             peak_gh_force_bw_percent: 100.0 * pk / bw,
             gh_force_bw_percent_at: at,
             worst_stability: self
@@ -781,8 +794,10 @@ impl ShoulderInverse {
         out
     }
 
-    /// Writes frames.csv, forces.csv, activations.csv, excitations.csv, lengths.csv,
-    /// summary.json, the plots (SVG) and report.html into `dir`; returns the summary.
+    /// Writes frames.csv (angles, moments, residuals, moment-balance errors, chain and GH
+    /// forces), forces.csv, activations.csv, excitations.csv, lengths.csv,
+    /// moment_arms_at_turn.csv, summary.json, the plots (SVG) and report.html into `dir`;
+    /// returns the summary.
     pub fn write(&self, name: &str, dir: &std::path::Path) -> std::io::Result<ShoulderSummary> {
         use std::fmt::Write as _;
         std::fs::create_dir_all(dir)?;
@@ -796,6 +811,9 @@ impl ShoulderInverse {
         }
         for c in &self.coordinates {
             let _ = write!(s, ",{c}_residual");
+        }
+        for c in &self.coordinates {
+            let _ = write!(s, ",{c}_balance_error");
         }
         s.push_str(",ts_contact_N,ai_contact_N,conoid_N,gh_x_N,gh_y_N,gh_z_N,gh_N,gh_bw_percent,gh_angle_deg,gh_limit_deg,gh_stability\n");
         let mag = self.gh_magnitude();
@@ -812,7 +830,7 @@ impl ShoulderInverse {
             for v in &f.q {
                 let _ = write!(s, ",{}", v.to_degrees());
             }
-            for v in f.moments.iter().chain(&f.residuals) {
+            for v in f.moments.iter().chain(&f.residuals).chain(&f.balance_error) {
                 let _ = write!(s, ",{v}");
             }
             let _ = writeln!(
@@ -855,6 +873,19 @@ impl ShoulderInverse {
             }
             std::fs::write(dir.join(file), s)?;
         }
+        let mut s = String::from("element");
+        for c in &self.coordinates {
+            let _ = write!(s, ",{c}_m");
+        }
+        s.push('\n');
+        for (e, arms) in self.elements.iter().zip(&self.moment_arms_at_turn) {
+            let _ = write!(s, "{e}");
+            for v in arms {
+                let _ = write!(s, ",{v}");
+            }
+            s.push('\n');
+        }
+        std::fs::write(dir.join("moment_arms_at_turn.csv"), s)?;
         let plots = self.plots();
         let mut html = format!(
             "<!doctype html><meta charset=utf-8><title>{name}</title>\
