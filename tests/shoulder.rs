@@ -418,7 +418,8 @@ fn model_show_prints_and_writes_the_posture_report() {
 
 mod wrapping {
     use num_dual::Dual64;
-    use ocp::biomech::wrap::{cylinder, sphere, Quadrant};
+    use ocp::biomech::wrap::{cylinder, sphere, Quadrant, WrapAction};
+    const INF: f64 = f64::INFINITY;
 
     fn d(v: [f64; 3]) -> [Dual64; 3] {
         v.map(Dual64::from)
@@ -429,7 +430,7 @@ mod wrapping {
     #[test]
     fn sphere_and_cylinder_against_closed_forms() {
         let (l, w) = sphere(d([-2.0, 0.0, 0.0]), d([2.0, 0.0, 0.0]), 1.0, Quadrant::All);
-        assert!(w);
+        assert!(w.wraps());
         let want = 2.0 * 3f64.sqrt() + std::f64::consts::PI / 3.0;
         assert!((l.re - want).abs() < 1e-12, "{} vs {want}", l.re);
         // rotating the configuration does not change the length
@@ -445,27 +446,37 @@ mod wrapping {
         assert!((l2.re - l3.re).abs() < 1e-12);
         // a helix: the same planar path with a rise of h, unrolled
         let h = 0.7;
-        let (lc, w) = cylinder(d([-2.0, 0.0, 0.0]), d([2.0, 0.0, h]), 1.0, Quadrant::All);
-        assert!(w);
+        let (lc, w) = cylinder(
+            d([-2.0, 0.0, 0.0]),
+            d([2.0, 0.0, h]),
+            1.0,
+            INF,
+            Quadrant::All,
+        );
+        assert!(w.wraps());
         assert!((lc.re - (want * want + h * h).sqrt()).abs() < 1e-12);
         // a segment that misses stays straight
         let (ls, w) = sphere(d([-2.0, 1.5, 0.0]), d([2.0, 1.5, 0.0]), 1.0, Quadrant::All);
-        assert!(!w && (ls.re - 4.0).abs() < 1e-12);
-        // quadrants: the short arc here passes y > 0; `-y` forbids it
-        let (_, w) = cylinder(
+        assert!(!w.wraps() && (ls.re - 4.0).abs() < 1e-12);
+        // quadrants: the short arc here passes y > 0; `y` allows it, and `-y` (both points on
+        // the inactive side) forces the path round the other side, which is longer
+        let (lup, w) = cylinder(
             d([-2.0, 0.2, 0.0]),
             d([2.0, 0.2, 0.0]),
             1.0,
-            Quadrant::parse("-y").unwrap(),
-        );
-        assert!(!w);
-        let (_, w) = cylinder(
-            d([-2.0, 0.2, 0.0]),
-            d([2.0, 0.2, 0.0]),
-            1.0,
+            INF,
             Quadrant::parse("y").unwrap(),
         );
-        assert!(w);
+        assert!(w.wraps());
+        let (ldown, w) = cylinder(
+            d([-2.0, 0.2, 0.0]),
+            d([2.0, 0.2, 0.0]),
+            1.0,
+            INF,
+            Quadrant::parse("-y").unwrap(),
+        );
+        assert_eq!(w, WrapAction::Forced);
+        assert!(ldown.re > lup.re + 0.3, "{} {}", ldown.re, lup.re);
         assert_eq!(Quadrant::parse("bad"), None);
     }
 
@@ -480,10 +491,10 @@ mod wrapping {
             sphere(d([-2.0, 1.0, 0.0]), s, 1.0, Quadrant::All)
         };
         let (mut lo, mut hi) = (-1.0, 1.0); // wraps at lo, misses at hi
-        assert!(len(lo).1 && !len(hi).1);
+        assert!(len(lo).1.wraps() && !len(hi).1.wraps());
         for _ in 0..60 {
             let m = 0.5 * (lo + hi);
-            if len(m).1 {
+            if len(m).1.wraps() {
                 lo = m;
             } else {
                 hi = m;
@@ -505,12 +516,12 @@ mod wrapping {
         // the same for the cylinder, with a rise
         let lenc = |y: f64| {
             let s = [Dual64::from(2.0), Dual64::new(y, 1.0), Dual64::from(0.5)];
-            cylinder(d([-2.0, 1.0, 0.0]), s, 1.0, Quadrant::All)
+            cylinder(d([-2.0, 1.0, 0.0]), s, 1.0, INF, Quadrant::All)
         };
         let (mut lo, mut hi) = (-1.0, 1.0);
         for _ in 0..60 {
             let m = 0.5 * (lo + hi);
-            if lenc(m).1 {
+            if lenc(m).1.wraps() {
                 lo = m;
             } else {
                 hi = m;

@@ -15,8 +15,8 @@
 //! ```
 //!
 //! Muscle paths are the straight lines through their origin, via and insertion points, wrapped
-//! over the sphere and cylinder wrap objects where a segment crosses them (see
-//! [`super::wrap`]); the thorax ellipsoid (serratus anterior and others) is not applied yet.
+//! over the sphere, cylinder and ellipsoid wrap objects with OpenSim's semantics (quadrants,
+//! finite cylinders, one segment per wrap object; see [`super::wrap`]).
 
 use super::spatial::{self, SBody, SJoint, SKinematics, Spatial, V3};
 use crate::spec::SpecError;
@@ -755,9 +755,11 @@ impl Shoulder {
         l
     }
 
-    /// Length of one straight path segment, or of its wrap over the first of the element's
-    /// sphere or cylinder wrap objects that it touches (see [`super::wrap`]; ellipsoids and
-    /// finite cylinder ends are not applied).
+    /// Length of one path segment: straight, or wrapped over the first of the element's wrap
+    /// objects (spheres, finite cylinders, the thorax ellipsoid) that wraps it with OpenSim's
+    /// semantics, quadrants included (see [`super::wrap`]). On a path of several segments a
+    /// wrap object wraps one of them only, as OpenSim's `GeometryPath::applyWrapObjects` does:
+    /// the first that crosses it, else the forced wrap that lengthens its segment least.
     fn segment_length<D: DualNum<Primitive = f64> + Copy>(
         &self,
         k: &SKinematics<D>,
@@ -765,25 +767,68 @@ impl Shoulder {
         a: V3<D>,
         b: V3<D>,
     ) -> D {
-        for &w in &e.wraps {
-            let o = &self.wraps[w];
-            let shape = match o.shape.as_str() {
-                "sphere" => super::wrap::sphere::<D>,
-                "cylinder" => super::wrap::cylinder::<D>,
-                _ => continue,
-            };
-            let q = super::wrap::Quadrant::parse(&o.quadrant).unwrap_or(super::wrap::Quadrant::All);
-            let to_wrap = |x: V3<D>| -> V3<D> {
-                let local = spatial::mul_t(&k.rot[o.body], spatial::sub(x, k.origin[o.body]));
+        use super::wrap::{self, Quadrant, WrapAction};
+        /// The segment a → b (world frame) over object `o` of a body at (rot, origin).
+        fn over<T: DualNum<Primitive = f64> + Copy>(
+            o: &WrapObject,
+            rot: &spatial::M3<T>,
+            origin: V3<T>,
+            a: V3<T>,
+            b: V3<T>,
+        ) -> (T, WrapAction) {
+            let to_wrap = |x: V3<T>| -> V3<T> {
+                let local = spatial::mul_t(rot, spatial::sub(x, origin));
                 let rel = [0, 1, 2].map(|i| local[i] - o.centre[i]);
                 let r = o.frame;
                 // wrap frame → body is r: wrap coordinates are rᵀ rel
                 [0, 1, 2].map(|i| rel[0] * r[0][i] + rel[1] * r[1][i] + rel[2] * r[2][i])
             };
-            let (len, wrapped) = shape(to_wrap(a), to_wrap(b), o.radii[0], q);
-            if wrapped {
-                return len;
+            let q = Quadrant::parse(&o.quadrant).unwrap_or(Quadrant::All);
+            let (pa, pb) = (to_wrap(a), to_wrap(b));
+            match o.shape.as_str() {
+                "sphere" => wrap::sphere(pa, pb, o.radii[0], q),
+                "cylinder" => {
+                    let len = o.length.unwrap_or(f64::INFINITY);
+                    wrap::cylinder(pa, pb, o.radii[0], len, q)
+                }
+                "ellipsoid" => wrap::ellipsoid(pa, pb, o.radii, q),
+                _ => (spatial::norm(spatial::sub(b, a)), WrapAction::NoWrap),
             }
+        }
+        let re = |v: V3<D>| v.map(|x| x.re());
+        for &w in &e.wraps {
+            let o = &self.wraps[w];
+            let (len, action) = over(o, &k.rot[o.body], k.origin[o.body], a, b);
+            if !action.wraps() {
+                continue;
+            }
+            if e.path.len() > 2 {
+                // OpenSim's choice among the path's segments, in f64
+                let rot = k.rot[o.body].map(|r| r.map(|x| x.re()));
+                let origin = re(k.origin[o.body]);
+                let pts: Vec<[f64; 3]> = e
+                    .path
+                    .iter()
+                    .map(|(body, p)| re(self.tree.position(k, *body, *p)))
+                    .collect();
+                let mut best: Option<(usize, f64)> = None;
+                for j in 0..pts.len() - 1 {
+                    let (l, act) = over(o, &rot, origin, pts[j], pts[j + 1]);
+                    let change = l - spatial::norm(spatial::sub(pts[j + 1], pts[j]));
+                    if act == WrapAction::Mandatory {
+                        best = Some((j, f64::NEG_INFINITY));
+                        break;
+                    }
+                    if act == WrapAction::Forced && best.is_none_or(|(_, c)| change < c) {
+                        best = Some((j, change));
+                    }
+                }
+                let this = best.is_some_and(|(j, _)| pts[j] == re(a) && pts[j + 1] == re(b));
+                if !this {
+                    continue;
+                }
+            }
+            return len;
         }
         spatial::norm(spatial::sub(b, a))
     }
