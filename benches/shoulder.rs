@@ -1,5 +1,6 @@
 //! The DAS3 shoulder: lengths and moment arms of all 138 elements with their derivatives at
-//! one posture (issue target: well under 100 µs on one core), and the closed-chain residuals.
+//! one posture (issue target: well under 100 µs on one core; the thorax-ellipsoid wraps of
+//! the serratus anterior add a Newton solve each), and the closed-chain residuals.
 //!
 //! Run with `cargo bench --bench shoulder`.
 
@@ -35,6 +36,17 @@ fn bench(c: &mut Criterion) {
             for i in 0..s.elements.len() {
                 black_box(s.element_length(black_box(&k), i));
             }
+        })
+    });
+    // one serratus-anterior-like path over the thorax ellipsoid (thorax frame, about its centre)
+    let (p, sp) = ([-0.02, 0.09, -0.09], [0.138, -0.0612, -0.0238]);
+    c.bench_function("shoulder: one thorax-ellipsoid wrap (f64 solve)", |b| {
+        b.iter(|| {
+            black_box(ocp::biomech::wrap::ellipsoid_path(
+                black_box(p),
+                black_box(sp),
+                [0.147, 0.2079, 0.0944],
+            ))
         })
     });
     c.bench_function("shoulder: closed-chain residuals", |b| {

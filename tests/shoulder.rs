@@ -169,13 +169,17 @@ fn geometric_moment_arms_at_mid_range() {
     }
 }
 
-/// VALIDATION.md §1 [verified]: DAS3's largest GH and elbow moment arms at mid-range (from
-/// its polynomial path surrogates, with wrapping). Our paths (sphere and cylinder wraps where a
-/// segment crosses them) agree within 3.5 mm for these elements: the surrogates' own fitting
-/// error is of that order (their RMS length error is 30 mm for the worst, thoracoscapular,
-/// elements, VALIDATION.md §1), and both models use the same points. Not listed: pect_maj_t_3
-/// (GH_y, 6 mm off) and the forearm's pron_quad_3 and supinator_1, whose cylinder wraps
-/// OpenSim forces onto a quadrant's side, which is not modelled yet.
+/// VALIDATION.md §1 [verified]: DAS3's largest moment arms at mid-range (from its polynomial
+/// path surrogates, with wrapping). Our paths (OpenSim's wrapping semantics) agree within
+/// 1.2 mm for these elements, ter_maj_2 within 3.5 mm: the surrogates' own fitting error is
+/// of that order (their RMS length error is 30 mm for the worst, thoracoscapular, elements,
+/// VALIDATION.md §1), and both models use the same points. The forearm's pron_quad_3 and
+/// supinator_1 agree because their cylinders' quadrants send the paths round the active side
+/// as OpenSim does (straight or the short way they were 0.99 and −11.5 mm), serr_ant_6
+/// because it wraps over the thorax ellipsoid (82.8 mm straight). Not listed:
+/// pect_maj_t_3 (GH_y, 37.9 against 31.8 mm: its path does not touch its quadrant-free
+/// cylinder here, so no wrapping rule is involved) and the other thoracoscapular rows, where
+/// the all-mid-range posture is outside the surrogates' fitting domain (VALIDATION.md §1).
 #[test]
 fn moment_arms_near_das3_at_mid_range() {
     let s = shoulder();
@@ -185,19 +189,22 @@ fn moment_arms_near_das3_at_mid_range() {
         .map(|c| 0.5 * (c.range.0 + c.range.1))
         .collect();
     let (_, arms) = s.lengths_and_moment_arms(&q);
-    for (e, d, mm) in [
-        ("delt_scap11", "GH_z", 28.3),
-        ("ter_maj_2", "GH_z", -73.7),
-        ("delt_scap_3", "GH_y", -17.7),
-        ("ter_min_3", "GH_yy", -14.9),
-        ("brachiorad_1", "EL_x", 81.6),
-        ("tric_lat_1", "EL_x", -19.7),
+    for (e, d, mm, tol) in [
+        ("delt_scap11", "GH_z", 28.3, 1.2),
+        ("ter_maj_2", "GH_z", -73.7, 3.5),
+        ("delt_scap_3", "GH_y", -17.7, 1.2),
+        ("ter_min_3", "GH_yy", -14.9, 1.2),
+        ("brachiorad_1", "EL_x", 81.6, 1.2),
+        ("tric_lat_1", "EL_x", -19.7, 1.2),
+        ("pron_quad_3", "PS_y", 8.7, 1.2),
+        ("supinator_1", "PS_y", -17.3, 1.2),
+        ("serr_ant_6", "AC_x", 68.7, 1.2),
     ] {
         let i = s.elements.iter().position(|x| x.name == e).unwrap();
         let j = s.coordinates.iter().position(|x| x.name == d).unwrap();
         let got = arms[i][j] * 1000.0;
         println!("{e} / {d}: {got:.2} mm (DAS3: {mm})");
-        close(got, mm, 3.5, &format!("{e} / {d}"));
+        close(got, mm, tol, &format!("{e} / {d}"));
     }
 }
 

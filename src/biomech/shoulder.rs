@@ -1087,7 +1087,7 @@ impl Shoulder {
                         .find(|s| *s == "ellipsoid")
                     {
                         _ if e.wraps.is_empty() => "none",
-                        Some(_) => "ellipsoid not applied",
+                        Some(_) => "ellipsoid",
                         None => "sphere/cylinder",
                     }
                 ));
@@ -1137,7 +1137,7 @@ impl Shoulder {
             },
             "landmarks_m": landmarks.iter().map(|(n, p)| (n.clone(), *p)).collect::<indexmap::IndexMap<_, _>>(),
             "moment_arm_extremes": extremes,
-            "wrapping": "sphere and cylinder wraps are applied where the straight segment crosses the object on its allowed side; the thorax ellipsoid and OpenSim's forced wrapping on a quadrant's side are not yet: those paths are straight",
+            "wrapping": "sphere, cylinder and thorax-ellipsoid wraps with OpenSim's semantics (quadrants, forced wraps round a quadrant's active side, finite cylinders, one segment per wrap object); the wrapped lengths are the shortest paths over the objects",
         }))
     }
 }

@@ -52,19 +52,29 @@
 //!
 //! # The ellipsoid
 //!
-//! [`ellipsoid_path`] solves for the shortest path in f64. Its unknowns are the tangent points
-//! on the horizons of P and S (the ellipses where the lines from P and S touch the surface,
-//! one angle each) and eight surface points between them. The surface part's length is
-//! √(K·Σgᵢ²) over the K = 9 pieces, where gᵢ is a chord corrected for the normal curvature κ
-//! (arc ≈ c(1 + (κc)²/24 + 3(κc)⁴/640), exact for a sphere to O(c⁷)): by Cauchy–Schwarz it is
-//! at least Σgᵢ and equal for equal pieces, so the minimum spaces the points evenly. A damped
-//! Newton iteration on the (block tridiagonal plus rank one) Hessian converges in about five
-//! steps from the affine image of the sphere's great circle. Against the geodesic length the
-//! discretisation error is below 1e-6 of the surface part (below 1e-10 for a sphere).
+//! [`ellipsoid_path`] solves for the shortest path in f64. In the coordinates u = x/a the
+//! ellipsoid is the unit sphere, and tangency and crossing are affine invariants: the segment
+//! crosses the ellipsoid exactly when it crosses the sphere there, and the lines from P that
+//! touch the surface touch it on a "horizon" ellipse. The unknowns are one angle on P's
+//! horizon and one on S's (the tangent points) and the four surface points between them
+//! (two tangent coordinates each). The surface part's length is √(K·Σgᵢ²) over its K = 5
+//! pieces, where gᵢ is the chord corrected to the arc of the normal section,
+//! c·(1 + (κc)²/24 + 3(κc)⁴/640 + …) with κ the normal curvature along the chord (exact
+//! for a sphere to O(c¹¹)); by Cauchy–Schwarz √(K·Σgᵢ²) ≥ Σgᵢ with equality for equal
+//! pieces, so the minimum spaces the points evenly and is the (discretised) geodesic. Newton
+//! steps on the block-tridiagonal-plus-rank-one Hessian, with a backtracking line search far
+//! from the solution, converge quadratically from the affine image of the sphere's great
+//! circle: 3–5 steps for the DAS3 serratus anterior. Against the geodesic the discretisation
+//! error is below 2e-6 m there (below 1e-10 of the length for a sphere); it is smooth in P
+//! and S.
+//!
 //! [`ellipsoid`] then evaluates the length in the dual type with the solved points held
-//! fixed, plus the tangency constraints' multipliers: by the envelope theorem this gives the
-//! exact first derivatives of the computed length with respect to P and S. Second
-//! derivatives (as for a Hessian) are approximate: they miss the motion of the tangent points.
+//! fixed, plus the tangency constraints times their multipliers (zero in value): by the
+//! envelope theorem this is the exact first derivative of the computed length with respect
+//! to P and S (central differences agree to 1e-10). Second derivatives (as a Hessian would
+//! need) are approximate: they miss the motion of the tangent points. Where the path starts
+//! touching, the solved arc shrinks to a point and the length to |P − S| with the same
+//! first derivative (C¹).
 
 use num_dual::DualNum;
 use std::f64::consts::PI;
@@ -331,9 +341,14 @@ pub fn cylinder<D: DualNum<Primitive = f64> + Copy>(
 }
 
 /// Path points on the ellipsoid, both tangent points included.
-pub const ELLIPSOID_POINTS: usize = 10;
+pub const ELLIPSOID_POINTS: usize = 6;
 const NP: usize = ELLIPSOID_POINTS;
 const PIECES: f64 = (NP - 1) as f64;
+/// A Newton step below this (m, rad) is taken without a line search and ends the iteration:
+/// the remaining error is then of the order of its square.
+const FINAL_STEP: f64 = 1e-6;
+/// A Newton step below this is taken without a line search.
+const TRUSTED_STEP: f64 = 1e-3;
 
 /// The shortest path over an ellipsoid, solved in f64 (see the module documentation).
 #[derive(Debug, Clone, PartialEq)]
@@ -350,35 +365,90 @@ pub struct EllipsoidPath {
     pub iterations: usize,
 }
 
-/// A chord of the ellipsoid corrected to the arc of its normal section: the length and its
-/// gradients with respect to both ends, and the chord's direction and length.
-fn arc_piece(
-    xa: &[f64; 3],
-    xb: &[f64; 3],
-    ia2: &[f64; 3],
-) -> (f64, [f64; 3], [f64; 3], [f64; 3], f64) {
+/// The arc of a circle over its chord c, as a factor of c in ρ = (c/R)² (the series of
+/// 2R asin(c/2R)/c to ρ⁴), and its first two derivatives.
+fn arc_factor(rho: f64) -> (f64, f64, f64) {
+    const C: [f64; 4] = [1.0 / 24.0, 3.0 / 640.0, 5.0 / 7168.0, 35.0 / 294912.0];
+    (
+        1.0 + rho * (C[0] + rho * (C[1] + rho * (C[2] + rho * C[3]))),
+        C[0] + rho * (2.0 * C[1] + rho * (3.0 * C[2] + rho * 4.0 * C[3])),
+        2.0 * C[1] + rho * (6.0 * C[2] + rho * 12.0 * C[3]),
+    )
+}
+
+/// A piece of the surface path: the chord between two surface points corrected to the arc of
+/// the normal section, c·F((κc)²) with κ = wᵀAw/c² · √(mᵀAm)/|Am| the normal curvature along
+/// the chord w at its midpoint m (projected onto the surface).
+struct Piece {
+    /// The corrected length.
+    g: f64,
+    /// Its gradients with respect to the two ends.
+    ga: [f64; 3],
+    gb: [f64; 3],
+    /// Its Hessian with respect to w = b − a (the midpoint's part, of relative size c/R,
+    /// left out).
+    hw: [[f64; 3]; 3],
+}
+
+fn arc_piece(xa: &[f64; 3], xb: &[f64; 3], ia2: &[f64; 3], hessian: bool) -> Piece {
     let w = [0, 1, 2].map(|i| xb[i] - xa[i]);
     let m = [0, 1, 2].map(|i| 0.5 * (xa[i] + xb[i]));
-    let c = dot(&w, &w).sqrt();
+    let c2 = dot(&w, &w);
+    let c = c2.sqrt();
     let aw = [0, 1, 2].map(|i| ia2[i] * w[i]);
     let am = [0, 1, 2].map(|i| ia2[i] * m[i]);
     let (qw, h, n2) = (dot(&w, &aw), dot(&m, &am), dot(&am, &am));
-    // (κc)² with κ = wᵀAw/c² · √(mᵀAm)/|Am| (the normal curvature along w at m on the surface)
-    let rho = qw * qw * h / (c * c * n2);
-    let fac = 1.0 + rho / 24.0 + 3.0 * rho * rho / 640.0;
-    let k = c * (1.0 / 24.0 + 6.0 * rho / 640.0);
+    let rho = qw * qw * h / (c2 * n2);
+    let (f, f1, f2) = arc_factor(rho);
+    let u = w.map(|x| x / c);
+    // ∇ρ = ρ v (w and m parts)
+    let v = [0, 1, 2].map(|i| 4.0 * aw[i] / qw - 2.0 * w[i] / c2);
+    let vm = [0, 1, 2].map(|i| 2.0 * am[i] / h - 2.0 * ia2[i] * am[i] / n2);
     let mut ga = [0.0; 3];
     let mut gb = [0.0; 3];
-    let u = w.map(|x| x / c);
     for i in 0..3 {
-        let drw = rho * (4.0 * aw[i] / qw - 2.0 * w[i] / (c * c));
-        let drm = rho * (2.0 * am[i] / h - 2.0 * ia2[i] * am[i] / n2);
-        let gw = u[i] * fac + k * drw;
-        let gm = k * drm;
+        let gw = u[i] * f + c * f1 * rho * v[i];
+        let gm = c * f1 * rho * vm[i];
         ga[i] = -gw + 0.5 * gm;
         gb[i] = gw + 0.5 * gm;
     }
-    (c * fac, ga, gb, u, c)
+    // ∇²_w (c F(ρ)) = F (I − uuᵀ)/c + F' (u ∇ρᵀ + ∇ρ uᵀ) + c F'' ∇ρ∇ρᵀ + c F' ∇²ρ, with
+    // ∇²ρ = ρ (v vᵀ + 4A/q − 8 Aw wᵀA/q² − 2I/c² + 4 w wᵀ/c⁴)
+    let mut hw = [[0.0; 3]; 3];
+    for i in 0..if hessian { 3 } else { 0 } {
+        for j in 0..3 {
+            let id = if i == j { 1.0 } else { 0.0 };
+            let d2rho = rho
+                * (v[i] * v[j] + 4.0 * id * ia2[i] / qw
+                    - 8.0 * aw[i] * aw[j] / (qw * qw)
+                    - 2.0 * id / c2
+                    + 4.0 * w[i] * w[j] / (c2 * c2));
+            hw[i][j] = f * (id - u[i] * u[j]) / c
+                + f1 * rho * (u[i] * v[j] + v[i] * u[j])
+                + c * f2 * rho * rho * v[i] * v[j]
+                + c * f1 * d2rho;
+        }
+    }
+    Piece {
+        g: c * f,
+        ga,
+        gb,
+        hw,
+    }
+}
+
+/// The length of a chord corrected to its arc (the value of [`arc_piece`]).
+fn arc_length(xa: &[f64; 3], xb: &[f64; 3], ia2: &[f64; 3]) -> f64 {
+    let w = [0, 1, 2].map(|i| xb[i] - xa[i]);
+    let m = [0, 1, 2].map(|i| 0.5 * (xa[i] + xb[i]));
+    let c2 = dot(&w, &w);
+    let (mut qw, mut h, mut n2) = (0.0, 0.0, 0.0);
+    for i in 0..3 {
+        qw += ia2[i] * w[i] * w[i];
+        h += ia2[i] * m[i] * m[i];
+        n2 += ia2[i] * ia2[i] * m[i] * m[i];
+    }
+    c2.sqrt() * arc_factor(qw * qw * h / (c2 * n2)).0
 }
 
 /// Everything that varies with the unknowns: the points and the horizon derivatives.
@@ -470,60 +540,70 @@ pub fn ellipsoid_path(p: [f64; 3], s: [f64; 3], a: [f64; 3]) -> Option<Ellipsoid
     }
     let value = |st: &State| {
         let e: f64 = (0..NP - 1)
-            .map(|i| arc_piece(&st.x[i], &st.x[i + 1], &ia2).0.powi(2))
+            .map(|i| arc_length(&st.x[i], &st.x[i + 1], &ia2).powi(2))
             .sum();
         let d0 = [0, 1, 2].map(|i| st.x[0][i] - p[i]);
         let dn = [0, 1, 2].map(|i| st.x[NP - 1][i] - s[i]);
         dot(&d0, &d0).sqrt() + dot(&dn, &dn).sqrt() + (PIECES * e).sqrt()
     };
+    // the unknowns moved by t·step (inner points retracted radially onto the surface)
+    let moved = |st: &State, d: &Derivs, step: &[[f64; 2]; NP], t: f64| {
+        let mut x = st.x;
+        for i in 1..NP - 1 {
+            let y = [0, 1, 2].map(|k| {
+                x[i][k] + t * (d.basis[i][0][k] * step[i][0] + d.basis[i][1][k] * step[i][1])
+            });
+            let n = (0..3).map(|k| y[k] * y[k] * ia2[k]).sum::<f64>().sqrt();
+            x[i] = y.map(|v| v / n);
+        }
+        make(st.beta + t * step[0][0], st.gamma + t * step[NP - 1][0], x)
+    };
     let mut st = make(0.0, 0.0, x0);
-    let mut f = value(&st);
+    let mut d = derivatives(&st, &p, &s, &ia2, true);
     let mut iterations = 0;
-    for it in 0..60 {
-        iterations = it + 1;
-        let d = derivatives(&st, &p, &s, &ia2);
+    while iterations < 50 {
+        iterations += 1;
         let step = match newton_step(&d) {
             Some(x) => x,
             None => break,
         };
+        let size = step
+            .iter()
+            .flat_map(|v| v.iter())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        if size < FINAL_STEP {
+            // converging quadratically: take this last step as it is
+            st = moved(&st, &d, &step, 1.0);
+            d = derivatives(&st, &p, &s, &ia2, false);
+            break;
+        }
+        if size < TRUSTED_STEP {
+            // inside the quadratic region: no line search
+            st = moved(&st, &d, &step, 1.0);
+            d = derivatives(&st, &p, &s, &ia2, true);
+            continue;
+        }
         let slope: f64 = (0..NP).map(|i| dot2(&d.grad[i], &step[i])).sum();
         let mut t = 1.0;
         let accepted = loop {
-            let mut x = st.x;
-            for i in 1..NP - 1 {
-                let y = [0, 1, 2].map(|k| {
-                    x[i][k] + t * (d.basis[i][0][k] * step[i][0] + d.basis[i][1][k] * step[i][1])
-                });
-                let n = (0..3).map(|k| y[k] * y[k] * ia2[k]).sum::<f64>().sqrt();
-                x[i] = y.map(|v| v / n);
-            }
-            let cand = make(st.beta + t * step[0][0], st.gamma + t * step[NP - 1][0], x);
-            let fc = value(&cand);
-            if fc <= f + 1e-4 * t * slope {
-                break Some((cand, fc));
+            let cand = moved(&st, &d, &step, t);
+            if value(&cand) <= d.f + 1e-4 * t * slope {
+                break Some(cand);
             }
             if t < 1e-3 {
                 break None; // no decrease left: converged to rounding
             }
             t *= 0.5;
         };
-        let size = step
-            .iter()
-            .flat_map(|v| v.iter())
-            .fold(0.0f64, |m, v| m.max((t * v).abs()));
         match accepted {
-            Some((c, fc)) => {
+            Some(c) => {
                 st = c;
-                f = fc;
+                d = derivatives(&st, &p, &s, &ia2, true);
             }
             None => break,
         }
-        if size < 1e-12 {
-            break;
-        }
     }
-    let d = derivatives(&st, &p, &s, &ia2);
-    let (gx0, gxn, g) = (d.gx0, d.gxn, d.g);
+    let (gx0, gxn, g, f) = (d.gx0, d.gxn, d.g, d.f);
     // the constraints' multipliers from the surface gradients at the tangent points
     let mult = |x: &[f64; 3], gx: &[f64; 3], pt: &[f64; 3]| {
         let n = [0, 1, 2].map(|k| ia2[k] * x[k]);
@@ -566,11 +646,15 @@ struct Derivs {
     gx0: [f64; 3],
     gxn: [f64; 3],
     g: f64,
+    /// The total length.
+    f: f64,
 }
 
-fn derivatives(st: &State, p: &[f64; 3], s: &[f64; 3], ia2: &[f64; 3]) -> Derivs {
+/// The gradient and, if `hessian`, the Hessian (zero otherwise) at a state.
+fn derivatives(st: &State, p: &[f64; 3], s: &[f64; 3], ia2: &[f64; 3], hessian: bool) -> Derivs {
     let x = &st.x;
-    // columns of each point's Jacobian
+    // columns of each point's Jacobian: dx/dβ, dx/dγ at the ends, an orthonormal tangent
+    // basis at the inner points
     let mut basis = [[[0.0; 3]; 2]; NP];
     basis[0][0] = st.ends[0];
     basis[NP - 1][0] = st.ends[2];
@@ -594,20 +678,25 @@ fn derivatives(st: &State, p: &[f64; 3], s: &[f64; 3], ia2: &[f64; 3]) -> Derivs
         basis[i] = [t, b];
     }
     let ncol = |i: usize| if i == 0 || i == NP - 1 { 1 } else { 2 };
-    let mut pieces = [(0.0, [0.0; 3], [0.0; 3], [0.0; 3], 0.0); NP - 1];
-    let mut e = 0.0;
-    for i in 0..NP - 1 {
-        pieces[i] = arc_piece(&x[i], &x[i + 1], ia2);
-        e += pieces[i].0 * pieces[i].0;
-    }
+    // Gram matrices of the columns (identity at the inner points)
+    let gram = |i: usize| {
+        let c = &basis[i];
+        [
+            [dot(&c[0], &c[0]), dot(&c[0], &c[1])],
+            [dot(&c[1], &c[0]), dot(&c[1], &c[1])],
+        ]
+    };
+    let pieces: [Piece; NP - 1] =
+        std::array::from_fn(|i| arc_piece(&x[i], &x[i + 1], ia2, hessian));
+    let e: f64 = pieces.iter().map(|pc| pc.g * pc.g).sum();
     let g = (PIECES * e).sqrt();
     let sc = PIECES / (2.0 * g);
     // ∂E/∂x and ∂f/∂x per point
     let mut de = [[0.0; 3]; NP];
     for (i, pc) in pieces.iter().enumerate() {
         for k in 0..3 {
-            de[i][k] += 2.0 * pc.0 * pc.1[k];
-            de[i + 1][k] += 2.0 * pc.0 * pc.2[k];
+            de[i][k] += 2.0 * pc.g * pc.ga[k];
+            de[i + 1][k] += 2.0 * pc.g * pc.gb[k];
         }
     }
     let mut gx = de.map(|v| v.map(|c| sc * c));
@@ -631,38 +720,56 @@ fn derivatives(st: &State, p: &[f64; 3], s: &[f64; 3], ia2: &[f64; 3]) -> Derivs
     }
     let mut diag = [[[0.0; 2]; 2]; NP];
     let mut off = [[[0.0; 2]; 2]; NP];
-    // a term colᵀ (α I + β u uᵀ) col' between points i and j
-    let form = |i: usize, j: usize, al: f64, be: f64, u: &[f64; 3]| {
-        let mut m = [[0.0; 2]; 2];
-        for a in 0..ncol(i) {
-            for b in 0..ncol(j) {
-                let (ca, cb) = (&basis[i][a], &basis[j][b]);
-                m[a][b] = al * dot(ca, cb) + be * dot(ca, u) * dot(cb, u);
-            }
-        }
-        m
-    };
-    let add = |t: &mut [[f64; 2]; 2], m: [[f64; 2]; 2], f: f64| {
-        for a in 0..2 {
-            for b in 0..2 {
-                t[a][b] += f * m[a][b];
-            }
-        }
+    let rho = PIECES * PIECES / (4.0 * g * g * g);
+    let f = l0 + ln + g;
+    if !hessian {
+        return Derivs {
+            grad,
+            diag,
+            off,
+            v,
+            rho,
+            basis,
+            gx0: gx[0],
+            gxn: gx[NP - 1],
+            g,
+            f,
+        };
+    }
+    let proj = |i: usize, u: &[f64; 3]| {
+        let c = &basis[i];
+        [dot(&c[0], u), dot(&c[1], u)]
     };
     // the straight tangents: (I − u uᵀ)/l
-    add(&mut diag[0], form(0, 0, 1.0 / l0, -1.0 / l0, &u0), 1.0);
-    add(
-        &mut diag[NP - 1],
-        form(NP - 1, NP - 1, 1.0 / ln, -1.0 / ln, &un),
-        1.0,
-    );
-    // the surface pieces: sc · 2 (u uᵀ + g (I − u uᵀ)/c) on (i,i), (i+1,i+1) and −(i,i+1)
+    for (i, u, l) in [(0, &u0, l0), (NP - 1, &un, ln)] {
+        let (gm, pu) = (gram(i), proj(i, u));
+        diag[i][0][0] += (gm[0][0] - pu[0] * pu[0]) / l;
+    }
+    // the surface pieces: E = Σg² has the Hessian 2 Σ (∂g ∂gᵀ + g ∂²g), times sc
     for (i, pc) in pieces.iter().enumerate() {
-        let kk = pc.0 / pc.4;
-        let (al, be) = (2.0 * sc * kk, 2.0 * sc * (1.0 - kk));
-        add(&mut diag[i], form(i, i, al, be, &pc.3), 1.0);
-        add(&mut diag[i + 1], form(i + 1, i + 1, al, be, &pc.3), 1.0);
-        add(&mut off[i], form(i, i + 1, al, be, &pc.3), -1.0);
+        let j = i + 1;
+        let w = 2.0 * sc;
+        let (pgi, pgj) = (proj(i, &pc.ga), proj(j, &pc.gb));
+        // the columns times ∂²g/∂w²
+        let hc = |pt: usize, c: usize| {
+            let col = &basis[pt][c];
+            [0, 1, 2].map(|r| dot(&pc.hw[r], col))
+        };
+        let hi = [hc(i, 0), hc(i, 1)];
+        let hj = [hc(j, 0), hc(j, 1)];
+        for a in 0..ncol(i) {
+            for b in 0..ncol(i) {
+                diag[i][a][b] += w * (pgi[a] * pgi[b] + pc.g * dot(&basis[i][a], &hi[b]));
+            }
+            for b in 0..ncol(j) {
+                off[i][a][b] += w * (pgi[a] * pgj[b] - pc.g * dot(&basis[i][a], &hj[b]));
+            }
+        }
+        for a in 0..ncol(j) {
+            for b in 0..ncol(j) {
+                diag[j][a][b] += w * (pgj[a] * pgj[b] + pc.g * dot(&basis[j][a], &hj[b]));
+            }
+        }
     }
     // curvature of the parametrisations
     diag[0][0][0] += dot(&gx[0], &st.ends[1]);
@@ -685,11 +792,12 @@ fn derivatives(st: &State, p: &[f64; 3], s: &[f64; 3], ia2: &[f64; 3]) -> Derivs
         diag,
         off,
         v,
-        rho: PIECES * PIECES / (4.0 * g * g * g),
+        rho,
         basis,
         gx0: gx[0],
         gxn: gx[NP - 1],
         g,
+        f,
     }
 }
 
