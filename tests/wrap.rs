@@ -456,6 +456,20 @@ fn ellipsoid_length_and_slope_are_continuous_at_first_contact() {
             a.eps - b.eps
         );
     }
+    // and right at contact the solve stays finite
+    for delta in [1e-8, 1e-10, 1e-12] {
+        let (l, _) = len(lo - delta);
+        assert!(
+            l.re.is_finite() && l.eps.is_finite(),
+            "{l:?} at δ = {delta}"
+        );
+        close(
+            l.re,
+            len(hi + delta).0.re,
+            2.0 * delta + 1e-13,
+            "value at contact",
+        );
+    }
     // just after contact the excess over the straight line is second order
     let s = [0.2, lo - 1e-4, 0.05];
     let excess = ellipsoid(d(p), d(s), THORAX, Quadrant::All).0.re - dist(p, s);

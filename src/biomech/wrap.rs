@@ -13,29 +13,40 @@
 //!
 //! * An end point inside the object (radial distance below the radius, ellipsoid function
 //!   below 0): no wrap, the segment stays straight ([`WrapAction::Inside`]).
-//! * Quadrant `all` (and a sphere or ellipsoid in general): the segment wraps exactly when the
-//!   straight segment crosses the object ([`WrapAction::Mandatory`]), the short way round.
+//! * Without a quadrant (`all`), and for every sphere and ellipsoid: the segment wraps when
+//!   the straight segment crosses the object ([`WrapAction::Mandatory`]), the short way round
+//!   unless a quadrant says otherwise (below).
 //! * A cylinder with a quadrant (`-x`, `y`, ...; "active" is the side where that coordinate
-//!   has the quadrant's sign, 0 counting as +): if P or S is on the active side, the segment
-//!   wraps when it crosses the cylinder (mandatory), or, when it misses, if P and S are on
-//!   different sides and the line's closest point to the axis is on the inactive side
-//!   ([`WrapAction::Forced`]); otherwise it stays straight. If both are on the inactive side
-//!   it always wraps (forced). The direction round the axis is OpenSim's choice of tangent
-//!   points: the first of P's two tangent points on the active side (if both or neither are,
-//!   S's), else the pair with the larger angle. The arc runs from P's tangent point to S's in
-//!   that direction, through up to a full turn (OpenSim's "long wrap").
-//! * A finite cylinder: no wrap when both tangent points lie beyond the same or opposite ends
-//!   (|z| > length/2). We take the tangent points' heights on the exact helix; OpenSim tests
-//!   its first estimate of them, so the cut-off can sit slightly elsewhere.
+//!   has the quadrant's sign, 0 counting as +):
+//!   * P or S active: mandatory when the segment crosses the cylinder; when it misses, forced
+//!     ([`WrapAction::Forced`]) if P and S are on different sides and the line's closest
+//!     point to the axis is on the inactive side, else straight;
+//!   * both inactive: always forced, crossing or not.
+//!
+//!   The direction round the axis comes from OpenSim's four tangent-point candidates (each
+//!   point's counter-clockwise and clockwise one): if exactly one of P's is active the path
+//!   leaves from it; otherwise, if S's clockwise-path arrival point is active the path goes
+//!   clockwise, else (P's both active, or S's other point active) counter-clockwise, and with
+//!   none of the four active the direction whose tangent points are further apart. The arc
+//!   runs from P's tangent point to S's in that direction, [0, 2π): when that direction's
+//!   tangents cross (the line passes that side without touching) it winds one turn further,
+//!   as OpenSim's "long wrap" does.
+//! * A finite cylinder: no wrap when both tangent points lie beyond its ends (|z| > length/2).
+//!   We take the tangent points' heights on the exact helix; OpenSim tests its first estimate
+//!   of them, so the cut-off can sit slightly elsewhere.
 //! * A sphere with a quadrant: only a segment that crosses the sphere wraps (OpenSim tests the
-//!   crossing first). With both ends active it wraps the short way; otherwise it goes the far
-//!   way round (in the plane of P, S and the centre) when OpenSim's test puts the far side's
-//!   tangent directions towards the active side. OpenSim then stores the arc with a negative
-//!   sign (`angle = -(2π - angle)`, a bug); we return the geometric length.
-//! * An ellipsoid: as `all` above; with a quadrant, a wrap whose middle lies on the inactive
-//!   side is not applied (OpenSim flips its wrapping plane onto the active side instead; not
-//!   modelled, DAS3 has no such ellipsoid). The wrap method (`hybrid`, `midpoint`, `axial`)
-//!   only chooses OpenSim's wrapping plane and does not apply to the shortest path.
+//!   crossing before the quadrant), so nothing is forced. With both ends active it wraps the
+//!   short way; otherwise it goes the far way round the great circle of P, S and the centre
+//!   when the far side's tangent directions (r₁ − P) + (r₂ − S) point to the active side, as
+//!   OpenSim's test does. OpenSim then stores that arc with a negative sign
+//!   (`angle = -(2π - angle)`, a bug); we return the geometric length.
+//! * An ellipsoid with a quadrant: a wrap whose middle lies on the inactive side is not
+//!   applied (OpenSim flips its wrapping plane onto the active side instead; not modelled,
+//!   DAS3 has no such ellipsoid). The wrap method (`hybrid`, `midpoint`, `axial`) only chooses
+//!   OpenSim's wrapping plane and has no counterpart in the shortest path.
+//! * A path of several segments: OpenSim wraps one segment per wrap object, the first that
+//!   wraps mandatorily, else the forced one that lengthens its segment least (applied by
+//!   `Shoulder::segment_length`).
 //!
 //! # Smoothness
 //!
@@ -45,10 +56,12 @@
 //! with the same first derivative: the length is C¹ there, and smooth inside each case. It is
 //! discontinuous where OpenSim's own semantics are: where a forced wrap starts or stops (the
 //! path jumps between the straight line and a wrap round the active side), where the quadrant
-//! logic switches the direction round a cylinder, at a finite cylinder's ends, where an end
-//! point enters the object, and for the sphere's far-side wraps. Without a quadrant the
-//! derivative has a kink where the line passes through the axis or centre (both ways round
-//! are equally long there).
+//! logic switches the direction round a cylinder or starts a mandatory wrap the long way, at
+//! a finite cylinder's ends, where an end point enters the object (the path jumps to the
+//! straight line through it), for the sphere's far-side wraps, and where a path of several
+//! segments moves a wrap from one segment to another. Without a quadrant the derivative has
+//! a kink where the line passes through the axis or centre (both ways round are equally long
+//! there).
 //!
 //! # The ellipsoid
 //!
@@ -513,7 +526,9 @@ pub fn ellipsoid_path(p: [f64; 3], s: [f64; 3], a: [f64; 3]) -> Option<Ellipsoid
     ];
     let theta = dot(&su, &e2).atan2(dot(&su, &e1));
     let (ap, as_) = ((1.0 / np).acos(), (1.0 / ns).acos());
-    if theta - ap - as_ <= 0.0 {
+    if theta - ap - as_ <= 1e-9 {
+        // missing, or touching so lightly that the wrap's excess over the straight segment
+        // (of the order of the arc angle cubed) is below rounding
         return None;
     }
     let g1 = [0, 1, 2].map(|i| theta.cos() * e1[i] + theta.sin() * e2[i]);
