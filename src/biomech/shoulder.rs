@@ -804,12 +804,19 @@ impl Shoulder {
             }
             if e.path.len() > 2 {
                 // OpenSim's choice among the path's segments, in f64
-                let rot = k.rot[o.body].map(|r| r.map(|x| x.re()));
-                let origin = re(k.origin[o.body]);
+                let rot_re = |b: usize| k.rot[b].map(|r| r.map(|x| x.re()));
+                let (rot, origin) = (rot_re(o.body), re(k.origin[o.body]));
                 let pts: Vec<[f64; 3]> = e
                     .path
                     .iter()
-                    .map(|(body, p)| re(self.tree.position(k, *body, *p)))
+                    .map(|(body, p)| match body {
+                        None => *p,
+                        Some(b) => {
+                            let (r, o) = (rot_re(*b), re(k.origin[*b]));
+                            [0, 1, 2]
+                                .map(|i| o[i] + r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2])
+                        }
+                    })
                     .collect();
                 let mut best: Option<(usize, f64)> = None;
                 for j in 0..pts.len() - 1 {
@@ -823,7 +830,9 @@ impl Shoulder {
                         best = Some((j, change));
                     }
                 }
-                let this = best.is_some_and(|(j, _)| pts[j] == re(a) && pts[j + 1] == re(b));
+                let same = |x: [f64; 3], y: [f64; 3]| (0..3).all(|i| (x[i] - y[i]).abs() < 1e-12);
+                let this =
+                    best.is_some_and(|(j, _)| same(pts[j], re(a)) && same(pts[j + 1], re(b)));
                 if !this {
                     continue;
                 }

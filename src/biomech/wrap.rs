@@ -206,15 +206,15 @@ pub fn sphere<D: DualNum<Primitive = f64> + Copy>(
     r: f64,
     q: Quadrant,
 ) -> (D, WrapAction) {
-    let straight = distance(&p, &s);
+    let straight = || distance(&p, &s);
     let (pr, sr) = (re3(&p), re3(&s));
     if dot(&pr, &pr).sqrt() < r || dot(&sr, &sr).sqrt() < r {
-        return (straight, WrapAction::Inside);
+        return (straight(), WrapAction::Inside);
     }
     let (t, theta, alphas) = planar(&p, &s, r);
     let phi = theta - alphas;
     if phi.re() <= 0.0 {
-        return (straight, WrapAction::NoWrap); // the segment misses: OpenSim tests this first
+        return (straight(), WrapAction::NoWrap); // the segment misses: OpenSim tests this first
     }
     let short = t + phi * r;
     if q.active(&pr) && q.active(&sr) {
@@ -260,17 +260,17 @@ pub fn cylinder<D: DualNum<Primitive = f64> + Copy>(
     length: f64,
     q: Quadrant,
 ) -> (D, WrapAction) {
-    let straight = distance(&p, &s);
+    let straight = || distance(&p, &s);
     let (pr, sr) = (re3(&p), re3(&s));
     let (dp, ds) = (pr[0].hypot(pr[1]), sr[0].hypot(sr[1]));
     if dp < r || ds < r {
-        return (straight, WrapAction::Inside);
+        return (straight(), WrapAction::Inside);
     }
     // the muscle line's closest point to the axis
     let d = [sr[0] - pr[0], sr[1] - pr[1]];
     let dd = d[0] * d[0] + d[1] * d[1];
     if dd == 0.0 {
-        return (straight, WrapAction::NoWrap); // parallel to the axis
+        return (straight(), WrapAction::NoWrap); // parallel to the axis
     }
     let t = -(pr[0] * d[0] + pr[1] * d[1]) / dd;
     let near = [
@@ -285,7 +285,7 @@ pub fn cylinder<D: DualNum<Primitive = f64> + Copy>(
     let (dir, action) = match q {
         Quadrant::All => {
             if !crosses {
-                return (straight, WrapAction::NoWrap);
+                return (straight(), WrapAction::NoWrap);
             }
             let ccw = (a2 - a1).rem_euclid(2.0 * PI) <= PI;
             (if ccw { 1.0 } else { -1.0 }, WrapAction::Mandatory)
@@ -297,7 +297,7 @@ pub fn cylinder<D: DualNum<Primitive = f64> + Copy>(
                 } else if q.active(&pr) != q.active(&sr) && !q.active(&near) {
                     WrapAction::Forced
                 } else {
-                    return (straight, WrapAction::NoWrap);
+                    return (straight(), WrapAction::NoWrap);
                 }
             } else {
                 WrapAction::Forced // both on the inactive side
@@ -332,7 +332,7 @@ pub fn cylinder<D: DualNum<Primitive = f64> + Copy>(
     let raw = dir * (a2 - a1) - al1 - al2;
     let arc_re = raw.rem_euclid(2.0 * PI);
     if action == WrapAction::Mandatory && raw <= 0.0 && raw > -1e-9 {
-        return (straight, WrapAction::NoWrap); // touching: rounding at first contact
+        return (straight(), WrapAction::NoWrap); // touching: rounding at first contact
     }
     let turns = ((arc_re - raw) / (2.0 * PI)).round() * 2.0 * PI;
     let ang = |v: &[D; 3]| v[1].atan2(v[0]);
@@ -348,7 +348,7 @@ pub fn cylinder<D: DualNum<Primitive = f64> + Copy>(
     let z2 = pr[2] + dzr * (tp.re() + r * arc_re) / l2r;
     let h = 0.5 * length;
     if z1.abs() > h && z2.abs() > h {
-        return (straight, WrapAction::NoWrap);
+        return (straight(), WrapAction::NoWrap);
     }
     ((l2 * l2 + dz * dz).sqrt(), action)
 }
@@ -940,19 +940,19 @@ pub fn ellipsoid<D: DualNum<Primitive = f64> + Copy>(
     radii: [f64; 3],
     q: Quadrant,
 ) -> (D, WrapAction) {
-    let straight = distance(&p, &s);
+    let straight = || distance(&p, &s);
     let (pr, sr) = (re3(&p), re3(&s));
     let f = |v: &[f64; 3]| (0..3).map(|i| (v[i] / radii[i]).powi(2)).sum::<f64>() - 1.0;
     if f(&pr) <= 0.0 || f(&sr) <= 0.0 {
-        return (straight, WrapAction::Inside);
+        return (straight(), WrapAction::Inside);
     }
     let path = match ellipsoid_path(pr, sr, radii) {
         Some(x) => x,
-        None => return (straight, WrapAction::NoWrap),
+        None => return (straight(), WrapAction::NoWrap),
     };
     let mid = path.points[NP / 2];
     if !q.active(&mid) {
-        return (straight, WrapAction::NoWrap);
+        return (straight(), WrapAction::NoWrap);
     }
     let (x1, xn) = (path.points[0], path.points[NP - 1]);
     let tangent = |pt: &[D; 3], x: &[f64; 3], lam: f64| {
