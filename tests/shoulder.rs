@@ -169,13 +169,17 @@ fn geometric_moment_arms_at_mid_range() {
     }
 }
 
-/// VALIDATION.md §1 [verified]: DAS3's largest GH and elbow moment arms at mid-range (from
-/// its polynomial path surrogates, with wrapping). Our paths (sphere and cylinder wraps where a
-/// segment crosses them) agree within 3.5 mm for these elements: the surrogates' own fitting
-/// error is of that order (their RMS length error is 30 mm for the worst, thoracoscapular,
-/// elements, VALIDATION.md §1), and both models use the same points. Not listed: pect_maj_t_3
-/// (GH_y, 6 mm off) and the forearm's pron_quad_3 and supinator_1, whose cylinder wraps
-/// OpenSim forces onto a quadrant's side, which is not modelled yet.
+/// VALIDATION.md §1 [verified]: DAS3's largest moment arms at mid-range (from its polynomial
+/// path surrogates, with wrapping). Our paths (OpenSim's wrapping semantics) agree within
+/// 1.2 mm for these elements, ter_maj_2 within 3.5 mm: the surrogates' own fitting error is
+/// of that order (their RMS length error is 30 mm for the worst, thoracoscapular, elements,
+/// VALIDATION.md §1), and both models use the same points. The forearm's pron_quad_3 and
+/// supinator_1 agree because their cylinders' quadrants send the paths round the active side
+/// as OpenSim does (straight or the short way they were 0.99 and −11.5 mm), serr_ant_6
+/// because it wraps over the thorax ellipsoid (82.8 mm straight). Not listed:
+/// pect_maj_t_3 (GH_y, 37.9 against 31.8 mm: its path does not touch its quadrant-free
+/// cylinder here, so no wrapping rule is involved) and the other thoracoscapular rows, where
+/// the all-mid-range posture is outside the surrogates' fitting domain (VALIDATION.md §1).
 #[test]
 fn moment_arms_near_das3_at_mid_range() {
     let s = shoulder();
@@ -185,19 +189,22 @@ fn moment_arms_near_das3_at_mid_range() {
         .map(|c| 0.5 * (c.range.0 + c.range.1))
         .collect();
     let (_, arms) = s.lengths_and_moment_arms(&q);
-    for (e, d, mm) in [
-        ("delt_scap11", "GH_z", 28.3),
-        ("ter_maj_2", "GH_z", -73.7),
-        ("delt_scap_3", "GH_y", -17.7),
-        ("ter_min_3", "GH_yy", -14.9),
-        ("brachiorad_1", "EL_x", 81.6),
-        ("tric_lat_1", "EL_x", -19.7),
+    for (e, d, mm, tol) in [
+        ("delt_scap11", "GH_z", 28.3, 1.2),
+        ("ter_maj_2", "GH_z", -73.7, 3.5),
+        ("delt_scap_3", "GH_y", -17.7, 1.2),
+        ("ter_min_3", "GH_yy", -14.9, 1.2),
+        ("brachiorad_1", "EL_x", 81.6, 1.2),
+        ("tric_lat_1", "EL_x", -19.7, 1.2),
+        ("pron_quad_3", "PS_y", 8.7, 1.2),
+        ("supinator_1", "PS_y", -17.3, 1.2),
+        ("serr_ant_6", "AC_x", 68.7, 1.2),
     ] {
         let i = s.elements.iter().position(|x| x.name == e).unwrap();
         let j = s.coordinates.iter().position(|x| x.name == d).unwrap();
         let got = arms[i][j] * 1000.0;
         println!("{e} / {d}: {got:.2} mm (DAS3: {mm})");
-        close(got, mm, 3.5, &format!("{e} / {d}"));
+        close(got, mm, tol, &format!("{e} / {d}"));
     }
 }
 
@@ -418,7 +425,8 @@ fn model_show_prints_and_writes_the_posture_report() {
 
 mod wrapping {
     use num_dual::Dual64;
-    use ocp::biomech::wrap::{cylinder, sphere, Quadrant};
+    use ocp::biomech::wrap::{cylinder, sphere, Quadrant, WrapAction};
+    const INF: f64 = f64::INFINITY;
 
     fn d(v: [f64; 3]) -> [Dual64; 3] {
         v.map(Dual64::from)
@@ -429,7 +437,7 @@ mod wrapping {
     #[test]
     fn sphere_and_cylinder_against_closed_forms() {
         let (l, w) = sphere(d([-2.0, 0.0, 0.0]), d([2.0, 0.0, 0.0]), 1.0, Quadrant::All);
-        assert!(w);
+        assert!(w.wraps());
         let want = 2.0 * 3f64.sqrt() + std::f64::consts::PI / 3.0;
         assert!((l.re - want).abs() < 1e-12, "{} vs {want}", l.re);
         // rotating the configuration does not change the length
@@ -445,27 +453,37 @@ mod wrapping {
         assert!((l2.re - l3.re).abs() < 1e-12);
         // a helix: the same planar path with a rise of h, unrolled
         let h = 0.7;
-        let (lc, w) = cylinder(d([-2.0, 0.0, 0.0]), d([2.0, 0.0, h]), 1.0, Quadrant::All);
-        assert!(w);
+        let (lc, w) = cylinder(
+            d([-2.0, 0.0, 0.0]),
+            d([2.0, 0.0, h]),
+            1.0,
+            INF,
+            Quadrant::All,
+        );
+        assert!(w.wraps());
         assert!((lc.re - (want * want + h * h).sqrt()).abs() < 1e-12);
         // a segment that misses stays straight
         let (ls, w) = sphere(d([-2.0, 1.5, 0.0]), d([2.0, 1.5, 0.0]), 1.0, Quadrant::All);
-        assert!(!w && (ls.re - 4.0).abs() < 1e-12);
-        // quadrants: the short arc here passes y > 0; `-y` forbids it
-        let (_, w) = cylinder(
+        assert!(!w.wraps() && (ls.re - 4.0).abs() < 1e-12);
+        // quadrants: the short arc here passes y > 0; `y` allows it, and `-y` (both points on
+        // the inactive side) forces the path round the other side, which is longer
+        let (lup, w) = cylinder(
             d([-2.0, 0.2, 0.0]),
             d([2.0, 0.2, 0.0]),
             1.0,
-            Quadrant::parse("-y").unwrap(),
-        );
-        assert!(!w);
-        let (_, w) = cylinder(
-            d([-2.0, 0.2, 0.0]),
-            d([2.0, 0.2, 0.0]),
-            1.0,
+            INF,
             Quadrant::parse("y").unwrap(),
         );
-        assert!(w);
+        assert!(w.wraps());
+        let (ldown, w) = cylinder(
+            d([-2.0, 0.2, 0.0]),
+            d([2.0, 0.2, 0.0]),
+            1.0,
+            INF,
+            Quadrant::parse("-y").unwrap(),
+        );
+        assert_eq!(w, WrapAction::Forced);
+        assert!(ldown.re > lup.re + 0.3, "{} {}", ldown.re, lup.re);
         assert_eq!(Quadrant::parse("bad"), None);
     }
 
@@ -480,10 +498,10 @@ mod wrapping {
             sphere(d([-2.0, 1.0, 0.0]), s, 1.0, Quadrant::All)
         };
         let (mut lo, mut hi) = (-1.0, 1.0); // wraps at lo, misses at hi
-        assert!(len(lo).1 && !len(hi).1);
+        assert!(len(lo).1.wraps() && !len(hi).1.wraps());
         for _ in 0..60 {
             let m = 0.5 * (lo + hi);
-            if len(m).1 {
+            if len(m).1.wraps() {
                 lo = m;
             } else {
                 hi = m;
@@ -505,12 +523,12 @@ mod wrapping {
         // the same for the cylinder, with a rise
         let lenc = |y: f64| {
             let s = [Dual64::from(2.0), Dual64::new(y, 1.0), Dual64::from(0.5)];
-            cylinder(d([-2.0, 1.0, 0.0]), s, 1.0, Quadrant::All)
+            cylinder(d([-2.0, 1.0, 0.0]), s, 1.0, INF, Quadrant::All)
         };
         let (mut lo, mut hi) = (-1.0, 1.0);
         for _ in 0..60 {
             let m = 0.5 * (lo + hi);
-            if lenc(m).1 {
+            if lenc(m).1.wraps() {
                 lo = m;
             } else {
                 hi = m;

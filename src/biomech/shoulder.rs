@@ -15,8 +15,8 @@
 //! ```
 //!
 //! Muscle paths are the straight lines through their origin, via and insertion points, wrapped
-//! over the sphere and cylinder wrap objects where a segment crosses them (see
-//! [`super::wrap`]); the thorax ellipsoid (serratus anterior and others) is not applied yet.
+//! over the sphere, cylinder and ellipsoid wrap objects with OpenSim's semantics (quadrants,
+//! finite cylinders, one segment per wrap object; see [`super::wrap`]).
 
 pub mod dynamics;
 pub mod muscles;
@@ -814,9 +814,11 @@ impl Shoulder {
         l
     }
 
-    /// Length of one straight path segment, or of its wrap over the first of the element's
-    /// sphere or cylinder wrap objects that it touches (see [`super::wrap`]; ellipsoids and
-    /// finite cylinder ends are not applied).
+    /// Length of one path segment: straight, or wrapped over the first of the element's wrap
+    /// objects (spheres, finite cylinders, the thorax ellipsoid) that wraps it with OpenSim's
+    /// semantics, quadrants included (see [`super::wrap`]). On a path of several segments a
+    /// wrap object wraps one of them only, as OpenSim's `GeometryPath::applyWrapObjects` does:
+    /// the first that crosses it, else the forced wrap that lengthens its segment least.
     fn segment_length<D: DualNum<Primitive = f64> + Copy>(
         &self,
         k: &SKinematics<D>,
@@ -824,25 +826,77 @@ impl Shoulder {
         a: V3<D>,
         b: V3<D>,
     ) -> D {
-        for &w in &e.wraps {
-            let o = &self.wraps[w];
-            let shape = match o.shape.as_str() {
-                "sphere" => super::wrap::sphere::<D>,
-                "cylinder" => super::wrap::cylinder::<D>,
-                _ => continue,
-            };
-            let q = super::wrap::Quadrant::parse(&o.quadrant).unwrap_or(super::wrap::Quadrant::All);
-            let to_wrap = |x: V3<D>| -> V3<D> {
-                let local = spatial::mul_t(&k.rot[o.body], spatial::sub(x, k.origin[o.body]));
+        use super::wrap::{self, Quadrant, WrapAction};
+        /// The segment a → b (world frame) over object `o` of a body at (rot, origin).
+        fn over<T: DualNum<Primitive = f64> + Copy>(
+            o: &WrapObject,
+            rot: &spatial::M3<T>,
+            origin: V3<T>,
+            a: V3<T>,
+            b: V3<T>,
+        ) -> (T, WrapAction) {
+            let to_wrap = |x: V3<T>| -> V3<T> {
+                let local = spatial::mul_t(rot, spatial::sub(x, origin));
                 let rel = [0, 1, 2].map(|i| local[i] - o.centre[i]);
                 let r = o.frame;
                 // wrap frame → body is r: wrap coordinates are rᵀ rel
                 [0, 1, 2].map(|i| rel[0] * r[0][i] + rel[1] * r[1][i] + rel[2] * r[2][i])
             };
-            let (len, wrapped) = shape(to_wrap(a), to_wrap(b), o.radii[0], q);
-            if wrapped {
-                return len;
+            let q = Quadrant::parse(&o.quadrant).unwrap_or(Quadrant::All);
+            let (pa, pb) = (to_wrap(a), to_wrap(b));
+            match o.shape.as_str() {
+                "sphere" => wrap::sphere(pa, pb, o.radii[0], q),
+                "cylinder" => {
+                    let len = o.length.unwrap_or(f64::INFINITY);
+                    wrap::cylinder(pa, pb, o.radii[0], len, q)
+                }
+                "ellipsoid" => wrap::ellipsoid(pa, pb, o.radii, q),
+                _ => (spatial::norm(spatial::sub(b, a)), WrapAction::NoWrap),
             }
+        }
+        let re = |v: V3<D>| v.map(|x| x.re());
+        for &w in &e.wraps {
+            let o = &self.wraps[w];
+            let (len, action) = over(o, &k.rot[o.body], k.origin[o.body], a, b);
+            if !action.wraps() {
+                continue;
+            }
+            if e.path.len() > 2 {
+                // OpenSim's choice among the path's segments, in f64
+                let rot_re = |b: usize| k.rot[b].map(|r| r.map(|x| x.re()));
+                let (rot, origin) = (rot_re(o.body), re(k.origin[o.body]));
+                let pts: Vec<[f64; 3]> = e
+                    .path
+                    .iter()
+                    .map(|(body, p)| match body {
+                        None => *p,
+                        Some(b) => {
+                            let (r, o) = (rot_re(*b), re(k.origin[*b]));
+                            [0, 1, 2]
+                                .map(|i| o[i] + r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2])
+                        }
+                    })
+                    .collect();
+                let mut best: Option<(usize, f64)> = None;
+                for j in 0..pts.len() - 1 {
+                    let (l, act) = over(o, &rot, origin, pts[j], pts[j + 1]);
+                    let change = l - spatial::norm(spatial::sub(pts[j + 1], pts[j]));
+                    if act == WrapAction::Mandatory {
+                        best = Some((j, f64::NEG_INFINITY));
+                        break;
+                    }
+                    if act == WrapAction::Forced && best.is_none_or(|(_, c)| change < c) {
+                        best = Some((j, change));
+                    }
+                }
+                let same = |x: [f64; 3], y: [f64; 3]| (0..3).all(|i| (x[i] - y[i]).abs() < 1e-12);
+                let this =
+                    best.is_some_and(|(j, _)| same(pts[j], re(a)) && same(pts[j + 1], re(b)));
+                if !this {
+                    continue;
+                }
+            }
+            return len;
         }
         spatial::norm(spatial::sub(b, a))
     }
@@ -1191,7 +1245,7 @@ impl Shoulder {
                         .find(|s| *s == "ellipsoid")
                     {
                         _ if e.wraps.is_empty() => "none",
-                        Some(_) => "ellipsoid not applied",
+                        Some(_) => "ellipsoid",
                         None => "sphere/cylinder",
                     }
                 ));
@@ -1241,7 +1295,7 @@ impl Shoulder {
             },
             "landmarks_m": landmarks.iter().map(|(n, p)| (n.clone(), *p)).collect::<indexmap::IndexMap<_, _>>(),
             "moment_arm_extremes": extremes,
-            "wrapping": "sphere and cylinder wraps are applied where the straight segment crosses the object on its allowed side; the thorax ellipsoid and OpenSim's forced wrapping on a quadrant's side are not yet: those paths are straight",
+            "wrapping": "sphere, cylinder and thorax-ellipsoid wraps with OpenSim's semantics (quadrants, forced wraps round a quadrant's active side, finite cylinders, one segment per wrap object); the wrapped lengths are the shortest paths over the objects",
         }))
     }
 }
