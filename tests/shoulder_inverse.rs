@@ -42,6 +42,7 @@ fn spec(stability: bool, hand: f64) -> ShoulderInverseSpec {
         step_s: 0.1,
         residual_weight: 1e3,
         passive_muscle_forces: false,
+        smoothing_hz: 3.0,
     }
 }
 

@@ -71,6 +71,9 @@ fn d_step() -> f64 {
 fn d_res() -> f64 {
     1e3
 }
+fn d_smooth() -> f64 {
+    3.0
+}
 
 /// Settings of a shoulder inverse run (`shoulder_inverse:` in a task file).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -101,6 +104,12 @@ pub struct ShoulderInverseSpec {
     /// Weight of the residual actuators (per N·m).
     #[serde(default = "d_res")]
     pub residual_weight: f64,
+    /// Low-pass cut-off (Hz) for the corrected postures before differentiation (zero-lag
+    /// 2nd-order Butterworth, then each posture projected back onto the closed chain); 0: off.
+    /// Where a girdle angle reaches its DAS3 range the corrected postures turn within a few
+    /// frames, and their spline accelerations spike on the light scapula.
+    #[serde(default = "d_smooth")]
+    pub smoothing_hz: f64,
     /// Include the elements' passive (parallel-element) forces. Off by default, as in the
     /// DSEM's inverse load sharing (0 ≤ F ≤ F_max f_L f_V): with the geometric path lengths,
     /// the DAS3 slack lengths (tuned to DAS3's polynomial lengths, 30 mm RMS apart, data
@@ -297,6 +306,7 @@ pub fn prescribed_motion(
     model: &Shoulder,
     m: &ElevationSpec,
     step: f64,
+    smoothing_hz: f64,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<
     (
@@ -343,6 +353,26 @@ pub fn prescribed_motion(
         progress(k + 1, times.len());
     }
     let nd = model.ndof();
+    if smoothing_hz > 0.0 {
+        let fs = 1.0 / (times[1] - times[0]);
+        let cols: Vec<Vec<f64>> = (0..nd)
+            .map(|j| {
+                let c: Vec<f64> = qs.iter().map(|q| q[j]).collect();
+                crate::motion::filtfilt(&c, fs, smoothing_hz.min(0.45 * fs))
+            })
+            .collect();
+        for (k, q) in qs.iter_mut().enumerate() {
+            let filtered: Vec<f64> = (0..nd).map(|j| cols[j][k]).collect();
+            // back onto the chain: the nearest posture (it moves by the filter's change only)
+            let c = model
+                .correct_angles_from(&filtered, false, Some(q))
+                .map_err(|e| ShoulderInverseError::Correction {
+                    time: times[k],
+                    message: e.to_string(),
+                })?;
+            *q = c.angles;
+        }
+    }
     let mut us = vec![vec![0.0; nd]; times.len()];
     let mut uds = vec![vec![0.0; nd]; times.len()];
     for j in 0..nd {
@@ -368,9 +398,14 @@ pub fn run(
         .check()
         .map_err(ShoulderInverseError::Settings)?;
     let positive = |v: f64| v.is_finite() && v > 0.0;
-    if !positive(spec.step_s) || !positive(spec.body_mass_kg) || !positive(spec.residual_weight) {
+    if !positive(spec.step_s)
+        || !positive(spec.body_mass_kg)
+        || !positive(spec.residual_weight)
+        || !(spec.smoothing_hz.is_finite() && spec.smoothing_hz >= 0.0)
+    {
         return Err(ShoulderInverseError::Settings(
-            "step_s, body_mass_kg and residual_weight must be positive".into(),
+            "step_s, body_mass_kg and residual_weight must be positive, smoothing_hz not negative"
+                .into(),
         ));
     }
     if !(spec.hand_load_kg.is_finite() && spec.hand_load_kg >= 0.0) {
@@ -379,10 +414,13 @@ pub fn run(
         ));
     }
     let model = base_model.with_hand_load(spec.hand_load_kg);
-    let (times, targets, qs, us, uds) =
-        prescribed_motion(&model, &spec.motion, spec.step_s, |d, t| {
-            progress("posture", d, t)
-        })?;
+    let (times, targets, qs, us, uds) = prescribed_motion(
+        &model,
+        &spec.motion,
+        spec.step_s,
+        spec.smoothing_hz,
+        |d, t| progress("posture", d, t),
+    )?;
     let nd = model.ndof();
     let nm = model.elements.len();
     let f0: Vec<f64> = model
