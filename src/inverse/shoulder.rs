@@ -398,11 +398,12 @@ pub fn run(
         .check()
         .map_err(ShoulderInverseError::Settings)?;
     let positive = |v: f64| v.is_finite() && v > 0.0;
-    if !positive(spec.step_s)
-        || !positive(spec.body_mass_kg)
-        || !positive(spec.residual_weight)
-        || !(spec.smoothing_hz.is_finite() && spec.smoothing_hz >= 0.0)
-    {
+    let valid = positive(spec.step_s)
+        && positive(spec.body_mass_kg)
+        && positive(spec.residual_weight)
+        && spec.smoothing_hz.is_finite()
+        && spec.smoothing_hz >= 0.0;
+    if !valid {
         return Err(ShoulderInverseError::Settings(
             "step_s, body_mass_kg and residual_weight must be positive, smoothing_hz not negative"
                 .into(),
