@@ -4,20 +4,11 @@
 
 #![allow(clippy::needless_range_loop, clippy::type_complexity)]
 
-use ocp::biomech::shoulder::{das3_equilibrium, Shoulder};
+mod common;
+use common::shoulder;
+use ocp::biomech::shoulder::das3_equilibrium;
 use ocp::biomech::{load, AnyModel};
 use std::path::{Path, PathBuf};
-
-fn model_file() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml")
-}
-
-fn shoulder() -> Shoulder {
-    match load(&model_file(), &Default::default()).unwrap() {
-        AnyModel::Shoulder(s) => *s,
-        AnyModel::Planar(_) => panic!("the shoulder file loads as a spatial model"),
-    }
-}
 
 fn close(x: f64, y: f64, tol: f64, what: &str) {
     assert!((x - y).abs() <= tol, "{what}: {x} vs {y} (tolerance {tol})");
@@ -365,7 +356,7 @@ fn model_show_prints_and_writes_the_posture_report() {
             .output()
             .unwrap()
     };
-    let mf = model_file();
+    let mf = common::shoulder_file();
     let out = d.join("out");
     let o = run(&[
         "model",

@@ -5,18 +5,10 @@
 
 #![allow(clippy::needless_range_loop)]
 
+mod common;
+use common::shoulder;
 use ocp::biomech::shoulder::dynamics::Glenoid;
 use ocp::biomech::shoulder::{das3_equilibrium, ChainMode, Shoulder};
-use ocp::biomech::{load, AnyModel};
-use std::path::Path;
-
-fn shoulder() -> Shoulder {
-    let f = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml");
-    match load(&f, &Default::default()).unwrap() {
-        AnyModel::Shoulder(s) => *s,
-        AnyModel::Planar(_) => panic!("spatial model expected"),
-    }
-}
 
 /// A posture on the closed chain near the equilibrium, and a speed tangent to it.
 fn posture(s: &Shoulder) -> (Vec<f64>, Vec<f64>) {

@@ -4,20 +4,13 @@
 
 #![allow(clippy::needless_range_loop)]
 
+mod common;
+use common::shoulder;
 use ocp::biomech::shoulder::Shoulder;
-use ocp::biomech::{load, AnyModel};
 use ocp::inverse::shoulder::{run, ElevationSpec, ShoulderInverse, ShoulderInverseSpec};
 use ocp::inverse::Criterion;
 use std::path::Path;
 use std::process::Command;
-
-fn shoulder() -> Shoulder {
-    let f = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml");
-    match load(&f, &Default::default()).unwrap() {
-        AnyModel::Shoulder(s) => *s,
-        AnyModel::Planar(_) => panic!("spatial model expected"),
-    }
-}
 
 /// A short abduction (20° → 60° in 1 s and back), coarse frames (near 90° DAS3's girdle
 /// muscles without passive forces fall short by up to 0.6 N·m at AC_z).

@@ -5,12 +5,13 @@
 
 #![allow(clippy::needless_range_loop)]
 
+mod common;
+use common::shoulder;
 use num_dual::Dual64;
 use ocp::biomech::shoulder::{das3_equilibrium, Shoulder};
+use ocp::biomech::spatial;
 use ocp::biomech::wrap::{cylinder, ellipsoid, ellipsoid_path, sphere, Quadrant, WrapAction};
-use ocp::biomech::{load, spatial, AnyModel};
 use std::f64::consts::PI;
-use std::path::Path;
 
 const INF: f64 = f64::INFINITY;
 /// The DAS3 thorax ellipsoid `serr_ant` (m).
@@ -41,14 +42,6 @@ fn sphere_closed_form(p: [f64; 3], s: [f64; 3], r: f64) -> f64 {
     (np * np - r * r).sqrt()
         + (ns * ns - r * r).sqrt()
         + r * (theta - (r / np).acos() - (r / ns).acos())
-}
-
-fn shoulder() -> Shoulder {
-    let f = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml");
-    match load(&f, &Default::default()).unwrap() {
-        AnyModel::Shoulder(s) => *s,
-        AnyModel::Planar(_) => panic!("the shoulder file loads as a spatial model"),
-    }
 }
 
 fn mid_range(s: &Shoulder) -> Vec<f64> {
