@@ -137,24 +137,15 @@ fn moment_arms_are_the_derivatives_of_the_lengths() {
 #[test]
 fn geometric_moment_arms_at_mid_range() {
     let s = shoulder();
-    let q: Vec<f64> = s
-        .coordinates
-        .iter()
-        .map(|c| 0.5 * (c.range.0 + c.range.1))
-        .collect();
+    let q = common::mid_range(&s);
     let (_, arms) = s.lengths_and_moment_arms(&q);
-    let arm = |e: &str, d: &str| {
-        let i = s.elements.iter().position(|x| x.name == e).unwrap();
-        let j = s.coordinates.iter().position(|x| x.name == d).unwrap();
-        arms[i][j] * 1000.0
-    };
     for (e, d, mm) in [
         ("brachiorad_1", "EL_x", 80.5),
         ("pect_min_3", "AC_x", -63.1),
         ("lat_dorsi_1", "AC_y", 57.6),
         ("ter_maj_2", "GH_z", -76.7),
     ] {
-        let got = arm(e, d);
+        let got = common::arm_mm(&s, &arms, e, d);
         println!("{e} / {d}: {got:.2} mm (VALIDATION: {mm})");
         close(got, mm, 0.06, &format!("{e} / {d}"));
     }
@@ -174,11 +165,7 @@ fn geometric_moment_arms_at_mid_range() {
 #[test]
 fn moment_arms_near_das3_at_mid_range() {
     let s = shoulder();
-    let q: Vec<f64> = s
-        .coordinates
-        .iter()
-        .map(|c| 0.5 * (c.range.0 + c.range.1))
-        .collect();
+    let q = common::mid_range(&s);
     let (_, arms) = s.lengths_and_moment_arms(&q);
     for (e, d, mm, tol) in [
         ("delt_scap11", "GH_z", 28.3, 1.2),
@@ -191,9 +178,7 @@ fn moment_arms_near_das3_at_mid_range() {
         ("supinator_1", "PS_y", -17.3, 1.2),
         ("serr_ant_6", "AC_x", 68.7, 1.2),
     ] {
-        let i = s.elements.iter().position(|x| x.name == e).unwrap();
-        let j = s.coordinates.iter().position(|x| x.name == d).unwrap();
-        let got = arms[i][j] * 1000.0;
+        let got = common::arm_mm(&s, &arms, e, d);
         println!("{e} / {d}: {got:.2} mm (DAS3: {mm})");
         close(got, mm, tol, &format!("{e} / {d}"));
     }
@@ -488,16 +473,7 @@ mod wrapping {
             let s = [Dual64::from(2.0), Dual64::new(y, 1.0), Dual64::from(0.0)];
             sphere(d([-2.0, 1.0, 0.0]), s, 1.0, Quadrant::All)
         };
-        let (mut lo, mut hi) = (-1.0, 1.0); // wraps at lo, misses at hi
-        assert!(len(lo).1.wraps() && !len(hi).1.wraps());
-        for _ in 0..60 {
-            let m = 0.5 * (lo + hi);
-            if len(m).1.wraps() {
-                lo = m;
-            } else {
-                hi = m;
-            }
-        }
+        let (lo, hi) = crate::common::bisect(-1.0, 1.0, |y| len(y).1.wraps()); // wraps at lo
         for delta in [1e-4, 1e-6] {
             let (a, b) = (len(lo - delta).0, len(hi + delta).0);
             assert!(
@@ -516,15 +492,7 @@ mod wrapping {
             let s = [Dual64::from(2.0), Dual64::new(y, 1.0), Dual64::from(0.5)];
             cylinder(d([-2.0, 1.0, 0.0]), s, 1.0, INF, Quadrant::All)
         };
-        let (mut lo, mut hi) = (-1.0, 1.0);
-        for _ in 0..60 {
-            let m = 0.5 * (lo + hi);
-            if lenc(m).1.wraps() {
-                lo = m;
-            } else {
-                hi = m;
-            }
-        }
+        let (lo, hi) = crate::common::bisect(-1.0, 1.0, |y| lenc(y).1.wraps());
         let (a, b) = (lenc(lo - 1e-6).0, lenc(hi + 1e-6).0);
         assert!(
             (a.re - b.re).abs() < 3e-6 && (a.eps - b.eps).abs() < 0.1,

@@ -8,7 +8,7 @@
 mod common;
 use common::shoulder;
 use num_dual::Dual64;
-use ocp::biomech::shoulder::{das3_equilibrium, Shoulder};
+use ocp::biomech::shoulder::das3_equilibrium;
 use ocp::biomech::spatial;
 use ocp::biomech::wrap::{cylinder, ellipsoid, ellipsoid_path, sphere, Quadrant, WrapAction};
 use std::f64::consts::PI;
@@ -42,13 +42,6 @@ fn sphere_closed_form(p: [f64; 3], s: [f64; 3], r: f64) -> f64 {
     (np * np - r * r).sqrt()
         + (ns * ns - r * r).sqrt()
         + r * (theta - (r / np).acos() - (r / ns).acos())
-}
-
-fn mid_range(s: &Shoulder) -> Vec<f64> {
-    s.coordinates
-        .iter()
-        .map(|c| 0.5 * (c.range.0 + c.range.1))
-        .collect()
 }
 
 // ---------------------------------------------------------------------------------------
@@ -420,16 +413,7 @@ fn ellipsoid_length_and_slope_are_continuous_at_first_contact() {
         ellipsoid(d(p), s, THORAX, Quadrant::All)
     };
     // bisection on whether it wraps: wraps at lo, misses at hi
-    let (mut lo, mut hi) = (-0.3, 0.3);
-    assert!(len(lo).1.wraps() && !len(hi).1.wraps());
-    for _ in 0..60 {
-        let m = 0.5 * (lo + hi);
-        if len(m).1.wraps() {
-            lo = m;
-        } else {
-            hi = m;
-        }
-    }
+    let (lo, hi) = common::bisect(-0.3, 0.3, |y| len(y).1.wraps());
     for delta in [1e-3, 1e-4, 1e-5, 1e-6] {
         let (a, b) = (len(lo - delta).0, len(hi + delta).0);
         let (ls, rs) = (
@@ -493,7 +477,7 @@ fn serratus_anterior_over_the_thorax() {
         spatial::norm(spatial::sub(b, a))
     };
     let eq = das3_equilibrium();
-    let mid = mid_range(&s);
+    let mid = common::mid_range(&s);
     for (q, name) in [(&mid, "mid-range"), (&eq, "equilibrium")] {
         let (l, arms) = s.lengths_and_moment_arms(q);
         let h = 1e-6;
@@ -543,7 +527,7 @@ fn via_point_paths_wrap_one_segment_per_object() {
         (o.name.as_str(), o.quadrant.as_str()),
         ("ulna_radius", "-x")
     );
-    let q = mid_range(&s);
+    let q = common::mid_range(&s);
     let k = s.kinematics(&q);
     let pts: Vec<[f64; 3]> = e
         .path
@@ -584,7 +568,7 @@ fn via_point_paths_wrap_one_segment_per_object() {
 #[test]
 fn forearm_moment_arms_follow_the_forced_wraps() {
     let s = shoulder();
-    let q = mid_range(&s);
+    let q = common::mid_range(&s);
     let (_, arms) = s.lengths_and_moment_arms(&q);
     let j = s.coordinates.iter().position(|c| c.name == "PS_y").unwrap();
     let (mut imax, mut imin) = (0, 0);

@@ -23,7 +23,7 @@ pub mod muscles;
 
 use super::spatial::{self, SBody, SJoint, SKinematics, Spatial, V3};
 use crate::spec::SpecError;
-use num_dual::{Dual64, DualNum, DualSVec64};
+use num_dual::{Dual, DualNum, DualSVec64};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -201,6 +201,20 @@ pub struct Shoulder {
     pub passive_joint: (f64, f64, f64),
     /// The glenoid cone of GH stability.
     pub glenoid: dynamics::Glenoid,
+}
+
+/// `x` as forward duals seeded in direction `j` (one column of a Jacobian per pass).
+pub(crate) fn seeded<D: DualNum<Primitive = f64> + Copy>(x: &[D], j: usize) -> Vec<Dual<D>> {
+    x.iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            if i == j {
+                Dual::new(v, D::one())
+            } else {
+                Dual::from_re(v)
+            }
+        })
+        .collect()
 }
 
 /// The DAS3 passive equilibrium posture (VALIDATION.md §1), rad.
@@ -926,16 +940,7 @@ impl Shoulder {
             return (lengths, arms);
         }
         for j in 0..n {
-            let qd: Vec<Dual64> = (0..n)
-                .map(|i| {
-                    if i == j {
-                        Dual64::new(q[i], 1.0)
-                    } else {
-                        Dual64::from(q[i])
-                    }
-                })
-                .collect();
-            let k = self.kinematics(&qd);
+            let k = self.kinematics(&seeded(q, j));
             for (i, arm) in arms.iter_mut().enumerate() {
                 let l = self.element_length(&k, i);
                 arm[j] = -l.eps;
@@ -998,16 +1003,7 @@ impl CorrectionNlp<'_> {
         let n = x.len();
         let mut rows = vec![vec![0.0; n]; 3];
         for j in 0..n {
-            let xd: Vec<Dual64> = (0..n)
-                .map(|i| {
-                    if i == j {
-                        Dual64::new(x[i], 1.0)
-                    } else {
-                        Dual64::from(x[i])
-                    }
-                })
-                .collect();
-            for (r, v) in self.model.chain_residuals(&xd).iter().enumerate() {
+            for (r, v) in self.model.chain_residuals(&seeded(x, j)).iter().enumerate() {
                 rows[r][j] = v.eps;
             }
         }

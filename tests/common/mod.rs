@@ -18,3 +18,33 @@ pub fn shoulder() -> Shoulder {
         AnyModel::Planar(_) => panic!("the shoulder file loads as a spatial model"),
     }
 }
+
+/// Every coordinate at the middle of its range (VALIDATION.md §1's moment-arm posture).
+pub fn mid_range(s: &Shoulder) -> Vec<f64> {
+    s.coordinates
+        .iter()
+        .map(|c| 0.5 * (c.range.0 + c.range.1))
+        .collect()
+}
+
+/// Moment arm (mm) of element `e` about coordinate `d` from `arms[element][coordinate]` (m).
+pub fn arm_mm(s: &Shoulder, arms: &[Vec<f64>], e: &str, d: &str) -> f64 {
+    let i = s.elements.iter().position(|x| x.name == e).unwrap();
+    let j = s.coordinates.iter().position(|x| x.name == d).unwrap();
+    arms[i][j] * 1000.0
+}
+
+/// Bisection on a switch: `inside(lo)` holds and `inside(hi)` does not; returns the bracket
+/// after 60 halvings (where a path starts touching a wrap object, say).
+pub fn bisect(mut lo: f64, mut hi: f64, inside: impl Fn(f64) -> bool) -> (f64, f64) {
+    assert!(inside(lo) && !inside(hi), "no switch in [{lo}, {hi}]");
+    for _ in 0..60 {
+        let m = 0.5 * (lo + hi);
+        if inside(m) {
+            lo = m;
+        } else {
+            hi = m;
+        }
+    }
+    (lo, hi)
+}

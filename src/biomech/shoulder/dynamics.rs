@@ -14,7 +14,7 @@
 
 use super::{ChainMode, Shoulder};
 use crate::biomech::spatial::{self, V3};
-use num_dual::{Dual, Dual2, DualNum, DualSVec64};
+use num_dual::{Dual2, DualNum, DualSVec64};
 use serde::{Deserialize, Serialize};
 
 /// The glenoid in a model file.
@@ -269,16 +269,11 @@ impl Shoulder {
         let n = q.len();
         let mut w = vec![[D::zero(); 3]; n];
         for j in 0..n {
-            let qd: Vec<Dual<D>> = (0..n)
-                .map(|i| {
-                    if i == j {
-                        Dual::new(q[i], D::one())
-                    } else {
-                        Dual::from_re(q[i])
-                    }
-                })
-                .collect();
-            for (k, v) in self.chain_functions(&qd).iter().enumerate() {
+            for (k, v) in self
+                .chain_functions(&super::seeded(q, j))
+                .iter()
+                .enumerate()
+            {
                 w[j][k] = v.eps;
             }
         }
