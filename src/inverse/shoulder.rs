@@ -14,6 +14,7 @@
 use super::{Affine, Criterion, ExtraForce, Sharing};
 use crate::biomech::shoulder::dynamics::Glenoid;
 use crate::biomech::shoulder::Shoulder;
+use crate::biomech::spatial::mul_t;
 use crate::motion::CubicSpline;
 use serde::{Deserialize, Serialize};
 
@@ -469,7 +470,8 @@ pub fn run(
             .ok_or_else(|| ShoulderInverseError::Settings("the model has no humerus_r".into()))?;
         // force of the humerus on the scapula (world) = −(base − Σ F_i d_i), in scapula axes
         // and glenoid components: affine in a
-        let comp = |v: [f64; 3]| glenoid.components(model.to_scapula(q, v));
+        let rs = model.scapula_rotation(q);
+        let comp = |v: [f64; 3]| glenoid.components(mul_t(&rs, v));
         let c_base = comp(gh_base.map(|x| -x));
         let per_comp: Vec<[f64; 3]> = gh_per.iter().map(|d| comp(*d)).collect();
         let affine = |r: usize, scale: f64| Affine {
@@ -536,7 +538,7 @@ pub fn run(
             .collect();
         let world: [f64; 3] = [0, 1, 2]
             .map(|c| -(gh_base[c] - (0..nm).map(|i| forces[i] * gh_per[i][c]).sum::<f64>()));
-        let gh_force = model.to_scapula(q, world);
+        let gh_force = mul_t(&rs, world);
         frames.push(ShoulderFrame {
             t,
             elevation_target: targets[k],
@@ -601,12 +603,6 @@ impl ShoulderInverse {
             .iter()
             .map(|f| f.gh_force.iter().map(|v| v * v).sum::<f64>().sqrt())
             .collect()
-    }
-
-    /// The frames of the raise (up to and including the turn).
-    pub fn raise(&self) -> impl Iterator<Item = &ShoulderFrame> {
-        let turn = self.spec.motion.raise_s;
-        self.frames.iter().filter(move |f| f.t <= turn + 1e-9)
     }
 }
 

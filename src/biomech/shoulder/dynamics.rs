@@ -452,11 +452,11 @@ impl Shoulder {
         Some((base, per))
     }
 
-    /// World → scapula frame rotation applied to a world vector, at posture `q`.
-    pub fn to_scapula(&self, q: &[f64], v: [f64; 3]) -> [f64; 3] {
+    /// The scapula → world rotation at posture `q` (a world vector v is `mul_t(&r, v)` in
+    /// scapula axes).
+    pub fn scapula_rotation(&self, q: &[f64]) -> spatial::M3<f64> {
         let k = self.kinematics(q);
-        let s = self.body("scapula_r").unwrap_or(0);
-        spatial::mul_t(&k.rot[s], v)
+        k.rot[self.body("scapula_r").unwrap_or(0)]
     }
 
     /// Thorax → humerus Y-Z-Y angles (plane of elevation, elevation, axial rotation; deg).
