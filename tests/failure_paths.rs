@@ -26,6 +26,18 @@ fn ocp() -> Command {
     c
 }
 
+/// `ocp solve -q -o OUT PROBLEM`: the process output and its stderr as text.
+fn solve(out: &Path, problem: &Path) -> (std::process::Output, String) {
+    let o = ocp()
+        .args(["solve", "-q", "-o"])
+        .arg(out)
+        .arg(problem)
+        .output()
+        .expect("run ocp");
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    (o, stderr)
+}
+
 fn summary(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
     serde_json::from_str(&text).expect("summary.json parses")
@@ -140,13 +152,7 @@ fn a_time_limit_writes_the_last_iterate_and_says_so() {
         "the benchmark has no solver section"
     );
     std::fs::write(&problem, text).expect("write");
-    let out = ocp()
-        .args(["solve", "-q", "-o"])
-        .arg(dir.join("out"))
-        .arg(&problem)
-        .output()
-        .expect("run ocp");
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let (out, stderr) = solve(&dir.join("out"), &problem);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     let s = summary(&dir.join("out"));
     assert_eq!(s["status"], "wall_time_exceeded", "{s}");
@@ -166,13 +172,7 @@ fn an_infeasible_problem_writes_the_last_iterate_and_says_so() {
          x: \"u\"\nobjective:\n  minimize: \"p1.final(x)\"\nmesh: {intervals: 5, points: 3}\n",
     )
     .expect("write");
-    let out = ocp()
-        .args(["solve", "-q", "-o"])
-        .arg(dir.join("out"))
-        .arg(&problem)
-        .output()
-        .expect("run ocp");
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let (out, stderr) = solve(&dir.join("out"), &problem);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     let s = summary(&dir.join("out"));
     assert_eq!(s["status"], "infeasible", "{s}");
@@ -363,13 +363,7 @@ fn nan_in_the_dynamics_off_the_path_is_a_failed_evaluation_the_solve_recovers_fr
     let dir = scratch("nan_recover");
     let problem = dir.join("sqrt.yaml");
     std::fs::write(&problem, SQRT_DYNAMICS).expect("write");
-    let out = ocp()
-        .args(["solve", "-q", "-o"])
-        .arg(dir.join("out"))
-        .arg(&problem)
-        .output()
-        .expect("run ocp");
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let (out, stderr) = solve(&dir.join("out"), &problem);
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     let s = summary(&dir.join("out"));
     assert_eq!(s["status"], "solved", "{s}");
@@ -393,13 +387,7 @@ fn nan_at_the_start_ends_with_a_status_naming_function_and_phase() {
     let dir = scratch("nan_start");
     let problem = dir.join("sqrt.yaml");
     std::fs::write(&problem, SQRT_DYNAMICS.replace("sqrt(u)", "sqrt(u - 20)")).expect("write");
-    let out = ocp()
-        .args(["solve", "-q", "-o"])
-        .arg(dir.join("out"))
-        .arg(&problem)
-        .output()
-        .expect("run ocp");
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let (out, stderr) = solve(&dir.join("out"), &problem);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     let s = summary(&dir.join("out"));
     assert_eq!(s["status"], "invalid_number_detected", "{s}");
