@@ -290,6 +290,34 @@ enum StepResult {
     Rejected { h_next: f64 },
 }
 
+impl StepResult {
+    /// The step-size controller of the adaptive methods: accept when the scaled error is at
+    /// most 1; next step h · clamp(0.9 err^(−exponent), 0.2, max_growth) (at most 0.9 h after a
+    /// rejection, h/4 when the error is not finite).
+    fn control(
+        err: f64,
+        h: f64,
+        exponent: f64,
+        max_growth: f64,
+        x_new: impl FnOnce() -> Vec<f64>,
+    ) -> StepResult {
+        if !err.is_finite() {
+            return StepResult::Rejected { h_next: h * 0.25 };
+        }
+        let fac = (0.9 * err.max(1e-10).powf(-exponent)).clamp(0.2, max_growth);
+        if err <= 1.0 {
+            StepResult::Accepted {
+                x_new: x_new(),
+                h_next: h * fac,
+            }
+        } else {
+            StepResult::Rejected {
+                h_next: h * fac.min(0.9),
+            }
+        }
+    }
+}
+
 // Dormand–Prince 5(4) tableau
 const DP_C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
 const DP_A: [[f64; 6]; 7] = [
@@ -460,20 +488,7 @@ impl<'a, S: System> Stepper<'a, S> {
             .collect();
         let zero = vec![0.0; n];
         let err = err_norm(&e, &zero, x, &x_new, &self.o);
-        if !err.is_finite() {
-            return Ok(StepResult::Rejected { h_next: h * 0.25 });
-        }
-        let fac = (0.9 * err.max(1e-10).powf(-0.2)).clamp(0.2, 5.0);
-        if err <= 1.0 {
-            Ok(StepResult::Accepted {
-                x_new,
-                h_next: h * fac,
-            })
-        } else {
-            Ok(StepResult::Rejected {
-                h_next: h * fac.min(0.9),
-            })
-        }
+        Ok(StepResult::control(err, h, 0.2, 5.0, || x_new))
     }
 
     /// One Radau IIA step of size h with the Jacobian in `self.jac`; None when Newton fails.
@@ -595,22 +610,10 @@ impl<'a, S: System> Stepper<'a, S> {
         let e: Vec<f64> = two.iter().zip(&big).map(|(a, b)| (a - b) / 31.0).collect();
         let zero = vec![0.0; self.n];
         let err = err_norm(&e, &zero, x, &two, &self.o);
-        if !err.is_finite() {
-            return Ok(StepResult::Rejected { h_next: h * 0.25 });
-        }
-        let fac = (0.9 * err.max(1e-10).powf(-1.0 / 6.0)).clamp(0.2, 4.0);
-        if err <= 1.0 {
-            // Richardson extrapolation of the two half steps
-            let x_new = two.iter().zip(&e).map(|(a, b)| a + b).collect();
-            Ok(StepResult::Accepted {
-                x_new,
-                h_next: h * fac,
-            })
-        } else {
-            Ok(StepResult::Rejected {
-                h_next: h * fac.min(0.9),
-            })
-        }
+        // accepted: Richardson extrapolation of the two half steps
+        Ok(StepResult::control(err, h, 1.0 / 6.0, 4.0, || {
+            two.iter().zip(&e).map(|(a, b)| a + b).collect()
+        }))
     }
 }
 
