@@ -369,19 +369,8 @@ fn shoulder_inverse(
     output: Option<&std::path::Path>,
 ) -> Result<ExitCode, Failure> {
     let task = ocp::inverse::shoulder::read_task(file).map_err(|e| Failure::Input(e.into()))?;
-    let dir = file.parent().unwrap_or(std::path::Path::new("."));
-    let model_file = ocp::biomech::model_path(dir, &task.shoulder_inverse.model);
-    let model = match ocp::biomech::load(&model_file, &Default::default())
-        .map_err(|e| Failure::Input(e.into()))?
-    {
-        ocp::biomech::AnyModel::Shoulder(s) => s,
-        ocp::biomech::AnyModel::Planar(_) => {
-            return Err(Failure::Input(anyhow::anyhow!(
-                "{}: shoulder_inverse.model must be a shoulder model (format: das3_tables)",
-                file.display()
-            )))
-        }
-    };
+    let model = ocp::inverse::shoulder::task_model(file, &task)
+        .map_err(|e| Failure::Input(e.into()))?;
     let out = output
         .map(std::path::Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("results").join(&task.name));

@@ -20,6 +20,7 @@
 
 pub mod dynamics;
 pub mod muscles;
+pub mod ocp;
 
 use super::spatial::{self, SBody, SJoint, SKinematics, Spatial, V3};
 use crate::spec::SpecError;

@@ -1003,3 +1003,104 @@ pub fn is_task(file: &std::path::Path) -> bool {
             .any(|l| l.starts_with("shoulder_inverse:") || l.starts_with("shoulder_inverse :"))
     })
 }
+
+/// A task file's model, loaded and checked to be a shoulder.
+pub fn task_model(
+    file: &std::path::Path,
+    task: &TaskFile,
+) -> Result<Shoulder, crate::spec::SpecError> {
+    let dir = file.parent().unwrap_or(std::path::Path::new("."));
+    let model_file = crate::biomech::model_path(dir, &task.shoulder_inverse.model);
+    match crate::biomech::load(&model_file, &Default::default())? {
+        crate::biomech::AnyModel::Shoulder(s) => Ok(*s),
+        crate::biomech::AnyModel::Planar(_) => Err(crate::spec::SpecError {
+            file: file.to_path_buf(),
+            line: 1,
+            column: 1,
+            path: "shoulder_inverse.model".into(),
+            message: "shoulder_inverse.model must be a shoulder model (format: das3_tables)"
+                .into(),
+        }),
+    }
+}
+
+type TaskCache = std::sync::Mutex<
+    std::collections::HashMap<std::path::PathBuf, std::sync::Arc<ShoulderInverse>>,
+>;
+
+/// Runs a task file (see [`run`]) once per process: the result is kept by canonical path,
+/// for an optimal control problem that takes both its initial guess and its tracked motion
+/// from the same task. Errors name the file.
+pub fn run_task_file(file: &std::path::Path) -> Result<std::sync::Arc<ShoulderInverse>, String> {
+    static CACHE: std::sync::OnceLock<TaskCache> = std::sync::OnceLock::new();
+    let key = file.canonicalize().unwrap_or_else(|_| file.to_path_buf());
+    let cache = CACHE.get_or_init(Default::default);
+    if let Some(r) = cache.lock().map_err(|e| e.to_string())?.get(&key) {
+        return Ok(r.clone());
+    }
+    let task = read_task(file).map_err(|e| e.to_string())?;
+    let model = task_model(file, &task).map_err(|e| e.to_string())?;
+    tracing::info!("running the shoulder inverse task {}", file.display());
+    let r = std::sync::Arc::new(
+        run(&model, &task.shoulder_inverse, |_, _, _| {})
+            .map_err(|e| format!("{}: {e}", file.display()))?,
+    );
+    cache
+        .lock()
+        .map_err(|e| e.to_string())?
+        .insert(key, r.clone());
+    Ok(r)
+}
+
+impl ShoulderInverse {
+    /// The inverse path as a table of a shoulder phase's variables (see
+    /// [`crate::problem::Phase::shoulder`]): `time`, the coordinates, `u_<q>`, `udot_<q>`,
+    /// `a_<element>`, `e_<element>`, the chain forces and, when `reserve` > 0, the residual
+    /// actuators as reserve controls `r_<q>` (residual / reserve, clamped to [−1, 1]).
+    pub fn guess_table(&self, reserve: f64) -> crate::problem::Table {
+        let col = |f: &dyn Fn(&ShoulderFrame) -> f64| -> Vec<f64> {
+            self.frames.iter().map(f).collect()
+        };
+        let mut columns = vec![("time".to_string(), col(&|f| f.t))];
+        for (j, c) in self.coordinates.iter().enumerate() {
+            columns.push((c.clone(), col(&|f| f.q[j])));
+            columns.push((format!("u_{c}"), col(&|f| f.u[j])));
+            columns.push((format!("udot_{c}"), col(&|f| f.udot[j])));
+            if reserve > 0.0 {
+                columns.push((
+                    format!("r_{c}"),
+                    col(&|f| (f.residuals[j] / reserve).clamp(-1.0, 1.0)),
+                ));
+            }
+        }
+        for (i, e) in self.elements.iter().enumerate() {
+            columns.push((format!("a_{e}"), col(&|f| f.a[i])));
+            columns.push((format!("e_{e}"), col(&|f| f.e[i])));
+        }
+        for (k, name) in crate::problem::SHOULDER_CHAIN_FORCES.iter().enumerate() {
+            columns.push((name.to_string(), col(&|f| f.chain[k])));
+        }
+        crate::problem::Table { columns }
+    }
+
+    /// The prescribed (corrected) motion as a recording with one column per coordinate
+    /// (rad), for tracking.
+    pub fn motion_recording(&self, file: &std::path::Path) -> crate::motion::Recording {
+        crate::motion::Recording {
+            file: file.to_path_buf(),
+            format: crate::motion::Format::Csv,
+            in_degrees: false,
+            units: None,
+            header_line: 1,
+            time_name: "time".into(),
+            time: self.frames.iter().map(|f| f.t).collect(),
+            columns: self
+                .coordinates
+                .iter()
+                .enumerate()
+                .map(|(j, c)| (c.clone(), self.frames.iter().map(|f| f.q[j]).collect()))
+                .collect(),
+            lines: (0..self.frames.len()).map(|k| k + 2).collect(),
+        }
+    }
+}

@@ -11,7 +11,8 @@ mod tracking;
 
 pub use data::{load_table, parse_table, Table};
 
-use crate::biomech::{load_model, Model, ModelSettings};
+use crate::biomech::shoulder::ocp::ShoulderOcp;
+use crate::biomech::{Model, ModelSettings};
 use crate::expr::{self, Ast, ExprError, Resolved, Resolver, Tape};
 use crate::nlp::IpoptOptions;
 use crate::spec::{
@@ -80,6 +81,10 @@ pub struct Phase {
     /// The musculoskeletal model whose dynamics this phase uses, if any. Its states are
     /// `q` (coordinates), `u` (speeds), then `a_<muscle>`; its controls `e_<muscle>`, first.
     pub model: Option<Arc<Model>>,
+    /// The closed-chain shoulder whose implicit dynamics this phase uses, if any. Its states
+    /// are the coordinates, the speeds `u_<q>` and `a_<element>`; its controls `e_<element>`,
+    /// `udot_<q>`, the chain forces `F_TS`, `F_AI`, `F_conoid` and the reserves `r_<q>`.
+    pub shoulder: Option<Arc<ShoulderOcp>>,
     /// Implicit skeletal dynamics: the tapes `udot_<q>` (one per coordinate) that the u-state
     /// defects use; the transcription adds the inverse-dynamics residual rows.
     pub implicit_udot: Option<Vec<Tape>>,
@@ -531,24 +536,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         return Err(file.error_at("phases", "a problem needs at least one phase"));
     }
     // the model
-    let model: Option<Arc<Model>> = match &spec.model {
-        None => None,
-        Some(m) => {
-            let settings = ModelSettings {
-                mass_scale: m.mass_scale,
-                activation: m.activation,
-            };
-            Some(Arc::new(
-                load_model(&file.dir.join(&m.file), &settings).map_err(|e| {
-                    if e.line == 1 && e.column == 1 && e.path.is_empty() {
-                        file.error_at("model.file", e.message)
-                    } else {
-                        e
-                    }
-                })?,
-            ))
-        }
-    };
+    let (model, shoulder) = load_models(file)?;
     // data tables
     let mut tables = IndexMap::new();
     for (name, d) in &spec.data {
@@ -642,8 +630,8 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                 "the initial time's lower bound exceeds the final time's upper bound",
             ));
         }
-        let (eff_states, eff_controls) = match &model {
-            Some(m) => model_variables(
+        let (eff_states, eff_controls) = match (&model, &shoulder) {
+            (Some(m), _) => model_variables(
                 file,
                 &pp,
                 ps,
@@ -651,7 +639,8 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                 spec.model.as_ref().map(|u| u.dynamics)
                     == Some(crate::spec::ModelDynamicsSpec::Implicit),
             )?,
-            None => (ps.states.clone(), ps.controls.clone()),
+            (None, Some(sh)) => shoulder_variables(file, &pp, ps, sh)?,
+            (None, None) => (ps.states.clone(), ps.controls.clone()),
         };
         if eff_states.is_empty() {
             return Err(file.error_at(&format!("{pp}.states"), "a phase needs at least one state"));
@@ -768,7 +757,33 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         }
         // dynamics: one per state, keyed by name, or from the model
         let mut dynamics = Vec::new();
-        if let Some(m) = &model {
+        if model.is_some() || shoulder.is_some() {
+            if let Some(k) = ps.dynamics.keys().next() {
+                return Err(file.error_at_key(
+                    &format!("{pp}.dynamics.{k}"),
+                    "the dynamics of this phase come from the model; remove `dynamics`",
+                ));
+            }
+        }
+        if let Some(sh) = &shoulder {
+            let m = &sh.model;
+            for c in &m.coordinates {
+                dynamics.push(Dyn::Expr(compile(
+                    &format!("{pp}.states"),
+                    &format!("u_{}", c.name),
+                )?));
+            }
+            for c in &m.coordinates {
+                dynamics.push(Dyn::Expr(compile(
+                    &format!("{pp}.states"),
+                    &format!("udot_{}", c.name),
+                )?));
+            }
+            for (i, e) in m.elements.iter().enumerate() {
+                let src = sh.activation_expr(i, &format!("e_{}", e.name), &format!("a_{}", e.name));
+                dynamics.push(Dyn::Expr(compile(&format!("{pp}.states"), &src)?));
+            }
+        } else if let Some(m) = &model {
             if let Some(k) = ps.dynamics.keys().next() {
                 return Err(file.error_at_key(
                     &format!("{pp}.dynamics.{k}"),
@@ -859,7 +874,9 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                         // in a model phase: the muscle excitations (not the implicit udot_*)
                         None => eff_controls
                             .iter()
-                            .filter(|c| model.is_none() || c.name.starts_with("e_"))
+                            .filter(|c| {
+                                (model.is_none() && shoulder.is_none()) || c.name.starts_with("e_")
+                            })
                             .map(|c| c.name.clone())
                             .collect(),
                     };
@@ -972,6 +989,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             },
             dynamics,
             model: model.clone(),
+            shoulder: shoulder.clone(),
             path,
             integrals,
             mesh,
@@ -1258,6 +1276,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             max_iterations: spec.solver.max_iterations,
             max_wall_time: spec.solver.max_wall_time,
             print_level: spec.solver.print_level,
+            // the shoulder's terms have exact first derivatives only
             hessian: spec.solver.hessian,
             scaling: match spec.scaling {
                 ScalingSpec::Gradient => crate::nlp::ScalingMethod::GradientBased,
@@ -1292,6 +1311,12 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
         refine: refine_settings(file, &spec.mesh)?,
         guess: match spec.guess.as_ref().and_then(|g| g.file.as_ref()) {
             None => None,
+            Some(g) if crate::inverse::shoulder::is_task(&file.dir.join(g)) => {
+                // a shoulder inverse task: its IFDO path
+                let inv = crate::inverse::shoulder::run_task_file(&file.dir.join(g))
+                    .map_err(|m| file.error_at("guess.file", m))?;
+                Some(inv.guess_table(shoulder.as_ref().map_or(0.0, |s| s.reserve)))
+            }
             Some(g) => {
                 let t = data::read_file(&file.dir.join(g))
                     .map_err(|m| file.error_at("guess.file", m))?;
@@ -1575,6 +1600,20 @@ fn model_variables(
             });
         }
     }
+    apply_overrides(file, pp, ps, &m.name, &mut states, &mut controls)?;
+    Ok((states, controls))
+}
+
+/// The phase's `states:` and `controls:` entries override the bounds, boundary values,
+/// guesses and units of a model's generated variables (by name).
+fn apply_overrides(
+    file: &SpecFile,
+    pp: &str,
+    ps: &PhaseSpec,
+    model_name: &str,
+    states: &mut [StateSpec],
+    controls: &mut [ControlSpec],
+) -> Result<(), SpecError> {
     for (i, u) in ps.states.iter().enumerate() {
         let Some(s) = states.iter_mut().find(|s| s.name == u.name) else {
             let hint = nearest(&u.name, states.iter().map(|s| s.name.as_str()))
@@ -1582,7 +1621,7 @@ fn model_variables(
                 .unwrap_or_default();
             return Err(file.error_at(
                 &format!("{pp}.states[{i}].name"),
-                format!("the model '{}' has no state '{}'{hint}", m.name, u.name),
+                format!("the model '{}' has no state '{}'{hint}", model_name, u.name),
             ));
         };
         if u.lower.is_some() {
@@ -1608,7 +1647,7 @@ fn model_variables(
         let Some(c) = controls.iter_mut().find(|c| c.name == u.name) else {
             return Err(file.error_at(
                 &format!("{pp}.controls[{i}].name"),
-                format!("the model '{}' has no control '{}'", m.name, u.name),
+                format!("the model '{}' has no control '{}'", model_name, u.name),
             ));
         };
         if u.lower.is_some() {
@@ -1621,8 +1660,140 @@ fn model_variables(
             c.guess = u.guess.clone();
         }
     }
+    Ok(())
+}
+
+/// The model of a problem: a planar model, or the closed-chain shoulder with the problem's
+/// settings.
+fn load_models(
+    file: &SpecFile,
+) -> Result<(Option<Arc<Model>>, Option<Arc<ShoulderOcp>>), SpecError> {
+    let Some(m) = &file.spec.model else {
+        return Ok((None, None));
+    };
+    let settings = ModelSettings {
+        mass_scale: m.mass_scale,
+        activation: m.activation,
+    };
+    let located = |e: SpecError| {
+        if e.line == 1 && e.column == 1 && e.path.is_empty() {
+            file.error_at("model.file", e.message)
+        } else {
+            e
+        }
+    };
+    match crate::biomech::load(&file.dir.join(&m.file), &settings).map_err(located)? {
+        crate::biomech::AnyModel::Planar(p) => {
+            for (field, given) in [
+                ("reserve", m.reserve.is_some()),
+                ("passive_muscle_forces", m.passive_muscle_forces.is_some()),
+            ] {
+                if given {
+                    return Err(file.error_at_key(
+                        &format!("model.{field}"),
+                        format!("`{field}` is a setting of the shoulder model; '{}' is planar", p.name),
+                    ));
+                }
+            }
+            Ok((Some(Arc::new(p)), None))
+        }
+        crate::biomech::AnyModel::Shoulder(s) => {
+            for (field, given) in [
+                ("mass_scale", m.mass_scale.is_some()),
+                ("activation", m.activation.is_some()),
+            ] {
+                if given {
+                    return Err(file.error_at_key(
+                        &format!("model.{field}"),
+                        format!("`{field}` is a setting of planar models; '{}' is the shoulder", s.name),
+                    ));
+                }
+            }
+            if m.dynamics != crate::spec::ModelDynamicsSpec::Implicit {
+                return Err(file.error_at_key(
+                    "model.dynamics",
+                    "the closed-chain shoulder has implicit dynamics only",
+                ));
+            }
+            let reserve = m.reserve.unwrap_or(0.0);
+            if !(reserve.is_finite() && reserve >= 0.0) {
+                return Err(file.error_at(
+                    "model.reserve",
+                    format!("the reserve moment must be finite and ≥ 0 N·m, got {reserve}"),
+                ));
+            }
+            Ok((
+                None,
+                Some(Arc::new(ShoulderOcp {
+                    model: *s,
+                    reserve,
+                    passive: m.passive_muscle_forces.unwrap_or(false),
+                })),
+            ))
+        }
+    }
+}
+
+/// The variables of a shoulder phase (see [`Phase::shoulder`]), with the phase's overrides.
+fn shoulder_variables(
+    file: &SpecFile,
+    pp: &str,
+    ps: &PhaseSpec,
+    sh: &ShoulderOcp,
+) -> Result<(Vec<StateSpec>, Vec<ControlSpec>), SpecError> {
+    let m = &sh.model;
+    let st = |name: String, lower: f64, upper: f64, unit: &str, guess: Option<f64>| StateSpec {
+        name,
+        unit: Some(unit.to_string()),
+        lower: Some(lower),
+        upper: Some(upper),
+        initial: Bounds::default(),
+        final_: Bounds::default(),
+        guess: guess.map(GuessSpec::Constant),
+    };
+    let ctl = |name: String, lower: f64, upper: f64, unit: &str, guess: f64| ControlSpec {
+        name,
+        unit: Some(unit.to_string()),
+        lower: Some(lower),
+        upper: Some(upper),
+        guess: Some(GuessSpec::Constant(guess)),
+    };
+    // the DAS3 ranges are soft (passive moments beyond them): bounds 30° wider
+    let wide = 30f64.to_radians();
+    let mut states: Vec<StateSpec> = m
+        .coordinates
+        .iter()
+        .map(|c| st(c.name.clone(), c.range.0 - wide, c.range.1 + wide, "rad", None))
+        .collect();
+    for c in &m.coordinates {
+        states.push(st(format!("u_{}", c.name), -50.0, 50.0, "rad/s", Some(0.0)));
+    }
+    for e in &m.elements {
+        states.push(st(format!("a_{}", e.name), 0.0, 1.0, "", Some(0.05)));
+    }
+    let mut controls: Vec<ControlSpec> = m
+        .elements
+        .iter()
+        .map(|e| ctl(format!("e_{}", e.name), 0.0, 1.0, "", 0.05))
+        .collect();
+    for c in &m.coordinates {
+        controls.push(ctl(format!("udot_{}", c.name), -2000.0, 2000.0, "rad/s^2", 0.0));
+    }
+    for name in SHOULDER_CHAIN_FORCES {
+        controls.push(ctl(name.to_string(), 0.0, 1e4, "N", 100.0));
+    }
+    if sh.reserve > 0.0 {
+        for c in &m.coordinates {
+            controls.push(ctl(format!("r_{}", c.name), -1.0, 1.0, "", 0.0));
+        }
+    }
+    apply_overrides(file, pp, ps, &m.name, &mut states, &mut controls)?;
     Ok((states, controls))
 }
+
+/// The chain-force controls of a shoulder phase: TS and AI contact (compressive ≥ 0), conoid
+/// (tensile ≥ 0), N.
+pub const SHOULDER_CHAIN_FORCES: [&str; 3] = ["F_TS", "F_AI", "F_conoid"];
 
 /// A tape Σ (slot_k − y_k)².
 fn squares_tape(terms: &[(usize, f64)]) -> Tape {

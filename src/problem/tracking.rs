@@ -87,7 +87,14 @@ pub(super) fn load_tracks(
         }
         let path = file.dir.join(&ts.file);
         let located = |e: motion::MotionError| file.error_at(&format!("{at}.file"), e.to_string());
-        let rec = motion::read(&path, ts.time.as_deref()).map_err(located)?;
+        let rec = if crate::inverse::shoulder::is_task(&path) {
+            // a shoulder inverse task: its prescribed (corrected) motion
+            crate::inverse::shoulder::run_task_file(&path)
+                .map_err(|m| file.error_at(&format!("{at}.file"), m))?
+                .motion_recording(&path)
+        } else {
+            motion::read(&path, ts.time.as_deref()).map_err(located)?
+        };
         let maps: Vec<ColumnMap> = ts
             .columns
             .iter()

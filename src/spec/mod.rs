@@ -219,6 +219,14 @@ pub struct ModelUseSpec {
     /// (u̇ = M⁻¹(Q − h) in the defects).
     #[serde(default)]
     pub dynamics: ModelDynamicsSpec,
+    /// Shoulder models: reserve actuators, the moment (N·m) of a reserve control `r_<q>` at 1
+    /// (default: none).
+    #[serde(default)]
+    pub reserve: Option<f64>,
+    /// Shoulder models: include the elements' passive (parallel-element) forces (default
+    /// false, as in the shoulder's inverse path).
+    #[serde(default)]
+    pub passive_muscle_forces: Option<bool>,
 }
 
 /// See [`ModelUseSpec::dynamics`].

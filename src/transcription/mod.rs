@@ -21,6 +21,7 @@
 pub mod refine;
 pub mod scheme;
 
+use crate::biomech::shoulder::ocp::ShoulderOcp;
 use crate::biomech::Model;
 use crate::expr::Tape;
 use crate::nlp::{EvalError, EvalResult, Nlp};
@@ -136,6 +137,25 @@ enum Kernel {
     },
     /// ȧ of one muscle from its a and e slots.
     Activation { model: usize, a: usize, e: usize },
+    /// The shoulder's M(q)u̇ + h − τ_passive − Wλ − R_max r (ndof outputs).
+    ShoulderSkeleton {
+        model: usize,
+        q: Range<usize>,
+        u: Range<usize>,
+        udot: Range<usize>,
+        lambda: Range<usize>,
+        reserve: Range<usize>,
+    },
+    /// The shoulder's Σ_i ∇l_i F_i = −Σ_i Q_i over all elements (ndof outputs), with a
+    /// structured exact Jacobian.
+    ShoulderMuscles {
+        model: usize,
+        q: Range<usize>,
+        u: Range<usize>,
+        a: Range<usize>,
+    },
+    /// The shoulder's closed-chain residuals φ(q) (3 outputs).
+    ShoulderChain { model: usize, q: Range<usize> },
 }
 
 #[derive(Debug, Clone)]
@@ -166,6 +186,8 @@ impl Kernel {
             | Kernel::InverseDynamics { model, .. }
             | Kernel::MuscleForce { model, .. } => models[*model].ndof(),
             Kernel::Activation { .. } => 1,
+            Kernel::ShoulderSkeleton { q, .. } | Kernel::ShoulderMuscles { q, .. } => q.len(),
+            Kernel::ShoulderChain { .. } => 3,
         }
     }
     /// The slots the kernel reads.
@@ -182,6 +204,24 @@ impl Kernel {
                 q.clone().chain(u.clone()).chain(udot.clone()).collect()
             }
             Kernel::Activation { a, e, .. } => vec![*a, *e],
+            Kernel::ShoulderSkeleton {
+                q,
+                u,
+                udot,
+                lambda,
+                reserve,
+                ..
+            } => q
+                .clone()
+                .chain(u.clone())
+                .chain(udot.clone())
+                .chain(lambda.clone())
+                .chain(reserve.clone())
+                .collect(),
+            Kernel::ShoulderMuscles { q, u, a, .. } => {
+                q.clone().chain(u.clone()).chain(a.clone()).collect()
+            }
+            Kernel::ShoulderChain { q, .. } => q.clone().collect(),
         };
         v.sort_unstable();
         v.dedup();
@@ -225,6 +265,10 @@ impl Kernel {
                 let (hi, lo) = ((*a).max(*e), (*a).min(*e));
                 vec![(*a, *a), (*e, *e), (hi, lo)]
             }
+            // shoulder problems are solved with a limited-memory Hessian
+            Kernel::ShoulderSkeleton { .. }
+            | Kernel::ShoulderMuscles { .. }
+            | Kernel::ShoulderChain { .. } => Vec::new(),
         }
     }
 }
@@ -345,6 +389,7 @@ pub struct Transcription {
     /// The row of every event constraint.
     pub event_rows: Vec<usize>,
     models: Vec<Arc<Model>>,
+    shoulders: Vec<Arc<ShoulderOcp>>,
     ws: Vec<f64>,
     slot_buf: Vec<f64>,
     /// Number of objective elements per objective term (for the cost breakdown).
@@ -472,6 +517,34 @@ impl Builder {
     }
 }
 
+/// The three closed-chain rows φ(q) = 0 of a shoulder phase at point `p`.
+fn push_chain_rows(
+    b: &mut Builder,
+    lay: &PhaseLayout,
+    sh: &ShoulderOcp,
+    si: usize,
+    phase: &str,
+    p: usize,
+    nslots: usize,
+) {
+    let n = sh.ndof();
+    let targets: Vec<Target> = ["TS on the thorax", "AI on the thorax", "conoid length"]
+        .iter()
+        .map(|what| Target::Row(b.row(0.0, 0.0, format!("{phase}: chain {what} at point {p}"))))
+        .collect();
+    let slots: Vec<(usize, Affine)> = (0..n)
+        .map(|j| (j, Affine::var(lay.state_var(p, j))))
+        .collect();
+    b.raw_elements.push(RawElement {
+        kernel: Kernel::ShoulderChain { model: si, q: 0..n },
+        targets,
+        weight: 1.0,
+        nslots,
+        slots,
+        scale: Affine::constant(1.0),
+    });
+}
+
 impl Transcription {
     /// Builds the NLP from a resolved problem.
     pub fn new(problem: &Problem) -> Result<Transcription, TranscriptionError> {
@@ -500,6 +573,7 @@ impl Transcription {
         };
         let mut tapes: Vec<Tape> = Vec::new();
         let mut models: Vec<Arc<Model>> = Vec::new();
+        let mut shoulders: Vec<Arc<ShoulderOcp>> = Vec::new();
         let mut layouts = Vec::new();
         // variables of all phases first, then parameters: but parameters are referenced by
         // phase elements, so reserve their indices after laying out the phases.
@@ -650,6 +724,17 @@ impl Transcription {
                 models.push(m.clone());
                 models.len() - 1
             });
+            let shoulder_idx = ph.shoulder.as_ref().map(|m| {
+                shoulders.push(m.clone());
+                shoulders.len() - 1
+            });
+            // the closed chain at the phase's first point when it is not collocated (flipped
+            // LGR): a free posture there, like any other
+            if let (Some(sh), Some(si)) = (&ph.shoulder, shoulder_idx) {
+                if !lay.has_control[0] {
+                    push_chain_rows(&mut b, lay, sh, si, &ph.name, 0, nslots);
+                }
+            }
             let path_base = tapes.len();
             tapes.extend(ph.path.iter().map(|c| c.tape.clone()));
             let int_base = tapes.len();
@@ -813,6 +898,56 @@ impl Transcription {
                                 scale: alpha.clone(),
                             });
                         }
+                    }
+                    if let (Some(sh), Some(si)) = (&ph.shoulder, shoulder_idx) {
+                        // implicit closed-chain dynamics and the chain itself at this point
+                        let n = sh.ndof();
+                        let ne = sh.model.elements.len();
+                        let rows: Vec<Target> = sh
+                            .model
+                            .coordinates
+                            .iter()
+                            .map(|c| {
+                                Target::Row(b.row(
+                                    0.0,
+                                    0.0,
+                                    format!(
+                                        "{}: dynamics residual {} at point {p}",
+                                        ph.name, c.name
+                                    ),
+                                ))
+                            })
+                            .collect();
+                        let udot = nx + ne..nx + ne + n;
+                        let lambda = udot.end..udot.end + 3;
+                        let nr = if sh.reserve > 0.0 { n } else { 0 };
+                        let reserve = lambda.end..lambda.end + nr;
+                        for kernel in [
+                            Kernel::ShoulderSkeleton {
+                                model: si,
+                                q: 0..n,
+                                u: n..2 * n,
+                                udot,
+                                lambda,
+                                reserve,
+                            },
+                            Kernel::ShoulderMuscles {
+                                model: si,
+                                q: 0..n,
+                                u: n..2 * n,
+                                a: 2 * n..2 * n + ne,
+                            },
+                        ] {
+                            b.raw_elements.push(RawElement {
+                                kernel,
+                                targets: rows.clone(),
+                                weight: 1.0,
+                                nslots,
+                                slots: slots.clone(),
+                                scale: Affine::constant(1.0),
+                            });
+                        }
+                        push_chain_rows(&mut b, lay, sh, si, &ph.name, p, nslots);
                     }
                     for (c, pc) in ph.path.iter().enumerate() {
                         let r = b.row(
@@ -1127,6 +1262,7 @@ impl Transcription {
             row_names: b.row_names,
             event_rows,
             models,
+            shoulders,
             ws: Vec::new(),
             slot_buf: Vec::new(),
             term_elements,
@@ -1192,6 +1328,7 @@ impl Transcription {
                         let ctx = Ctx {
                             tapes: &self.tapes,
                             models: &self.models,
+                            shoulders: &self.shoulders,
                         };
                         // the unweighted value: evaluate with weight 1 (a weight may be 0)
                         let mut unit = el.clone();
@@ -1224,6 +1361,7 @@ impl Transcription {
         let ctx = Ctx {
             tapes: &self.tapes,
             models: &self.models,
+            shoulders: &self.shoulders,
         };
         for el in &self.elements {
             if el.targets[0] == Target::Objective {
@@ -1352,6 +1490,7 @@ impl Transcription {
 struct Ctx<'a> {
     tapes: &'a [Tape],
     models: &'a [Arc<Model>],
+    shoulders: &'a [Arc<ShoulderOcp>],
 }
 
 impl Ctx<'_> {
@@ -1416,6 +1555,30 @@ impl Ctx<'_> {
                     .activation
                     .derivative(slot_buf[*e], slot_buf[*a]);
             }
+            Kernel::ShoulderSkeleton {
+                model,
+                q,
+                u,
+                udot,
+                lambda,
+                reserve,
+            } => self.shoulders[*model].skeleton_residual(
+                &slot_buf[q.clone()],
+                &slot_buf[u.clone()],
+                &slot_buf[udot.clone()],
+                &slot_buf[lambda.clone()],
+                &slot_buf[reserve.clone()],
+                out,
+            ),
+            Kernel::ShoulderMuscles { model, q, u, a } => self.shoulders[*model].muscle_residual(
+                &slot_buf[q.clone()],
+                &slot_buf[u.clone()],
+                &slot_buf[a.clone()],
+                out,
+            ),
+            Kernel::ShoulderChain { model, q } => {
+                self.shoulders[*model].chain(&slot_buf[q.clone()], out)
+            }
         }
         let mut sc = D::from(el.scale.0 * el.weight);
         for &(l, c) in &el.scale.1 {
@@ -1429,6 +1592,9 @@ impl Ctx<'_> {
     /// Value and gradient (with respect to the local variables) of every output, in chunks
     /// of 8 forward directions. `grads[k * n + j]` = ∂out_k/∂z_j.
     fn gradients(&self, el: &Element, x: &[f64], grads: &mut Vec<f64>, values: &mut Vec<f64>) {
+        if self.structured_gradients(el, x, grads, values) {
+            return;
+        }
         let n = el.vars.len();
         let no = el.targets.len();
         grads.clear();
@@ -1463,6 +1629,62 @@ impl Ctx<'_> {
                 break;
             }
         }
+    }
+
+    /// The shoulder's muscle term from its structured Jacobian
+    /// ([`ShoulderOcp::muscle_jacobian`]) instead of forward duals: false when the element
+    /// is not such a term (or the model has no structured Jacobian).
+    fn structured_gradients(
+        &self,
+        el: &Element,
+        x: &[f64],
+        grads: &mut Vec<f64>,
+        values: &mut Vec<f64>,
+    ) -> bool {
+        let Kernel::ShoulderMuscles { model, q, u, a } = &el.kernel else {
+            return false;
+        };
+        if !el.scale.1.is_empty() {
+            return false;
+        }
+        let mut slot = vec![0.0; el.nslots];
+        for (s, c0, terms) in &el.slots {
+            slot[*s] = *c0 + terms.iter().map(|&(l, c)| c * x[el.vars[l]]).sum::<f64>();
+        }
+        let Some(j) = self.shoulders[*model].muscle_jacobian(
+            &slot[q.clone()],
+            &slot[u.clone()],
+            &slot[a.clone()],
+        ) else {
+            return false;
+        };
+        let n = el.vars.len();
+        let no = el.targets.len();
+        let w = el.weight * el.scale.0;
+        grads.clear();
+        grads.resize(n * no, 0.0);
+        values.clear();
+        values.extend(j.value.iter().map(|v| v * w));
+        for (s, _, terms) in &el.slots {
+            let col = |k: usize| -> f64 {
+                if q.contains(s) {
+                    j.dq[k][s - q.start]
+                } else if u.contains(s) {
+                    j.du[k][s - u.start]
+                } else if a.contains(s) {
+                    j.da[k][s - a.start]
+                } else {
+                    0.0
+                }
+            };
+            for k in 0..no {
+                let d = col(k) * w;
+                for &(l, c) in terms {
+                    grads[k * n + l] += d * c;
+                }
+            }
+        }
+        true
     }
 
     /// Adds `Σ_k mult_k ∂²out_k/∂z_a∂z_b` into `vals` at the element's Hessian nonzeros.
@@ -1563,6 +1785,7 @@ impl Nlp for Transcription {
         let ctx = Ctx {
             tapes: &self.tapes,
             models: &self.models,
+            shoulders: &self.shoulders,
         };
         let mut bad = None;
         for (e, el) in self.elements.iter().enumerate() {
@@ -1591,6 +1814,7 @@ impl Nlp for Transcription {
         let ctx = Ctx {
             tapes: &self.tapes,
             models: &self.models,
+            shoulders: &self.shoulders,
         };
         for el in &self.elements {
             if el.targets[0] == Target::Objective {
@@ -1632,6 +1856,7 @@ impl Nlp for Transcription {
         let ctx = Ctx {
             tapes: &self.tapes,
             models: &self.models,
+            shoulders: &self.shoulders,
         };
         for el in &self.elements {
             if el.targets[0] == Target::Objective {
@@ -1688,6 +1913,7 @@ impl Nlp for Transcription {
         let ctx = Ctx {
             tapes: &self.tapes,
             models: &self.models,
+            shoulders: &self.shoulders,
         };
         let mut mult = Vec::new();
         for el in &self.elements {
