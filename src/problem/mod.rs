@@ -915,7 +915,9 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                     integrals.push(Constraint {
                         name: format!("__cost_{}", c.name),
                         tape: compile(&format!("objective.costs[{ci}]"), &src.join(" + "))?,
-                        bounds: Bounds::default(),
+                        // a sum of squares: its integral cannot be negative (keeps the
+                        // solver's iterates from trading a negative cost for infeasibility)
+                        bounds: opt_bounds(Some(0.0), None),
                     });
                 }
             }
@@ -951,7 +953,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
                     &format!("objective.costs[{}]", tr.ci),
                     &tracking::integrand(tr, &vars),
                 )?,
-                bounds: Bounds::default(),
+                bounds: opt_bounds(Some(0.0), None),
             });
             tracking.extend(tracking::tracked(
                 tr,

@@ -137,14 +137,19 @@ enum Kernel {
     },
     /// ȧ of one muscle from its a and e slots.
     Activation { model: usize, a: usize, e: usize },
-    /// The shoulder's M(q)u̇ + h − τ_passive − Wλ − R_max r (ndof outputs).
+    /// The shoulder's M(q)u̇ + h − τ_passive − R_max r (ndof outputs).
     ShoulderSkeleton {
         model: usize,
         q: Range<usize>,
         u: Range<usize>,
         udot: Range<usize>,
-        lambda: Range<usize>,
         reserve: Range<usize>,
+    },
+    /// The shoulder's −W(q)λ (ndof outputs).
+    ShoulderChainForce {
+        model: usize,
+        q: Range<usize>,
+        lambda: Range<usize>,
     },
     /// The shoulder's Σ_i ∇l_i F_i = −Σ_i Q_i over all elements (ndof outputs), with a
     /// structured exact Jacobian.
@@ -186,7 +191,9 @@ impl Kernel {
             | Kernel::InverseDynamics { model, .. }
             | Kernel::MuscleForce { model, .. } => models[*model].ndof(),
             Kernel::Activation { .. } => 1,
-            Kernel::ShoulderSkeleton { q, .. } | Kernel::ShoulderMuscles { q, .. } => q.len(),
+            Kernel::ShoulderSkeleton { q, .. }
+            | Kernel::ShoulderChainForce { q, .. }
+            | Kernel::ShoulderMuscles { q, .. } => q.len(),
             Kernel::ShoulderChain { .. } => 3,
         }
     }
@@ -208,16 +215,17 @@ impl Kernel {
                 q,
                 u,
                 udot,
-                lambda,
                 reserve,
                 ..
             } => q
                 .clone()
                 .chain(u.clone())
                 .chain(udot.clone())
-                .chain(lambda.clone())
                 .chain(reserve.clone())
                 .collect(),
+            Kernel::ShoulderChainForce { q, lambda, .. } => {
+                q.clone().chain(lambda.clone()).collect()
+            }
             Kernel::ShoulderMuscles { q, u, a, .. } => {
                 q.clone().chain(u.clone()).chain(a.clone()).collect()
             }
@@ -265,10 +273,55 @@ impl Kernel {
                 let (hi, lo) = ((*a).max(*e), (*a).min(*e));
                 vec![(*a, *a), (*e, *e), (hi, lo)]
             }
-            // shoulder problems are solved with a limited-memory Hessian
-            Kernel::ShoulderSkeleton { .. }
-            | Kernel::ShoulderMuscles { .. }
-            | Kernel::ShoulderChain { .. } => Vec::new(),
+            Kernel::ShoulderSkeleton { q, u, udot, .. } => {
+                // affine in u̇ (no u–u̇, u̇–u̇ pairs) and in the reserves (none)
+                let mut v = Vec::new();
+                let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
+                for (i, &x) in qu.iter().enumerate() {
+                    for &y in &qu[..=i] {
+                        v.push((x.max(y), x.min(y)));
+                    }
+                }
+                for x in udot.clone() {
+                    for y in q.clone() {
+                        v.push((x.max(y), x.min(y)));
+                    }
+                }
+                v
+            }
+            Kernel::ShoulderChainForce { q, lambda, .. } => {
+                // affine in λ
+                let mut v = Vec::new();
+                for x in q.clone() {
+                    for y in q.start..=x {
+                        v.push((x, y));
+                    }
+                    for l in lambda.clone() {
+                        v.push((x.max(l), x.min(l)));
+                    }
+                }
+                v
+            }
+            Kernel::ShoulderMuscles { q, u, a, .. } => {
+                // affine in each activation: no a–a pairs
+                let mut v = Vec::new();
+                let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
+                for (i, &x) in qu.iter().enumerate() {
+                    for &y in &qu[..=i] {
+                        v.push((x.max(y), x.min(y)));
+                    }
+                }
+                for x in a.clone() {
+                    for &y in &qu {
+                        v.push((x.max(y), x.min(y)));
+                    }
+                }
+                v
+            }
+            Kernel::ShoulderChain { q, .. } => q
+                .clone()
+                .flat_map(|x| (q.start..=x).map(move |y| (x, y)))
+                .collect(),
         }
     }
 }
@@ -928,8 +981,12 @@ impl Transcription {
                                 q: 0..n,
                                 u: n..2 * n,
                                 udot,
-                                lambda,
                                 reserve,
+                            },
+                            Kernel::ShoulderChainForce {
+                                model: si,
+                                q: 0..n,
+                                lambda,
                             },
                             Kernel::ShoulderMuscles {
                                 model: si,
@@ -1560,16 +1617,16 @@ impl Ctx<'_> {
                 q,
                 u,
                 udot,
-                lambda,
                 reserve,
             } => self.shoulders[*model].skeleton_residual(
                 &slot_buf[q.clone()],
                 &slot_buf[u.clone()],
                 &slot_buf[udot.clone()],
-                &slot_buf[lambda.clone()],
                 &slot_buf[reserve.clone()],
                 out,
             ),
+            Kernel::ShoulderChainForce { model, q, lambda } => self.shoulders[*model]
+                .chain_force_residual(&slot_buf[q.clone()], &slot_buf[lambda.clone()], out),
             Kernel::ShoulderMuscles { model, q, u, a } => self.shoulders[*model].muscle_residual(
                 &slot_buf[q.clone()],
                 &slot_buf[u.clone()],
@@ -1687,8 +1744,67 @@ impl Ctx<'_> {
         true
     }
 
+    /// The shoulder's muscle term from [`ShoulderOcp::muscle_hessian`]: false when the element
+    /// is not such a term.
+    fn structured_hessian(&self, el: &Element, x: &[f64], mult: &[f64], vals: &mut [f64]) -> bool {
+        let Kernel::ShoulderMuscles { model, q, u, a } = &el.kernel else {
+            return false;
+        };
+        if !el.scale.1.is_empty() {
+            return false;
+        }
+        let mut slot = vec![0.0; el.nslots];
+        // local variable → (slot, coefficient)
+        let mut of_local = vec![(usize::MAX, 0.0); el.vars.len()];
+        for (s, c0, terms) in &el.slots {
+            slot[*s] = *c0 + terms.iter().map(|&(l, c)| c * x[el.vars[l]]).sum::<f64>();
+            if let [(l, c)] = terms[..] {
+                of_local[l] = (*s, c);
+            } else {
+                return false;
+            }
+        }
+        let w = el.weight * el.scale.0;
+        let nu: Vec<f64> = mult.iter().map(|m| m * w).collect();
+        let Some(h) = self.shoulders[*model].muscle_hessian(
+            &slot[q.clone()],
+            &slot[u.clone()],
+            &slot[a.clone()],
+            &nu,
+        ) else {
+            return false;
+        };
+        let block = |s1: usize, s2: usize| -> f64 {
+            let (qi, ui, ai) = (
+                |s: usize| q.contains(&s).then(|| s - q.start),
+                |s: usize| u.contains(&s).then(|| s - u.start),
+                |s: usize| a.contains(&s).then(|| s - a.start),
+            );
+            match (qi(s1), ui(s1), ai(s1), qi(s2), ui(s2), ai(s2)) {
+                (Some(i), _, _, Some(j), _, _) => h.qq[i][j],
+                (_, Some(i), _, Some(j), _, _) => h.uq[i][j],
+                (Some(j), _, _, _, Some(i), _) => h.uq[i][j],
+                (_, Some(i), _, _, Some(j), _) => h.uu[i][j],
+                (_, _, Some(e), Some(j), _, _) | (Some(j), _, _, _, _, Some(e)) => h.aq[e][j],
+                (_, _, Some(e), _, Some(j), _) | (_, Some(j), _, _, _, Some(e)) => h.au[e][j],
+                _ => 0.0,
+            }
+        };
+        for &(la, lb, nz) in &el.hess {
+            let ((sa, ca), (sb, cb)) = (of_local[la], of_local[lb]);
+            if sa == usize::MAX || sb == usize::MAX {
+                continue;
+            }
+            vals[nz] += block(sa, sb) * ca * cb;
+        }
+        true
+    }
+
     /// Adds `Σ_k mult_k ∂²out_k/∂z_a∂z_b` into `vals` at the element's Hessian nonzeros.
     fn hessian(&self, el: &Element, x: &[f64], mult: &[f64], vals: &mut [f64]) {
+        if self.structured_hessian(el, x, mult, vals) {
+            return;
+        }
         macro_rules! dispatch {
             ($($n:literal),*) => {
                 match el.vars.len() {
