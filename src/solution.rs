@@ -79,6 +79,55 @@ pub struct PhaseSolution {
     pub path: Vec<(String, Vec<f64>)>,
 }
 
+/// Outputs of a shoulder phase at every point: element forces `F_<element>` (N), the
+/// humerothoracic elevation `elevation` (deg), and the glenohumeral joint force of the humerus
+/// on the glenoid `GH_force` (N) with its stability value `GH_stability` (≤ 0 inside the
+/// glenoid cone). The GH values need the accelerations, so they are NaN where the scheme has
+/// no controls (a phase's non-collocated end point).
+fn shoulder_outputs(
+    sh: &crate::biomech::shoulder::ocp::ShoulderOcp,
+    states: &[Vec<f64>],
+    controls: &[Vec<f64>],
+) -> Vec<(String, Vec<f64>)> {
+    let m = &sh.model;
+    let (n, ne) = (m.ndof(), m.elements.len());
+    let np = states.first().map(|s| s.len()).unwrap_or(0);
+    let mut forces = vec![vec![0.0; np]; ne];
+    let (mut elevation, mut gh, mut stab) = (vec![0.0; np], vec![f64::NAN; np], vec![f64::NAN; np]);
+    for p in 0..np {
+        let q: Vec<f64> = (0..n).map(|j| states[j][p]).collect();
+        let u: Vec<f64> = (0..n).map(|j| states[n + j][p]).collect();
+        let (lengths, arms) = m.lengths_and_moment_arms(&q);
+        for i in 0..ne {
+            let v = -(0..n).map(|j| arms[i][j] * u[j]).sum::<f64>();
+            forces[i][p] = sh.element_force(i, states[2 * n + i][p], lengths[i], v);
+        }
+        elevation[p] = m.humerothoracic(&q)[1];
+        let udot: Vec<f64> = (0..n).map(|j| controls[ne + j][p]).collect();
+        if udot.iter().all(|v| v.is_finite()) {
+            if let Some((base, per)) = m.gh_reaction_terms(&q, &u, &udot, &[]) {
+                // the humerus's force on the scapula: −(base − Σ F_i d_i), in scapula axes
+                let world: [f64; 3] = std::array::from_fn(|r| {
+                    -(base[r] - (0..ne).map(|i| forces[i][p] * per[i][r]).sum::<f64>())
+                });
+                let f = crate::biomech::spatial::mul_t(&m.scapula_rotation(&q), world);
+                gh[p] = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+                stab[p] = m.glenoid.stability(f);
+            }
+        }
+    }
+    let mut out: Vec<(String, Vec<f64>)> = m
+        .elements
+        .iter()
+        .zip(forces)
+        .map(|(e, f)| (format!("F_{}", e.name), f))
+        .collect();
+    out.push(("elevation".into(), elevation));
+    out.push(("GH_force".into(), gh));
+    out.push(("GH_stability".into(), stab));
+    out
+}
+
 fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String, Vec<f64>)> {
     let nd = m.ndof();
     let nm = m.muscles.len();
@@ -637,7 +686,11 @@ impl Solution {
                     }
                 }
             }
-            let states_for_outputs = states.clone();
+            let outputs = match (&ph.model, &ph.shoulder) {
+                (Some(m), _) => model_outputs(m, &states),
+                (None, Some(sh)) => shoulder_outputs(sh, &states, &controls),
+                (None, None) => Vec::new(),
+            };
             let path: Vec<(String, Vec<f64>)> = ph
                 .path
                 .iter()
@@ -697,11 +750,7 @@ impl Solution {
                 points: lay.mesh.points.clone(),
                 breaks: lay.mesh.breaks.clone(),
                 scheme: lay.kind,
-                outputs: ph
-                    .model
-                    .as_ref()
-                    .map(|m| model_outputs(m, &states_for_outputs))
-                    .unwrap_or_default(),
+                outputs,
                 integrals: ph
                     .integrals
                     .iter()

@@ -26,7 +26,9 @@ fn point(s: &ShoulderOcp) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let q = c.angles;
     let u: Vec<f64> = (0..11).map(|j| 0.3 * ((j as f64) * 0.7).sin()).collect();
     let ne = s.model.elements.len();
-    let a: Vec<f64> = (0..ne).map(|i| 0.02 + 0.1 * ((i as f64) * 0.37).sin().abs()).collect();
+    let a: Vec<f64> = (0..ne)
+        .map(|i| 0.02 + 0.1 * ((i as f64) * 0.37).sin().abs())
+        .collect();
     (q, u, a)
 }
 
@@ -39,7 +41,10 @@ fn muscle_jacobian_matches_finite_differences() {
         let mut r0 = vec![0.0; 11];
         s.muscle_residual(&q, &u, &a, &mut r0);
         for k in 0..11 {
-            assert!((j.value[k] - r0[k]).abs() <= 1e-9 * (1.0 + r0[k].abs()), "value {k}");
+            assert!(
+                (j.value[k] - r0[k]).abs() <= 1e-9 * (1.0 + r0[k].abs()),
+                "value {k}"
+            );
         }
         let fd = |x: &[f64], which: usize, c: usize| -> Vec<f64> {
             let h = 1e-6;
@@ -55,7 +60,9 @@ fn muscle_jacobian_matches_finite_differences() {
                 s.muscle_residual(&qq, &uu, &aa, &mut r);
                 out.push(r);
             }
-            (0..11).map(|k| (out[0][k] - out[1][k]) / (2.0 * h)).collect()
+            (0..11)
+                .map(|k| (out[0][k] - out[1][k]) / (2.0 * h))
+                .collect()
         };
         let mut worst: (f64, String) = (0.0, String::new());
         for c in 0..11 {
@@ -138,4 +145,108 @@ fn muscle_hessian_matches_differences_of_the_jacobian() {
     // the left-out third-derivative terms (ellipsoid paths) are a small part of q–q
     assert!(worst_qq < 0.15 * scale_qq, "q–q: {worst_qq} of {scale_qq}");
     eprintln!("q–q block: largest omitted part {worst_qq:.3e} of entries up to {scale_qq:.3e}");
+}
+
+fn problem_file() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/shoulder_ocp/problem.yaml")
+}
+
+/// The short abduction (tests/shoulder_ocp/problem.yaml: 20° → 50° in 0.6 s and back, 2 × 3
+/// intervals of 3 points) converges from the IFDO path of its task, and at every collocation
+/// point of the solution, recomputed here from the model (first-order path derivatives and
+/// the mass matrix, not the transcription's terms): the closed chain holds, the chain forces
+/// have their signs, the implicit dynamics balance, and the motion stays near the tracked one.
+#[test]
+fn abduction_ocp_converges_from_the_ifdo_guess() {
+    let (problem, sol) =
+        ocp::driver::solve_file(&problem_file(), &Default::default()).expect("solves");
+    assert!(sol.status.is_success(), "{}", sol.message);
+    let sh = problem.phases[0]
+        .shoulder
+        .clone()
+        .expect("a shoulder phase");
+    let m = &sh.model;
+    let (n, ne) = (m.ndof(), m.elements.len());
+    let inv =
+        ocp::inverse::shoulder::run_task_file(&problem_file().parent().unwrap().join("task.yaml"))
+            .unwrap();
+    let mut worst_track: f64 = 0.0;
+    for ph in &sol.phases {
+        let ctl = |name: &str| ph.control_names.iter().position(|c| c == name).unwrap();
+        let (udot0, f0) = (ctl(&format!("udot_{}", m.coordinates[0].name)), ctl("F_TS"));
+        let r0 = ctl(&format!("r_{}", m.coordinates[0].name));
+        for p in 0..ph.time.len() {
+            let q: Vec<f64> = (0..n).map(|j| ph.states[j][p]).collect();
+            for (k, r) in m.chain_residuals(&q).iter().enumerate() {
+                assert!(
+                    r.abs() < 1e-6,
+                    "{} t = {}: chain {k} = {r}",
+                    ph.name,
+                    ph.time[p]
+                );
+            }
+            // the tracked motion at this time (the task's frames, linearly interpolated)
+            let t = ph.time[p];
+            let k = inv
+                .frames
+                .iter()
+                .rposition(|f| f.t <= t)
+                .unwrap()
+                .min(inv.frames.len() - 2);
+            let (a, b) = (&inv.frames[k], &inv.frames[k + 1]);
+            let s = (t - a.t) / (b.t - a.t);
+            for j in 0..n {
+                let reference = a.q[j] + s * (b.q[j] - a.q[j]);
+                worst_track = worst_track.max((q[j] - reference).abs());
+            }
+            if p == 0 {
+                continue; // no controls at a phase's first point (flipped LGR)
+            }
+            let u: Vec<f64> = (0..n).map(|j| ph.states[n + j][p]).collect();
+            let act: Vec<f64> = (0..ne).map(|i| ph.states[2 * n + i][p]).collect();
+            let udot: Vec<f64> = (0..n).map(|j| ph.controls[udot0 + j][p]).collect();
+            let lam: Vec<f64> = (0..3).map(|k| ph.controls[f0 + k][p]).collect();
+            let res: Vec<f64> = (0..n).map(|j| ph.controls[r0 + j][p]).collect();
+            for (k, l) in lam.iter().enumerate() {
+                assert!(*l >= -1e-8, "chain force {k} = {l} at t = {t}");
+            }
+            // M u̇ + h − τ_passive − Wλ − R r − Σ r_i F_i, with h = RNEA at u̇ = 0
+            let mass = m.mass_matrix(&q);
+            let mut h = vec![0.0; n];
+            m.tree.inverse_dynamics(&q, &u, &vec![0.0; n], &[], &mut h);
+            let passive = m.passive_moments(&q, &u);
+            let w = m.constraint_basis(&q);
+            let (lengths, arms) = m.lengths_and_moment_arms(&q);
+            let mut worst: f64 = 0.0;
+            for j in 0..n {
+                let mut r = (0..n).map(|c| mass[j][c] * udot[c]).sum::<f64>() + h[j];
+                r -= passive[j] + (0..3).map(|k| w[j][k] * lam[k]).sum::<f64>();
+                r -= sh.reserve * res[j];
+                for i in 0..ne {
+                    let v = -(0..n).map(|c| arms[i][c] * u[c]).sum::<f64>();
+                    r -= arms[i][j] * sh.element_force(i, act[i], lengths[i], v);
+                }
+                worst = worst.max(r.abs());
+            }
+            assert!(
+                worst < 1e-5,
+                "{} t = {t}: dynamics residual {worst} N·m",
+                ph.name
+            );
+        }
+    }
+    // tracking weight 100 per (0.1 rad)²: the motion follows the task to within a few degrees
+    assert!(
+        worst_track.to_degrees() < 3.0,
+        "tracking error {:.2}°",
+        worst_track.to_degrees()
+    );
+    // the effort is what the cost says, and the reserves do little of the work
+    let cost = |n: &str| sol.costs.iter().find(|c| c.name == n).unwrap().value;
+    assert!(
+        cost("reserves") < 0.1 * cost("effort"),
+        "reserves {} effort {}",
+        cost("reserves"),
+        cost("effort")
+    );
 }

@@ -369,8 +369,8 @@ fn shoulder_inverse(
     output: Option<&std::path::Path>,
 ) -> Result<ExitCode, Failure> {
     let task = ocp::inverse::shoulder::read_task(file).map_err(|e| Failure::Input(e.into()))?;
-    let model = ocp::inverse::shoulder::task_model(file, &task)
-        .map_err(|e| Failure::Input(e.into()))?;
+    let model =
+        ocp::inverse::shoulder::task_model(file, &task).map_err(|e| Failure::Input(e.into()))?;
     let out = output
         .map(std::path::Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("results").join(&task.name));

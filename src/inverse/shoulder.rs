@@ -1018,8 +1018,7 @@ pub fn task_model(
             line: 1,
             column: 1,
             path: "shoulder_inverse.model".into(),
-            message: "shoulder_inverse.model must be a shoulder model (format: das3_tables)"
-                .into(),
+            message: "shoulder_inverse.model must be a shoulder model (format: das3_tables)".into(),
         }),
     }
 }
@@ -1058,9 +1057,8 @@ impl ShoulderInverse {
     /// `a_<element>`, `e_<element>`, the chain forces and, when `reserve` > 0, the residual
     /// actuators as reserve controls `r_<q>` (residual / reserve, clamped to [−1, 1]).
     pub fn guess_table(&self, reserve: f64) -> crate::problem::Table {
-        let col = |f: &dyn Fn(&ShoulderFrame) -> f64| -> Vec<f64> {
-            self.frames.iter().map(f).collect()
-        };
+        let col =
+            |f: &dyn Fn(&ShoulderFrame) -> f64| -> Vec<f64> { self.frames.iter().map(f).collect() };
         let mut columns = vec![("time".to_string(), col(&|f| f.t))];
         for (j, c) in self.coordinates.iter().enumerate() {
             columns.push((c.clone(), col(&|f| f.q[j])));

@@ -1693,7 +1693,10 @@ fn load_models(
                 if given {
                     return Err(file.error_at_key(
                         &format!("model.{field}"),
-                        format!("`{field}` is a setting of the shoulder model; '{}' is planar", p.name),
+                        format!(
+                            "`{field}` is a setting of the shoulder model; '{}' is planar",
+                            p.name
+                        ),
                     ));
                 }
             }
@@ -1707,7 +1710,10 @@ fn load_models(
                 if given {
                     return Err(file.error_at_key(
                         &format!("model.{field}"),
-                        format!("`{field}` is a setting of planar models; '{}' is the shoulder", s.name),
+                        format!(
+                            "`{field}` is a setting of planar models; '{}' is the shoulder",
+                            s.name
+                        ),
                     ));
                 }
             }
@@ -1765,7 +1771,15 @@ fn shoulder_variables(
     let mut states: Vec<StateSpec> = m
         .coordinates
         .iter()
-        .map(|c| st(c.name.clone(), c.range.0 - wide, c.range.1 + wide, "rad", None))
+        .map(|c| {
+            st(
+                c.name.clone(),
+                c.range.0 - wide,
+                c.range.1 + wide,
+                "rad",
+                None,
+            )
+        })
         .collect();
     for c in &m.coordinates {
         states.push(st(format!("u_{}", c.name), -50.0, 50.0, "rad/s", Some(0.0)));
@@ -1779,7 +1793,13 @@ fn shoulder_variables(
         .map(|e| ctl(format!("e_{}", e.name), 0.0, 1.0, "", 0.05))
         .collect();
     for c in &m.coordinates {
-        controls.push(ctl(format!("udot_{}", c.name), -2000.0, 2000.0, "rad/s^2", 0.0));
+        controls.push(ctl(
+            format!("udot_{}", c.name),
+            -2000.0,
+            2000.0,
+            "rad/s^2",
+            0.0,
+        ));
     }
     for name in SHOULDER_CHAIN_FORCES {
         controls.push(ctl(name.to_string(), 0.0, 1e4, "N", 100.0));

@@ -570,6 +570,66 @@ impl Builder {
     }
 }
 
+/// Runs `f` on every element, accumulating into `vals`: on all cores when `heavy` (the
+/// shoulder's per-point terms take milliseconds each), each thread with its own buffer
+/// (elements share nonzeros), summed at the end.
+fn for_elements<F>(elements: &[Element], heavy: bool, vals: &mut [f64], f: F)
+where
+    F: Fn(&Element, &mut [f64]) + Sync,
+{
+    let threads = if heavy {
+        std::thread::available_parallelism().map_or(1, |n| n.get().min(8))
+    } else {
+        1
+    };
+    if threads <= 1 {
+        for el in elements {
+            f(el, vals);
+        }
+        return;
+    }
+    let n = vals.len();
+    let parts: Vec<Vec<f64>> = std::thread::scope(|sc| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                let f = &f;
+                sc.spawn(move || {
+                    let mut buf = vec![0.0; n];
+                    // the shoulder's terms round-robin among threads, the light ones too
+                    let (mut heavy_k, mut light_k) = (0, 0);
+                    for el in elements {
+                        let k = if matches!(
+                            el.kernel,
+                            Kernel::ShoulderMuscles { .. }
+                                | Kernel::ShoulderSkeleton { .. }
+                                | Kernel::ShoulderChainForce { .. }
+                        ) {
+                            heavy_k += 1;
+                            heavy_k
+                        } else {
+                            light_k += 1;
+                            light_k
+                        };
+                        if k % threads == t {
+                            f(el, &mut buf);
+                        }
+                    }
+                    buf
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("an evaluation thread panicked"))
+            .collect()
+    });
+    for part in parts {
+        for (v, p) in vals.iter_mut().zip(part) {
+            *v += p;
+        }
+    }
+}
+
 /// The three closed-chain rows φ(q) = 0 of a shoulder phase at point `p`.
 fn push_chain_rows(
     b: &mut Builder,
@@ -782,9 +842,15 @@ impl Transcription {
                 shoulders.len() - 1
             });
             // the closed chain at the phase's first point when it is not collocated (flipped
-            // LGR): a free posture there, like any other
+            // LGR) and its posture is not linked to a previous phase's end (where the chain
+            // holds already: a second copy of those rows would be linearly dependent)
+            let linked_start = problem.links.iter().any(|l| {
+                [&l.a, &l.b].iter().any(|s| {
+                    matches!(s, EndpointSlot::Initial { phase, state } if *phase == pi && *state == 0)
+                })
+            });
             if let (Some(sh), Some(si)) = (&ph.shoulder, shoulder_idx) {
-                if !lay.has_control[0] {
+                if !lay.has_control[0] && !linked_start {
                     push_chain_rows(&mut b, lay, sh, si, &ph.name, 0, nslots);
                 }
             }
@@ -1968,16 +2034,17 @@ impl Nlp for Transcription {
         for &(_, k, c) in &self.linear {
             vals[k] += c;
         }
-        let (mut gr, mut v) = (Vec::new(), Vec::new());
         let ctx = Ctx {
             tapes: &self.tapes,
             models: &self.models,
             shoulders: &self.shoulders,
         };
-        for el in &self.elements {
+        let heavy = !self.shoulders.is_empty();
+        for_elements(&self.elements, heavy, vals, |el, vals| {
             if el.targets[0] == Target::Objective {
-                continue;
+                return;
             }
+            let (mut gr, mut v) = (Vec::new(), Vec::new());
             ctx.gradients(el, x, &mut gr, &mut v);
             let n = el.vars.len();
             for (k, jac) in el.jac.iter().enumerate() {
@@ -1985,7 +2052,7 @@ impl Nlp for Transcription {
                     vals[nz] += gr[k * n + j];
                 }
             }
-        }
+        });
         match vals.iter().position(|v| !v.is_finite()) {
             Some(k) => Err(EvalError(format!(
                 "the derivative of {} with respect to {} is {}",
@@ -2031,18 +2098,21 @@ impl Nlp for Transcription {
             models: &self.models,
             shoulders: &self.shoulders,
         };
-        let mut mult = Vec::new();
-        for el in &self.elements {
-            mult.clear();
-            mult.extend(el.targets.iter().map(|t| match t {
-                Target::Row(r) => lambda[*r],
-                Target::Objective => obj_factor,
-            }));
+        let heavy = !self.shoulders.is_empty();
+        for_elements(&self.elements, heavy, vals, |el, vals| {
+            let mult: Vec<f64> = el
+                .targets
+                .iter()
+                .map(|t| match t {
+                    Target::Row(r) => lambda[*r],
+                    Target::Objective => obj_factor,
+                })
+                .collect();
             if el.hess.is_empty() || mult.iter().all(|m| *m == 0.0) {
-                continue;
+                return;
             }
             ctx.hessian(el, x, &mult, vals);
-        }
+        });
         match vals.iter().position(|v| !v.is_finite()) {
             Some(k) => Err(EvalError(format!(
                 "the second derivative of the Lagrangian with respect to {} and {} is {}",

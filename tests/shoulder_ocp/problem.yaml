@@ -67,3 +67,4 @@ mesh:
 solver:
   tolerance: 1.0e-6
   max_iterations: 500
+  constraint_tolerance: 1.0e-6

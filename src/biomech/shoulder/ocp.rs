@@ -65,7 +65,13 @@ impl ShoulderOcp {
 
     /// Force of element `i` along its path at activation `a`, length `l` and lengthening
     /// velocity `v` (without its passive part unless `passive`).
-    pub fn element_force<D: DualNum<Primitive = f64> + Copy>(&self, i: usize, a: D, l: D, v: D) -> D {
+    pub fn element_force<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        i: usize,
+        a: D,
+        l: D,
+        v: D,
+    ) -> D {
         let e = &self.model.elements[i];
         let f = e.line_force(a, l, v);
         if self.passive {
@@ -165,7 +171,9 @@ impl ShoulderOcp {
             let g = l.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
             let h = match fd.iter().find(|(e, _)| *e == i) {
                 Some((_, h)) => *h,
-                None => l.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>),
+                None => {
+                    l.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>)
+                }
             };
             let v: f64 = (0..n).map(|j| g[j] * u[j]).sum();
             let hu: Vec<f64> = (0..n)
@@ -234,7 +242,9 @@ impl ShoulderOcp {
             let l = lt.re;
             let g = l.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
             let d3 = lt.eps.unwrap_generic(nalgebra::Const::<2>, nalgebra::U1);
-            let sq = |x: &Dual2SVec64<N>| x.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>);
+            let sq = |x: &Dual2SVec64<N>| {
+                x.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>)
+            };
             // ∂³l[ν], ∂³l[u] (not for the ellipsoid paths, whose ∇²l is a difference quotient)
             let (h, third) = match fd.iter().find(|(e, _)| *e == i) {
                 Some((_, h)) => (*h, None),
@@ -245,14 +255,20 @@ impl ShoulderOcp {
             };
             let v: f64 = (0..n).map(|j| g[j] * u[j]).sum();
             let c: f64 = (0..n).map(|j| g[j] * nu[j]).sum();
-            let w: Vec<f64> = (0..n).map(|j| (0..n).map(|m| h[(j, m)] * u[m]).sum()).collect();
-            let z: Vec<f64> = (0..n).map(|j| (0..n).map(|m| h[(j, m)] * nu[m]).sum()).collect();
+            let w: Vec<f64> = (0..n)
+                .map(|j| (0..n).map(|m| h[(j, m)] * u[m]).sum())
+                .collect();
+            let z: Vec<f64> = (0..n)
+                .map(|j| (0..n).map(|m| h[(j, m)] * nu[m]).sum())
+                .collect();
             let d = |x: f64, k: usize| Dual2SVec64::<3>::from_re(x).derivative(k);
             let f = self.element_force(i, d(a[i], 0), d(l.re, 1), d(v, 2));
             let f1 = f.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<3>);
-            let f2 = f.v2.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<3>);
+            let f2 =
+                f.v2.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<3>);
             let (fa, fl, fv) = (f1[0], f1[1], f1[2]);
-            let (fal, fav, fll, flv, fvv) = (f2[(0, 1)], f2[(0, 2)], f2[(1, 1)], f2[(1, 2)], f2[(2, 2)]);
+            let (fal, fav, fll, flv, fvv) =
+                (f2[(0, 1)], f2[(0, 2)], f2[(1, 1)], f2[(1, 2)], f2[(2, 2)]);
             for m in 0..n {
                 out.aq[i][m] = (fal * g[m] + fav * w[m]) * c + fa * z[m];
                 out.au[i][m] = fav * c * g[m];

@@ -1,0 +1,85 @@
+# The shoulder abduction as an optimal control problem (issue 11): the DAS3 arm raised in the
+# frontal plane from 20° towards 150° in 2 s and lowered again in 2 s (the slow abduction of
+# shoulder_abduction_slow.yaml), two phases, tracking the task's prescribed motion (rhythm +
+# input-angle correction) with the least squared excitations:
+#   J = ∫ Σ e² dt + 10 ∫ Σ r² dt + 100 ∫ Σ ((q_ref − q)/0.1 rad)² dt
+# States: the 11 coordinates, their speeds u_<q> and the 138 activations a_<element>;
+# controls: the excitations e_<element>, the accelerations udot_<q> (implicit dynamics), the
+# closed chain's forces F_TS, F_AI ≥ 0 (scapula pressed onto the thorax) and F_conoid ≥ 0
+# (tension), and reserve actuators r_<q> (±10 N·m at ±1). At every collocation point
+# M(q)u̇ + h(q, u) = τ_passive + W(q)λ + Σ Q_i(q, u, a_i) + 10 r and the chain holds
+# (TS and AI on the thorax ellipsoid, the conoid at its length): path constraints.
+# The initial guess is the IFDO path of the same task (its inverse dynamics and load
+# sharing); `guess: {method: linear}` starts from the bounds' midpoints instead.
+name: shoulder_abduction
+description: >-
+  DAS3 shoulder (11 DOF, 138 elements, closed scapulothoracic chain): frontal-plane abduction
+  20° → 150° → 20° in 2 s + 2 s, tracking the rhythm-based motion with least squared
+  excitations, from the IFDO path
+model:
+  file: ../models/shoulder_das3.yaml
+  reserve: 10               # N·m of a reserve control at ±1
+  passive_muscle_forces: false
+track:
+  file: shoulder_abduction_slow.yaml   # a shoulder inverse task: its corrected motion
+  filter: false                        # already low-passed at 3 Hz by the task
+  columns:
+    SC_y: SC_y
+    SC_z: SC_z
+    SC_x: SC_x
+    AC_y: AC_y
+    AC_z: AC_z
+    AC_x: AC_x
+    GH_y: GH_y
+    GH_z: GH_z
+    GH_yy: GH_yy
+    EL_x: EL_x
+    PS_y: PS_y
+guess:
+  file: shoulder_abduction_slow.yaml   # its IFDO path: q, u, u̇, a, e, chain forces, reserves
+phases:
+  - name: raise
+    t0: 0.0
+    tf: 2.0
+    states:
+      - {name: u_SC_y, initial: 0.0}
+      - {name: u_SC_z, initial: 0.0}
+      - {name: u_SC_x, initial: 0.0}
+      - {name: u_AC_y, initial: 0.0}
+      - {name: u_AC_z, initial: 0.0}
+      - {name: u_AC_x, initial: 0.0}
+      - {name: u_GH_y, initial: 0.0}
+      - {name: u_GH_z, initial: 0.0}
+      - {name: u_GH_yy, initial: 0.0}
+      - {name: u_EL_x, initial: 0.0}
+      - {name: u_PS_y, initial: 0.0}
+  - name: lower
+    t0: 2.0
+    tf: 4.0
+    states:
+      - {name: u_SC_y, final: 0.0}
+      - {name: u_SC_z, final: 0.0}
+      - {name: u_SC_x, final: 0.0}
+      - {name: u_AC_y, final: 0.0}
+      - {name: u_AC_z, final: 0.0}
+      - {name: u_AC_x, final: 0.0}
+      - {name: u_GH_y, final: 0.0}
+      - {name: u_GH_z, final: 0.0}
+      - {name: u_GH_yy, final: 0.0}
+      - {name: u_EL_x, final: 0.0}
+      - {name: u_PS_y, final: 0.0}
+linkage:
+  - {phases: [raise, lower], time: false}
+objective:
+  costs:
+    - {name: effort, type: effort, controls: [e_*]}
+    - {name: reserves, type: effort, controls: [r_*], weight: 10}
+    - {name: tracking, type: tracking, weight: 100, scale: 0.1}
+mesh:
+  intervals: 8
+  points: 3
+  scheme: flipped_lgr
+  refine: false
+solver:
+  tolerance: 1.0e-6
+  max_iterations: 1000
