@@ -81,13 +81,15 @@ pub struct PhaseSolution {
 
 /// Outputs of a shoulder phase at every point: element forces `F_<element>` (N), the
 /// humerothoracic elevation `elevation` (deg), and the glenohumeral joint force of the humerus
-/// on the glenoid `GH_force` (N) with its stability value `GH_stability` (≤ 0 inside the
+/// on the glenoid `GH_force` (N; `GH_force_BW` in % body weight) with its stability value `GH_stability` (≤ 0 inside the
 /// glenoid cone). The GH values need the accelerations, so they are NaN where the scheme has
-/// no controls (a phase's non-collocated end point).
+/// no controls (a phase's non-collocated end point, where the controls shown are the
+/// interval's extrapolated polynomial).
 fn shoulder_outputs(
     sh: &crate::biomech::shoulder::ocp::ShoulderOcp,
     states: &[Vec<f64>],
     controls: &[Vec<f64>],
+    collocated: &[bool],
 ) -> Vec<(String, Vec<f64>)> {
     let m = &sh.model;
     let (n, ne) = (m.ndof(), m.elements.len());
@@ -104,7 +106,7 @@ fn shoulder_outputs(
         }
         elevation[p] = m.humerothoracic(&q)[1];
         let udot: Vec<f64> = (0..n).map(|j| controls[ne + j][p]).collect();
-        if udot.iter().all(|v| v.is_finite()) {
+        if collocated[p] && udot.iter().all(|v| v.is_finite()) {
             if let Some((base, per)) = m.gh_reaction_terms(&q, &u, &udot, &[]) {
                 // the humerus's force on the scapula: −(base − Σ F_i d_i), in scapula axes
                 let world: [f64; 3] = std::array::from_fn(|r| {
@@ -123,6 +125,11 @@ fn shoulder_outputs(
         .map(|(e, f)| (format!("F_{}", e.name), f))
         .collect();
     out.push(("elevation".into(), elevation));
+    let bw = sh.body_mass_kg * crate::biomech::shoulder::ocp::GRAVITY;
+    out.push((
+        "GH_force_BW".into(),
+        gh.iter().map(|f| 100.0 * f / bw).collect(),
+    ));
     out.push(("GH_force".into(), gh));
     out.push(("GH_stability".into(), stab));
     out
@@ -688,7 +695,7 @@ impl Solution {
             }
             let outputs = match (&ph.model, &ph.shoulder) {
                 (Some(m), _) => model_outputs(m, &states),
-                (None, Some(sh)) => shoulder_outputs(sh, &states, &controls),
+                (None, Some(sh)) => shoulder_outputs(sh, &states, &controls, &lay.has_control),
                 (None, None) => Vec::new(),
             };
             let path: Vec<(String, Vec<f64>)> = ph
@@ -789,10 +796,13 @@ impl Solution {
                 std::iter::once((None, g[r], gl[r], gu[r])),
             ));
         }
-        let body_weight = problem
-            .phases
-            .iter()
-            .find_map(|p| p.model.as_ref().map(|m| m.body_weight()));
+        let body_weight = problem.phases.iter().find_map(|p| {
+            p.model.as_ref().map(|m| m.body_weight()).or_else(|| {
+                p.shoulder
+                    .as_ref()
+                    .map(|s| s.body_mass_kg * crate::biomech::shoulder::ocp::GRAVITY)
+            })
+        });
         let viol = |v: f64, l: f64, u: f64| (l - v).max(v - u).max(0.0);
         let max_violation = g
             .iter()
@@ -1079,6 +1089,132 @@ impl Solution {
             .collect()
     }
 
+    /// The plots of a shoulder solution: coordinates, activations, the largest element forces,
+    /// the chain forces, the GH joint force against time and against the elevation, its
+    /// stability value and the reserves.
+    fn shoulder_plots(
+        &self,
+        mk: &dyn Fn(&str, &str, Vec<Series>) -> Plot,
+        state: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+        control: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+        output: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+    ) -> Vec<(String, Plot)> {
+        let mut out = Vec::new();
+        let states = self.names(|p| &p.state_names);
+        let controls = self.names(|p| &p.control_names);
+        let coords: Vec<String> = states
+            .iter()
+            .filter(|n| states.contains(&format!("u_{n}")))
+            .cloned()
+            .collect();
+        let deg = |p: &PhaseSolution, n: &str| {
+            state(p, n).map(|v| v.iter().map(|x| x.to_degrees()).collect())
+        };
+        out.push((
+            "joint_angles".into(),
+            mk(
+                "Coordinates",
+                "angle (deg)",
+                self.series_of(&coords, &deg, false),
+            ),
+        ));
+        let a: Vec<String> = states
+            .iter()
+            .filter(|n| n.starts_with("a_"))
+            .cloned()
+            .collect();
+        let mut p = mk(
+            "Activations",
+            "activation (0-1)",
+            self.series_of(&a, state, false),
+        );
+        p.y_range = Some((0.0, 1.0));
+        out.push(("activations".into(), p));
+        // the 12 elements with the largest peak force
+        let peak = |n: &str| {
+            self.phases
+                .iter()
+                .filter_map(|p| output(p, n))
+                .flatten()
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max)
+        };
+        let mut f: Vec<String> = states
+            .iter()
+            .filter_map(|n| n.strip_prefix("a_").map(|e| format!("F_{e}")))
+            .collect();
+        f.sort_by(|x, y| peak(y).total_cmp(&peak(x)));
+        f.truncate(12);
+        out.push((
+            "muscle_forces".into(),
+            mk(
+                "Element forces (the 12 largest)",
+                "force (N)",
+                self.series_of(&f, output, false),
+            ),
+        ));
+        let chain: Vec<String> = crate::problem::SHOULDER_CHAIN_FORCES
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        out.push((
+            "chain_forces".into(),
+            mk(
+                "Closed-chain forces: TS and AI contact (compressive > 0), conoid (tension > 0)",
+                "force (N)",
+                self.series_of(&chain, control, false),
+            ),
+        ));
+        let bw = self
+            .body_weight
+            .map(|w| format!("; body weight {w:.0} N"))
+            .unwrap_or_default();
+        out.push((
+            "gh_force".into(),
+            mk(
+                &format!("Glenohumeral joint force (humerus on glenoid){bw}"),
+                "force (N)",
+                self.series_of(&["GH_force".to_string()], output, false),
+            ),
+        ));
+        let mut against = self.series_of(&["GH_force_BW".to_string()], output, false);
+        let (_, elevation) = series_over_phases(self, |p| output(p, "elevation"));
+        if let Some(s) = against.first_mut() {
+            s.x = elevation;
+        }
+        let mut p = mk(
+            "Glenohumeral joint force against humerothoracic elevation",
+            "force (% body weight)",
+            against,
+        );
+        p.x_label = "elevation (deg)".into();
+        out.push(("gh_force_elevation".into(), p));
+        out.push((
+            "gh_stability".into(),
+            mk(
+                "GH stability: ≤ 0 inside the glenoid cone",
+                "stability value (-)",
+                self.series_of(&["GH_stability".to_string()], output, false),
+            ),
+        ));
+        let r: Vec<String> = controls
+            .iter()
+            .filter(|n| n.starts_with("r_"))
+            .cloned()
+            .collect();
+        if !r.is_empty() {
+            out.push((
+                "reserves".into(),
+                mk(
+                    "Reserve actuators (fraction of the reserve moment)",
+                    "reserve (-)",
+                    self.series_of(&r, control, false),
+                ),
+            ));
+        }
+        out
+    }
+
     /// The plots of this solution: one per state and control (or, for a musculoskeletal
     /// model, joint angles, speeds, activations with excitations, muscle forces and torques),
     /// and Ipopt's convergence.
@@ -1114,7 +1250,13 @@ impl Solution {
         let states = self.names(|p| &p.state_names);
         let controls = self.names(|p| &p.control_names);
         let is_model = self.phases.iter().any(|p| !p.outputs.is_empty());
-        if is_model {
+        let is_shoulder = self
+            .phases
+            .iter()
+            .any(|p| p.outputs.iter().any(|(n, _)| n == "GH_force"));
+        if is_shoulder {
+            out.extend(self.shoulder_plots(&mk, &state, &control, &output));
+        } else if is_model {
             let q: Vec<String> = states
                 .iter()
                 .filter(|n| n.starts_with('q'))

@@ -14,6 +14,7 @@ fn ocp_model(passive: bool) -> ShoulderOcp {
         model: shoulder(),
         reserve: 10.0,
         passive,
+        body_mass_kg: 75.0,
     }
 }
 
@@ -249,4 +250,77 @@ fn abduction_ocp_converges_from_the_ifdo_guess() {
         cost("reserves"),
         cost("effort")
     );
+}
+
+/// Bad shoulder settings in a problem file are errors naming the file, line and field.
+#[test]
+fn bad_shoulder_settings_name_file_line_and_field() {
+    let base = std::fs::read_to_string(problem_file()).unwrap();
+    let dir = std::env::temp_dir().join(format!("ocp-shoulder-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let here = problem_file().parent().unwrap().to_path_buf();
+    let abs = |s: &str| {
+        s.replace(
+            "file: ../../models",
+            &format!("file: {}/../../models", here.display()),
+        )
+        .replace(
+            "file: task.yaml",
+            &format!("file: {}/task.yaml", here.display()),
+        )
+    };
+    let cases: [(&str, &str, &str, &str); 5] = [
+        ("reserve: 10", "reserve: -1", "model.reserve", "≥ 0"),
+        (
+            "reserve: 10",
+            "reserve: 10\n  mass_scale: 2",
+            "model.mass_scale",
+            "planar",
+        ),
+        (
+            "reserve: 10",
+            "reserve: 10\n  dynamics: explicit",
+            "model.dynamics",
+            "implicit",
+        ),
+        (
+            "guess:\n  file: task.yaml",
+            "guess:\n  file: no_such_task.yaml",
+            "guess.file",
+            "",
+        ),
+        (
+            "- {name: u_SC_y, initial: 0.0}",
+            "- {name: u_SC_q, initial: 0.0}",
+            "states[0].name",
+            "u_SC_y",
+        ),
+    ];
+    for (k, (from, to, field, words)) in cases.iter().enumerate() {
+        assert!(
+            base.contains(from),
+            "case {k}: the base file has no `{from}`"
+        );
+        let text = abs(&base).replacen(&abs(from), &abs(to), 1);
+        let file = dir.join(format!("bad{k}.yaml"));
+        std::fs::write(&file, &text).unwrap();
+        let line = text
+            .lines()
+            .position(|l| l.contains(to.lines().last().unwrap().trim()))
+            .unwrap()
+            + 1;
+        let err = match ocp::driver::load(&file, &Default::default()) {
+            Ok(_) => panic!("case {k} ({to}) loads"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            err.contains(&format!("bad{k}.yaml:{line}:")),
+            "case {k}: {err}"
+        );
+        assert!(
+            err.contains(field) && err.contains(words),
+            "case {k}: {err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

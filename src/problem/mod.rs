@@ -1689,6 +1689,7 @@ fn load_models(
             for (field, given) in [
                 ("reserve", m.reserve.is_some()),
                 ("passive_muscle_forces", m.passive_muscle_forces.is_some()),
+                ("body_mass_kg", m.body_mass_kg.is_some()),
             ] {
                 if given {
                     return Err(file.error_at_key(
@@ -1730,12 +1731,20 @@ fn load_models(
                     format!("the reserve moment must be finite and ≥ 0 N·m, got {reserve}"),
                 ));
             }
+            let body_mass_kg = m.body_mass_kg.unwrap_or(75.0);
+            if !(body_mass_kg.is_finite() && body_mass_kg > 0.0) {
+                return Err(file.error_at(
+                    "model.body_mass_kg",
+                    format!("the body mass must be finite and > 0 kg, got {body_mass_kg}"),
+                ));
+            }
             Ok((
                 None,
                 Some(Arc::new(ShoulderOcp {
                     model: *s,
                     reserve,
                     passive: m.passive_muscle_forces.unwrap_or(false),
+                    body_mass_kg,
                 })),
             ))
         }

@@ -227,6 +227,10 @@ pub struct ModelUseSpec {
     /// false, as in the shoulder's inverse path).
     #[serde(default)]
     pub passive_muscle_forces: Option<bool>,
+    /// Shoulder models: the subject's body mass (kg) for forces in % body weight (default 75;
+    /// DAS3 models the arm only).
+    #[serde(default)]
+    pub body_mass_kg: Option<f64>,
 }
 
 /// See [`ModelUseSpec::dynamics`].

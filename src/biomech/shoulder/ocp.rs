@@ -24,7 +24,12 @@ pub struct ShoulderOcp {
     pub reserve: f64,
     /// Include the elements' passive (parallel-element) forces.
     pub passive: bool,
+    /// The subject's body mass (kg), for forces in % body weight.
+    pub body_mass_kg: f64,
 }
+
+/// Standard gravity (m/s²), for body weights.
+pub const GRAVITY: f64 = 9.80665;
 
 /// The number of coordinates of the structured Jacobian (DAS3).
 const N: usize = 11;
@@ -203,7 +208,7 @@ impl ShoulderOcp {
     /// ∂²/∂a∂q = (F_al ∇l + F_av w) c + F_a z, ∂²/∂a∂u = F_av c ∇l, ∂²/∂u² = F_vv c ∇l∇lᵀ,
     /// ∂²/∂u_r∂q_m = ((F_vl ∇l_m + F_vv w_m) c + F_v z_m) ∇l_r + F_v c ∇²l_rm, and
     /// ∂²/∂q² = c (F_ll ∇l∇lᵀ + F_lv (∇l wᵀ + w∇lᵀ) + F_vv wwᵀ + F_l ∇²l) + F_l (∇l zᵀ + z∇lᵀ)
-    /// + F_v (w zᵀ + z wᵀ) + F ∂³l[ν] + F_v c ∂³l[u]. None unless the model has 11
+    /// plus F_v (w zᵀ + z wᵀ) + F ∂³l[ν] + F_v c ∂³l[u]. None unless the model has 11
     /// coordinates.
     pub fn muscle_hessian(
         &self,
