@@ -435,21 +435,23 @@ pub enum AnyModel {
 /// Loads any model file: a table-based spatial model when its top-level `format` says so,
 /// else a planar model (with `settings` applied).
 pub fn load(file: &Path, settings: &ModelSettings) -> Result<AnyModel, SpecError> {
-    let src = std::fs::read_to_string(file).map_err(|e| SpecError {
-        file: file.to_path_buf(),
-        line: 1,
-        column: 1,
-        path: String::new(),
-        message: format!("cannot read the model file: {e}"),
-    })?;
-    let is_tables = serde_yaml::from_str::<serde_yaml::Value>(&src)
+    let bytes = crate::spec::read_limited(file, crate::spec::MAX_FILE_SIZE as u64, "model file")
+        .map_err(|m| SpecError {
+            file: file.to_path_buf(),
+            line: 1,
+            column: 1,
+            path: String::new(),
+            message: m,
+        })?;
+    let src = crate::spec::utf8(&bytes, file)?;
+    let is_tables = serde_yaml::from_str::<serde_yaml::Value>(src)
         .ok()
         .and_then(|v| v.get("format").cloned())
         .is_some();
     if is_tables {
-        shoulder::load(file, &src).map(|m| AnyModel::Shoulder(Box::new(m)))
+        shoulder::load(file, src).map(|m| AnyModel::Shoulder(Box::new(m)))
     } else {
-        load_model(file, settings).map(AnyModel::Planar)
+        load_model_str(src, file, settings).map(AnyModel::Planar)
     }
 }
 

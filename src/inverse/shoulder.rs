@@ -998,10 +998,22 @@ pub fn read_task(file: &std::path::Path) -> Result<TaskFile, crate::spec::SpecEr
 
 /// Whether a YAML file is a shoulder task (has a top-level `shoulder_inverse:` key).
 pub fn is_task(file: &std::path::Path) -> bool {
-    std::fs::read_to_string(file).is_ok_and(|s| {
-        s.lines()
-            .any(|l| l.starts_with("shoulder_inverse:") || l.starts_with("shoulder_inverse :"))
-    })
+    let yaml = file
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("yaml") || e.eq_ignore_ascii_case("yml"));
+    if !yaml {
+        return false;
+    }
+    // regular files of a sane size only (a recording may be /dev/zero or a directory)
+    let bytes = crate::spec::read_limited(file, crate::spec::MAX_FILE_SIZE as u64, "file");
+    bytes
+        .ok()
+        .and_then(|b| String::from_utf8(b).ok())
+        .is_some_and(|s| {
+            s.lines()
+                .any(|l| l.starts_with("shoulder_inverse:") || l.starts_with("shoulder_inverse :"))
+        })
 }
 
 /// A task file's model, loaded and checked to be a shoulder.
