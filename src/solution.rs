@@ -135,6 +135,15 @@ fn shoulder_outputs(
     out
 }
 
+/// The names that start with `prefix`.
+fn prefixed(names: &[String], prefix: &str) -> Vec<String> {
+    names
+        .iter()
+        .filter(|n| n.starts_with(prefix))
+        .cloned()
+        .collect()
+}
+
 fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String, Vec<f64>)> {
     let nd = m.ndof();
     let nm = m.muscles.len();
@@ -1089,6 +1098,41 @@ impl Solution {
             .collect()
     }
 
+    /// A plot of states in degrees (angles, or speeds in deg/s).
+    fn degrees_plot(
+        &self,
+        mk: &dyn Fn(&str, &str, Vec<Series>) -> Plot,
+        state: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+        names: &[String],
+        title: &str,
+        unit: &str,
+    ) -> Plot {
+        let deg = |p: &PhaseSolution, n: &str| {
+            state(p, n).map(|v| v.iter().map(|x| x.to_degrees()).collect())
+        };
+        mk(title, unit, self.series_of(names, &deg, false))
+    }
+
+    /// Activations `a_*` (solid) and excitations `e_*` (dashed), on [0, 1].
+    fn activations_plot(
+        &self,
+        mk: &dyn Fn(&str, &str, Vec<Series>) -> Plot,
+        state: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+        control: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+    ) -> Plot {
+        let a = prefixed(&self.names(|p| &p.state_names), "a_");
+        let e = prefixed(&self.names(|p| &p.control_names), "e_");
+        let mut series = self.series_of(&a, state, false);
+        series.extend(self.series_of(&e, control, true));
+        let mut p = mk(
+            "Muscle activations (solid) and excitations (dashed)",
+            "activation, excitation (0-1)",
+            series,
+        );
+        p.y_range = Some((0.0, 1.0));
+        p
+    }
+
     /// The plots of a shoulder solution: coordinates, activations, the largest element forces,
     /// the chain forces, the GH joint force against time and against the elevation, its
     /// stability value and the reserves.
@@ -1107,29 +1151,14 @@ impl Solution {
             .filter(|n| states.contains(&format!("u_{n}")))
             .cloned()
             .collect();
-        let deg = |p: &PhaseSolution, n: &str| {
-            state(p, n).map(|v| v.iter().map(|x| x.to_degrees()).collect())
-        };
         out.push((
             "joint_angles".into(),
-            mk(
-                "Coordinates",
-                "angle (deg)",
-                self.series_of(&coords, &deg, false),
-            ),
+            self.degrees_plot(mk, state, &coords, "Coordinates", "angle (deg)"),
         ));
-        let a: Vec<String> = states
-            .iter()
-            .filter(|n| n.starts_with("a_"))
-            .cloned()
-            .collect();
-        let mut p = mk(
-            "Activations",
-            "activation (0-1)",
-            self.series_of(&a, state, false),
-        );
-        p.y_range = Some((0.0, 1.0));
-        out.push(("activations".into(), p));
+        out.push((
+            "activations".into(),
+            self.activations_plot(mk, state, control),
+        ));
         // the 12 elements with the largest peak force
         let peak = |n: &str| {
             self.phases
@@ -1197,11 +1226,7 @@ impl Solution {
                 self.series_of(&["GH_stability".to_string()], output, false),
             ),
         ));
-        let r: Vec<String> = controls
-            .iter()
-            .filter(|n| n.starts_with("r_"))
-            .cloned()
-            .collect();
+        let r = prefixed(&controls, "r_");
         if !r.is_empty() {
             out.push((
                 "reserves".into(),
@@ -1257,57 +1282,26 @@ impl Solution {
         if is_shoulder {
             out.extend(self.shoulder_plots(&mk, &state, &control, &output));
         } else if is_model {
-            let q: Vec<String> = states
-                .iter()
-                .filter(|n| n.starts_with('q'))
-                .cloned()
-                .collect();
-            let deg = |p: &PhaseSolution, n: &str| {
-                state(p, n).map(|v| v.iter().map(|x| x.to_degrees()).collect())
-            };
+            let q = prefixed(&states, "q");
             out.push((
                 "joint_angles".into(),
-                mk(
-                    "Joint angles",
-                    "angle (deg)",
-                    self.series_of(&q, &deg, false),
-                ),
+                self.degrees_plot(&mk, &state, &q, "Joint angles", "angle (deg)"),
             ));
-            let u: Vec<String> = states
-                .iter()
-                .filter(|n| n.starts_with('u'))
-                .cloned()
-                .collect();
-            let degs = |p: &PhaseSolution, n: &str| {
-                state(p, n).map(|v| v.iter().map(|x| x.to_degrees()).collect())
-            };
+            let u = prefixed(&states, "u");
             out.push((
                 "joint_speeds".into(),
-                mk(
+                self.degrees_plot(
+                    &mk,
+                    &state,
+                    &u,
                     "Joint angular velocities",
                     "angular velocity (deg/s)",
-                    self.series_of(&u, &degs, false),
                 ),
             ));
-            let a: Vec<String> = states
-                .iter()
-                .filter(|n| n.starts_with("a_"))
-                .cloned()
-                .collect();
-            let mut series = self.series_of(&a, &state, false);
-            let e: Vec<String> = controls
-                .iter()
-                .filter(|n| n.starts_with("e_"))
-                .cloned()
-                .collect();
-            series.extend(self.series_of(&e, &control, true));
-            let mut p = mk(
-                "Muscle activations (solid) and excitations (dashed)",
-                "activation, excitation (0-1)",
-                series,
-            );
-            p.y_range = Some((0.0, 1.0));
-            out.push(("activations".into(), p));
+            out.push((
+                "activations".into(),
+                self.activations_plot(&mk, &state, &control),
+            ));
             let mut onames: Vec<String> = Vec::new();
             for ph in &self.phases {
                 for (n, _) in &ph.outputs {

@@ -275,55 +275,45 @@ impl Kernel {
             }
             Kernel::ShoulderSkeleton { q, u, udot, .. } => {
                 // affine in u̇ (no u–u̇, u̇–u̇ pairs) and in the reserves (none)
-                let mut v = Vec::new();
                 let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
-                for (i, &x) in qu.iter().enumerate() {
-                    for &y in &qu[..=i] {
-                        v.push((x.max(y), x.min(y)));
-                    }
-                }
-                for x in udot.clone() {
-                    for y in q.clone() {
-                        v.push((x.max(y), x.min(y)));
-                    }
-                }
+                let mut v = all_pairs(&qu);
+                v.extend(cross_pairs(udot.clone(), &q.clone().collect::<Vec<_>>()));
                 v
             }
             Kernel::ShoulderChainForce { q, lambda, .. } => {
                 // affine in λ
-                let mut v = Vec::new();
-                for x in q.clone() {
-                    for y in q.start..=x {
-                        v.push((x, y));
-                    }
-                    for l in lambda.clone() {
-                        v.push((x.max(l), x.min(l)));
-                    }
-                }
+                let qs: Vec<usize> = q.clone().collect();
+                let mut v = all_pairs(&qs);
+                v.extend(cross_pairs(lambda.clone(), &qs));
                 v
             }
             Kernel::ShoulderMuscles { q, u, a, .. } => {
                 // affine in each activation: no a–a pairs
-                let mut v = Vec::new();
                 let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
-                for (i, &x) in qu.iter().enumerate() {
-                    for &y in &qu[..=i] {
-                        v.push((x.max(y), x.min(y)));
-                    }
-                }
-                for x in a.clone() {
-                    for &y in &qu {
-                        v.push((x.max(y), x.min(y)));
-                    }
-                }
+                let mut v = all_pairs(&qu);
+                v.extend(cross_pairs(a.clone(), &qu));
                 v
             }
-            Kernel::ShoulderChain { q, .. } => q
-                .clone()
-                .flat_map(|x| (q.start..=x).map(move |y| (x, y)))
-                .collect(),
+            Kernel::ShoulderChain { q, .. } => all_pairs(&q.clone().collect::<Vec<_>>()),
         }
     }
+}
+
+/// Every slot pair (lower triangle, (larger, smaller)) among `slots`.
+fn all_pairs(slots: &[usize]) -> Vec<(usize, usize)> {
+    let mut v = Vec::new();
+    for (i, &x) in slots.iter().enumerate() {
+        for &y in &slots[..=i] {
+            v.push((x.max(y), x.min(y)));
+        }
+    }
+    v
+}
+
+/// The pairs of each slot of `a` with each of `b` ((larger, smaller)).
+fn cross_pairs(a: Range<usize>, b: &[usize]) -> Vec<(usize, usize)> {
+    a.flat_map(|x| b.iter().map(move |&y| (x.max(y), x.min(y))))
+        .collect()
 }
 
 /// The time variables of a phase.
@@ -628,6 +618,24 @@ where
             *v += p;
         }
     }
+}
+
+/// The implicit-dynamics residual rows (= 0) of one point, one per coordinate.
+fn residual_rows<'a>(
+    b: &mut Builder,
+    phase: &str,
+    p: usize,
+    coordinates: impl Iterator<Item = &'a str>,
+) -> Vec<Target> {
+    coordinates
+        .map(|c| {
+            Target::Row(b.row(
+                0.0,
+                0.0,
+                format!("{phase}: dynamics residual {c} at point {p}"),
+            ))
+        })
+        .collect()
 }
 
 /// The three closed-chain rows φ(q) = 0 of a shoulder phase at point `p`.
@@ -944,20 +952,12 @@ impl Transcription {
                         // implicit dynamics: M(q)u̇ + h(q, u) − Σ Q_i = 0 at this point
                         let nd = m.ndof();
                         let nm = m.muscles.len();
-                        let rows: Vec<Target> = m
-                            .coordinates
-                            .iter()
-                            .map(|c| {
-                                Target::Row(b.row(
-                                    0.0,
-                                    0.0,
-                                    format!(
-                                        "{}: dynamics residual {} at point {p}",
-                                        ph.name, c.name
-                                    ),
-                                ))
-                            })
-                            .collect();
+                        let rows = residual_rows(
+                            &mut b,
+                            &ph.name,
+                            p,
+                            m.coordinates.iter().map(|c| c.name.as_str()),
+                        );
                         let (q, u) = (0..nd, nd..2 * nd);
                         let first_udot = nx + nm;
                         b.raw_elements.push(RawElement {
@@ -1022,21 +1022,12 @@ impl Transcription {
                         // implicit closed-chain dynamics and the chain itself at this point
                         let n = sh.ndof();
                         let ne = sh.model.elements.len();
-                        let rows: Vec<Target> = sh
-                            .model
-                            .coordinates
-                            .iter()
-                            .map(|c| {
-                                Target::Row(b.row(
-                                    0.0,
-                                    0.0,
-                                    format!(
-                                        "{}: dynamics residual {} at point {p}",
-                                        ph.name, c.name
-                                    ),
-                                ))
-                            })
-                            .collect();
+                        let rows = residual_rows(
+                            &mut b,
+                            &ph.name,
+                            p,
+                            sh.model.coordinates.iter().map(|c| c.name.as_str()),
+                        );
                         let udot = nx + ne..nx + ne + n;
                         let lambda = udot.end..udot.end + 3;
                         let nr = if sh.reserve > 0.0 { n } else { 0 };
