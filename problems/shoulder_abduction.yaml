@@ -2,7 +2,7 @@
 # frontal plane from 20° towards 150° in 2 s and lowered again in 2 s (the slow abduction of
 # shoulder_abduction_slow.yaml), two phases, tracking the task's prescribed motion (rhythm +
 # input-angle correction) with the least squared excitations:
-#   J = ∫ Σ e² dt + 10 ∫ Σ r² dt + 100 ∫ Σ ((q_ref − q)/0.1 rad)² dt
+#   J = ∫ Σ e² dt + ∫ Σ a² dt + 10 ∫ Σ r² dt + 100 ∫ Σ ((q_ref − q)/0.1 rad)² dt
 # States: the 11 coordinates, their speeds u_<q> and the 138 activations a_<element>;
 # controls: the excitations e_<element>, the accelerations udot_<q> (implicit dynamics), the
 # closed chain's forces F_TS, F_AI ≥ 0 (scapula pressed onto the thorax) and F_conoid ≥ 0
@@ -73,6 +73,7 @@ linkage:
 objective:
   costs:
     - {name: effort, type: effort, controls: [e_*]}
+    - {name: activations, type: effort, states: [a_*]}   # no free co-contraction at t = 0
     - {name: reserves, type: effort, controls: [r_*], weight: 10}
     - {name: tracking, type: tracking, weight: 100, scale: 0.1}
 mesh:

@@ -1189,7 +1189,7 @@ impl Solution {
         out.push((
             "chain_forces".into(),
             mk(
-                "Closed-chain forces: TS and AI contact (compressive > 0), conoid (tension > 0)",
+                "Chain forces: TS, AI contact (> 0 presses), conoid (> 0 tension)",
                 "force (N)",
                 self.series_of(&chain, control, false),
             ),

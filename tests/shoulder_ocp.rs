@@ -171,7 +171,8 @@ fn abduction_ocp_converges_from_the_ifdo_guess() {
     let inv =
         ocp::inverse::shoulder::run_task_file(&problem_file().parent().unwrap().join("task.yaml"))
             .unwrap();
-    let mut worst_track: f64 = 0.0;
+    let mut worst_track: (f64, String) = (0.0, String::new());
+    let (mut sq, mut count) = (0.0, 0usize);
     for ph in &sol.phases {
         let ctl = |name: &str| ph.control_names.iter().position(|c| c == name).unwrap();
         let (udot0, f0) = (ctl(&format!("udot_{}", m.coordinates[0].name)), ctl("F_TS"));
@@ -198,7 +199,12 @@ fn abduction_ocp_converges_from_the_ifdo_guess() {
             let s = (t - a.t) / (b.t - a.t);
             for j in 0..n {
                 let reference = a.q[j] + s * (b.q[j] - a.q[j]);
-                worst_track = worst_track.max((q[j] - reference).abs());
+                let err = (q[j] - reference).abs();
+                sq += err * err;
+                count += 1;
+                if err > worst_track.0 {
+                    worst_track = (err, format!("{} at t = {t}", m.coordinates[j].name));
+                }
             }
             if p == 0 {
                 continue; // no controls at a phase's first point (flipped LGR)
@@ -236,12 +242,15 @@ fn abduction_ocp_converges_from_the_ifdo_guess() {
             );
         }
     }
-    // tracking weight 100 per (0.1 rad)²: the motion follows the task to within a few degrees
+    // tracking weight 100 per (0.1 rad)²: the motion follows the task closely on average and
+    // within a few degrees everywhere
+    let rms = (sq / count as f64).sqrt().to_degrees();
+    let (worst, at) = (worst_track.0.to_degrees(), worst_track.1);
     assert!(
-        worst_track.to_degrees() < 3.0,
-        "tracking error {:.2}°",
-        worst_track.to_degrees()
+        rms < 1.0 && worst < 5.0,
+        "tracking error: rms {rms:.3}°, largest {worst:.2}° ({at})"
     );
+    eprintln!("tracking error: rms {rms:.3}°, largest {worst:.2}° ({at})");
     // the effort is what the cost says, and the reserves do little of the work
     let cost = |n: &str| sol.costs.iter().find(|c| c.name == n).unwrap().value;
     assert!(

@@ -57,6 +57,7 @@ linkage:
 objective:
   costs:
     - {name: effort, type: effort, controls: [e_*]}
+    - {name: activations, type: effort, states: [a_*]}   # no free co-contraction at t = 0
     - {name: reserves, type: effort, controls: [r_*], weight: 10}
     - {name: tracking, type: tracking, weight: 100, scale: 0.1}
 mesh:
