@@ -278,7 +278,7 @@ fn bad_shoulder_settings_name_file_line_and_field() {
             &format!("file: {}/task.yaml", here.display()),
         )
     };
-    let cases: [(&str, &str, &str, &str); 5] = [
+    let cases: [(&str, &str, &str, &str); 6] = [
         ("reserve: 10", "reserve: -1", "model.reserve", "≥ 0"),
         (
             "reserve: 10",
@@ -297,6 +297,12 @@ fn bad_shoulder_settings_name_file_line_and_field() {
             "guess:\n  file: no_such_task.yaml",
             "guess.file",
             "",
+        ),
+        (
+            "guess:\n  file: task.yaml",
+            "guess: {method: ifdo}",
+            "guess.method",
+            "inverse task",
         ),
         (
             "- {name: u_SC_y, initial: 0.0}",

@@ -1270,6 +1270,20 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
             });
         }
     }
+    if shoulder.is_some() {
+        let g = spec.guess.as_ref();
+        let ifdo_asked = g.is_some_and(|g| g.method == Some(crate::spec::GuessMethod::Ifdo));
+        let task = g
+            .and_then(|g| g.file.as_ref())
+            .is_some_and(|f| crate::inverse::shoulder::is_task(&file.dir.join(f)));
+        if ifdo_asked && !task {
+            return Err(file.error_at(
+                "guess.method",
+                "the shoulder's IFDO path comes from a shoulder inverse task: give it as \
+                 `guess: {file: <task>.yaml}`",
+            ));
+        }
+    }
     let solver =
         IpoptOptions {
             tolerance: spec.solver.tolerance,
