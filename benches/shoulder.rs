@@ -2,6 +2,8 @@
 //! one posture (issue target: well under 100 µs on one core; the thorax-ellipsoid wraps of
 //! the serratus anterior add a Newton solve each), and the closed-chain residuals.
 //!
+//! Also one point of the shoulder OCP (the muscle term's structured Jacobian and Hessian).
+//!
 //! Run with `cargo bench --bench shoulder`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -51,6 +53,24 @@ fn bench(c: &mut Criterion) {
     });
     c.bench_function("shoulder: closed-chain residuals", |b| {
         b.iter(|| black_box(s.chain_residuals(black_box(&q))))
+    });
+    // one collocation point of the shoulder OCP: the muscle term's structured Jacobian and
+    // Hessian (all 138 elements; the per-iteration cost of `ocp solve` on a shoulder problem
+    // is about points × (Jacobian + Hessian))
+    let sh = ocp::biomech::shoulder::ocp::ShoulderOcp {
+        model: s.clone(),
+        reserve: 10.0,
+        passive: false,
+        body_mass_kg: 75.0,
+    };
+    let u = vec![0.2; 11];
+    let a = vec![0.05; s.elements.len()];
+    c.bench_function("shoulder OCP point: muscle-term Jacobian", |b| {
+        b.iter(|| black_box(sh.muscle_jacobian(black_box(&q), &u, &a)))
+    });
+    let nu = vec![1.0; 11];
+    c.bench_function("shoulder OCP point: muscle-term Hessian", |b| {
+        b.iter(|| black_box(sh.muscle_hessian(black_box(&q), &u, &a, &nu)))
     });
 }
 
