@@ -1098,6 +1098,13 @@ impl Solution {
             .collect()
     }
 
+    /// "; body weight … N" for plot titles, when the model has one.
+    fn body_weight_label(&self) -> String {
+        self.body_weight
+            .map(|w| format!("; body weight {w:.0} N"))
+            .unwrap_or_default()
+    }
+
     /// A plot of states in degrees (angles, or speeds in deg/s).
     fn degrees_plot(
         &self,
@@ -1194,10 +1201,7 @@ impl Solution {
                 self.series_of(&chain, control, false),
             ),
         ));
-        let bw = self
-            .body_weight
-            .map(|w| format!("; body weight {w:.0} N"))
-            .unwrap_or_default();
+        let bw = self.body_weight_label();
         out.push((
             "gh_force".into(),
             mk(
@@ -1406,10 +1410,7 @@ impl Solution {
                 let mut series = self.series_of(&rj, &output, false);
                 let ry: Vec<String> = rj.iter().map(|n| format!("{n}_y")).collect();
                 series.extend(self.series_of(&ry, &output, true));
-                let bw = self
-                    .body_weight
-                    .map(|w| format!("; body weight {w:.0} N"))
-                    .unwrap_or_default();
+                let bw = self.body_weight_label();
                 out.push((
                     "joint_reactions".into(),
                     mk(

@@ -737,71 +737,59 @@ fn derivatives(st: &State, p: &[f64; 3], s: &[f64; 3], ia2: &[f64; 3], hessian: 
     let mut off = [[[0.0; 2]; 2]; NP];
     let rho = PIECES * PIECES / (4.0 * g * g * g);
     let f = l0 + ln + g;
-    if !hessian {
-        return Derivs {
-            grad,
-            diag,
-            off,
-            v,
-            rho,
-            basis,
-            gx0: gx[0],
-            gxn: gx[NP - 1],
-            g,
-            f,
+    if hessian {
+        let proj = |i: usize, u: &[f64; 3]| {
+            let c = &basis[i];
+            [dot(&c[0], u), dot(&c[1], u)]
         };
-    }
-    let proj = |i: usize, u: &[f64; 3]| {
-        let c = &basis[i];
-        [dot(&c[0], u), dot(&c[1], u)]
-    };
-    // the straight tangents: (I − u uᵀ)/l
-    for (i, u, l) in [(0, &u0, l0), (NP - 1, &un, ln)] {
-        let (gm, pu) = (gram(i), proj(i, u));
-        diag[i][0][0] += (gm[0][0] - pu[0] * pu[0]) / l;
-    }
-    // the surface pieces: E = Σg² has the Hessian 2 Σ (∂g ∂gᵀ + g ∂²g), times sc
-    for (i, pc) in pieces.iter().enumerate() {
-        let j = i + 1;
-        let w = 2.0 * sc;
-        let (pgi, pgj) = (proj(i, &pc.ga), proj(j, &pc.gb));
-        // the columns times ∂²g/∂w²
-        let hc = |pt: usize, c: usize| {
-            let col = &basis[pt][c];
-            [0, 1, 2].map(|r| dot(&pc.hw[r], col))
-        };
-        let hi = [hc(i, 0), hc(i, 1)];
-        let hj = [hc(j, 0), hc(j, 1)];
-        for a in 0..ncol(i) {
-            for b in 0..ncol(i) {
-                diag[i][a][b] += w * (pgi[a] * pgi[b] + pc.g * dot(&basis[i][a], &hi[b]));
+        // the straight tangents: (I − u uᵀ)/l
+        for (i, u, l) in [(0, &u0, l0), (NP - 1, &un, ln)] {
+            let (gm, pu) = (gram(i), proj(i, u));
+            diag[i][0][0] += (gm[0][0] - pu[0] * pu[0]) / l;
+        }
+        // the surface pieces: E = Σg² has the Hessian 2 Σ (∂g ∂gᵀ + g ∂²g), times sc
+        for (i, pc) in pieces.iter().enumerate() {
+            let j = i + 1;
+            let w = 2.0 * sc;
+            let (pgi, pgj) = (proj(i, &pc.ga), proj(j, &pc.gb));
+            // the columns times ∂²g/∂w²
+            let hc = |pt: usize, c: usize| {
+                let col = &basis[pt][c];
+                [0, 1, 2].map(|r| dot(&pc.hw[r], col))
+            };
+            let hi = [hc(i, 0), hc(i, 1)];
+            let hj = [hc(j, 0), hc(j, 1)];
+            for a in 0..ncol(i) {
+                for b in 0..ncol(i) {
+                    diag[i][a][b] += w * (pgi[a] * pgi[b] + pc.g * dot(&basis[i][a], &hi[b]));
+                }
+                for b in 0..ncol(j) {
+                    off[i][a][b] += w * (pgi[a] * pgj[b] - pc.g * dot(&basis[i][a], &hj[b]));
+                }
             }
-            for b in 0..ncol(j) {
-                off[i][a][b] += w * (pgi[a] * pgj[b] - pc.g * dot(&basis[i][a], &hj[b]));
+            for a in 0..ncol(j) {
+                for b in 0..ncol(j) {
+                    diag[j][a][b] += w * (pgj[a] * pgj[b] + pc.g * dot(&basis[j][a], &hj[b]));
+                }
             }
         }
-        for a in 0..ncol(j) {
-            for b in 0..ncol(j) {
-                diag[j][a][b] += w * (pgj[a] * pgj[b] + pc.g * dot(&basis[j][a], &hj[b]));
+        // curvature of the parametrisations
+        diag[0][0][0] += dot(&gx[0], &st.ends[1]);
+        diag[NP - 1][0][0] += dot(&gx[NP - 1], &st.ends[3]);
+        for i in 1..NP - 1 {
+            let k = -dot(&gx[i], &x[i]);
+            let bb = &basis[i];
+            for a in 0..2 {
+                for b in 0..2 {
+                    let q: f64 = (0..3).map(|c| bb[a][c] * ia2[c] * bb[b][c]).sum();
+                    diag[i][a][b] += k * q;
+                }
             }
         }
+        // the ends' unused slots
+        diag[0][1][1] = 1.0;
+        diag[NP - 1][1][1] = 1.0;
     }
-    // curvature of the parametrisations
-    diag[0][0][0] += dot(&gx[0], &st.ends[1]);
-    diag[NP - 1][0][0] += dot(&gx[NP - 1], &st.ends[3]);
-    for i in 1..NP - 1 {
-        let k = -dot(&gx[i], &x[i]);
-        let bb = &basis[i];
-        for a in 0..2 {
-            for b in 0..2 {
-                let q: f64 = (0..3).map(|c| bb[a][c] * ia2[c] * bb[b][c]).sum();
-                diag[i][a][b] += k * q;
-            }
-        }
-    }
-    // the ends' unused slots
-    diag[0][1][1] = 1.0;
-    diag[NP - 1][1][1] = 1.0;
     Derivs {
         grad,
         diag,

@@ -1700,38 +1700,26 @@ fn load_models(
     };
     match crate::biomech::load(&file.dir.join(&m.file), &settings).map_err(located)? {
         crate::biomech::AnyModel::Planar(p) => {
-            for (field, given) in [
-                ("reserve", m.reserve.is_some()),
-                ("passive_muscle_forces", m.passive_muscle_forces.is_some()),
-                ("body_mass_kg", m.body_mass_kg.is_some()),
-            ] {
-                if given {
-                    return Err(file.error_at_key(
-                        &format!("model.{field}"),
-                        format!(
-                            "`{field}` is a setting of the shoulder model; '{}' is planar",
-                            p.name
-                        ),
-                    ));
-                }
-            }
+            reject_fields(
+                file,
+                &[
+                    ("reserve", m.reserve.is_some()),
+                    ("passive_muscle_forces", m.passive_muscle_forces.is_some()),
+                    ("body_mass_kg", m.body_mass_kg.is_some()),
+                ],
+                &format!("a setting of the shoulder model; '{}' is planar", p.name),
+            )?;
             Ok((Some(Arc::new(p)), None))
         }
         crate::biomech::AnyModel::Shoulder(s) => {
-            for (field, given) in [
-                ("mass_scale", m.mass_scale.is_some()),
-                ("activation", m.activation.is_some()),
-            ] {
-                if given {
-                    return Err(file.error_at_key(
-                        &format!("model.{field}"),
-                        format!(
-                            "`{field}` is a setting of planar models; '{}' is the shoulder",
-                            s.name
-                        ),
-                    ));
-                }
-            }
+            reject_fields(
+                file,
+                &[
+                    ("mass_scale", m.mass_scale.is_some()),
+                    ("activation", m.activation.is_some()),
+                ],
+                &format!("a setting of planar models; '{}' is the shoulder", s.name),
+            )?;
             if m.dynamics != crate::spec::ModelDynamicsSpec::Implicit {
                 return Err(file.error_at_key(
                     "model.dynamics",
@@ -1762,6 +1750,16 @@ fn load_models(
                 })),
             ))
         }
+    }
+}
+
+/// The first given `model.<field>` of `fields` is an error: "`field` is <what>".
+fn reject_fields(file: &SpecFile, fields: &[(&str, bool)], what: &str) -> Result<(), SpecError> {
+    match fields.iter().find(|(_, given)| *given) {
+        Some((field, _)) => {
+            Err(file.error_at_key(&format!("model.{field}"), format!("`{field}` is {what}")))
+        }
+        None => Ok(()),
     }
 }
 

@@ -119,8 +119,8 @@ impl ShoulderOcp {
         }
     }
 
-    /// Σ_i ∇_q l_i F_i(a_i, l_i, ∇_q l_i · u) = −Σ_i Q_i (n outputs), one forward pass per
-    /// coordinate for the path gradients.
+    /// Σ_i ∇_q l_i F_i(a_i, l_i, ∇_q l_i · u) = −Σ_i Q_i (n outputs); the path gradients from
+    /// one 11-direction pass (DAS3), else one forward pass per coordinate.
     pub fn muscle_residual<D: DualNum<Primitive = f64> + Copy>(
         &self,
         q: &[D],
@@ -132,12 +132,37 @@ impl ShoulderOcp {
         let ne = self.model.elements.len();
         let mut len = vec![D::zero(); ne];
         let mut grad = vec![vec![D::zero(); n]; ne];
-        for j in 0..n {
-            let k = self.model.kinematics(&super::seeded(q, j));
+        if n == N {
+            // one pass with 11 directions on top of D
+            let qd: Vec<DualSVec<D, N>> = (0..N)
+                .map(|j| {
+                    let e = nalgebra::SVector::<D, N>::from_fn(|i, _| {
+                        if i == j {
+                            D::one()
+                        } else {
+                            D::zero()
+                        }
+                    });
+                    DualSVec::new(q[j], Derivative::some(e))
+                })
+                .collect();
+            let k = self.model.kinematics(&qd);
             for i in 0..ne {
                 let l = self.model.element_length(&k, i);
                 len[i] = l.re;
-                grad[i][j] = l.eps;
+                let e = l.eps.unwrap_generic(nalgebra::Const::<N>, nalgebra::U1);
+                for j in 0..N {
+                    grad[i][j] = e[j];
+                }
+            }
+        } else {
+            for j in 0..n {
+                let k = self.model.kinematics(&super::seeded(q, j));
+                for i in 0..ne {
+                    let l = self.model.element_length(&k, i);
+                    len[i] = l.re;
+                    grad[i][j] = l.eps;
+                }
             }
         }
         out.iter_mut().for_each(|o| *o = D::zero());
