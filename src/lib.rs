@@ -27,6 +27,7 @@ pub mod driver;
 #[allow(missing_docs)]
 pub mod expr;
 pub mod inverse;
+pub mod io;
 pub mod motion;
 pub mod nlp;
 pub mod plot;

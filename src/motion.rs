@@ -82,7 +82,7 @@ impl Recording {
 pub const MAX_SAMPLES: usize = 10_000_000;
 
 /// Largest recording read (bytes).
-pub const MAX_FILE_SIZE: u64 = 64 << 20;
+pub const MAX_FILE_SIZE: u64 = crate::io::MAX_TABLE_SIZE;
 
 /// Reads a recording. The format comes from the extension: `.mot`/`.sto` (OpenSim: a header up
 /// to `endheader` with `nRows`, `nColumns` and `inDegrees`, then a row of column names and
@@ -96,7 +96,7 @@ pub fn read(path: &Path, time: Option<&str>) -> Result<Recording, MotionError> {
         line,
         message: m,
     };
-    let bytes = crate::spec::read_limited(path, MAX_FILE_SIZE, "file").map_err(|m| at(0, m))?;
+    let bytes = crate::io::read_limited(path, MAX_FILE_SIZE, "file").map_err(|m| at(0, m))?;
     let text = String::from_utf8(bytes).map_err(|e| {
         let upto = &e.as_bytes()[..e.utf8_error().valid_up_to()];
         let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;

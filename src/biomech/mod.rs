@@ -116,22 +116,7 @@ pub struct MuscleSpec {
     pub path: Vec<PathPointSpec>,
 }
 
-/// Activation dynamics constants.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ActivationSpec {
-    /// Activation time constant (s).
-    pub tau_a: f64,
-    /// Deactivation time constant (s).
-    pub tau_d: f64,
-    /// Smoothing constant.
-    #[serde(default = "default_b")]
-    pub b: f64,
-}
-
-fn default_b() -> f64 {
-    0.1
-}
+pub use crate::spec::ActivationSpec;
 
 /// A model file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

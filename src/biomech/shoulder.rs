@@ -1251,12 +1251,12 @@ impl Shoulder {
                 }
                 csv.push('\n');
             }
-            crate::solution::atomic_write(&dir.join("moment_arms.csv"), csv.as_bytes())?;
+            crate::io::atomic_write(&dir.join("moment_arms.csv"), csv.as_bytes())?;
             let mut l = String::from("landmark,x_m,y_m,z_m\n");
             for (n, p) in &landmarks {
                 l.push_str(&format!("{n},{:.6},{:.6},{:.6}\n", p[0], p[1], p[2]));
             }
-            crate::solution::atomic_write(&dir.join("landmarks.csv"), l.as_bytes())?;
+            crate::io::atomic_write(&dir.join("landmarks.csv"), l.as_bytes())?;
         }
         // the largest moment arms of every coordinate
         let extremes: Vec<serde_json::Value> = self

@@ -1,12 +1,12 @@
 //! The problem file: serde structs of the YAML, with defaults, `deny_unknown_fields` and errors
 //! that name the file, line, column and field path.
 //!
-//! This is pure data, exactly what the user wrote. [`crate::problem::resolve`] turns it into a
+//! This is pure data, exactly what the user wrote. `problem::resolve` turns it into a
 //! resolved problem (names to indices, expressions compiled).
 
-mod locate;
+pub mod build;
 
-pub use locate::Locator;
+pub use crate::io::{read_limited, Locator, SpecError, MAX_FILE_SIZE};
 
 use crate::nlp::HessianMode;
 use indexmap::IndexMap;
@@ -14,22 +14,6 @@ use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
-
-/// A bad problem file: where and what.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{}:{line}:{column}: {}{message}", file.display(), if path.is_empty() { String::new() } else { format!("{path}: ") })]
-pub struct SpecError {
-    /// The file.
-    pub file: PathBuf,
-    /// 1-based line.
-    pub line: usize,
-    /// 1-based column.
-    pub column: usize,
-    /// Field path, e.g. `phases[1].dynamics.v` (empty for syntax errors).
-    pub path: String,
-    /// What is wrong.
-    pub message: String,
-}
 
 /// A lower/upper pair. In YAML: a number (fixed), or `{lower, upper}` where a missing or
 /// `null` side is unbounded.
@@ -201,6 +185,23 @@ pub enum GuessMethod {
     Linear,
 }
 
+/// Activation dynamics constants (of a model file, or a problem's override).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActivationSpec {
+    /// Activation time constant (s).
+    pub tau_a: f64,
+    /// Deactivation time constant (s).
+    pub tau_d: f64,
+    /// Smoothing constant.
+    #[serde(default = "default_activation_b")]
+    pub b: f64,
+}
+
+fn default_activation_b() -> f64 {
+    0.1
+}
+
 /// The model of a problem and the settings the problem changes on it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -212,7 +213,7 @@ pub struct ModelUseSpec {
     pub mass_scale: Option<f64>,
     /// Replaces the model's activation time constants.
     #[serde(default)]
-    pub activation: Option<crate::biomech::ActivationSpec>,
+    pub activation: Option<ActivationSpec>,
     /// How the skeletal dynamics enter the NLP: `implicit` (default: joint accelerations
     /// `udot_<q>` become controls and M(q)·u̇ + h(q, u) = Σ Q_i(q, u, a_i) is a constraint at
     /// every collocation point; no mass-matrix inverse inside the muscle terms) or `explicit`
@@ -948,9 +949,6 @@ pub enum ScalingSpec {
     None,
 }
 
-/// Maximum size of a problem file (bytes).
-pub const MAX_FILE_SIZE: usize = 16 << 20;
-
 /// A parsed problem file with its source (for locating errors).
 #[derive(Debug, Clone)]
 pub struct SpecFile {
@@ -999,40 +997,6 @@ impl SpecFile {
             message: message.into(),
         }
     }
-}
-
-/// Reads at most `limit` bytes of a regular file: a directory, a device such as `/dev/zero` or
-/// a FIFO is refused before reading, and a file longer than `limit` (also one that grows while
-/// being read) is refused after `limit + 1` bytes, so no input can exhaust memory or block.
-/// The error is a message for the caller to place (`what` names the kind of file).
-pub fn read_limited(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>, String> {
-    use std::io::Read;
-    let f = std::fs::File::open(path).map_err(|e| format!("cannot read the {what}: {e}"))?;
-    let meta = f
-        .metadata()
-        .map_err(|e| format!("cannot read the {what}: {e}"))?;
-    if meta.is_dir() {
-        return Err(format!("cannot read the {what}: it is a directory"));
-    }
-    if !meta.is_file() {
-        return Err(format!("cannot read the {what}: it is not a regular file"));
-    }
-    if meta.len() > limit {
-        return Err(format!(
-            "the {what} is {} bytes; at most {limit} bytes are allowed",
-            meta.len()
-        ));
-    }
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
-    f.take(limit + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| format!("cannot read the {what}: {e}"))?;
-    if bytes.len() as u64 > limit {
-        return Err(format!(
-            "the {what} is more than {limit} bytes; at most {limit} bytes are allowed"
-        ));
-    }
-    Ok(bytes)
 }
 
 /// Reads and parses a problem file.
@@ -1152,7 +1116,7 @@ pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
     })
 }
 
-/// Refuses YAML nested deeper than [`locate::MAX_DEPTH`] (see there).
+/// Refuses YAML nested deeper than [`crate::io::MAX_DEPTH`] (see there).
 pub fn check_depth(locator: &Locator, path: &Path) -> Result<(), SpecError> {
     match locator.too_deep() {
         None => Ok(()),
@@ -1163,7 +1127,7 @@ pub fn check_depth(locator: &Locator, path: &Path) -> Result<(), SpecError> {
             path: String::new(),
             message: format!(
                 "the YAML is nested too deeply here (at most {} levels)",
-                locate::MAX_DEPTH
+                crate::io::MAX_DEPTH
             ),
         }),
     }
