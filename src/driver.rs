@@ -2,7 +2,7 @@
 //! Tests call these functions so that they exercise exactly what the CLI runs.
 
 use crate::nlp::{Ipopt, IterInfo, NlpError};
-use crate::problem::{resolve, Problem};
+use crate::problem::{Problem, Sources, Table};
 use crate::solution::{MeshIteration, Solution};
 use crate::spec::{self, SchemeSpec, SpecError, SpecFile};
 use crate::transcription::initial_meshes;
@@ -57,6 +57,28 @@ pub struct Overrides {
     pub no_refine: bool,
     /// Take the initial guess from this file (e.g. an earlier `solution.csv`).
     pub guess: Option<std::path::PathBuf>,
+}
+
+/// The shoulder's inverse tasks as sources of a problem: a `track.file` or `guess.file` that
+/// is a task is run (once per process) for its corrected motion or its IFDO path.
+struct ShoulderTasks;
+
+impl Sources for ShoulderTasks {
+    fn provides(&self, path: &Path) -> bool {
+        crate::inverse::shoulder::is_task(path)
+    }
+    fn recording(&self, path: &Path) -> Result<crate::motion::Recording, String> {
+        Ok(crate::inverse::shoulder::run_task_file(path)?.motion_recording(path))
+    }
+    fn guess_table(&self, path: &Path, reserve: f64) -> Result<Table, String> {
+        Ok(crate::inverse::shoulder::run_task_file(path)?.guess_table(reserve))
+    }
+}
+
+/// Resolves a parsed problem file as `ocp solve` does: [`crate::problem::resolve_with`] with
+/// the shoulder's inverse tasks as sources.
+pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
+    crate::problem::resolve_with(file, &ShoulderTasks)
 }
 
 /// Loads and resolves a problem file, applying overrides.

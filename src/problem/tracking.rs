@@ -3,7 +3,8 @@
 //! signal, and `<signal>__d`, its derivative); each term becomes a hidden integral
 //! `__cost_<name>` of its phases with the integrand Σ ((interp1(__track<k>, signal, t) − v)/s)².
 
-use super::{check_name, phase_index, Table, Tracked};
+use super::check::{check_name, phase_index};
+use super::{Sources, Table, Tracked};
 use crate::biomech::Model;
 use crate::expr::{self, Resolved, Resolver};
 use crate::motion::{self, ColumnMap, Processing, Recording, Signals};
@@ -46,6 +47,7 @@ pub(super) struct Var {
 pub(super) fn load_tracks(
     file: &SpecFile,
     phase_names: &[String],
+    sources: &dyn Sources,
 ) -> Result<Vec<Track>, SpecError> {
     let spec = &file.spec;
     let mut out = Vec::new();
@@ -87,11 +89,11 @@ pub(super) fn load_tracks(
         }
         let path = file.dir.join(&ts.file);
         let located = |e: motion::MotionError| file.error_at(&format!("{at}.file"), e.to_string());
-        let rec = if crate::inverse::shoulder::is_task(&path) {
-            // a shoulder inverse task: its prescribed (corrected) motion
-            crate::inverse::shoulder::run_task_file(&path)
+        let rec = if sources.provides(&path) {
+            // e.g. a shoulder inverse task: its prescribed (corrected) motion
+            sources
+                .recording(&path)
                 .map_err(|m| file.error_at(&format!("{at}.file"), m))?
-                .motion_recording(&path)
         } else {
             motion::read(&path, ts.time.as_deref()).map_err(located)?
         };

@@ -6,34 +6,7 @@
 use super::scheme::{barycentric_weights, Element, Mesh, SchemeKind};
 use super::{PhaseLayout, Transcription};
 use crate::problem::Problem;
-use serde::{Deserialize, Serialize};
-
-/// Refinement settings (`mesh:` in the problem file).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct RefineSettings {
-    /// Target maximum relative state error per interval.
-    pub tolerance: f64,
-    /// Maximum number of mesh iterations after the first solve.
-    pub max_iterations: usize,
-    /// Fewest collocation points per interval (also the points of new split intervals).
-    pub min_points: usize,
-    /// Most collocation points per interval; beyond, the interval is split.
-    pub max_points: usize,
-    /// Cap on the intervals of a phase.
-    pub max_intervals: usize,
-}
-
-impl Default for RefineSettings {
-    fn default() -> Self {
-        RefineSettings {
-            tolerance: 1e-6,
-            max_iterations: 10,
-            min_points: 3,
-            max_points: 10,
-            max_intervals: 500,
-        }
-    }
-}
+pub use crate::problem::RefineSettings;
 
 /// The state polynomial of interval `k` at local ξ, for every state.
 fn state_at(lay: &PhaseLayout, x: &[f64], k: usize, xi: f64, out: &mut [f64]) {

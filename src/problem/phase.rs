@@ -1,0 +1,606 @@
+//! One phase of the problem: its times, variables, auxiliaries, dynamics, path constraints,
+//! integrals, the hidden integrals of the cost terms over it, and its mesh.
+
+use super::check::{check_bounds, check_name, check_profile, compile_at, opt_bounds, phase_index};
+use super::mesh::check_mesh;
+use super::models::{model_variables, shoulder_variables};
+use super::resolvers::PhaseResolver;
+use super::tracking::{self, Track};
+use super::{Constraint, Dyn, Phase, Table, Tracked, Variable};
+use crate::biomech::shoulder::ocp::ShoulderOcp;
+use crate::biomech::Model;
+use crate::expr::{self, Tape};
+use crate::spec::{
+    nearest, Bounds, ControlSpec, CostKind, ModelDynamicsSpec, PhaseSpec, SpecError, SpecFile,
+    StateSpec,
+};
+use indexmap::IndexMap;
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// What every phase's resolution shares: the file, its model, the problem-wide constants and
+/// tables, the phase names, and the tracking terms with the phase times they set.
+pub(super) struct Context<'a> {
+    /// The problem file.
+    pub file: &'a SpecFile,
+    /// The planar model, if any.
+    pub model: Option<Arc<Model>>,
+    /// The closed-chain shoulder, if any.
+    pub shoulder: Option<Arc<ShoulderOcp>>,
+    /// The top-level constants.
+    pub consts: HashMap<&'a str, f64>,
+    /// The data tables, the hidden tables of tracking terms included.
+    pub tables: IndexMap<String, Table>,
+    /// The phase names (`p<k>` for unnamed phases).
+    pub phase_names: Vec<String>,
+    /// The tracking terms with their processed recordings.
+    pub tracks: Vec<Track>,
+    /// The phase times that recordings with `timing: true` set.
+    pub phase_times: HashMap<usize, (f64, f64)>,
+}
+
+/// The hidden integrals of the cost terms, as the objective needs them: the integral index of
+/// (cost term, phase), and the variables of the tracking terms.
+#[derive(Default)]
+pub(super) struct CostIntegrals {
+    /// (cost term, phase) → index of the hidden integral in that phase.
+    pub index: HashMap<(usize, usize), usize>,
+    /// The tracked variables with their references.
+    pub tracking: Vec<Tracked>,
+}
+
+/// Compiles one expression at a field path over the phase slots.
+type Compile<'c> = dyn Fn(&str, &str) -> Result<Tape, SpecError> + 'c;
+
+/// A phase's effective states and controls (the model's with the phase's overrides, or the
+/// phase's own).
+struct Vars<'v> {
+    /// Index of the phase.
+    pi: usize,
+    /// The effective states.
+    states: &'v [StateSpec],
+    /// The effective controls.
+    controls: &'v [ControlSpec],
+}
+
+/// Resolves phase `pi`, registering the hidden integrals of its cost terms in `costs`; also
+/// returns the field path of the mesh it uses (its own or the top-level one).
+pub(super) fn resolve_phase(
+    ctx: &Context<'_>,
+    pi: usize,
+    costs: &mut CostIntegrals,
+) -> Result<(Phase, String), SpecError> {
+    let file = ctx.file;
+    let spec = &file.spec;
+    let ps = &spec.phases[pi];
+    let pp = format!("phases[{pi}]");
+    check_times(file, &pp, ps)?;
+    let (eff_states, eff_controls) = effective_variables(ctx, &pp, ps)?;
+    if eff_states.is_empty() {
+        return Err(file.error_at(&format!("{pp}.states"), "a phase needs at least one state"));
+    }
+    let mut names: HashMap<&str, usize> = HashMap::new();
+    let states = states(file, &pp, &eff_states, &mut names)?;
+    let controls = controls(file, &pp, &eff_controls, &mut names)?;
+    parameter_slots(ctx, pi, &mut names)?;
+    let mut pconsts = ctx.consts.clone();
+    for (k, v) in &ps.constants {
+        check_name(file, &format!("{pp}.constants.{k}"), k)?;
+        pconsts.insert(k, *v);
+    }
+    let aux = parse_aux(file, &pp, ps, &names)?;
+    let resolver = PhaseResolver {
+        names,
+        consts: pconsts,
+        aux: &aux,
+        tables: &ctx.tables,
+    };
+    let compile = |path: &str, src: &str| compile_at(file, &resolver, path, src);
+    // every aux must compile on its own (reports cycles at the definition)
+    for (k, src) in &ps.aux {
+        compile(&format!("{pp}.aux.{k}"), src)?;
+    }
+    let dynamics = dynamics(ctx, &pp, ps, &eff_states, &compile)?;
+    let path = path_constraints(file, &pp, ps, &compile)?;
+    let mut integrals = integrals(file, &pp, ps, &compile)?;
+    let vars = Vars {
+        pi,
+        states: &eff_states,
+        controls: &eff_controls,
+    };
+    cost_integrals(ctx, &vars, &compile, &mut integrals, costs)?;
+    tracking_integrals(ctx, &vars, &compile, &mut integrals, costs)?;
+    let mesh = ps.mesh.clone().unwrap_or_else(|| spec.mesh.clone());
+    // point at the mesh the phase uses: its own, or the top-level one
+    let mesh_path = match ps.mesh {
+        Some(_) => format!("{pp}.mesh"),
+        None => "mesh".to_string(),
+    };
+    check_mesh(file, &mesh_path, &mesh)?;
+    let times = ctx.phase_times.get(&pi);
+    let phase = Phase {
+        name: ctx.phase_names[pi].clone(),
+        states,
+        controls,
+        t0: times.map_or(ps.t0, |&(a, _)| Bounds::fixed(a)),
+        tf: times.map_or(ps.tf, |&(_, b)| Bounds::fixed(b)),
+        duration: ps.duration,
+        implicit_udot: implicit_udot(ctx, &pp, &compile)?,
+        dynamics,
+        model: ctx.model.clone(),
+        shoulder: ctx.shoulder.clone(),
+        path,
+        integrals,
+        mesh,
+    };
+    Ok((phase, mesh_path))
+}
+
+/// The bounds on t0, tf and the duration, and t0 not forced after tf.
+fn check_times(file: &SpecFile, pp: &str, ps: &PhaseSpec) -> Result<(), SpecError> {
+    check_bounds(file, &format!("{pp}.t0"), &ps.t0)?;
+    check_bounds(file, &format!("{pp}.tf"), &ps.tf)?;
+    if let Some(d) = &ps.duration {
+        check_bounds(file, &format!("{pp}.duration"), d)?;
+    }
+    if ps.t0.lo() > ps.tf.hi() {
+        return Err(file.error_at(
+            &format!("{pp}.tf"),
+            "the initial time's lower bound exceeds the final time's upper bound",
+        ));
+    }
+    Ok(())
+}
+
+/// The states and controls of the phase: the model's (with the phase's overrides) or the
+/// phase's own.
+fn effective_variables(
+    ctx: &Context<'_>,
+    pp: &str,
+    ps: &PhaseSpec,
+) -> Result<(Vec<StateSpec>, Vec<ControlSpec>), SpecError> {
+    let file = ctx.file;
+    match (&ctx.model, &ctx.shoulder) {
+        (Some(m), _) => model_variables(
+            file,
+            pp,
+            ps,
+            m,
+            file.spec.model.as_ref().map(|u| u.dynamics) == Some(ModelDynamicsSpec::Implicit),
+        ),
+        (None, Some(sh)) => shoulder_variables(file, pp, ps, sh),
+        (None, None) => Ok((ps.states.clone(), ps.controls.clone())),
+    }
+}
+
+/// The resolved states, each checked, with their slots entered in `names`.
+fn states<'s>(
+    file: &SpecFile,
+    pp: &str,
+    eff_states: &'s [StateSpec],
+    names: &mut HashMap<&'s str, usize>,
+) -> Result<Vec<Variable>, SpecError> {
+    let mut states = Vec::new();
+    for (i, s) in eff_states.iter().enumerate() {
+        let sp = format!("{pp}.states[{i}]");
+        check_name(file, &format!("{sp}.name"), &s.name)?;
+        let b = opt_bounds(s.lower, s.upper);
+        check_bounds(file, &sp, &b)?;
+        check_bounds(file, &format!("{sp}.initial"), &s.initial)?;
+        check_bounds(file, &format!("{sp}.final"), &s.final_)?;
+        check_profile(file, &format!("{sp}.guess"), &s.guess)?;
+        for (which, eb) in [("initial", &s.initial), ("final", &s.final_)] {
+            if eb.lo().max(b.lo()) > eb.hi().min(b.hi()) {
+                return Err(file.error_at(
+                    &format!("{sp}.{which}"),
+                    format!(
+                        "the {which} bounds [{}, {}] lie outside the state bounds [{}, {}]",
+                        eb.lo(),
+                        eb.hi(),
+                        b.lo(),
+                        b.hi()
+                    ),
+                ));
+            }
+        }
+        if names.insert(&s.name, i).is_some() {
+            return Err(file.error_at(
+                &format!("{sp}.name"),
+                format!("duplicate name '{}'", s.name),
+            ));
+        }
+        states.push(Variable {
+            name: s.name.clone(),
+            unit: s.unit.clone().unwrap_or_default(),
+            bounds: b,
+            initial: s.initial,
+            final_: s.final_,
+            guess: s.guess.clone(),
+        });
+    }
+    Ok(states)
+}
+
+/// The resolved controls, each checked, with their slots (after the states') entered in
+/// `names`.
+fn controls<'s>(
+    file: &SpecFile,
+    pp: &str,
+    eff_controls: &'s [ControlSpec],
+    names: &mut HashMap<&'s str, usize>,
+) -> Result<Vec<Variable>, SpecError> {
+    let nx = names.len();
+    let mut controls = Vec::new();
+    for (i, c) in eff_controls.iter().enumerate() {
+        let cp = format!("{pp}.controls[{i}]");
+        check_name(file, &format!("{cp}.name"), &c.name)?;
+        let b = opt_bounds(c.lower, c.upper);
+        check_bounds(file, &cp, &b)?;
+        check_profile(file, &format!("{cp}.guess"), &c.guess)?;
+        if names.insert(&c.name, nx + i).is_some() {
+            return Err(file.error_at(
+                &format!("{cp}.name"),
+                format!("duplicate name '{}'", c.name),
+            ));
+        }
+        controls.push(Variable {
+            name: c.name.clone(),
+            unit: c.unit.clone().unwrap_or_default(),
+            bounds: b,
+            initial: Bounds::default(),
+            final_: Bounds::default(),
+            guess: c.guess.clone(),
+        });
+    }
+    Ok(controls)
+}
+
+/// Enters the slots of the parameters (after the states and controls) and of `t` in `names`;
+/// a parameter must not have the name of a variable of the phase.
+fn parameter_slots<'s>(
+    ctx: &Context<'s>,
+    pi: usize,
+    names: &mut HashMap<&'s str, usize>,
+) -> Result<(), SpecError> {
+    let file = ctx.file;
+    let nv = names.len();
+    let np = file.spec.parameters.len();
+    for (k, p) in file.spec.parameters.iter().enumerate() {
+        if names.contains_key(p.name.as_str()) {
+            return Err(file.error_at(
+                &format!("parameters[{k}].name"),
+                format!(
+                    "parameter '{}' has the name of a state or control of phase '{}'",
+                    p.name, ctx.phase_names[pi]
+                ),
+            ));
+        }
+        names.insert(&p.name, nv + k);
+    }
+    names.insert("t", nv + np);
+    Ok(())
+}
+
+/// The phase's auxiliaries, parsed (cycles are found while compiling).
+fn parse_aux(
+    file: &SpecFile,
+    pp: &str,
+    ps: &PhaseSpec,
+    names: &HashMap<&str, usize>,
+) -> Result<IndexMap<String, expr::Ast>, SpecError> {
+    let mut aux = IndexMap::new();
+    for (k, src) in &ps.aux {
+        let path = format!("{pp}.aux.{k}");
+        check_name(file, &path, k)?;
+        if names.contains_key(k.as_str()) {
+            return Err(
+                file.error_at_key(&path, format!("auxiliary '{k}' has the name of a variable"))
+            );
+        }
+        let ast = expr::parse(src).map_err(|e| super::check::expr_error(file, &path, src, &e))?;
+        aux.insert(k.clone(), ast);
+    }
+    Ok(aux)
+}
+
+/// ẋ, one per state: from the model, or the phase's `dynamics` keyed by state name.
+fn dynamics(
+    ctx: &Context<'_>,
+    pp: &str,
+    ps: &PhaseSpec,
+    eff_states: &[StateSpec],
+    compile: &Compile<'_>,
+) -> Result<Vec<Dyn>, SpecError> {
+    if ctx.model.is_some() || ctx.shoulder.is_some() {
+        if let Some(k) = ps.dynamics.keys().next() {
+            return Err(ctx.file.error_at_key(
+                &format!("{pp}.dynamics.{k}"),
+                "the dynamics of this phase come from the model; remove `dynamics`",
+            ));
+        }
+    }
+    match (&ctx.shoulder, &ctx.model) {
+        (Some(sh), _) => shoulder_dynamics(pp, sh, compile),
+        (None, Some(m)) => model_dynamics(pp, m, compile),
+        (None, None) => expression_dynamics(ctx.file, pp, ps, eff_states, compile),
+    }
+}
+
+/// The shoulder's: q̇ = u, u̇ = udot (controls), and the elements' activation dynamics.
+fn shoulder_dynamics(
+    pp: &str,
+    sh: &ShoulderOcp,
+    compile: &Compile<'_>,
+) -> Result<Vec<Dyn>, SpecError> {
+    let m = &sh.model;
+    let at = format!("{pp}.states");
+    let mut dynamics = Vec::new();
+    for c in &m.coordinates {
+        dynamics.push(Dyn::Expr(compile(&at, &format!("u_{}", c.name))?));
+    }
+    for c in &m.coordinates {
+        dynamics.push(Dyn::Expr(compile(&at, &format!("udot_{}", c.name))?));
+    }
+    for (i, e) in m.elements.iter().enumerate() {
+        let src = sh.activation_expr(i, &format!("e_{}", e.name), &format!("a_{}", e.name));
+        dynamics.push(Dyn::Expr(compile(&at, &src)?));
+    }
+    Ok(dynamics)
+}
+
+/// A planar model's: q̇ = the speed states, u̇ and ȧ from the model.
+fn model_dynamics(pp: &str, m: &Model, compile: &Compile<'_>) -> Result<Vec<Dyn>, SpecError> {
+    let mut dynamics = Vec::new();
+    for c in &m.coordinates {
+        dynamics.push(Dyn::Expr(compile(&format!("{pp}.states"), &c.speed)?));
+    }
+    for j in 0..m.ndof() {
+        dynamics.push(Dyn::ModelAcceleration(j));
+    }
+    for i in 0..m.muscles.len() {
+        dynamics.push(Dyn::ModelActivation(i));
+    }
+    Ok(dynamics)
+}
+
+/// The phase's own `dynamics`: one expression per state, keyed by its name.
+fn expression_dynamics(
+    file: &SpecFile,
+    pp: &str,
+    ps: &PhaseSpec,
+    eff_states: &[StateSpec],
+    compile: &Compile<'_>,
+) -> Result<Vec<Dyn>, SpecError> {
+    for k in ps.dynamics.keys() {
+        if !eff_states.iter().any(|s| &s.name == k) {
+            let hint = nearest(k, eff_states.iter().map(|s| s.name.as_str()))
+                .map(|n| format!("; did you mean `{n}`?"))
+                .unwrap_or_default();
+            return Err(file.error_at_key(
+                &format!("{pp}.dynamics.{k}"),
+                format!("'{k}' is not a state of this phase{hint}"),
+            ));
+        }
+    }
+    let mut dynamics = Vec::new();
+    for s in eff_states {
+        let Some(src) = ps.dynamics.get(&s.name) else {
+            return Err(file.error_at(
+                &format!("{pp}.dynamics"),
+                format!(
+                    "no dynamics for state '{}': {} states but {} dynamics",
+                    s.name,
+                    eff_states.len(),
+                    ps.dynamics.len()
+                ),
+            ));
+        };
+        dynamics.push(Dyn::Expr(compile(
+            &format!("{pp}.dynamics.{}", s.name),
+            src,
+        )?));
+    }
+    Ok(dynamics)
+}
+
+/// The phase's path constraints.
+fn path_constraints(
+    file: &SpecFile,
+    pp: &str,
+    ps: &PhaseSpec,
+    compile: &Compile<'_>,
+) -> Result<Vec<Constraint>, SpecError> {
+    let mut path = Vec::new();
+    for (i, c) in ps.path.iter().enumerate() {
+        let cp = format!("{pp}.path[{i}]");
+        let b = opt_bounds(c.lower, c.upper);
+        check_bounds(file, &cp, &b)?;
+        path.push(Constraint {
+            name: c.name.clone().unwrap_or_else(|| format!("path{i}")),
+            tape: compile(&format!("{cp}.expr"), &c.expr)?,
+            bounds: b,
+        });
+    }
+    Ok(path)
+}
+
+/// The phase's own integrals.
+fn integrals(
+    file: &SpecFile,
+    pp: &str,
+    ps: &PhaseSpec,
+    compile: &Compile<'_>,
+) -> Result<Vec<Constraint>, SpecError> {
+    let mut integrals = Vec::new();
+    for (i, q) in ps.integrals.iter().enumerate() {
+        let qp = format!("{pp}.integrals[{i}]");
+        check_name(file, &format!("{qp}.name"), &q.name)?;
+        let b = opt_bounds(q.lower, q.upper);
+        check_bounds(file, &qp, &b)?;
+        integrals.push(Constraint {
+            name: q.name.clone(),
+            tape: compile(&format!("{qp}.integrand"), &q.integrand)?,
+            bounds: b,
+        });
+    }
+    Ok(integrals)
+}
+
+/// The effort and integral cost terms over this phase become hidden integrals of it.
+fn cost_integrals(
+    ctx: &Context<'_>,
+    v: &Vars<'_>,
+    compile: &Compile<'_>,
+    integrals: &mut Vec<Constraint>,
+    costs: &mut CostIntegrals,
+) -> Result<(), SpecError> {
+    let pi = v.pi;
+    for (ci, c) in ctx.file.spec.objective.costs.iter().enumerate() {
+        if let CostKind::Effort { phase, .. } = &c.kind {
+            let mine = match phase {
+                None => true,
+                Some(ph) => phase_index(&ctx.phase_names, ph) == Some(pi),
+            };
+            if mine {
+                let src = effort_integrand(ctx, v, ci, &c.kind)?;
+                costs.index.insert((ci, pi), integrals.len());
+                integrals.push(Constraint {
+                    name: format!("__cost_{}", c.name),
+                    tape: compile(&format!("objective.costs[{ci}]"), &src)?,
+                    // a sum of squares: its integral cannot be negative (keeps the
+                    // solver's iterates from trading a negative cost for infeasibility)
+                    bounds: opt_bounds(Some(0.0), None),
+                });
+            }
+        }
+        if let CostKind::Integral { phase, integrand } = &c.kind {
+            let Some(idx) = phase_index(&ctx.phase_names, phase) else {
+                continue;
+            };
+            if idx == pi {
+                costs.index.insert((ci, pi), integrals.len());
+                integrals.push(Constraint {
+                    name: format!("__cost_{}", c.name),
+                    tape: compile(&format!("objective.costs[{ci}].integrand"), integrand)?,
+                    bounds: Bounds::default(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The integrand Σ v² of effort cost term `ci` over the phase: its controls (by default the
+/// muscle excitations of a model phase, every control otherwise) and states.
+fn effort_integrand(
+    ctx: &Context<'_>,
+    v: &Vars<'_>,
+    ci: usize,
+    kind: &CostKind,
+) -> Result<String, SpecError> {
+    let CostKind::Effort {
+        controls: which,
+        states: effort_states,
+        ..
+    } = kind
+    else {
+        unreachable!("an effort cost term");
+    };
+    let file = ctx.file;
+    let phase_name = &ctx.phase_names[v.pi];
+    let eff_controls = v.controls;
+    let names: Vec<&str> = eff_controls.iter().map(|c| c.name.as_str()).collect();
+    let mut list: Vec<String> = match which {
+        Some(w) => tracking::expand_names(w, &names),
+        None if effort_states.is_some() => Vec::new(),
+        // in a model phase: the muscle excitations (not the implicit udot_*)
+        None => eff_controls
+            .iter()
+            .filter(|c| (ctx.model.is_none() && ctx.shoulder.is_none()) || c.name.starts_with("e_"))
+            .map(|c| c.name.clone())
+            .collect(),
+    };
+    for (k, n) in list.iter().enumerate() {
+        if !eff_controls.iter().any(|c| &c.name == n) {
+            return Err(file.error_at(
+                &format!("objective.costs[{ci}].controls[{k}]"),
+                format!("phase '{phase_name}' has no control '{n}'"),
+            ));
+        }
+    }
+    if let Some(w) = effort_states {
+        let names: Vec<&str> = v.states.iter().map(|s| s.name.as_str()).collect();
+        let more = tracking::expand_names(w, &names);
+        for (k, n) in more.iter().enumerate() {
+            if !names.contains(&n.as_str()) {
+                return Err(file.error_at(
+                    &format!("objective.costs[{ci}].states[{k}]"),
+                    format!("phase '{phase_name}' has no state '{n}'"),
+                ));
+            }
+        }
+        list.extend(more);
+    }
+    if list.is_empty() {
+        return Err(file.error_at(
+            &format!("objective.costs[{ci}]"),
+            format!("phase '{phase_name}' has no controls for an effort cost"),
+        ));
+    }
+    let src: Vec<String> = list.iter().map(|n| format!("{n}^2")).collect();
+    Ok(src.join(" + "))
+}
+
+/// The tracking terms over this phase become hidden integrals too, over the hidden tables of
+/// their recordings.
+fn tracking_integrals(
+    ctx: &Context<'_>,
+    v: &Vars<'_>,
+    compile: &Compile<'_>,
+    integrals: &mut Vec<Constraint>,
+    costs: &mut CostIntegrals,
+) -> Result<(), SpecError> {
+    let pi = v.pi;
+    let cost_terms = &ctx.file.spec.objective.costs;
+    for tr in ctx.tracks.iter().filter(|t| t.phases.contains(&pi)) {
+        let vars = tracking::variables(
+            ctx.file,
+            tr,
+            &ctx.phase_names[pi],
+            v.states,
+            v.controls,
+            ctx.model.as_deref(),
+            &ctx.consts,
+        )?;
+        costs.index.insert((tr.ci, pi), integrals.len());
+        integrals.push(Constraint {
+            name: format!("__cost_{}", cost_terms[tr.ci].name),
+            tape: compile(
+                &format!("objective.costs[{}]", tr.ci),
+                &tracking::integrand(tr, &vars),
+            )?,
+            bounds: opt_bounds(Some(0.0), None),
+        });
+        costs
+            .tracking
+            .extend(tracking::tracked(tr, pi, &cost_terms[tr.ci].name, vars));
+    }
+    Ok(())
+}
+
+/// The tapes `udot_<q>` of a planar model with implicit dynamics.
+fn implicit_udot(
+    ctx: &Context<'_>,
+    pp: &str,
+    compile: &Compile<'_>,
+) -> Result<Option<Vec<Tape>>, SpecError> {
+    match (&ctx.model, ctx.file.spec.model.as_ref().map(|u| u.dynamics)) {
+        (Some(m), Some(ModelDynamicsSpec::Implicit)) => Ok(Some(
+            m.coordinates
+                .iter()
+                .map(|c| compile(&format!("{pp}.states"), &format!("udot_{}", c.name)))
+                .collect::<Result<Vec<_>, _>>()?,
+        )),
+        _ => Ok(None),
+    }
+}
