@@ -67,7 +67,7 @@ fn main() -> ExitCode {
         println!("  {muscle:<6} {f:>9.1} N  at t = {time:.3} s ({phase})");
     }
 
-    if let Err(e) = sol.write(&out) {
+    if let Err(e) = ocp::report::write_solution(&sol, &out) {
         eprintln!("error: {e}");
         return ExitCode::from(3);
     }

@@ -755,8 +755,8 @@ fn num(v: f64) -> String {
     }
 }
 
-/// Escapes XML special characters and drops characters XML 1.0 forbids.
-fn esc(s: &str) -> String {
+/// Escapes XML special characters and drops characters XML 1.0 forbids (for SVG and HTML).
+pub(crate) fn esc(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
         match c {

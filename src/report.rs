@@ -2,18 +2,13 @@
 //! of [`crate::solution::Solution::plots`] behind a menu, with hover read-outs and legend
 //! toggles. No network, no external scripts or fonts.
 
-use crate::solution::Solution;
+use crate::plot::esc;
+use crate::solution::{Solution, SolutionError};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
-const STYLE: &str = r#"
+/// The style sheet of the reports (of a solve and of a sweep).
+pub(crate) const STYLE: &str = r#"
 body { font-family: sans-serif; margin: 1.5em; color: #222; max-width: 1100px; }
 h1 { font-size: 1.4em; margin-bottom: 0.2em; }
 .status-ok { color: #1a7f37; font-weight: bold; }
@@ -32,6 +27,7 @@ td.l, th.l { text-align: left; }
 .hidden-series { opacity: 0.08; }
 "#;
 
+/// The script of the reports: the plot menu, legend toggles and hover read-outs.
 const SCRIPT: &str = r#"
 (function () {
   var select = document.getElementById('plot-select');
@@ -193,29 +189,38 @@ pub fn render(sol: &Solution) -> String {
     }
     margins_table(&mut h, sol);
     reactions_table(&mut h, sol);
+    let plots: Vec<(String, String, String)> = plots
+        .iter()
+        .map(|(name, p)| (name.clone(), p.title.clone(), p.to_svg()))
+        .collect();
+    plots_and_end(&mut h, &plots);
+    h
+}
+
+/// Ends a report: the menu of `plots` (name, title, SVG), one hidden section per plot, and
+/// the script, then closes the document.
+pub(crate) fn plots_and_end(h: &mut String, plots: &[(String, String, String)]) {
     h.push_str("<div id=\"controls\"><label for=\"plot-select\">Plot: </label><select id=\"plot-select\">\n");
-    for (i, (name, p)) in plots.iter().enumerate() {
+    for (i, (name, title, _)) in plots.iter().enumerate() {
         let _ = writeln!(
             h,
             "<option value=\"plot-{i}\" data-name=\"{}\">{}</option>",
             esc(name),
-            esc(&p.title)
+            esc(title)
         );
     }
     h.push_str("</select> <small>(click a legend entry to hide or show a line; hover for values)</small></div>\n");
-    for (i, (name, p)) in plots.iter().enumerate() {
+    for (i, (name, _, svg)) in plots.iter().enumerate() {
         let _ = writeln!(
             h,
-            "<div class=\"plot\" id=\"plot-{i}\" data-name=\"{}\">{}</div>",
-            esc(name),
-            p.to_svg()
+            "<div class=\"plot\" id=\"plot-{i}\" data-name=\"{}\">{svg}</div>",
+            esc(name)
         );
     }
     let _ = writeln!(
         h,
         "<div id=\"tip\"></div><script>{SCRIPT}</script></body></html>"
     );
-    h
 }
 
 /// Path and event constraints with their smallest margins, and the variable bounds that are
@@ -299,173 +304,23 @@ fn reactions_table(h: &mut String, sol: &Solution) {
     h.push_str("</table>\n");
 }
 
-/// The label of a sweep point: its settings as typed (degrees where given in degrees).
-fn point_label(s: &crate::sweep::Summary, p: &crate::sweep::PointResult) -> String {
-    s.settings
-        .iter()
-        .map(|set| {
-            let v = p.settings.get(&set.path).copied().unwrap_or(f64::NAN);
-            if set.deg {
-                format!("{}={:.4}°", set.path, v.to_degrees())
-            } else {
-                format!("{}={v}", set.path)
-            }
-        })
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// Most points whose trajectories a sweep report overlays.
-pub const SWEEP_OVERLAY_POINTS: usize = 24;
-
-/// The report of a sweep in `dir`: counts, the objective plot, a table of the points with
-/// links to their own reports, and the states of the converged points overlaid (up to
-/// [`SWEEP_OVERLAY_POINTS`]), behind the same menu as a solve's report.
-pub fn render_sweep(s: &crate::sweep::Summary, dir: &Path) -> String {
-    let mut h = String::new();
-    let ok = s.failed == 0 && !s.interrupted;
-    let _ = write!(
-        h,
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{name}: ocp sweep report</title><style>{STYLE}</style></head><body>\n<h1>Sweep of {name}</h1>\n<p><span class=\"{cls}\">{conv} of {n} points converged</span>{fail}{intr}; settings: {sets}.</p>\n",
-        name = esc(&s.problem),
-        cls = if ok { "status-ok" } else { "status-bad" },
-        conv = s.converged,
-        n = s.points.len(),
-        fail = if s.failed > 0 { format!(", {} failed", s.failed) } else { String::new() },
-        intr = if s.interrupted { " (interrupted)" } else { "" },
-        sets = esc(&s.settings.iter().map(|x| x.arg()).collect::<Vec<_>>().join("; ")),
-    );
-    h.push_str("<table id=\"sweep-table\"><tr><th>point</th>");
-    for set in &s.settings {
-        let _ = write!(h, "<th>{}</th>", esc(&set.axis_label()));
-    }
-    h.push_str("<th class=\"l\">status</th><th>objective</th><th>iterations</th><th>time (s)</th><th class=\"l\">report</th></tr>\n");
-    for p in &s.points {
-        let _ = write!(h, "<tr><td>{}</td>", p.index);
-        for set in &s.settings {
-            let v = p.settings.get(&set.path).copied().unwrap_or(f64::NAN);
-            let v = if set.deg { v.to_degrees() } else { v };
-            let _ = write!(h, "<td>{v:.6}</td>");
-        }
-        let rel = format!("points/{}/report.html", p.index);
-        let link = if dir.join(&rel).exists() {
-            format!("<a href=\"{rel}\">open</a>")
-        } else {
-            "-".into()
-        };
-        let _ = writeln!(
-            h,
-            "<td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td class=\"l\">{link}</td></tr>",
-            esc(&p.status),
-            p.objective.map(|o| format!("{o:.8}")).unwrap_or_else(|| "-".into()),
-            p.iterations,
-            p.time_s
-        );
-    }
-    h.push_str("</table>\n");
-    // plots: the objective, then the states of the converged points
-    let mut plots: Vec<(String, String, String)> = vec![(
-        "objective".into(),
-        "Objective over the sweep".into(),
-        crate::sweep::summary_svg(s),
-    )];
-    let mut sols: Vec<(String, Solution)> = Vec::new();
-    for p in s.points.iter().filter(|p| p.converged) {
-        if sols.len() == SWEEP_OVERLAY_POINTS {
-            break;
-        }
-        if let Ok(sol) = Solution::read(&dir.join("points").join(p.index.to_string())) {
-            sols.push((point_label(s, p), sol));
-        }
-    }
-    let mut names: Vec<String> = Vec::new();
-    for (_, sol) in &sols {
-        for ph in &sol.phases {
-            for n in &ph.state_names {
-                if !names.contains(n) {
-                    names.push(n.clone());
-                }
-            }
-        }
-    }
-    for n in &names {
-        let angle = n.starts_with('q') && sols.iter().any(|(_, x)| !x.phases[0].outputs.is_empty());
-        let series: Vec<crate::plot::Series> = sols
-            .iter()
-            .enumerate()
-            .map(|(k, (label, sol))| {
-                let (mut x, mut y) = (Vec::new(), Vec::new());
-                for ph in &sol.phases {
-                    if let Some(i) = ph.state_names.iter().position(|m| m == n) {
-                        x.extend_from_slice(&ph.time);
-                        y.extend(
-                            ph.states[i]
-                                .iter()
-                                .map(|v| if angle { v.to_degrees() } else { *v }),
-                        );
-                    }
-                    x.push(ph.tf);
-                    y.push(f64::NAN);
-                }
-                crate::plot::Series {
-                    name: label.clone(),
-                    x,
-                    y,
-                    dashed: false,
-                    color: Some(k),
-                }
-            })
-            .collect();
-        let p = crate::plot::Plot {
-            title: format!("{n} at every converged point"),
-            x_label: "time (s)".into(),
-            y_label: if angle {
-                format!("{n} (deg)")
-            } else {
-                n.clone()
-            },
-            series,
-            markers: Vec::new(),
-            y_range: None,
-        };
-        plots.push((format!("state_{n}"), p.title.clone(), p.to_svg()));
-    }
-    h.push_str("<div id=\"controls\"><label for=\"plot-select\">Plot: </label><select id=\"plot-select\">\n");
-    for (i, (name, title, _)) in plots.iter().enumerate() {
-        let _ = writeln!(
-            h,
-            "<option value=\"plot-{i}\" data-name=\"{}\">{}</option>",
-            esc(name),
-            esc(title)
-        );
-    }
-    h.push_str("</select> <small>(click a legend entry to hide or show a line; hover for values)</small></div>\n");
-    for (i, (name, _, svg)) in plots.iter().enumerate() {
-        let _ = writeln!(
-            h,
-            "<div class=\"plot\" id=\"plot-{i}\" data-name=\"{}\">{svg}</div>",
-            esc(name)
-        );
-    }
-    let _ = writeln!(
-        h,
-        "<div id=\"tip\"></div><script>{SCRIPT}</script></body></html>"
-    );
-    h
-}
-
-/// Writes `dir/report.html` for a sweep and returns its path.
-pub fn write_sweep(s: &crate::sweep::Summary, dir: &Path) -> std::io::Result<PathBuf> {
-    let path = dir.join("report.html");
-    crate::solution::atomic_write(&path, render_sweep(s, dir).as_bytes())?;
-    Ok(path)
-}
-
 /// Writes `dir/report.html` and returns its path.
 pub fn write(sol: &Solution, dir: &Path) -> std::io::Result<PathBuf> {
     let path = dir.join("report.html");
     crate::solution::atomic_write(&path, render(sol).as_bytes())?;
     Ok(path)
+}
+
+/// Writes everything a solve leaves in `dir`: the solution's own files
+/// ([`Solution::write`]), then `dir/report.html`. Each file is written under a temporary name
+/// and renamed, so a killed run leaves every file either as it was or complete.
+pub fn write_solution(sol: &Solution, dir: &Path) -> Result<(), SolutionError> {
+    sol.write(dir)?;
+    write(sol, dir).map_err(|source| SolutionError::Io {
+        path: dir.join("report.html").display().to_string(),
+        source,
+    })?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -3,12 +3,15 @@
 
 use crate::nlp::{IterInfo, SolveResult, Status, Timing};
 use crate::plot::{Plot, Series};
-use crate::problem::{Problem, Sense};
+use crate::problem::{Phase, Problem, Sense};
 use crate::transcription::scheme::{barycentric_weights, SchemeKind};
-use crate::transcription::Transcription;
+use crate::transcription::{PhaseLayout, Transcription};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
+
+pub mod verification;
+pub use verification::Verification;
 
 /// Output errors.
 #[derive(Debug, thiserror::Error)]
@@ -362,7 +365,7 @@ pub struct Solution {
     pub body_weight: Option<f64>,
     /// Forward re-simulation of the solution with its own controls (`ocp solve --verify`).
     #[serde(default)]
-    pub verification: Option<crate::simulate::model::Verification>,
+    pub verification: Option<Verification>,
 }
 
 /// How close one inequality constraint, or the bounds of one variable, came to its limits.
@@ -643,6 +646,199 @@ fn extrapolate_control(values: &[f64], nodes: &[f64], x: f64) -> f64 {
     num / den
 }
 
+/// The NLP at Ipopt's returned point: the variables with their bounds, the constraint values
+/// and the multipliers, as the phases of a [`Solution`] read them.
+struct Point<'a> {
+    x: &'a [f64],
+    xl: &'a [f64],
+    xu: &'a [f64],
+    g: &'a [f64],
+    lambda: &'a [f64],
+}
+
+/// The controls and costates of one phase at all its points: the controls at the collocation
+/// points, extrapolated to each interval's non-collocated support point; the costates from the
+/// defect multipliers (with the interval end of LGR from the differentiation matrix).
+fn controls_and_costates(lay: &PhaseLayout, pt: &Point) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let (x, lambda) = (pt.x, pt.lambda);
+    let np = lay.num_points();
+    let mut controls = vec![vec![f64::NAN; np]; lay.nu];
+    let mut costates = vec![vec![f64::NAN; np]; lay.nx];
+    for (ki, el) in lay.elements.iter().enumerate() {
+        let start = lay.interval_start[ki];
+        let cn: Vec<f64> = el.collocated.iter().map(|&s| el.support[s]).collect();
+        for c in 0..lay.nu {
+            let vals: Vec<f64> = lay.colloc[ki]
+                .iter()
+                .map(|&p| x[lay.control_var(p, c).expect("collocated")])
+                .collect();
+            for (i, &p) in lay.colloc[ki].iter().enumerate() {
+                controls[c][p] = vals[i];
+            }
+            // the interval's non-collocated support point
+            let nc = el.noncollocated();
+            let p = start + nc;
+            if controls[c][p].is_nan() {
+                controls[c][p] = extrapolate_control(&vals, &cn, el.support[nc]);
+            }
+        }
+        for s in 0..lay.nx {
+            let mut mu = Vec::with_capacity(el.n);
+            for (i, &p) in lay.colloc[ki].iter().enumerate() {
+                let m = lambda[lay.defect_rows[ki][i] + s];
+                mu.push(m);
+                costates[s][p] = -m / el.weights[i];
+            }
+            if el.kind == SchemeKind::Lgr {
+                let p = start + el.n;
+                let end: f64 = (0..el.n).map(|i| -el.d(i, el.n) * mu[i]).sum();
+                if p == np - 1 || costates[s][p].is_nan() {
+                    costates[s][p] = end;
+                }
+            }
+        }
+    }
+    (controls, costates)
+}
+
+/// The margins of one phase's path constraints (from their values `path`), states and
+/// controls, in that order.
+fn phase_margins(
+    ph: &Phase,
+    lay: &PhaseLayout,
+    pt: &Point,
+    time: &[f64],
+    path: &[(String, Vec<f64>)],
+) -> Vec<Margin> {
+    let (x, xl, xu) = (pt.x, pt.xl, pt.xu);
+    let np = lay.num_points();
+    let mut margins = Vec::new();
+    for (c, (_, v)) in ph.path.iter().zip(path) {
+        margins.extend(margin_of(
+            "path",
+            Some(&ph.name),
+            &c.name,
+            v.iter()
+                .enumerate()
+                .map(|(p, &v)| (Some(time[p]), v, c.bounds.lo(), c.bounds.hi())),
+        ));
+    }
+    for (si, st) in ph.states.iter().enumerate() {
+        margins.extend(margin_of(
+            "state",
+            Some(&ph.name),
+            &st.name,
+            (0..np).map(|p| {
+                let v = lay.state_var(p, si);
+                (Some(time[p]), x[v], xl[v], xu[v])
+            }),
+        ));
+    }
+    for (ci, co) in ph.controls.iter().enumerate() {
+        margins.extend(margin_of(
+            "control",
+            Some(&ph.name),
+            &co.name,
+            (0..np).filter_map(|p| {
+                let v = lay.control_var(p, ci)?;
+                Some((Some(time[p]), x[v], xl[v], xu[v]))
+            }),
+        ));
+    }
+    margins
+}
+
+/// One phase of the solution at `pt`, with the margins of its constraints and variables.
+fn phase_solution(ph: &Phase, lay: &PhaseLayout, pt: &Point) -> (PhaseSolution, Vec<Margin>) {
+    let x = pt.x;
+    let np = lay.num_points();
+    let time: Vec<f64> = (0..np).map(|p| lay.time(x, p)).collect();
+    let states: Vec<Vec<f64>> = (0..lay.nx)
+        .map(|s| (0..np).map(|p| x[lay.state_var(p, s)]).collect())
+        .collect();
+    let (controls, costates) = controls_and_costates(lay, pt);
+    let outputs = match (&ph.model, &ph.shoulder) {
+        (Some(m), _) => model_outputs(m, &states),
+        (None, Some(sh)) => shoulder_outputs(sh, &states, &controls, &lay.has_control),
+        (None, None) => Vec::new(),
+    };
+    let path: Vec<(String, Vec<f64>)> = ph
+        .path
+        .iter()
+        .zip(&lay.path_rows)
+        .map(|(c, rows)| {
+            let mut v = vec![f64::NAN; np];
+            for &(p, r) in rows {
+                v[p] = pt.g[r];
+            }
+            (c.name.clone(), v)
+        })
+        .collect();
+    let margins = phase_margins(ph, lay, pt, &time, &path);
+    let phase = PhaseSolution {
+        path,
+        name: ph.name.clone(),
+        state_names: ph.states.iter().map(|s| s.name.clone()).collect(),
+        control_names: ph.controls.iter().map(|c| c.name.clone()).collect(),
+        t0: time[0],
+        tf: time[np - 1],
+        time,
+        states,
+        controls,
+        costates,
+        intervals: lay.elements.len(),
+        points: lay.mesh.points.clone(),
+        breaks: lay.mesh.breaks.clone(),
+        scheme: lay.kind,
+        outputs,
+        integrals: ph
+            .integrals
+            .iter()
+            .enumerate()
+            .filter(|(_, q)| !q.name.starts_with("__"))
+            .map(|(m, q)| (q.name.clone(), x[lay.q_offset + m]))
+            .collect(),
+    };
+    (phase, margins)
+}
+
+/// The largest constraint or bound violation at `pt` (0 when feasible).
+fn max_violation(pt: &Point, gl: &[f64], gu: &[f64]) -> f64 {
+    let viol = |v: f64, l: f64, u: f64| (l - v).max(v - u).max(0.0);
+    pt.g.iter()
+        .zip(gl.iter().zip(gu))
+        .map(|(&v, (&l, &u))| viol(v, l, u))
+        .chain(
+            pt.x.iter()
+                .zip(pt.xl.iter().zip(pt.xu))
+                .map(|(&v, (&l, &u))| viol(v, l, u)),
+        )
+        .fold(0.0, f64::max)
+}
+
+/// The body weight of the first phase with a model (N).
+fn body_weight(problem: &Problem) -> Option<f64> {
+    problem.phases.iter().find_map(|p| {
+        p.model.as_ref().map(|m| m.body_weight()).or_else(|| {
+            p.shoulder
+                .as_ref()
+                .map(|s| s.body_mass_kg * crate::biomech::shoulder::ocp::GRAVITY)
+        })
+    })
+}
+
+/// The status in words, with the last failed evaluation when the solve failed.
+fn status_message(res: &SolveResult) -> String {
+    match (&res.last_eval_failure, res.status.is_success()) {
+        (Some(f), false) => format!(
+            "{}; the last of {} failed evaluations: {f}",
+            res.status.describe(),
+            res.eval_failures
+        ),
+        _ => res.status.describe().to_string(),
+    }
+}
+
 impl Solution {
     /// Builds the solution from Ipopt's result.
     pub fn new(
@@ -657,124 +853,19 @@ impl Solution {
         let (gl, gu) = (gl.to_vec(), gu.to_vec());
         let (xl, xu) = tr.variable_bounds_vec();
         let (xl, xu) = (xl.to_vec(), xu.to_vec());
+        let pt = Point {
+            x,
+            xl: &xl,
+            xu: &xu,
+            g: &g,
+            lambda: &res.lambda,
+        };
         let mut margins = Vec::new();
         let mut phases = Vec::new();
         for (pi, ph) in problem.phases.iter().enumerate() {
-            let lay = &tr.phases[pi];
-            let np = lay.num_points();
-            let time: Vec<f64> = (0..np).map(|p| lay.time(x, p)).collect();
-            let states: Vec<Vec<f64>> = (0..lay.nx)
-                .map(|s| (0..np).map(|p| x[lay.state_var(p, s)]).collect())
-                .collect();
-            let mut controls = vec![vec![f64::NAN; np]; lay.nu];
-            let mut costates = vec![vec![f64::NAN; np]; lay.nx];
-            for (ki, el) in lay.elements.iter().enumerate() {
-                let start = lay.interval_start[ki];
-                let cn: Vec<f64> = el.collocated.iter().map(|&s| el.support[s]).collect();
-                for c in 0..lay.nu {
-                    let vals: Vec<f64> = lay.colloc[ki]
-                        .iter()
-                        .map(|&p| x[lay.control_var(p, c).expect("collocated")])
-                        .collect();
-                    for (i, &p) in lay.colloc[ki].iter().enumerate() {
-                        controls[c][p] = vals[i];
-                    }
-                    // the interval's non-collocated support point
-                    let nc = el.noncollocated();
-                    let p = start + nc;
-                    if controls[c][p].is_nan() {
-                        controls[c][p] = extrapolate_control(&vals, &cn, el.support[nc]);
-                    }
-                }
-                for s in 0..lay.nx {
-                    let mut mu = Vec::with_capacity(el.n);
-                    for (i, &p) in lay.colloc[ki].iter().enumerate() {
-                        let m = res.lambda[lay.defect_rows[ki][i] + s];
-                        mu.push(m);
-                        costates[s][p] = -m / el.weights[i];
-                    }
-                    if el.kind == SchemeKind::Lgr {
-                        let p = start + el.n;
-                        let end: f64 = (0..el.n).map(|i| -el.d(i, el.n) * mu[i]).sum();
-                        if p == np - 1 || costates[s][p].is_nan() {
-                            costates[s][p] = end;
-                        }
-                    }
-                }
-            }
-            let outputs = match (&ph.model, &ph.shoulder) {
-                (Some(m), _) => model_outputs(m, &states),
-                (None, Some(sh)) => shoulder_outputs(sh, &states, &controls, &lay.has_control),
-                (None, None) => Vec::new(),
-            };
-            let path: Vec<(String, Vec<f64>)> = ph
-                .path
-                .iter()
-                .zip(&lay.path_rows)
-                .map(|(c, rows)| {
-                    let mut v = vec![f64::NAN; np];
-                    for &(p, r) in rows {
-                        v[p] = g[r];
-                    }
-                    (c.name.clone(), v)
-                })
-                .collect();
-            for (c, (_, v)) in ph.path.iter().zip(&path) {
-                margins.extend(margin_of(
-                    "path",
-                    Some(&ph.name),
-                    &c.name,
-                    v.iter()
-                        .enumerate()
-                        .map(|(p, &v)| (Some(time[p]), v, c.bounds.lo(), c.bounds.hi())),
-                ));
-            }
-            for (si, st) in ph.states.iter().enumerate() {
-                margins.extend(margin_of(
-                    "state",
-                    Some(&ph.name),
-                    &st.name,
-                    (0..np).map(|p| {
-                        let v = lay.state_var(p, si);
-                        (Some(time[p]), x[v], xl[v], xu[v])
-                    }),
-                ));
-            }
-            for (ci, co) in ph.controls.iter().enumerate() {
-                margins.extend(margin_of(
-                    "control",
-                    Some(&ph.name),
-                    &co.name,
-                    (0..np).filter_map(|p| {
-                        let v = lay.control_var(p, ci)?;
-                        Some((Some(time[p]), x[v], xl[v], xu[v]))
-                    }),
-                ));
-            }
-            phases.push(PhaseSolution {
-                path,
-                name: ph.name.clone(),
-                state_names: ph.states.iter().map(|s| s.name.clone()).collect(),
-                control_names: ph.controls.iter().map(|c| c.name.clone()).collect(),
-                t0: time[0],
-                tf: time[np - 1],
-                time,
-                states,
-                controls,
-                costates,
-                intervals: lay.elements.len(),
-                points: lay.mesh.points.clone(),
-                breaks: lay.mesh.breaks.clone(),
-                scheme: lay.kind,
-                outputs,
-                integrals: ph
-                    .integrals
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, q)| !q.name.starts_with("__"))
-                    .map(|(m, q)| (q.name.clone(), x[lay.q_offset + m]))
-                    .collect(),
-            });
+            let (phase, m) = phase_solution(ph, &tr.phases[pi], &pt);
+            margins.extend(m);
+            phases.push(phase);
         }
         let parameters = problem
             .parameters
@@ -805,24 +896,7 @@ impl Solution {
                 std::iter::once((None, g[r], gl[r], gu[r])),
             ));
         }
-        let body_weight = problem.phases.iter().find_map(|p| {
-            p.model.as_ref().map(|m| m.body_weight()).or_else(|| {
-                p.shoulder
-                    .as_ref()
-                    .map(|s| s.body_mass_kg * crate::biomech::shoulder::ocp::GRAVITY)
-            })
-        });
-        let viol = |v: f64, l: f64, u: f64| (l - v).max(v - u).max(0.0);
-        let max_violation = g
-            .iter()
-            .zip(gl.iter().zip(&gu))
-            .map(|(&v, (&l, &u))| viol(v, l, u))
-            .chain(
-                x.iter()
-                    .zip(xl.iter().zip(&xu))
-                    .map(|(&v, (&l, &u))| viol(v, l, u)),
-            )
-            .fold(0.0, f64::max);
+        let max_violation = max_violation(&pt, &gl, &gu);
         let reference = problem.reference.map(|(r, tol)| {
             let err = (objective - r).abs() / r.abs().max(1e-300);
             ReferenceCheck {
@@ -836,18 +910,11 @@ impl Solution {
         Solution {
             tracking,
             margins,
-            body_weight,
+            body_weight: body_weight(problem),
             verification: None,
             problem: problem.name.clone(),
             status: res.status,
-            message: match (&res.last_eval_failure, res.status.is_success()) {
-                (Some(f), false) => format!(
-                    "{}; the last of {} failed evaluations: {f}",
-                    res.status.describe(),
-                    res.eval_failures
-                ),
-                _ => res.status.describe().to_string(),
-            },
+            message: status_message(res),
             objective,
             iterations: res.iterations,
             eval_failures: res.eval_failures,
@@ -965,8 +1032,10 @@ impl Solution {
         (names, rows)
     }
 
-    /// Writes `solution.sto`, `solution.csv` and `summary.json` into `dir` (created if needed).
-    /// Files are written under a temporary name and renamed, so none is ever half-written.
+    /// Writes `solution.csv`, `solution.sto`, `summary.json`, the plots (SVG) and
+    /// `solution.json` into `dir` (created if needed). Files are written under a temporary name
+    /// and renamed, so none is ever half-written. The HTML report is written by the report
+    /// module, after these files, from the same solution.
     pub fn write(&self, dir: &Path) -> Result<(), SolutionError> {
         let io = |path: &Path| {
             let p = path.display().to_string();
@@ -1017,7 +1086,6 @@ impl Solution {
         let full = serde_json::to_string(self).expect("serialisable");
         atomic_write(&dir.join("solution.json"), full.as_bytes())
             .map_err(io(&dir.join("solution.json")))?;
-        crate::report::write(self, dir).map_err(io(&dir.join("report.html")))?;
         Ok(())
     }
 
@@ -1066,6 +1134,19 @@ impl Solution {
         let mut v: Vec<String> = Vec::new();
         for p in &self.phases {
             for n in f(p) {
+                if !v.contains(n) {
+                    v.push(n.clone());
+                }
+            }
+        }
+        v
+    }
+
+    /// The names of a `(name, values)` list of every phase, in order of first appearance.
+    fn pair_names(&self, f: impl Fn(&PhaseSolution) -> &Vec<(String, Vec<f64>)>) -> Vec<String> {
+        let mut v: Vec<String> = Vec::new();
+        for p in &self.phases {
+            for (n, _) in f(p) {
                 if !v.contains(n) {
                     v.push(n.clone());
                 }
@@ -1276,8 +1357,6 @@ impl Solution {
             markers: markers.clone(),
             y_range: None,
         };
-        let states = self.names(|p| &p.state_names);
-        let controls = self.names(|p| &p.control_names);
         let is_model = self.phases.iter().any(|p| !p.outputs.is_empty());
         let is_shoulder = self
             .phases
@@ -1286,175 +1365,188 @@ impl Solution {
         if is_shoulder {
             out.extend(self.shoulder_plots(&mk, &state, &control, &output));
         } else if is_model {
-            let q = prefixed(&states, "q");
-            out.push((
-                "joint_angles".into(),
-                self.degrees_plot(&mk, &state, &q, "Joint angles", "angle (deg)"),
-            ));
-            let u = prefixed(&states, "u");
-            out.push((
-                "joint_speeds".into(),
-                self.degrees_plot(
-                    &mk,
-                    &state,
-                    &u,
-                    "Joint angular velocities",
-                    "angular velocity (deg/s)",
-                ),
-            ));
-            out.push((
-                "activations".into(),
-                self.activations_plot(&mk, &state, &control),
-            ));
-            let mut onames: Vec<String> = Vec::new();
-            for ph in &self.phases {
-                for (n, _) in &ph.outputs {
-                    if !onames.contains(n) {
-                        onames.push(n.clone());
-                    }
-                }
-            }
-            let f: Vec<String> = onames
-                .iter()
-                .filter(|n| n.starts_with("F_"))
-                .cloned()
-                .collect();
-            out.push((
-                "muscle_forces".into(),
-                mk(
-                    "Muscle forces",
-                    "force (N)",
-                    self.series_of(&f, &output, false),
-                ),
-            ));
-            let tq: Vec<String> = onames
-                .iter()
-                .filter(|n| n.starts_with("tau_"))
-                .cloned()
-                .collect();
-            out.push((
-                "muscle_torques".into(),
-                mk(
-                    "Joint torques from the muscles",
-                    "generalised force (N m)",
-                    self.series_of(&tq, &output, false),
-                ),
-            ));
-            let lm: Vec<String> = onames
-                .iter()
-                .filter(|n| n.starts_with("lM_"))
-                .cloned()
-                .collect();
-            out.push((
-                "fiber_lengths".into(),
-                mk(
-                    "Normalised fibre lengths",
-                    "fibre length / optimal length (-)",
-                    self.series_of(&lm, &output, false),
-                ),
-            ));
-            let vm: Vec<String> = onames
-                .iter()
-                .filter(|n| n.starts_with("vM_"))
-                .cloned()
-                .collect();
-            let pw: Vec<String> = onames
-                .iter()
-                .filter(|n| n.starts_with("P_"))
-                .cloned()
-                .collect();
-            out.push((
-                "muscle_power".into(),
-                mk(
-                    "Muscle power (positive = shortening under tension)",
-                    "power (W)",
-                    self.series_of(&pw, &output, false),
-                ),
-            ));
-            // only the moment arms a muscle has (a one-joint muscle's other arm is zero)
-            let ra: Vec<String> = onames
-                .iter()
-                .filter(|n| n.starts_with("r_"))
-                .filter(|n| {
-                    self.phases.iter().any(|p| {
-                        p.outputs
-                            .iter()
-                            .any(|(m, v)| m == *n && v.iter().any(|x| x.abs() > 1e-12))
-                    })
-                })
-                .cloned()
-                .collect();
-            out.push((
-                "moment_arms".into(),
-                mk(
-                    "Moment arms ∂l/∂q (positive: lengthens as q grows)",
-                    "moment arm (m)",
-                    self.series_of(&ra, &output, false),
-                ),
-            ));
-            out.push((
-                "fiber_velocities".into(),
-                mk(
-                    "Normalised fibre velocities (positive = lengthening)",
-                    "fibre velocity / maximum velocity (-)",
-                    self.series_of(&vm, &output, false),
-                ),
-            ));
-            // joint reaction forces: magnitudes (solid) and their vertical components (dashed)
-            let rj: Vec<String> = onames
-                .iter()
-                .filter(|n| n.starts_with("R_") && !n.ends_with("_x") && !n.ends_with("_y"))
-                .cloned()
-                .collect();
-            if !rj.is_empty() {
-                let mut series = self.series_of(&rj, &output, false);
-                let ry: Vec<String> = rj.iter().map(|n| format!("{n}_y")).collect();
-                series.extend(self.series_of(&ry, &output, true));
-                let bw = self.body_weight_label();
-                out.push((
-                    "joint_reactions".into(),
-                    mk(
-                        &format!("Joint reaction forces: |R| (solid), vertical (dashed){bw}"),
-                        "force (N)",
-                        series,
-                    ),
-                ));
-            }
+            out.extend(self.model_plots(&mk, &state, &control, &output));
         } else {
-            for n in &states {
-                out.push((
-                    format!("state_{n}"),
-                    mk(
-                        &format!("State {n}"),
-                        n,
-                        self.series_of(std::slice::from_ref(n), &state, false),
-                    ),
-                ));
-            }
-            for n in &controls {
-                out.push((
-                    format!("control_{n}"),
-                    mk(
-                        &format!("Control {n}"),
-                        n,
-                        self.series_of(std::slice::from_ref(n), &control, false),
-                    ),
-                ));
-            }
+            out.extend(self.variable_plots(&mk, &state, &control));
         }
         out.extend(self.tracking_plots(&markers));
-        // path constraints: distance to the nearest limit (negative = violated)
-        let path_names: Vec<String> = {
-            let mut v: Vec<String> = Vec::new();
-            for p in &self.phases {
-                for (n, _) in &p.path {
-                    if !v.contains(n) {
-                        v.push(n.clone());
-                    }
-                }
-            }
-            v
+        out.extend(self.constraint_margins_plot(&mk));
+        out.push(self.costates_plot(&mk));
+        out.push(self.convergence_plot());
+        out
+    }
+
+    /// The plots of a planar musculoskeletal solution: joint angles and speeds, activations
+    /// with excitations, then the muscle outputs ([`Solution::muscle_plots`]).
+    fn model_plots(
+        &self,
+        mk: &dyn Fn(&str, &str, Vec<Series>) -> Plot,
+        state: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+        control: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+        output: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+    ) -> Vec<(String, Plot)> {
+        let mut out = Vec::new();
+        let states = self.names(|p| &p.state_names);
+        let q = prefixed(&states, "q");
+        out.push((
+            "joint_angles".into(),
+            self.degrees_plot(mk, state, &q, "Joint angles", "angle (deg)"),
+        ));
+        let u = prefixed(&states, "u");
+        out.push((
+            "joint_speeds".into(),
+            self.degrees_plot(
+                mk,
+                state,
+                &u,
+                "Joint angular velocities",
+                "angular velocity (deg/s)",
+            ),
+        ));
+        out.push((
+            "activations".into(),
+            self.activations_plot(mk, state, control),
+        ));
+        out.extend(self.muscle_plots(mk, output));
+        out
+    }
+
+    /// The muscle outputs of a planar model, one plot each: forces, torques, fibre lengths,
+    /// power, moment arms, fibre velocities, and the joint reaction forces when there are any.
+    fn muscle_plots(
+        &self,
+        mk: &dyn Fn(&str, &str, Vec<Series>) -> Plot,
+        output: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+    ) -> Vec<(String, Plot)> {
+        let mut out = Vec::new();
+        let onames = self.pair_names(|p| &p.outputs);
+        let with = |prefix: &str| -> Vec<String> {
+            onames
+                .iter()
+                .filter(|n| n.starts_with(prefix))
+                .cloned()
+                .collect()
         };
+        let mut push = |name: &str, title: &str, unit: &str, names: &[String]| {
+            out.push((
+                name.to_string(),
+                mk(title, unit, self.series_of(names, output, false)),
+            ));
+        };
+        push("muscle_forces", "Muscle forces", "force (N)", &with("F_"));
+        push(
+            "muscle_torques",
+            "Joint torques from the muscles",
+            "generalised force (N m)",
+            &with("tau_"),
+        );
+        push(
+            "fiber_lengths",
+            "Normalised fibre lengths",
+            "fibre length / optimal length (-)",
+            &with("lM_"),
+        );
+        push(
+            "muscle_power",
+            "Muscle power (positive = shortening under tension)",
+            "power (W)",
+            &with("P_"),
+        );
+        // only the moment arms a muscle has (a one-joint muscle's other arm is zero)
+        let ra: Vec<String> = with("r_")
+            .into_iter()
+            .filter(|n| {
+                self.phases.iter().any(|p| {
+                    p.outputs
+                        .iter()
+                        .any(|(m, v)| m == n && v.iter().any(|x| x.abs() > 1e-12))
+                })
+            })
+            .collect();
+        push(
+            "moment_arms",
+            "Moment arms ∂l/∂q (positive: lengthens as q grows)",
+            "moment arm (m)",
+            &ra,
+        );
+        push(
+            "fiber_velocities",
+            "Normalised fibre velocities (positive = lengthening)",
+            "fibre velocity / maximum velocity (-)",
+            &with("vM_"),
+        );
+        out.extend(self.joint_reactions_plot(mk, &onames, output));
+        out
+    }
+
+    /// Joint reaction forces: magnitudes (solid) and their vertical components (dashed); none
+    /// when the outputs `onames` have no `R_*`.
+    fn joint_reactions_plot(
+        &self,
+        mk: &dyn Fn(&str, &str, Vec<Series>) -> Plot,
+        onames: &[String],
+        output: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+    ) -> Option<(String, Plot)> {
+        let rj: Vec<String> = onames
+            .iter()
+            .filter(|n| n.starts_with("R_") && !n.ends_with("_x") && !n.ends_with("_y"))
+            .cloned()
+            .collect();
+        if rj.is_empty() {
+            return None;
+        }
+        let mut series = self.series_of(&rj, output, false);
+        let ry: Vec<String> = rj.iter().map(|n| format!("{n}_y")).collect();
+        series.extend(self.series_of(&ry, output, true));
+        let bw = self.body_weight_label();
+        Some((
+            "joint_reactions".into(),
+            mk(
+                &format!("Joint reaction forces: |R| (solid), vertical (dashed){bw}"),
+                "force (N)",
+                series,
+            ),
+        ))
+    }
+
+    /// The plots of a problem without a model: one per state and one per control.
+    fn variable_plots(
+        &self,
+        mk: &dyn Fn(&str, &str, Vec<Series>) -> Plot,
+        state: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+        control: &dyn Fn(&PhaseSolution, &str) -> Option<Vec<f64>>,
+    ) -> Vec<(String, Plot)> {
+        let mut out = Vec::new();
+        for n in &self.names(|p| &p.state_names) {
+            out.push((
+                format!("state_{n}"),
+                mk(
+                    &format!("State {n}"),
+                    n,
+                    self.series_of(std::slice::from_ref(n), state, false),
+                ),
+            ));
+        }
+        for n in &self.names(|p| &p.control_names) {
+            out.push((
+                format!("control_{n}"),
+                mk(
+                    &format!("Control {n}"),
+                    n,
+                    self.series_of(std::slice::from_ref(n), control, false),
+                ),
+            ));
+        }
+        out
+    }
+
+    /// Path constraints: distance to the nearest limit (negative = violated); none when no
+    /// path constraint has a finite margin.
+    fn constraint_margins_plot(
+        &self,
+        mk: &dyn Fn(&str, &str, Vec<Series>) -> Plot,
+    ) -> Option<(String, Plot)> {
+        let path_names = self.pair_names(|p| &p.path);
         let margin = |p: &PhaseSolution, n: &str| -> Option<Vec<f64>> {
             let (_, vals) = p.path.iter().find(|(m, _)| m == n)?;
             let lim = self.margins.iter().find(|m| {
@@ -1471,17 +1563,22 @@ impl Solution {
             )
         };
         let ms = self.series_of(&path_names, &margin, false);
-        if ms.iter().any(|s| s.y.iter().any(|v| v.is_finite())) {
-            out.push((
-                "constraint_margins".into(),
-                mk(
-                    "Path constraint margins: distance to the nearest limit (0 = active, < 0 = violated)",
-                    "margin (constraint units)",
-                    ms,
-                ),
-            ));
-        }
-        // costates
+        ms.iter()
+            .any(|s| s.y.iter().any(|v| v.is_finite()))
+            .then(|| {
+                (
+                    "constraint_margins".into(),
+                    mk(
+                        "Path constraint margins: distance to the nearest limit (0 = active, < 0 = violated)",
+                        "margin (constraint units)",
+                        ms,
+                    ),
+                )
+            })
+    }
+
+    /// The costates of every state (from the defect multipliers).
+    fn costates_plot(&self, mk: &dyn Fn(&str, &str, Vec<Series>) -> Plot) -> (String, Plot) {
         let costate = |p: &PhaseSolution, n: &str| {
             p.state_names
                 .iter()
@@ -1489,18 +1586,22 @@ impl Solution {
                 .map(|i| p.costates[i].clone())
         };
         let lam: Vec<Series> = self
-            .series_of(&states, &costate, false)
+            .series_of(&self.names(|p| &p.state_names), &costate, false)
             .into_iter()
             .map(|mut s| {
                 s.name = format!("λ_{}", s.name);
                 s
             })
             .collect();
-        out.push((
+        (
             "costates".into(),
             mk("Costates (from the defect multipliers)", "costate", lam),
-        ));
-        // convergence
+        )
+    }
+
+    /// Ipopt's convergence over all meshes: log10 of the infeasibilities and the barrier
+    /// parameter per iteration.
+    fn convergence_plot(&self) -> (String, Plot) {
         let it: Vec<f64> = (0..self.history.len()).map(|i| i as f64).collect();
         let lg = |f: &dyn Fn(&IterInfo) -> f64| -> Vec<f64> {
             self.history
@@ -1508,7 +1609,7 @@ impl Solution {
                 .map(|h| f(h).max(1e-300).log10())
                 .collect()
         };
-        out.push((
+        (
             "convergence".into(),
             Plot {
                 title: "Ipopt convergence (all meshes)".into(),
@@ -1522,8 +1623,7 @@ impl Solution {
                 markers: Vec::new(),
                 y_range: None,
             },
-        ));
-        out
+        )
     }
 
     /// Tracked variables (solid) against their references (dashed, same colour): one plot per

@@ -18,8 +18,10 @@
 //! `DIR/objective.svg` (objective against the parameter, or a heat map for a 2-D grid) are
 //! written. [`merge`] joins the result directories of shards into one summary.
 
+pub mod report;
+
 use crate::driver::{self, Overrides};
-use crate::plot::{Plot, Series};
+use crate::plot::{esc, Plot, Series};
 use crate::solution::atomic_write;
 use indexmap::IndexMap;
 use serde::{Deserialize, Serialize};
@@ -1008,7 +1010,7 @@ pub fn worker_main(
     res.guess = guess.as_ref().map(|g| g.0);
     match outcome.expect("one attempt") {
         Ok((_, sol)) => {
-            sol.write(&tmp)
+            crate::report::write_solution(&sol, &tmp)
                 .map_err(|e| SweepError::Internal(format!("writing {}: {e}", tmp.display())))?;
             res.status = sol.status.to_string();
             res.converged = sol.status.is_success();
@@ -1434,7 +1436,7 @@ pub fn write_summary(s: &Summary, dir: &Path) -> Result<(), SweepError> {
     let f = dir.join("objective.svg");
     atomic_write(&f, summary_svg(s).as_bytes())
         .map_err(internal(format!("writing {}", f.display())))?;
-    crate::report::write_sweep(s, dir).map_err(internal(format!(
+    report::write_sweep(s, dir).map_err(internal(format!(
         "writing {}",
         dir.join("report.html").display()
     )))?;
@@ -1583,13 +1585,6 @@ fn viridis(t: f64) -> (u8, u8, u8) {
         mix(C[k].1, C[k + 1].1),
         mix(C[k].2, C[k + 1].2),
     )
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 fn fmt_value(v: f64) -> String {

@@ -27,7 +27,7 @@ fn report_opens_in_headless_chromium_and_selects_a_plot() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/squat.yaml");
     let (_, sol) = ocp::driver::solve_file(&path, &Default::default()).unwrap();
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("browser-report");
-    sol.write(&dir).unwrap();
+    ocp::report::write_solution(&sol, &dir).unwrap();
     let plots = sol.plots();
     let profile = dir.join("chromium-profile");
     for (k, name) in ["muscle_forces", "joint_reactions"].into_iter().enumerate() {

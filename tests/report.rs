@@ -13,7 +13,7 @@ fn report_lists_every_plot_and_needs_nothing_from_the_network() {
         let (_, sol) = ocp::driver::solve_file(&path, &Default::default()).unwrap();
         let dir =
             std::env::temp_dir().join(format!("ocp-report-{}-{}", std::process::id(), sol.problem));
-        sol.write(&dir).unwrap();
+        ocp::report::write_solution(&sol, &dir).unwrap();
         let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
         assert!(html.starts_with("<!DOCTYPE html>"));
         assert!(html.ends_with("</html>\n"));

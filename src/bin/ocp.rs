@@ -555,7 +555,7 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             let dir = output
                 .clone()
                 .unwrap_or_else(|| PathBuf::from("results").join(&problem.name));
-            sol.write(&dir)
+            ocp::report::write_solution(&sol, &dir)
                 .with_context(|| format!("writing the solution to {}", dir.display()))
                 .map_err(Failure::Internal)?;
             if *json {

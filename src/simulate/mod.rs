@@ -17,11 +17,12 @@
 
 pub mod model;
 
+pub use crate::solution::verification::{Method, Options, Stats};
+
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, Triplet};
 use num_dual::{Dual64, DualNum};
-use serde::{Deserialize, Serialize};
 
 /// Errors of a simulation.
 #[derive(Debug, thiserror::Error)]
@@ -73,20 +74,6 @@ pub trait System {
     fn pattern(&self) -> Vec<(usize, usize)>;
 }
 
-/// The integration method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
-    /// Explicit Euler, fixed step (order 1).
-    Euler,
-    /// Classical Runge–Kutta, fixed step (order 4).
-    Rk4,
-    /// Dormand–Prince 5(4), adaptive (order 5).
-    Rk45,
-    /// Radau IIA, 3 stages, implicit (order 5), for stiff models.
-    Radau,
-}
-
 impl Method {
     /// Classical order of convergence.
     pub fn order(self) -> u32 {
@@ -96,23 +83,6 @@ impl Method {
             Method::Rk45 | Method::Radau => 5,
         }
     }
-}
-
-/// Integrator settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Options {
-    /// The method.
-    pub method: Method,
-    /// The step (fixed-step methods, or `adaptive: false`), or the first step (adaptive).
-    pub step: f64,
-    /// Adaptive step control (Rk45 and Radau only).
-    pub adaptive: bool,
-    /// Relative tolerance of the error control.
-    pub rtol: f64,
-    /// Absolute tolerance of the error control.
-    pub atol: f64,
-    /// Most steps (accepted and rejected).
-    pub max_steps: usize,
 }
 
 impl Default for Options {
@@ -126,23 +96,6 @@ impl Default for Options {
             max_steps: 5_000_000,
         }
     }
-}
-
-/// Work counters of a run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct Stats {
-    /// Accepted steps.
-    pub steps: usize,
-    /// Rejected steps (error too large, or Newton failed).
-    pub rejected: usize,
-    /// Evaluations of f.
-    pub rhs_evals: usize,
-    /// Evaluations of the Jacobian.
-    pub jacobian_evals: usize,
-    /// Numeric LU factorisations.
-    pub lu_factorizations: usize,
-    /// Newton iterations.
-    pub newton_iterations: usize,
 }
 
 impl Stats {

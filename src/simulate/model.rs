@@ -21,6 +21,8 @@ use crate::transcription::scheme::{barycentric_weights, Element};
 use num_dual::DualNum;
 use serde::{Deserialize, Serialize};
 
+pub use crate::solution::verification::{PhaseVerification, StateDeviation, Verification};
+
 /// One phase as an ODE, with controls `controls(t, out)`.
 pub struct PhaseSystem<'a> {
     phase: &'a Phase,
@@ -157,17 +159,6 @@ pub struct SimPhase {
     pub reference: Option<Vec<Vec<f64>>>,
     /// Largest |simulated − collocation| of every state (re-simulations).
     pub deviation: Vec<StateDeviation>,
-}
-
-/// The largest deviation of one state.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct StateDeviation {
-    /// State.
-    pub state: String,
-    /// max |x_sim − x_col|.
-    pub max_abs: f64,
-    /// Where.
-    pub at_time: f64,
 }
 
 /// A forward simulation.
@@ -643,31 +634,6 @@ impl Motion for SolutionMotion<'_> {
             udot[j] = (xp[nd + j] - xm[nd + j]) / (2.0 * d);
         }
     }
-}
-
-/// What `ocp solve --verify` adds to the summary: each phase re-simulated from its
-/// collocation start with the solution's own controls.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Verification {
-    /// Integrator settings.
-    pub options: Options,
-    /// Per phase: the state that deviated most, and every state's largest deviation.
-    pub phases: Vec<PhaseVerification>,
-    /// Work of the integrator.
-    pub stats: Stats,
-    /// Wall time (s).
-    pub time_s: f64,
-}
-
-/// The deviations of one phase.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct PhaseVerification {
-    /// Phase.
-    pub phase: String,
-    /// The largest deviation over the states.
-    pub worst: StateDeviation,
-    /// Every state's largest deviation.
-    pub states: Vec<StateDeviation>,
 }
 
 /// Default integrator of `--verify`: Radau IIA (the stiff-safe choice), adaptive, rtol 1e-8.
