@@ -1149,10 +1149,14 @@ fn nearest_solved(
         })
 }
 
-/// Solves the points of a prepared sweep (see [`prepare`]) in worker processes and writes the
-/// summary and its plot.
-pub fn run(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Summary, SweepError> {
-    let dir = absolute(dir);
+/// Whether the user interrupted the sweep (Ctrl-C).
+fn interrupted() -> bool {
+    crate::nlp::interrupt_flag().load(Ordering::SeqCst)
+}
+
+/// Creates `DIR/points/` and removes the leftovers of workers killed mid-solve; returns the
+/// points directory.
+fn prepare_points_dir(dir: &Path) -> Result<PathBuf, SweepError> {
     let points_dir = dir.join("points");
     std::fs::create_dir_all(&points_dir)
         .map_err(internal(format!("creating {}", points_dir.display())))?;
@@ -1164,6 +1168,15 @@ pub fn run(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Summary, SweepE
             }
         }
     }
+    Ok(points_dir)
+}
+
+/// The points of this shard: the results of those already finished (read back; an error
+/// unless `--resume`), and the indices of the rest, to solve.
+type Pending = (Vec<Option<PointResult>>, std::collections::VecDeque<usize>);
+
+/// Splits the points of this shard into finished and to solve (see [`Pending`]).
+fn pending_points(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Pending, SweepError> {
     let n = plan.points.len();
     let mut done: Vec<Option<PointResult>> = vec![None; n];
     let mut todo = std::collections::VecDeque::new();
@@ -1172,29 +1185,31 @@ pub fn run(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Summary, SweepE
         if !in_shard(i, opts.shard) {
             continue;
         }
-        if is_finished(&dir, i) {
+        if is_finished(dir, i) {
             if !opts.resume {
                 return Err(SweepError::Input(format!(
                     "{} exists: pass --resume to keep finished points",
-                    point_dir(&dir, i).display()
+                    point_dir(dir, i).display()
                 )));
             }
-            done[i] = read_point(&dir, i);
+            done[i] = read_point(dir, i);
             if done[i].is_none() {
                 return Err(SweepError::Internal(format!(
                     "{}: unreadable point.json",
-                    point_dir(&dir, i).display()
+                    point_dir(dir, i).display()
                 )));
             }
         } else {
             todo.push_back(i);
         }
     }
-    let logs = dir.join("logs");
-    std::fs::create_dir_all(&logs).map_err(internal(format!("creating {}", logs.display())))?;
-    let total_todo = todo.len();
-    let bar = if opts.progress && total_todo > 0 {
-        let b = indicatif::ProgressBar::new(total_todo as u64).with_style(
+    Ok((done, todo))
+}
+
+/// The progress bar of `total` points on stderr (hidden without `show` or points).
+fn progress_bar(show: bool, total: usize) -> indicatif::ProgressBar {
+    if show && total > 0 {
+        let b = indicatif::ProgressBar::new(total as u64).with_style(
             indicatif::ProgressStyle::with_template(
                 "{bar:30} {pos}/{len} points  {elapsed} elapsed, ETA {eta}  {msg}",
             )
@@ -1204,129 +1219,205 @@ pub fn run(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Summary, SweepE
         b
     } else {
         indicatif::ProgressBar::hidden()
-    };
-    struct State {
-        todo: std::collections::VecDeque<usize>,
-        done: Vec<Option<PointResult>>,
-        failed_now: Vec<(usize, String)>,
-        solved_now: usize,
-        error: Option<SweepError>,
     }
-    let state = Arc::new(Mutex::new(State {
+}
+
+/// What the threads of [`run`] share: the points left, the results, and the first error.
+struct RunState {
+    todo: std::collections::VecDeque<usize>,
+    done: Vec<Option<PointResult>>,
+    failed_now: Vec<(usize, String)>,
+    solved_now: usize,
+    error: Option<SweepError>,
+}
+
+/// Where a sweep run keeps its points and logs, with its plan and options.
+struct RunDirs<'a> {
+    plan: &'a Plan,
+    opts: &'a RunOptions,
+    dir: &'a Path,
+    points_dir: &'a Path,
+    logs: &'a Path,
+}
+
+/// Starts the worker process of point `i` (warm-started from point `guess`), its stderr
+/// into `log`.
+fn spawn_worker(
+    rd: &RunDirs,
+    i: usize,
+    guess: Option<usize>,
+    log: &Path,
+) -> std::io::Result<std::process::Child> {
+    std::fs::File::create(log).and_then(|f| {
+        let mut c = Command::new(&rd.opts.worker);
+        c.arg("sweep-worker").arg(rd.dir).arg(i.to_string());
+        if let Some(g) = guess {
+            c.arg("--guess-from")
+                .arg(g.to_string())
+                .arg("--guess")
+                .arg(point_dir(rd.dir, g).join("solution.csv"));
+        }
+        c.stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::from(f))
+            .spawn()
+    })
+}
+
+/// Waits for the worker of point `i`: its exit status (None if unknown), or None on an
+/// interrupt, after killing it and removing its partial result.
+fn wait_worker(
+    child: &mut std::process::Child,
+    points_dir: &Path,
+    i: usize,
+) -> Option<Option<std::process::ExitStatus>> {
+    // stdin stays open while we wait: the worker exits if we die
+    loop {
+        match child.try_wait() {
+            Ok(Some(s)) => return Some(Some(s)),
+            Ok(None) => {}
+            Err(_) => return Some(None),
+        }
+        if interrupted() {
+            // the point in flight is lost, finished ones are safe (a result is
+            // renamed into place in one step)
+            let _ = child.kill();
+            let _ = child.wait();
+            let tmp = points_dir.join(format!(".tmp-{i}-{}", child.id()));
+            let _ = std::fs::remove_dir_all(tmp);
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Why a worker left no result: its exit status, its log and the log's last three lines.
+fn crash_message(status: Option<std::process::ExitStatus>, log: &Path, log_text: &str) -> String {
+    let tail: String = log_text
+        .lines()
+        .rev()
+        .take(3)
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+        .collect::<Vec<_>>()
+        .join(" | ");
+    format!(
+        "the worker exited with {} without a result (log {}){}",
+        status
+            .map(|s| s.to_string())
+            .unwrap_or_else(|| "an unknown status".into()),
+        log.display(),
+        if tail.is_empty() {
+            String::new()
+        } else {
+            format!(": {tail}")
+        }
+    )
+}
+
+/// Records the outcome of point `i`'s worker: its `result`, or a crash (with `status` and the
+/// worker's log); an empty log is removed.
+fn record_point(
+    st: &mut RunState,
+    plan: &Plan,
+    i: usize,
+    result: Option<PointResult>,
+    status: Option<std::process::ExitStatus>,
+    log: &Path,
+    log_text: &str,
+) {
+    match result {
+        Some(r) => {
+            if !r.converged {
+                st.failed_now
+                    .push((i, format!("{} ({})", r.status, r.message)));
+            }
+            st.done[i] = Some(r);
+            st.solved_now += 1;
+            if log_text.trim().is_empty() {
+                let _ = std::fs::remove_file(log);
+            }
+        }
+        None => {
+            let msg = crash_message(status, log, log_text);
+            st.failed_now.push((i, msg.clone()));
+            st.done[i] = Some(PointResult::missing(plan, i, "crashed", msg));
+        }
+    }
+}
+
+/// One thread of [`run`]: takes points off the list and solves each in a worker process
+/// until none is left, the user interrupts, or a worker cannot be started.
+fn worker_thread(rd: &RunDirs, state: &Mutex<RunState>, bar: &indicatif::ProgressBar) {
+    loop {
+        let (i, guess) = {
+            let mut st = state.lock().expect("lock");
+            if interrupted() || st.error.is_some() {
+                return;
+            }
+            let Some(i) = st.todo.pop_front() else { return };
+            let g = if rd.opts.warm_start {
+                nearest_solved(rd.plan, i, &st.done, rd.dir)
+            } else {
+                None
+            };
+            (i, g)
+        };
+        let log = rd.logs.join(format!("{i}.log"));
+        let mut child = match spawn_worker(rd, i, guess, &log) {
+            Ok(c) => c,
+            Err(e) => {
+                state.lock().expect("lock").error = Some(SweepError::Internal(format!(
+                    "starting the worker {}: {e}",
+                    rd.opts.worker.display()
+                )));
+                return;
+            }
+        };
+        let Some(status) = wait_worker(&mut child, rd.points_dir, i) else {
+            return;
+        };
+        let log_text = std::fs::read_to_string(&log).unwrap_or_default();
+        let result = read_point(rd.dir, i).filter(|_| is_finished(rd.dir, i));
+        let mut st = state.lock().expect("lock");
+        record_point(&mut st, rd.plan, i, result, status, &log, &log_text);
+        bar.inc(1);
+        let failed = st.failed_now.len();
+        if failed > 0 {
+            bar.set_message(format!("{failed} failed"));
+        }
+    }
+}
+
+/// Solves the points of a prepared sweep (see [`prepare`]) in worker processes and writes the
+/// summary and its plot.
+pub fn run(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Summary, SweepError> {
+    let dir = absolute(dir);
+    let points_dir = prepare_points_dir(&dir)?;
+    let (done, todo) = pending_points(plan, &dir, opts)?;
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).map_err(internal(format!("creating {}", logs.display())))?;
+    let total_todo = todo.len();
+    let bar = progress_bar(opts.progress, total_todo);
+    let state = Arc::new(Mutex::new(RunState {
         todo,
         done,
         failed_now: Vec::new(),
         solved_now: 0,
         error: None,
     }));
-    let interrupted = || crate::nlp::interrupt_flag().load(Ordering::SeqCst);
+    let rd = RunDirs {
+        plan,
+        opts,
+        dir: &dir,
+        points_dir: &points_dir,
+        logs: &logs,
+    };
     let jobs = opts.jobs.max(1).min(total_todo.max(1));
     std::thread::scope(|scope| {
         for _ in 0..jobs {
-            scope.spawn(|| loop {
-                let (i, guess) = {
-                    let mut st = state.lock().expect("lock");
-                    if interrupted() || st.error.is_some() {
-                        return;
-                    }
-                    let Some(i) = st.todo.pop_front() else { return };
-                    let g = if opts.warm_start {
-                        nearest_solved(plan, i, &st.done, &dir)
-                    } else {
-                        None
-                    };
-                    (i, g)
-                };
-                let log = logs.join(format!("{i}.log"));
-                let child = std::fs::File::create(&log).and_then(|f| {
-                    let mut c = Command::new(&opts.worker);
-                    c.arg("sweep-worker").arg(&dir).arg(i.to_string());
-                    if let Some(g) = guess {
-                        c.arg("--guess-from")
-                            .arg(g.to_string())
-                            .arg("--guess")
-                            .arg(point_dir(&dir, g).join("solution.csv"));
-                    }
-                    c.stdin(Stdio::piped())
-                        .stdout(Stdio::null())
-                        .stderr(Stdio::from(f))
-                        .spawn()
-                });
-                let mut child = match child {
-                    Ok(c) => c,
-                    Err(e) => {
-                        state.lock().expect("lock").error = Some(SweepError::Internal(format!(
-                            "starting the worker {}: {e}",
-                            opts.worker.display()
-                        )));
-                        return;
-                    }
-                };
-                // stdin stays open while we wait: the worker exits if we die
-                let status = loop {
-                    match child.try_wait() {
-                        Ok(Some(s)) => break Some(s),
-                        Ok(None) => {}
-                        Err(_) => break None,
-                    }
-                    if interrupted() {
-                        // the point in flight is lost, finished ones are safe (a result is
-                        // renamed into place in one step)
-                        let _ = child.kill();
-                        let _ = child.wait();
-                        let tmp = points_dir.join(format!(".tmp-{i}-{}", child.id()));
-                        let _ = std::fs::remove_dir_all(tmp);
-                        return;
-                    }
-                    std::thread::sleep(Duration::from_millis(20));
-                };
-                let log_text = std::fs::read_to_string(&log).unwrap_or_default();
-                let result = read_point(&dir, i).filter(|_| is_finished(&dir, i));
-                let mut st = state.lock().expect("lock");
-                match result {
-                    Some(r) => {
-                        if !r.converged {
-                            st.failed_now
-                                .push((i, format!("{} ({})", r.status, r.message)));
-                        }
-                        st.done[i] = Some(r);
-                        st.solved_now += 1;
-                        if log_text.trim().is_empty() {
-                            let _ = std::fs::remove_file(&log);
-                        }
-                    }
-                    None => {
-                        let tail: String = log_text
-                            .lines()
-                            .rev()
-                            .take(3)
-                            .collect::<Vec<_>>()
-                            .into_iter()
-                            .rev()
-                            .collect::<Vec<_>>()
-                            .join(" | ");
-                        let msg = format!(
-                            "the worker exited with {} without a result (log {}){}",
-                            status
-                                .map(|s| s.to_string())
-                                .unwrap_or_else(|| "an unknown status".into()),
-                            log.display(),
-                            if tail.is_empty() {
-                                String::new()
-                            } else {
-                                format!(": {tail}")
-                            }
-                        );
-                        st.failed_now.push((i, msg.clone()));
-                        st.done[i] = Some(PointResult::missing(plan, i, "crashed", msg));
-                    }
-                }
-                bar.inc(1);
-                let failed = st.failed_now.len();
-                if failed > 0 {
-                    bar.set_message(format!("{failed} failed"));
-                }
-            });
+            scope.spawn(|| worker_thread(&rd, &state, &bar));
         }
     });
     bar.finish_and_clear();
