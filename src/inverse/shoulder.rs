@@ -11,10 +11,10 @@
 //! weighted, reported). Forces are rigid-tendon forces of each element's own contraction model
 //! (`Element::line_force`), affine in its activation at the frame's state.
 
-use super::{Affine, Criterion, ExtraForce, Sharing};
+use super::{Affine, Criterion, ExtraForce, Shared, Sharing};
 use crate::biomech::shoulder::dynamics::Glenoid;
 use crate::biomech::shoulder::Shoulder;
-use crate::biomech::spatial::mul_t;
+use crate::biomech::spatial::{mul_t, M3};
 use crate::motion::CubicSpline;
 use serde::{Deserialize, Serialize};
 
@@ -389,12 +389,8 @@ pub fn prescribed_motion(
     Ok((times, targets, qs, us, uds))
 }
 
-/// Runs the inverse path (progress: (stage, done, total)).
-pub fn run(
-    base_model: &Shoulder,
-    spec: &ShoulderInverseSpec,
-    mut progress: impl FnMut(&str, usize, usize),
-) -> Result<ShoulderInverse, ShoulderInverseError> {
+/// Checks the numbers of the settings (the motion, steps, weights and the hand load).
+fn check_spec(spec: &ShoulderInverseSpec) -> Result<(), ShoulderInverseError> {
     spec.motion
         .check()
         .map_err(ShoulderInverseError::Settings)?;
@@ -415,6 +411,260 @@ pub fn run(
             "hand_load_kg must be a non-negative number".into(),
         ));
     }
+    Ok(())
+}
+
+/// One frame of the prescribed motion: its time, the step from the previous frame, the
+/// elevation target and the posture with its speeds and accelerations.
+struct PrescribedFrame<'a> {
+    t: f64,
+    h: f64,
+    target: f64,
+    q: &'a [f64],
+    u: &'a [f64],
+    udot: &'a [f64],
+}
+
+/// The mechanics of one frame before the load sharing: inverse dynamics, the elements' paths
+/// and affine forces, the closed chain's constraint basis and the GH reaction terms.
+struct FrameTerms {
+    moments: Vec<f64>,
+    passive: Vec<f64>,
+    lengths: Vec<f64>,
+    arms: Vec<Vec<f64>>,
+    velocities: Vec<f64>,
+    /// Force per activation of each element.
+    a_coef: Vec<f64>,
+    /// Force at zero activation (zero without passive muscle forces).
+    p_coef: Vec<f64>,
+    /// The constraint basis W (coordinates × 3 chain forces).
+    w: Vec<[f64; 3]>,
+    gh_base: [f64; 3],
+    gh_per: Vec<[f64; 3]>,
+    /// Rotation of the scapula.
+    rs: M3<f64>,
+}
+
+/// The mechanics of the frame `f` (see [`FrameTerms`]).
+fn frame_terms(
+    model: &Shoulder,
+    spec: &ShoulderInverseSpec,
+    f: &PrescribedFrame,
+) -> Result<FrameTerms, ShoulderInverseError> {
+    let (q, u, udot) = (f.q, f.u, f.udot);
+    let nd = model.ndof();
+    let nm = model.elements.len();
+    let mut moments = vec![0.0; nd];
+    model.tree.inverse_dynamics(q, u, udot, &[], &mut moments);
+    let passive = model.passive_moments(q, u);
+    let (lengths, arms) = model.lengths_and_moment_arms(q);
+    let velocities: Vec<f64> = arms
+        .iter()
+        .map(|arm| -(0..nd).map(|j| arm[j] * u[j]).sum::<f64>())
+        .collect();
+    let mut a_coef = vec![0.0; nm];
+    let mut p_coef = vec![0.0; nm];
+    for (i, e) in model.elements.iter().enumerate() {
+        (a_coef[i], p_coef[i]) = e.affine_force(lengths[i], velocities[i]);
+        if !spec.passive_muscle_forces {
+            p_coef[i] = 0.0;
+        }
+    }
+    let w = model.constraint_basis(q);
+    let (gh_base, gh_per) = model
+        .gh_reaction_terms(q, u, udot, &[])
+        .ok_or_else(|| ShoulderInverseError::Settings("the model has no humerus_r".into()))?;
+    let rs = model.scapula_rotation(q);
+    Ok(FrameTerms {
+        moments,
+        passive,
+        lengths,
+        arms,
+        velocities,
+        a_coef,
+        p_coef,
+        w,
+        gh_base,
+        gh_per,
+        rs,
+    })
+}
+
+/// The GH stability cone on the activations (none unless `gh_stability`): the force of the
+/// humerus on the scapula (world) = −(base − Σ F_i d_i), in scapula axes and glenoid
+/// components, is affine in a.
+fn gh_cones(glenoid: &Glenoid, spec: &ShoulderInverseSpec, ft: &FrameTerms) -> Vec<Vec<Affine>> {
+    let nm = ft.a_coef.len();
+    let (a_coef, p_coef) = (&ft.a_coef, &ft.p_coef);
+    let comp = |v: [f64; 3]| glenoid.components(mul_t(&ft.rs, v));
+    let c_base = comp(ft.gh_base.map(|x| -x));
+    let per_comp: Vec<[f64; 3]> = ft.gh_per.iter().map(|d| comp(*d)).collect();
+    let affine = |r: usize, scale: f64| Affine {
+        constant: scale * (c_base[r] + (0..nm).map(|i| per_comp[i][r] * p_coef[i]).sum::<f64>()),
+        activation: (0..nm)
+            .map(|i| scale * per_comp[i][r] * a_coef[i])
+            .collect(),
+        extra: vec![0.0; 3],
+    };
+    let (ta, ts) = glenoid.tan_half_angles;
+    if spec.gh_stability {
+        vec![vec![
+            affine(0, 1.0),
+            affine(1, 1.0 / ta),
+            affine(2, 1.0 / ts),
+        ]]
+    } else {
+        vec![]
+    }
+}
+
+/// Bounds of the activations over a step `h` after `a_prev`: what activation dynamics can
+/// reach (with `ifdo` after the first frame), else [0, 1].
+fn activation_bounds(
+    model: &Shoulder,
+    a_prev: Option<&[f64]>,
+    ifdo: bool,
+    h: f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let nm = model.elements.len();
+    match (a_prev, ifdo) {
+        (Some(ap), true) => model
+            .elements
+            .iter()
+            .zip(ap)
+            .map(|(e, &a)| {
+                (
+                    activation_after(e.tau, a, 0.0, h),
+                    activation_after(e.tau, a, 1.0, h),
+                )
+            })
+            .unzip(),
+        _ => (vec![0.0; nm], vec![1.0; nm]),
+    }
+}
+
+/// One frame of the inverse path: its mechanics, the load sharing between the elements and
+/// the chain's constraint forces (activations bounded after `a_prev`), and what follows from
+/// it. The excitations are left zero (see [`set_excitations`]).
+fn solve_frame(
+    model: &Shoulder,
+    spec: &ShoulderInverseSpec,
+    f0: &[f64],
+    f: &PrescribedFrame,
+    a_prev: Option<&[f64]>,
+) -> Result<ShoulderFrame, ShoulderInverseError> {
+    let nd = model.ndof();
+    let nm = model.elements.len();
+    let ft = frame_terms(model, spec, f)?;
+    let mut b = vec![0.0; nd * nm];
+    for i in 0..nm {
+        for j in 0..nd {
+            b[j * nm + i] = ft.arms[i][j];
+        }
+    }
+    let extra: Vec<ExtraForce> = (0..3)
+        .map(|c| ExtraForce {
+            column: (0..nd).map(|j| ft.w[j][c]).collect(),
+            lower: Some(0.0),
+        })
+        .collect();
+    let rhs: Vec<f64> = (0..nd).map(|j| ft.moments[j] - ft.passive[j]).collect();
+    let cones = gh_cones(&model.glenoid, spec, &ft);
+    let (lo, hi) = activation_bounds(model, a_prev, spec.ifdo, f.h);
+    let sol = Sharing {
+        b: &b,
+        a_coef: &ft.a_coef,
+        p_coef: &ft.p_coef,
+        f0,
+        moments: &rhs,
+        lo: &lo,
+        hi: &hi,
+        criterion: spec.criterion,
+        residual_weight: spec.residual_weight,
+        extra: &extra,
+        cones: &cones,
+    }
+    .solve()
+    .map_err(|m| ShoulderInverseError::LoadSharing {
+        time: f.t,
+        message: m,
+    })?;
+    Ok(shared_frame(model, f, ft, sol))
+}
+
+/// The frame `f` after the load sharing `sol`: element forces, chain forces, the balance
+/// error of the moments and the GH joint force (in scapula axes) with its angle and stability.
+fn shared_frame(
+    model: &Shoulder,
+    f: &PrescribedFrame,
+    ft: FrameTerms,
+    sol: Shared,
+) -> ShoulderFrame {
+    let nd = model.ndof();
+    let nm = model.elements.len();
+    let glenoid = &model.glenoid;
+    let forces: Vec<f64> = (0..nm)
+        .map(|i| ft.a_coef[i] * sol.activations[i] + ft.p_coef[i])
+        .collect();
+    let chain = [sol.extra[0], sol.extra[1], sol.extra[2]];
+    let balance_error: Vec<f64> = (0..nd)
+        .map(|j| {
+            let muscles: f64 = (0..nm).map(|i| ft.arms[i][j] * forces[i]).sum();
+            let cf: f64 = (0..3).map(|c| ft.w[j][c] * chain[c]).sum();
+            ft.moments[j] - (muscles + cf + ft.passive[j] + sol.residuals[j])
+        })
+        .collect();
+    let world: [f64; 3] = [0, 1, 2]
+        .map(|c| -(ft.gh_base[c] - (0..nm).map(|i| forces[i] * ft.gh_per[i][c]).sum::<f64>()));
+    let gh_force = mul_t(&ft.rs, world);
+    ShoulderFrame {
+        t: f.t,
+        elevation_target: f.target,
+        humerothoracic: model.humerothoracic(f.q),
+        q: f.q.to_vec(),
+        u: f.u.to_vec(),
+        udot: f.udot.to_vec(),
+        moments: ft.moments,
+        passive: ft.passive,
+        a: sol.activations,
+        e: vec![0.0; nm],
+        forces,
+        lengths: ft.lengths,
+        velocities: ft.velocities,
+        chain,
+        gh_force,
+        gh_angle: glenoid.angles(gh_force),
+        gh_stability: glenoid.stability(gh_force),
+        residuals: sol.residuals,
+        balance_error,
+    }
+}
+
+/// The excitations of every frame: the inverse of the activation map from each frame to the
+/// next (the last frame holds its activation over `step_s`).
+fn set_excitations(frames: &mut [ShoulderFrame], model: &Shoulder, step_s: f64) {
+    let nm = model.elements.len();
+    for k in 0..frames.len() {
+        let next = (k + 1).min(frames.len() - 1);
+        let h = if next > k {
+            frames[next].t - frames[k].t
+        } else {
+            step_s
+        };
+        let e: Vec<f64> = (0..nm)
+            .map(|i| excitation_for(model.elements[i].tau, frames[k].a[i], frames[next].a[i], h))
+            .collect();
+        frames[k].e = e;
+    }
+}
+
+/// Runs the inverse path (progress: (stage, done, total)).
+pub fn run(
+    base_model: &Shoulder,
+    spec: &ShoulderInverseSpec,
+    mut progress: impl FnMut(&str, usize, usize),
+) -> Result<ShoulderInverse, ShoulderInverseError> {
+    check_spec(spec)?;
     let model = base_model.with_hand_load(spec.hand_load_kg);
     let (times, targets, qs, us, uds) = prescribed_motion(
         &model,
@@ -423,159 +673,27 @@ pub fn run(
         spec.smoothing_hz,
         |d, t| progress("posture", d, t),
     )?;
-    let nd = model.ndof();
-    let nm = model.elements.len();
     let f0: Vec<f64> = model
         .elements
         .iter()
         .map(|e| e.max_isometric_force)
         .collect();
-    let glenoid = model.glenoid.clone();
     let mut frames: Vec<ShoulderFrame> = Vec::with_capacity(times.len());
-    let mut a_prev: Option<Vec<f64>> = None;
     for (k, &t) in times.iter().enumerate() {
-        let (q, u, udot) = (&qs[k], &us[k], &uds[k]);
-        let mut moments = vec![0.0; nd];
-        model.tree.inverse_dynamics(q, u, udot, &[], &mut moments);
-        let passive = model.passive_moments(q, u);
-        let (lengths, arms) = model.lengths_and_moment_arms(q);
-        let velocities: Vec<f64> = arms
-            .iter()
-            .map(|arm| -(0..nd).map(|j| arm[j] * u[j]).sum::<f64>())
-            .collect();
-        let mut a_coef = vec![0.0; nm];
-        let mut p_coef = vec![0.0; nm];
-        for (i, e) in model.elements.iter().enumerate() {
-            (a_coef[i], p_coef[i]) = e.affine_force(lengths[i], velocities[i]);
-            if !spec.passive_muscle_forces {
-                p_coef[i] = 0.0;
-            }
-        }
-        let mut b = vec![0.0; nd * nm];
-        for i in 0..nm {
-            for j in 0..nd {
-                b[j * nm + i] = arms[i][j];
-            }
-        }
-        let w = model.constraint_basis(q);
-        let extra: Vec<ExtraForce> = (0..3)
-            .map(|c| ExtraForce {
-                column: (0..nd).map(|j| w[j][c]).collect(),
-                lower: Some(0.0),
-            })
-            .collect();
-        let rhs: Vec<f64> = (0..nd).map(|j| moments[j] - passive[j]).collect();
-        let (gh_base, gh_per) = model
-            .gh_reaction_terms(q, u, udot, &[])
-            .ok_or_else(|| ShoulderInverseError::Settings("the model has no humerus_r".into()))?;
-        // force of the humerus on the scapula (world) = −(base − Σ F_i d_i), in scapula axes
-        // and glenoid components: affine in a
-        let rs = model.scapula_rotation(q);
-        let comp = |v: [f64; 3]| glenoid.components(mul_t(&rs, v));
-        let c_base = comp(gh_base.map(|x| -x));
-        let per_comp: Vec<[f64; 3]> = gh_per.iter().map(|d| comp(*d)).collect();
-        let affine = |r: usize, scale: f64| Affine {
-            constant: scale
-                * (c_base[r] + (0..nm).map(|i| per_comp[i][r] * p_coef[i]).sum::<f64>()),
-            activation: (0..nm)
-                .map(|i| scale * per_comp[i][r] * a_coef[i])
-                .collect(),
-            extra: vec![0.0; 3],
-        };
-        let (ta, ts) = glenoid.tan_half_angles;
-        let cones = if spec.gh_stability {
-            vec![vec![
-                affine(0, 1.0),
-                affine(1, 1.0 / ta),
-                affine(2, 1.0 / ts),
-            ]]
-        } else {
-            vec![]
-        };
-        let h = if k > 0 { t - times[k - 1] } else { spec.step_s };
-        let (lo, hi): (Vec<f64>, Vec<f64>) = match (&a_prev, spec.ifdo) {
-            (Some(ap), true) => model
-                .elements
-                .iter()
-                .zip(ap)
-                .map(|(e, &a)| {
-                    (
-                        activation_after(e.tau, a, 0.0, h),
-                        activation_after(e.tau, a, 1.0, h),
-                    )
-                })
-                .unzip(),
-            _ => (vec![0.0; nm], vec![1.0; nm]),
-        };
-        let sol = Sharing {
-            b: &b,
-            a_coef: &a_coef,
-            p_coef: &p_coef,
-            f0: &f0,
-            moments: &rhs,
-            lo: &lo,
-            hi: &hi,
-            criterion: spec.criterion,
-            residual_weight: spec.residual_weight,
-            extra: &extra,
-            cones: &cones,
-        }
-        .solve()
-        .map_err(|m| ShoulderInverseError::LoadSharing {
-            time: t,
-            message: m,
-        })?;
-        let forces: Vec<f64> = (0..nm)
-            .map(|i| a_coef[i] * sol.activations[i] + p_coef[i])
-            .collect();
-        let chain = [sol.extra[0], sol.extra[1], sol.extra[2]];
-        let balance_error: Vec<f64> = (0..nd)
-            .map(|j| {
-                let muscles: f64 = (0..nm).map(|i| arms[i][j] * forces[i]).sum();
-                let cf: f64 = (0..3).map(|c| w[j][c] * chain[c]).sum();
-                moments[j] - (muscles + cf + passive[j] + sol.residuals[j])
-            })
-            .collect();
-        let world: [f64; 3] = [0, 1, 2]
-            .map(|c| -(gh_base[c] - (0..nm).map(|i| forces[i] * gh_per[i][c]).sum::<f64>()));
-        let gh_force = mul_t(&rs, world);
-        frames.push(ShoulderFrame {
+        let f = PrescribedFrame {
             t,
-            elevation_target: targets[k],
-            humerothoracic: model.humerothoracic(q),
-            q: q.clone(),
-            u: u.clone(),
-            udot: udot.clone(),
-            moments,
-            passive,
-            a: sol.activations.clone(),
-            e: vec![0.0; nm],
-            forces,
-            lengths,
-            velocities,
-            chain,
-            gh_force,
-            gh_angle: glenoid.angles(gh_force),
-            gh_stability: glenoid.stability(gh_force),
-            residuals: sol.residuals,
-            balance_error,
-        });
-        a_prev = Some(sol.activations);
+            h: if k > 0 { t - times[k - 1] } else { spec.step_s },
+            target: targets[k],
+            q: &qs[k],
+            u: &us[k],
+            udot: &uds[k],
+        };
+        let a_prev = frames.last().map(|p: &ShoulderFrame| p.a.as_slice());
+        let frame = solve_frame(&model, spec, &f0, &f, a_prev)?;
+        frames.push(frame);
         progress("load sharing", k + 1, times.len());
     }
-    // excitations: the inverse of the activation map from each frame to the next
-    for k in 0..frames.len() {
-        let next = (k + 1).min(frames.len() - 1);
-        let h = if next > k {
-            frames[next].t - frames[k].t
-        } else {
-            spec.step_s
-        };
-        let e: Vec<f64> = (0..nm)
-            .map(|i| excitation_for(model.elements[i].tau, frames[k].a[i], frames[next].a[i], h))
-            .collect();
-        frames[k].e = e;
-    }
+    set_excitations(&mut frames, &model, spec.step_s);
     let turn = frames
         .iter()
         .min_by(|a, b| {
@@ -585,6 +703,7 @@ pub fn run(
         })
         .map(|f| model.lengths_and_moment_arms(&f.q).1)
         .unwrap_or_default();
+    let glenoid = model.glenoid.clone();
     Ok(ShoulderInverse {
         moment_arms_at_turn: turn,
         spec: spec.clone(),
