@@ -14,7 +14,7 @@
 use super::{Affine, Criterion, ExtraForce, Sharing};
 use crate::biomech::shoulder::dynamics::Glenoid;
 use crate::biomech::shoulder::Shoulder;
-use crate::biomech::spatial::mul_t;
+use crate::biomech::vec3::mul_t;
 use crate::motion::CubicSpline;
 use serde::{Deserialize, Serialize};
 
@@ -436,7 +436,7 @@ pub fn run(
     for (k, &t) in times.iter().enumerate() {
         let (q, u, udot) = (&qs[k], &us[k], &uds[k]);
         let mut moments = vec![0.0; nd];
-        model.tree.inverse_dynamics(q, u, udot, &[], &mut moments);
+        model.multibody.inverse_dynamics(q, u, udot, &mut moments);
         let passive = model.passive_moments(q, u);
         let (lengths, arms) = model.lengths_and_moment_arms(q);
         let velocities: Vec<f64> = arms
