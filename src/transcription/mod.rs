@@ -17,19 +17,31 @@
 //! and which slot pairs the expression couples nonlinearly ([`Tape::hessian_pairs`]). It is never
 //! detected numerically. Jacobians use forward duals in chunks of 8 directions; Hessian entries
 //! use one hyper-dual pass per structural pair of the element.
+//!
+//! Building the NLP goes in the order of its parts: `layout` numbers the variables of each
+//! phase (and holds the builder), `rows` adds each phase's rows, `endpoint` the events,
+//! linkage rows and objective, `sparsity` works out the Jacobian and Hessian structure and
+//! `scaling` the Ipopt user scaling. The evaluation (the kernels, the Jacobian and Hessian
+//! scatter) is in this file.
 
+mod endpoint;
+mod layout;
 pub mod refine;
+mod rows;
+mod scaling;
 pub mod scheme;
+mod sparsity;
 
 use crate::biomech::shoulder::ocp::ShoulderOcp;
 use crate::biomech::Model;
 use crate::expr::Tape;
 use crate::nlp::{EvalError, EvalResult, Nlp};
-use crate::problem::{Dyn, EndpointSlot, Problem};
-use crate::spec::{Bounds, GuessSpec, SchemeSpec, SpacingSpec};
+use crate::problem::Problem;
+use crate::spec::{SchemeSpec, SpacingSpec};
+use layout::Builder;
 use num_dual::{Dual2SVec64, DualNum, DualSVec64, HyperDual64};
 use scheme::{Element as RefElement, Mesh, SchemeKind};
-use std::collections::HashMap;
+use sparsity::Structure;
 use std::ops::Range;
 use std::sync::Arc;
 
@@ -180,140 +192,6 @@ struct Element {
     jac: Vec<Vec<usize>>,
     /// (local a, local b, Hessian nonzero)
     hess: Vec<(usize, usize, usize)>,
-}
-
-impl Kernel {
-    fn outputs(&self, models: &[Arc<Model>]) -> usize {
-        match self {
-            Kernel::Expr(_) => 1,
-            Kernel::AccelBias { model, .. }
-            | Kernel::AccelMuscle { model, .. }
-            | Kernel::InverseDynamics { model, .. }
-            | Kernel::MuscleForce { model, .. } => models[*model].ndof(),
-            Kernel::Activation { .. } => 1,
-            Kernel::ShoulderSkeleton { q, .. }
-            | Kernel::ShoulderChainForce { q, .. }
-            | Kernel::ShoulderMuscles { q, .. } => q.len(),
-            Kernel::ShoulderChain { .. } => 3,
-        }
-    }
-    /// The slots the kernel reads.
-    fn inputs(&self, tapes: &[Tape]) -> Vec<usize> {
-        let mut v = match self {
-            Kernel::Expr(t) => tapes[*t].inputs().to_vec(),
-            Kernel::AccelBias { q, u, .. } => q.clone().chain(u.clone()).collect(),
-            Kernel::AccelMuscle { q, u, a, .. } | Kernel::MuscleForce { q, u, a, .. } => q
-                .clone()
-                .chain(u.clone())
-                .chain(std::iter::once(*a))
-                .collect(),
-            Kernel::InverseDynamics { q, u, udot, .. } => {
-                q.clone().chain(u.clone()).chain(udot.clone()).collect()
-            }
-            Kernel::Activation { a, e, .. } => vec![*a, *e],
-            Kernel::ShoulderSkeleton {
-                q,
-                u,
-                udot,
-                reserve,
-                ..
-            } => q
-                .clone()
-                .chain(u.clone())
-                .chain(udot.clone())
-                .chain(reserve.clone())
-                .collect(),
-            Kernel::ShoulderChainForce { q, lambda, .. } => {
-                q.clone().chain(lambda.clone()).collect()
-            }
-            Kernel::ShoulderMuscles { q, u, a, .. } => {
-                q.clone().chain(u.clone()).chain(a.clone()).collect()
-            }
-            Kernel::ShoulderChain { q, .. } => q.clone().collect(),
-        };
-        v.sort_unstable();
-        v.dedup();
-        v
-    }
-    /// Slot pairs with a possibly nonzero second derivative (lower triangle by slot).
-    fn hessian_pairs(&self, tapes: &[Tape]) -> Vec<(usize, usize)> {
-        match self {
-            Kernel::Expr(t) => tapes[*t].hessian_pairs().to_vec(),
-            Kernel::InverseDynamics { udot, .. } => {
-                // affine in the accelerations: no (u̇_i, u̇_j) pairs
-                let ins = self.inputs(tapes);
-                let mut v = Vec::new();
-                for (i, &x) in ins.iter().enumerate() {
-                    for &y in &ins[..=i] {
-                        if !(udot.contains(&x) && udot.contains(&y)) {
-                            v.push((x.max(y), x.min(y)));
-                        }
-                    }
-                }
-                v
-            }
-            Kernel::AccelBias { .. } | Kernel::AccelMuscle { .. } | Kernel::MuscleForce { .. } => {
-                // the muscle part is affine in its activation: no (a_i, a_i) pair
-                let skip = match self {
-                    Kernel::AccelMuscle { a, .. } | Kernel::MuscleForce { a, .. } => Some(*a),
-                    _ => None,
-                };
-                let ins = self.inputs(tapes);
-                let mut v = Vec::new();
-                for (i, &x) in ins.iter().enumerate() {
-                    for &y in &ins[..=i] {
-                        if !(Some(x) == skip && x == y) {
-                            v.push((x.max(y), x.min(y)));
-                        }
-                    }
-                }
-                v
-            }
-            Kernel::Activation { a, e, .. } => {
-                let (hi, lo) = ((*a).max(*e), (*a).min(*e));
-                vec![(*a, *a), (*e, *e), (hi, lo)]
-            }
-            Kernel::ShoulderSkeleton { q, u, udot, .. } => {
-                // affine in u̇ (no u–u̇, u̇–u̇ pairs) and in the reserves (none)
-                let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
-                let mut v = all_pairs(&qu);
-                v.extend(cross_pairs(udot.clone(), &q.clone().collect::<Vec<_>>()));
-                v
-            }
-            Kernel::ShoulderChainForce { q, lambda, .. } => {
-                // affine in λ
-                let qs: Vec<usize> = q.clone().collect();
-                let mut v = all_pairs(&qs);
-                v.extend(cross_pairs(lambda.clone(), &qs));
-                v
-            }
-            Kernel::ShoulderMuscles { q, u, a, .. } => {
-                // affine in each activation: no a–a pairs
-                let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
-                let mut v = all_pairs(&qu);
-                v.extend(cross_pairs(a.clone(), &qu));
-                v
-            }
-            Kernel::ShoulderChain { q, .. } => all_pairs(&q.clone().collect::<Vec<_>>()),
-        }
-    }
-}
-
-/// Every slot pair (lower triangle, (larger, smaller)) among `slots`.
-fn all_pairs(slots: &[usize]) -> Vec<(usize, usize)> {
-    let mut v = Vec::new();
-    for (i, &x) in slots.iter().enumerate() {
-        for &y in &slots[..=i] {
-            v.push((x.max(y), x.min(y)));
-        }
-    }
-    v
-}
-
-/// The pairs of each slot of `a` with each of `b` ((larger, smaller)).
-fn cross_pairs(a: Range<usize>, b: &[usize]) -> Vec<(usize, usize)> {
-    a.flat_map(|x| b.iter().map(move |&y| (x.max(y), x.min(y))))
-        .collect()
 }
 
 /// The time variables of a phase.
@@ -479,87 +357,6 @@ pub fn initial_meshes(problem: &Problem) -> Result<Vec<Mesh>, TranscriptionError
         .collect()
 }
 
-fn guess_value(g: &Option<GuessSpec>, s: f64, default: f64) -> f64 {
-    match g {
-        None => default,
-        Some(GuessSpec::Constant(c)) => *c,
-        Some(GuessSpec::Profile(v)) if v.is_empty() => default,
-        Some(GuessSpec::Profile(v)) if v.len() == 1 => v[0],
-        Some(GuessSpec::Profile(v)) => {
-            let pos = s.clamp(0.0, 1.0) * (v.len() - 1) as f64;
-            let i = (pos.floor() as usize).min(v.len() - 2);
-            let f = pos - i as f64;
-            v[i] * (1.0 - f) + v[i + 1] * f
-        }
-    }
-}
-
-fn mid(lo: f64, hi: f64, fallback: f64) -> f64 {
-    match (lo.is_finite(), hi.is_finite()) {
-        (true, true) => 0.5 * (lo + hi),
-        (true, false) => lo.max(fallback.min(lo + 1.0)).max(lo),
-        (false, true) => hi.min(fallback),
-        (false, false) => fallback,
-    }
-}
-
-fn intersect(a: &Bounds, b: &Bounds) -> (f64, f64) {
-    (a.lo().max(b.lo()), a.hi().min(b.hi()))
-}
-
-struct Builder {
-    n: usize,
-    x_lower: Vec<f64>,
-    x_upper: Vec<f64>,
-    x0: Vec<f64>,
-    g_lower: Vec<f64>,
-    g_upper: Vec<f64>,
-    row_const: Vec<f64>,
-    row_names: Vec<String>,
-    g_scale: Vec<f64>,
-    linear: Vec<(usize, usize, f64)>,
-    raw_elements: Vec<RawElement>,
-}
-
-/// Scale factor of a variable from its bounds: 1/(upper − lower) when both are finite and
-/// apart, else 1 (pycollo's and GPOPS-II's "bounds" scaling, without the shift).
-fn bounds_scale(lo: f64, hi: f64) -> f64 {
-    let v = hi - lo;
-    if lo.is_finite() && hi.is_finite() && v > 1e-12 && v < 1e12 {
-        1.0 / v
-    } else {
-        1.0
-    }
-}
-
-struct RawElement {
-    kernel: Kernel,
-    targets: Vec<Target>,
-    weight: f64,
-    nslots: usize,
-    slots: Vec<(usize, Affine)>,
-    scale: Affine,
-}
-
-impl Builder {
-    fn var(&mut self, lo: f64, hi: f64, guess: f64) -> usize {
-        self.x_lower.push(lo);
-        self.x_upper.push(hi);
-        let g = if lo <= hi { guess.clamp(lo, hi) } else { guess };
-        self.x0.push(g);
-        self.n += 1;
-        self.n - 1
-    }
-    fn row(&mut self, lo: f64, hi: f64, name: String) -> usize {
-        self.g_lower.push(lo);
-        self.g_upper.push(hi);
-        self.row_const.push(0.0);
-        self.row_names.push(name);
-        self.g_scale.push(1.0);
-        self.g_lower.len() - 1
-    }
-}
-
 /// Runs `f` on every element, accumulating into `vals`: on all cores when `heavy` (the
 /// shoulder's per-point terms take milliseconds each), each thread with its own buffer
 /// (elements share nonzeros), summed at the end.
@@ -620,52 +417,6 @@ where
     }
 }
 
-/// The implicit-dynamics residual rows (= 0) of one point, one per coordinate.
-fn residual_rows<'a>(
-    b: &mut Builder,
-    phase: &str,
-    p: usize,
-    coordinates: impl Iterator<Item = &'a str>,
-) -> Vec<Target> {
-    coordinates
-        .map(|c| {
-            Target::Row(b.row(
-                0.0,
-                0.0,
-                format!("{phase}: dynamics residual {c} at point {p}"),
-            ))
-        })
-        .collect()
-}
-
-/// The three closed-chain rows φ(q) = 0 of a shoulder phase at point `p`.
-fn push_chain_rows(
-    b: &mut Builder,
-    lay: &PhaseLayout,
-    sh: &ShoulderOcp,
-    si: usize,
-    phase: &str,
-    p: usize,
-    nslots: usize,
-) {
-    let n = sh.ndof();
-    let targets: Vec<Target> = ["TS on the thorax", "AI on the thorax", "conoid length"]
-        .iter()
-        .map(|what| Target::Row(b.row(0.0, 0.0, format!("{phase}: chain {what} at point {p}"))))
-        .collect();
-    let slots: Vec<(usize, Affine)> = (0..n)
-        .map(|j| (j, Affine::var(lay.state_var(p, j))))
-        .collect();
-    b.raw_elements.push(RawElement {
-        kernel: Kernel::ShoulderChain { model: si, q: 0..n },
-        targets,
-        weight: 1.0,
-        nslots,
-        slots,
-        scale: Affine::constant(1.0),
-    });
-}
-
 impl Transcription {
     /// Builds the NLP from a resolved problem.
     pub fn new(problem: &Problem) -> Result<Transcription, TranscriptionError> {
@@ -678,725 +429,26 @@ impl Transcription {
         problem: &Problem,
         meshes: &[Mesh],
     ) -> Result<Transcription, TranscriptionError> {
-        let np = problem.parameters.len();
-        let mut b = Builder {
-            n: 0,
-            x_lower: vec![],
-            x_upper: vec![],
-            x0: vec![],
-            g_lower: vec![],
-            g_upper: vec![],
-            row_const: vec![],
-            row_names: vec![],
-            g_scale: vec![],
-            linear: vec![],
-            raw_elements: vec![],
-        };
-        let mut tapes: Vec<Tape> = Vec::new();
-        let mut models: Vec<Arc<Model>> = Vec::new();
-        let mut shoulders: Vec<Arc<ShoulderOcp>> = Vec::new();
-        let mut layouts = Vec::new();
+        let mut b = Builder::default();
         // variables of all phases first, then parameters: but parameters are referenced by
         // phase elements, so reserve their indices after laying out the phases.
-        for (ph, mesh) in problem.phases.iter().zip(meshes) {
-            let kind = scheme_kind(ph.mesh.scheme);
-            let mesh = mesh.clone();
-            let elements: Vec<RefElement> = mesh
-                .points
-                .iter()
-                .map(|&n| RefElement::new(kind, n))
-                .collect();
-            let nx = ph.states.len();
-            let nu = ph.controls.len();
-            // points
-            let mut interval_start = Vec::new();
-            let mut tau = Vec::new();
-            let mut start = 0;
-            for (ki, el) in elements.iter().enumerate() {
-                interval_start.push(start);
-                let (a, bb) = (mesh.breaks[ki], mesh.breaks[ki + 1]);
-                for j in 0..el.n {
-                    tau.push(a + (bb - a) * (el.support[j] + 1.0) / 2.0);
-                }
-                start += el.n;
-            }
-            tau.push(1.0);
-            let npts = tau.len();
-            let mut has_control = vec![false; npts];
-            let mut colloc = Vec::new();
-            for (ki, el) in elements.iter().enumerate() {
-                let pts: Vec<usize> = el
-                    .collocated
-                    .iter()
-                    .map(|&s| interval_start[ki] + s)
-                    .collect();
-                for &p in &pts {
-                    has_control[p] = true;
-                }
-                colloc.push(pts);
-            }
-            // time guesses
-            let t0g = ph
-                .t0
-                .guess
-                .or(ph.t0.fixed_value())
-                .unwrap_or_else(|| mid(ph.t0.lo(), ph.t0.hi(), 0.0));
-            let mut tfg = ph
-                .tf
-                .guess
-                .or(ph.tf.fixed_value())
-                .unwrap_or_else(|| mid(ph.tf.lo(), ph.tf.hi(), t0g + 1.0));
-            if tfg <= t0g {
-                tfg = (t0g + 1.0).min(ph.tf.hi());
-            }
-            // point variables
-            let mut point_offset = Vec::with_capacity(npts);
-            for p in 0..npts {
-                point_offset.push(b.n);
-                let s = (1.0 + tau[p]) / 2.0;
-                for st in &ph.states {
-                    let (mut lo, mut hi) = (st.bounds.lo(), st.bounds.hi());
-                    if p == 0 {
-                        (lo, hi) = intersect(&st.bounds, &st.initial);
-                    }
-                    if p == npts - 1 {
-                        let (l2, h2) = intersect(&st.bounds, &st.final_);
-                        lo = lo.max(l2);
-                        hi = hi.min(h2);
-                    }
-                    let (ilo, ihi) = intersect(&st.bounds, &st.initial);
-                    let (flo, fhi) = intersect(&st.bounds, &st.final_);
-                    let mid_all = mid(st.bounds.lo(), st.bounds.hi(), 0.0);
-                    let a0 = mid(ilo, ihi, mid_all);
-                    let a1 = mid(flo, fhi, a0);
-                    let def = a0 + (a1 - a0) * s;
-                    b.var(lo, hi, guess_value(&st.guess, s, def));
-                }
-                if has_control[p] {
-                    for c in &ph.controls {
-                        let def = mid(c.bounds.lo(), c.bounds.hi(), 0.0);
-                        b.var(c.bounds.lo(), c.bounds.hi(), guess_value(&c.guess, s, def));
-                    }
-                }
-            }
-            let q_offset = b.n;
-            for q in &ph.integrals {
-                b.var(q.bounds.lo(), q.bounds.hi(), 0.0);
-            }
-            let t0 = match ph.t0.fixed_value() {
-                Some(v) => TimeVar::Fixed(v),
-                None => TimeVar::Free(b.var(ph.t0.lo(), ph.t0.hi(), t0g)),
-            };
-            let tf = match ph.tf.fixed_value() {
-                Some(v) => TimeVar::Fixed(v),
-                None => TimeVar::Free(b.var(ph.tf.lo(), ph.tf.hi(), tfg)),
-            };
-            layouts.push(PhaseLayout {
-                mesh,
-                kind,
-                interval_start,
-                tau,
-                point_offset,
-                has_control,
-                colloc,
-                q_offset,
-                nq: ph.integrals.len(),
-                t0,
-                tf,
-                nx,
-                nu,
-                defect_rows: vec![],
-                path_rows: vec![],
-                elements,
-            });
-        }
+        let mut layouts: Vec<PhaseLayout> = problem
+            .phases
+            .iter()
+            .zip(meshes)
+            .map(|(ph, mesh)| layout::lay_out_phase(&mut b, ph, mesh))
+            .collect();
         let param_offset = b.n;
         for p in &problem.parameters {
             b.var(p.bounds.lo(), p.bounds.hi(), p.guess);
         }
-
-        // rows of each phase
-        for (pi, ph) in problem.phases.iter().enumerate() {
-            let lay = &mut layouts[pi];
-            let nx = lay.nx;
-            let nu = lay.nu;
-            let nslots = ph.num_slots(np);
-            let tslot = ph.time_slot(np);
-            let dyn_tapes: Vec<Option<usize>> = ph
-                .dynamics
-                .iter()
-                .map(|d| match d {
-                    Dyn::Expr(t) => {
-                        tapes.push(t.clone());
-                        Some(tapes.len() - 1)
-                    }
-                    _ => None,
-                })
-                .collect();
-            let udot_tapes: Option<Vec<usize>> = ph.implicit_udot.as_ref().map(|ts| {
-                ts.iter()
-                    .map(|t| {
-                        tapes.push(t.clone());
-                        tapes.len() - 1
-                    })
-                    .collect()
-            });
-            let model_idx = ph.model.as_ref().map(|m| {
-                models.push(m.clone());
-                models.len() - 1
-            });
-            let shoulder_idx = ph.shoulder.as_ref().map(|m| {
-                shoulders.push(m.clone());
-                shoulders.len() - 1
-            });
-            // the closed chain at the phase's first point when it is not collocated (flipped
-            // LGR) and its posture is not linked to a previous phase's end (where the chain
-            // holds already: a second copy of those rows would be linearly dependent)
-            let linked_start = problem.links.iter().any(|l| {
-                [&l.a, &l.b].iter().any(|s| {
-                    matches!(s, EndpointSlot::Initial { phase, state } if *phase == pi && *state == 0)
-                })
-            });
-            if let (Some(sh), Some(si)) = (&ph.shoulder, shoulder_idx) {
-                if !lay.has_control[0] && !linked_start {
-                    push_chain_rows(&mut b, lay, sh, si, &ph.name, 0, nslots);
-                }
-            }
-            let path_base = tapes.len();
-            tapes.extend(ph.path.iter().map(|c| c.tape.clone()));
-            let int_base = tapes.len();
-            tapes.extend(ph.integrals.iter().map(|c| c.tape.clone()));
-            let t0a = lay.t0.affine();
-            let tfa = lay.tf.affine();
-            let point_slots = |lay: &PhaseLayout, p: usize| -> Vec<(usize, Affine)> {
-                let mut v = Vec::with_capacity(nslots);
-                for s in 0..nx {
-                    v.push((s, Affine::var(lay.state_var(p, s))));
-                }
-                for c in 0..nu {
-                    v.push((
-                        nx + c,
-                        Affine::var(lay.control_var(p, c).expect("collocated")),
-                    ));
-                }
-                for k in 0..np {
-                    v.push((nx + nu + k, Affine::var(param_offset + k)));
-                }
-                let tau = lay.tau[p];
-                v.push((
-                    tslot,
-                    Affine::scaled_sum(&t0a, (1.0 - tau) / 2.0, &tfa, (1.0 + tau) / 2.0),
-                ));
-                v
-            };
-            let mut integral_elems: Vec<Vec<RawElement>> =
-                (0..ph.integrals.len()).map(|_| vec![]).collect();
-            let mut defect_rows = Vec::new();
-            let mut path_rows: Vec<Vec<(usize, usize)>> = vec![Vec::new(); ph.path.len()];
-            for ki in 0..lay.elements.len() {
-                let el = lay.elements[ki].clone();
-                let dt = lay.mesh.breaks[ki + 1] - lay.mesh.breaks[ki];
-                let alpha = Affine::scaled_sum(&tfa, dt / 4.0, &t0a, -dt / 4.0);
-                let mut rows_k = Vec::new();
-                for (i, &p) in lay.colloc[ki].clone().iter().enumerate() {
-                    let slots = point_slots(lay, p);
-                    let first = b.g_lower.len();
-                    rows_k.push(first);
-                    let mut accel_rows = Vec::new();
-                    for (s, st) in ph.states.iter().enumerate() {
-                        let r = b.row(
-                            0.0,
-                            0.0,
-                            format!("{}: defect {} at point {p}", ph.name, st.name),
-                        );
-                        // a defect has the units of its state: scale it like the state
-                        let sv = lay.state_var(p, s);
-                        b.g_scale[r] = bounds_scale(st.bounds.lo(), st.bounds.hi())
-                            .min(bounds_scale(b.x_lower[sv], b.x_upper[sv]).max(1e-300));
-                        for j in 0..=el.n {
-                            let d = el.d(i, j);
-                            if d != 0.0 {
-                                b.linear
-                                    .push((r, lay.state_var(lay.interval_start[ki] + j, s), d));
-                            }
-                        }
-                        let kernel = match &ph.dynamics[s] {
-                            Dyn::Expr(_) => Kernel::Expr(dyn_tapes[s].expect("expression")),
-                            Dyn::ModelAcceleration(j) if udot_tapes.is_some() => {
-                                Kernel::Expr(udot_tapes.as_ref().expect("implicit")[*j])
-                            }
-                            Dyn::ModelAcceleration(_) => {
-                                accel_rows.push(Target::Row(r));
-                                continue;
-                            }
-                            Dyn::ModelActivation(mi) => {
-                                let m = ph.model.as_ref().expect("model phase");
-                                let nd = m.ndof();
-                                Kernel::Activation {
-                                    model: model_idx.expect("model phase"),
-                                    a: 2 * nd + mi,
-                                    e: nx + mi,
-                                }
-                            }
-                        };
-                        b.raw_elements.push(RawElement {
-                            kernel,
-                            targets: vec![Target::Row(r)],
-                            weight: -1.0,
-                            nslots,
-                            slots: slots.clone(),
-                            scale: alpha.clone(),
-                        });
-                    }
-                    if let (Some(m), Some(mi), Some(_)) = (&ph.model, model_idx, &udot_tapes) {
-                        // implicit dynamics: M(q)u̇ + h(q, u) − Σ Q_i = 0 at this point
-                        let nd = m.ndof();
-                        let nm = m.muscles.len();
-                        let rows = residual_rows(
-                            &mut b,
-                            &ph.name,
-                            p,
-                            m.coordinates.iter().map(|c| c.name.as_str()),
-                        );
-                        let (q, u) = (0..nd, nd..2 * nd);
-                        let first_udot = nx + nm;
-                        b.raw_elements.push(RawElement {
-                            kernel: Kernel::InverseDynamics {
-                                model: mi,
-                                q: q.clone(),
-                                u: u.clone(),
-                                udot: first_udot..first_udot + nd,
-                            },
-                            targets: rows.clone(),
-                            weight: 1.0,
-                            nslots,
-                            slots: slots.clone(),
-                            scale: Affine::constant(1.0),
-                        });
-                        for muscle in 0..nm {
-                            b.raw_elements.push(RawElement {
-                                kernel: Kernel::MuscleForce {
-                                    model: mi,
-                                    muscle,
-                                    q: q.clone(),
-                                    u: u.clone(),
-                                    a: 2 * nd + muscle,
-                                },
-                                targets: rows.clone(),
-                                weight: -1.0,
-                                nslots,
-                                slots: slots.clone(),
-                                scale: Affine::constant(1.0),
-                            });
-                        }
-                    } else if let (Some(m), Some(mi)) = (&ph.model, model_idx) {
-                        let nd = m.ndof();
-                        let nm = m.muscles.len();
-                        let (q, u) = (0..nd, nd..2 * nd);
-                        let mut kernels = vec![Kernel::AccelBias {
-                            model: mi,
-                            q: q.clone(),
-                            u: u.clone(),
-                        }];
-                        for muscle in 0..nm {
-                            kernels.push(Kernel::AccelMuscle {
-                                model: mi,
-                                muscle,
-                                q: q.clone(),
-                                u: u.clone(),
-                                a: 2 * nd + muscle,
-                            });
-                        }
-                        for kernel in kernels {
-                            b.raw_elements.push(RawElement {
-                                kernel,
-                                targets: accel_rows.clone(),
-                                weight: -1.0,
-                                nslots,
-                                slots: slots.clone(),
-                                scale: alpha.clone(),
-                            });
-                        }
-                    }
-                    if let (Some(sh), Some(si)) = (&ph.shoulder, shoulder_idx) {
-                        // implicit closed-chain dynamics and the chain itself at this point
-                        let n = sh.ndof();
-                        let ne = sh.model.elements.len();
-                        let rows = residual_rows(
-                            &mut b,
-                            &ph.name,
-                            p,
-                            sh.model.coordinates.iter().map(|c| c.name.as_str()),
-                        );
-                        let udot = nx + ne..nx + ne + n;
-                        let lambda = udot.end..udot.end + 3;
-                        let nr = if sh.reserve > 0.0 { n } else { 0 };
-                        let reserve = lambda.end..lambda.end + nr;
-                        for kernel in [
-                            Kernel::ShoulderSkeleton {
-                                model: si,
-                                q: 0..n,
-                                u: n..2 * n,
-                                udot,
-                                reserve,
-                            },
-                            Kernel::ShoulderChainForce {
-                                model: si,
-                                q: 0..n,
-                                lambda,
-                            },
-                            Kernel::ShoulderMuscles {
-                                model: si,
-                                q: 0..n,
-                                u: n..2 * n,
-                                a: 2 * n..2 * n + ne,
-                            },
-                        ] {
-                            b.raw_elements.push(RawElement {
-                                kernel,
-                                targets: rows.clone(),
-                                weight: 1.0,
-                                nslots,
-                                slots: slots.clone(),
-                                scale: Affine::constant(1.0),
-                            });
-                        }
-                        push_chain_rows(&mut b, lay, sh, si, &ph.name, p, nslots);
-                    }
-                    for (c, pc) in ph.path.iter().enumerate() {
-                        let r = b.row(
-                            pc.bounds.lo(),
-                            pc.bounds.hi(),
-                            format!("{}: path {} at point {p}", ph.name, pc.name),
-                        );
-                        path_rows[c].push((p, r));
-                        b.raw_elements.push(RawElement {
-                            kernel: Kernel::Expr(path_base + c),
-                            targets: vec![Target::Row(r)],
-                            weight: 1.0,
-                            nslots,
-                            slots: slots.clone(),
-                            scale: Affine::constant(1.0),
-                        });
-                    }
-                    for (m, _) in ph.integrals.iter().enumerate() {
-                        integral_elems[m].push(RawElement {
-                            kernel: Kernel::Expr(int_base + m),
-                            targets: vec![Target::Objective], // set below
-                            weight: -el.weights[i],
-                            nslots,
-                            slots: slots.clone(),
-                            scale: alpha.clone(),
-                        });
-                    }
-                }
-                defect_rows.push(rows_k);
-            }
-            lay.defect_rows = defect_rows;
-            lay.path_rows = path_rows;
-            for (m, q) in ph.integrals.iter().enumerate() {
-                let r = b.row(0.0, 0.0, format!("{}: integral {}", ph.name, q.name));
-                b.linear.push((r, lay.q_offset + m, 1.0));
-                for mut e in integral_elems[m].drain(..) {
-                    e.targets = vec![Target::Row(r)];
-                    b.raw_elements.push(e);
-                }
-            }
-            // duration, and a positive duration whenever a time is free
-            let free = matches!(lay.t0, TimeVar::Free(_)) || matches!(lay.tf, TimeVar::Free(_));
-            if free || ph.duration.is_some() {
-                let d = ph.duration.unwrap_or_default();
-                let lo = d.lo().max(if free { 0.0 } else { f64::NEG_INFINITY });
-                let dur = Affine::scaled_sum(&tfa, 1.0, &t0a, -1.0);
-                let r = b.row(lo, d.hi(), format!("{}: duration", ph.name));
-                b.row_const[r] = dur.c0;
-                for &(v, c) in &dur.terms {
-                    b.linear.push((r, v, c));
-                }
-            }
+        for pi in 0..problem.phases.len() {
+            rows::push_phase_rows(&mut b, problem, &mut layouts, pi, param_offset);
         }
-
-        // endpoint slots
-        let ep_affine = |s: &EndpointSlot| -> Result<Affine, TranscriptionError> {
-            Ok(match s {
-                EndpointSlot::Initial { phase, state } => {
-                    Affine::var(layouts[*phase].state_var(0, *state))
-                }
-                EndpointSlot::Final { phase, state } => {
-                    let l = &layouts[*phase];
-                    Affine::var(l.state_var(l.num_points() - 1, *state))
-                }
-                EndpointSlot::T0(p) => layouts[*p].t0.affine(),
-                EndpointSlot::Tf(p) => layouts[*p].tf.affine(),
-                EndpointSlot::Integral { phase, index } => {
-                    Affine::var(layouts[*phase].q_offset + index)
-                }
-                EndpointSlot::Parameter(k) => Affine::var(param_offset + k),
-                EndpointSlot::Sample { phase, state, time } => {
-                    let l = &layouts[*phase];
-                    let (TimeVar::Fixed(t0), TimeVar::Fixed(tf)) = (l.t0, l.tf) else {
-                        return Err(TranscriptionError::Guess(
-                            "samples need fixed phase times".into(),
-                        ));
-                    };
-                    let tau = (2.0 * (time - t0) / (tf - t0) - 1.0).clamp(-1.0, 1.0);
-                    let ki = l
-                        .mesh
-                        .breaks
-                        .windows(2)
-                        .position(|w| tau <= w[1])
-                        .unwrap_or(l.elements.len() - 1);
-                    let (a, bb) = (l.mesh.breaks[ki], l.mesh.breaks[ki + 1]);
-                    let xi = (2.0 * (tau - a) / (bb - a) - 1.0).clamp(-1.0, 1.0);
-                    let el = &l.elements[ki];
-                    let mut basis = vec![0.0; el.n + 1];
-                    el.basis(xi, &mut basis);
-                    Affine {
-                        c0: 0.0,
-                        terms: basis
-                            .iter()
-                            .enumerate()
-                            .filter(|(_, c)| **c != 0.0)
-                            .map(|(j, &c)| (l.state_var(l.interval_start[ki] + j, *state), c))
-                            .collect(),
-                    }
-                }
-            })
-        };
-        let ep: Vec<Affine> = problem
-            .endpoint_slots
-            .iter()
-            .map(ep_affine)
-            .collect::<Result<_, _>>()?;
-        let ep_slots: Vec<(usize, Affine)> = ep.iter().cloned().enumerate().collect();
-        let mut event_rows = Vec::with_capacity(problem.events.len());
-        for ev in &problem.events {
-            let t = tapes.len();
-            tapes.push(ev.tape.clone());
-            let r = b.row(ev.bounds.lo(), ev.bounds.hi(), format!("event {}", ev.name));
-            event_rows.push(r);
-            b.raw_elements.push(RawElement {
-                kernel: Kernel::Expr(t),
-                targets: vec![Target::Row(r)],
-                weight: 1.0,
-                nslots: ep.len(),
-                slots: ep_slots.clone(),
-                scale: Affine::constant(1.0),
-            });
-        }
-        for l in &problem.links {
-            let a = ep_affine(&l.a)?;
-            let bb = ep_affine(&l.b)?;
-            let d = Affine::scaled_sum(&a, 1.0, &bb, -1.0);
-            if d.terms.is_empty() {
-                if d.c0.abs() > 1e-12 {
-                    return Err(TranscriptionError::Linkage(format!(
-                        "{:?} and {:?} are fixed to different values",
-                        l.a, l.b
-                    )));
-                }
-                continue;
-            }
-            let r = b.row(0.0, 0.0, format!("linkage {:?} = {:?}", l.a, l.b));
-            b.row_const[r] = d.c0;
-            for &(v, c) in &d.terms {
-                b.linear.push((r, v, c));
-            }
-        }
-        let mut term_elements = Vec::new();
-        for term in &problem.objective {
-            let t = tapes.len();
-            tapes.push(term.tape.clone());
-            let idx = b.raw_elements.len();
-            b.raw_elements.push(RawElement {
-                kernel: Kernel::Expr(t),
-                targets: vec![Target::Objective],
-                weight: term.weight,
-                nslots: ep.len(),
-                slots: ep_slots.clone(),
-                scale: Affine::constant(1.0),
-            });
-            match term_elements
-                .iter_mut()
-                .find(|(n, _, _): &&mut (String, f64, Vec<usize>)| *n == term.name)
-            {
-                Some(e) => e.2.push(idx),
-                None => term_elements.push((term.name.clone(), term.weight, vec![idx])),
-            }
-        }
-
-        // structures
-        let n = b.n;
-        let m = b.g_lower.len();
-        let mut jmap: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut jac_rows = Vec::new();
-        let mut jac_cols = Vec::new();
-        let mut jidx = |r: usize, c: usize, jr: &mut Vec<usize>, jc: &mut Vec<usize>| -> usize {
-            *jmap.entry((r, c)).or_insert_with(|| {
-                jr.push(r);
-                jc.push(c);
-                jr.len() - 1
-            })
-        };
-        let linear: Vec<(usize, usize, f64)> = b
-            .linear
-            .iter()
-            .map(|&(r, v, c)| (r, jidx(r, v, &mut jac_rows, &mut jac_cols), c))
-            .collect();
-        let mut hmap: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut hess_rows = Vec::new();
-        let mut hess_cols = Vec::new();
-        let mut elements = Vec::with_capacity(b.raw_elements.len());
-        for re in b.raw_elements {
-            let inputs = re.kernel.inputs(&tapes);
-            let used: Vec<(usize, Affine)> = re
-                .slots
-                .into_iter()
-                .filter(|(s, _)| inputs.binary_search(s).is_ok())
-                .collect();
-            let mut vars: Vec<usize> = used
-                .iter()
-                .flat_map(|(_, a)| a.terms.iter().map(|t| t.0))
-                .chain(re.scale.terms.iter().map(|t| t.0))
-                .collect();
-            vars.sort_unstable();
-            vars.dedup();
-            let local = |v: usize| vars.binary_search(&v).expect("present");
-            let slots: Vec<(usize, f64, Vec<(usize, f64)>)> = used
-                .iter()
-                .map(|(s, a)| {
-                    (
-                        *s,
-                        a.c0,
-                        a.terms.iter().map(|&(v, c)| (local(v), c)).collect(),
-                    )
-                })
-                .collect();
-            let scale = (
-                re.scale.c0,
-                re.scale
-                    .terms
-                    .iter()
-                    .map(|&(v, c)| (local(v), c))
-                    .collect::<Vec<_>>(),
-            );
-            let jac: Vec<Vec<usize>> = re
-                .targets
-                .iter()
-                .map(|t| match t {
-                    Target::Row(r) => vars
-                        .iter()
-                        .map(|&v| jidx(*r, v, &mut jac_rows, &mut jac_cols))
-                        .collect(),
-                    Target::Objective => vars.clone(),
-                })
-                .collect();
-            // structural Hessian pairs in local indices
-            let slot_vars = |s: usize| -> Vec<usize> {
-                slots
-                    .iter()
-                    .find(|x| x.0 == s)
-                    .map(|x| x.2.iter().map(|t| t.0).collect())
-                    .unwrap_or_default()
-            };
-            let mut pairs: Vec<(usize, usize)> = Vec::new();
-            for (sa, sb) in re.kernel.hessian_pairs(&tapes) {
-                for &a in &slot_vars(sa) {
-                    for &bb in &slot_vars(sb) {
-                        pairs.push((a.max(bb), a.min(bb)));
-                    }
-                }
-            }
-            if !scale.1.is_empty() {
-                let all: Vec<usize> = slots.iter().flat_map(|x| x.2.iter().map(|t| t.0)).collect();
-                // d²(s·f)/ds dv = df/dv; d²(s·f)/dv² = 2 df/dv when s depends on v too
-                for &(a, _) in &scale.1 {
-                    for &bb in &all {
-                        pairs.push((a.max(bb), a.min(bb)));
-                    }
-                }
-            }
-            pairs.sort_unstable();
-            pairs.dedup();
-            let hess: Vec<(usize, usize, usize)> = pairs
-                .into_iter()
-                .map(|(la, lb)| {
-                    let (ga, gb) = (vars[la], vars[lb]);
-                    let key = (ga.max(gb), ga.min(gb));
-                    let k = *hmap.entry(key).or_insert_with(|| {
-                        hess_rows.push(key.0);
-                        hess_cols.push(key.1);
-                        hess_rows.len() - 1
-                    });
-                    (la, lb, k)
-                })
-                .collect();
-            debug_assert_eq!(re.targets.len(), re.kernel.outputs(&models));
-            elements.push(Element {
-                kernel: re.kernel,
-                targets: re.targets,
-                weight: re.weight,
-                nslots: re.nslots,
-                slots,
-                scale,
-                vars,
-                jac,
-                hess,
-            });
-        }
-        let scales = (problem.scaling == crate::spec::ScalingSpec::Bounds).then(|| {
-            let xs = b
-                .x_lower
-                .iter()
-                .zip(&b.x_upper)
-                .map(|(&l, &h)| bounds_scale(l, h))
-                .collect();
-            (xs, b.g_scale.clone())
-        });
-        let mut tr = Transcription {
-            phases: layouts,
-            param_offset,
-            n,
-            m,
-            tapes,
-            elements,
-            row_const: b.row_const,
-            linear,
-            jac_rows,
-            jac_cols,
-            hess_rows,
-            hess_cols,
-            x_lower: b.x_lower,
-            x_upper: b.x_upper,
-            g_lower: b.g_lower,
-            g_upper: b.g_upper,
-            scales,
-            x0: b.x0,
-            warm: None,
-            row_names: b.row_names,
-            event_rows,
-            models,
-            shoulders,
-            ws: Vec::new(),
-            slot_buf: Vec::new(),
-            term_elements,
-            phase_names: problem
-                .phases
-                .iter()
-                .map(|p| {
-                    let names = |v: &[crate::problem::Variable]| {
-                        v.iter().map(|x| x.name.clone()).collect::<Vec<_>>()
-                    };
-                    (
-                        p.name.clone(),
-                        names(&p.states),
-                        names(&p.controls),
-                        p.integrals.iter().map(|q| q.name.clone()).collect(),
-                    )
-                })
-                .collect(),
-            param_names: problem.parameters.iter().map(|p| p.name.clone()).collect(),
-        };
+        let (event_rows, term_elements) =
+            endpoint::push_endpoint_rows(&mut b, problem, &layouts, param_offset)?;
+        let mut tr =
+            Transcription::assemble(problem, b, layouts, param_offset, event_rows, term_elements);
         tr.init_integral_guesses();
         if let Some(i) = tr.x0.iter().position(|v| !v.is_finite()) {
             return Err(TranscriptionError::Guess(format!(
@@ -1406,6 +458,66 @@ impl Transcription {
             )));
         }
         Ok(tr)
+    }
+
+    /// The transcription of the finished builder: the sparsity structure of its elements,
+    /// the scaling, the names for diagnostics.
+    fn assemble(
+        problem: &Problem,
+        b: Builder,
+        layouts: Vec<PhaseLayout>,
+        param_offset: usize,
+        event_rows: Vec<usize>,
+        term_elements: endpoint::TermElements,
+    ) -> Transcription {
+        let (n, m) = (b.n, b.g_lower.len());
+        let scales = scaling::user_scales(problem, &b);
+        let st = Structure::build(&b.linear, b.raw_elements, &b.tapes, &b.models);
+        let names = |v: &[crate::problem::Variable]| {
+            v.iter().map(|x| x.name.clone()).collect::<Vec<_>>()
+        };
+        let phase_names = problem
+            .phases
+            .iter()
+            .map(|p| {
+                (
+                    p.name.clone(),
+                    names(&p.states),
+                    names(&p.controls),
+                    p.integrals.iter().map(|q| q.name.clone()).collect(),
+                )
+            })
+            .collect();
+        Transcription {
+            phases: layouts,
+            param_offset,
+            n,
+            m,
+            tapes: b.tapes,
+            elements: st.elements,
+            row_const: b.row_const,
+            linear: st.linear,
+            jac_rows: st.jac_rows,
+            jac_cols: st.jac_cols,
+            hess_rows: st.hess_rows,
+            hess_cols: st.hess_cols,
+            x_lower: b.x_lower,
+            x_upper: b.x_upper,
+            g_lower: b.g_lower,
+            g_upper: b.g_upper,
+            scales,
+            x0: b.x0,
+            warm: None,
+            row_names: b.row_names,
+            event_rows,
+            models: b.models,
+            shoulders: b.shoulders,
+            ws: Vec::new(),
+            slot_buf: Vec::new(),
+            term_elements,
+            phase_names,
+            param_names: problem.parameters.iter().map(|p| p.name.clone()).collect(),
+        }
     }
 
     /// Sets each integral variable's guess to its quadrature at the current guess.

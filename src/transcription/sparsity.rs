@@ -1,0 +1,343 @@
+//! The structure of the Jacobian and of the Hessian, from the elements' structure alone:
+//! which variables each slot depends on and which slot pairs each kernel couples
+//! nonlinearly. Nonzeros are numbered in the order they are first met: the constant
+//! Jacobian entries first, then element by element.
+
+use super::{Affine, Element, Kernel, Target};
+use crate::biomech::Model;
+use crate::expr::Tape;
+use std::collections::HashMap;
+use std::ops::Range;
+use std::sync::Arc;
+
+/// An element as the rows add it: its slots as affine functions of global variables.
+pub(super) struct RawElement {
+    /// What it evaluates.
+    pub(super) kernel: Kernel,
+    /// One target per output.
+    pub(super) targets: Vec<Target>,
+    /// Constant factor.
+    pub(super) weight: f64,
+    /// Number of slots the kernel reads from.
+    pub(super) nslots: usize,
+    /// (slot, its value).
+    pub(super) slots: Vec<(usize, Affine)>,
+    /// The affine scale factor.
+    pub(super) scale: Affine,
+}
+
+impl Kernel {
+    /// Number of outputs.
+    pub(super) fn outputs(&self, models: &[Arc<Model>]) -> usize {
+        match self {
+            Kernel::Expr(_) => 1,
+            Kernel::AccelBias { model, .. }
+            | Kernel::AccelMuscle { model, .. }
+            | Kernel::InverseDynamics { model, .. }
+            | Kernel::MuscleForce { model, .. } => models[*model].ndof(),
+            Kernel::Activation { .. } => 1,
+            Kernel::ShoulderSkeleton { q, .. }
+            | Kernel::ShoulderChainForce { q, .. }
+            | Kernel::ShoulderMuscles { q, .. } => q.len(),
+            Kernel::ShoulderChain { .. } => 3,
+        }
+    }
+    /// The slots the kernel reads.
+    pub(super) fn inputs(&self, tapes: &[Tape]) -> Vec<usize> {
+        let mut v = match self {
+            Kernel::Expr(t) => tapes[*t].inputs().to_vec(),
+            Kernel::AccelBias { q, u, .. } => q.clone().chain(u.clone()).collect(),
+            Kernel::AccelMuscle { q, u, a, .. } | Kernel::MuscleForce { q, u, a, .. } => q
+                .clone()
+                .chain(u.clone())
+                .chain(std::iter::once(*a))
+                .collect(),
+            Kernel::InverseDynamics { q, u, udot, .. } => {
+                q.clone().chain(u.clone()).chain(udot.clone()).collect()
+            }
+            Kernel::Activation { a, e, .. } => vec![*a, *e],
+            Kernel::ShoulderSkeleton {
+                q,
+                u,
+                udot,
+                reserve,
+                ..
+            } => q
+                .clone()
+                .chain(u.clone())
+                .chain(udot.clone())
+                .chain(reserve.clone())
+                .collect(),
+            Kernel::ShoulderChainForce { q, lambda, .. } => {
+                q.clone().chain(lambda.clone()).collect()
+            }
+            Kernel::ShoulderMuscles { q, u, a, .. } => {
+                q.clone().chain(u.clone()).chain(a.clone()).collect()
+            }
+            Kernel::ShoulderChain { q, .. } => q.clone().collect(),
+        };
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+    /// Slot pairs with a possibly nonzero second derivative (lower triangle by slot).
+    pub(super) fn hessian_pairs(&self, tapes: &[Tape]) -> Vec<(usize, usize)> {
+        match self {
+            Kernel::Expr(t) => tapes[*t].hessian_pairs().to_vec(),
+            Kernel::InverseDynamics { udot, .. } => {
+                // affine in the accelerations: no (u̇_i, u̇_j) pairs
+                let ins = self.inputs(tapes);
+                let mut v = Vec::new();
+                for (i, &x) in ins.iter().enumerate() {
+                    for &y in &ins[..=i] {
+                        if !(udot.contains(&x) && udot.contains(&y)) {
+                            v.push((x.max(y), x.min(y)));
+                        }
+                    }
+                }
+                v
+            }
+            Kernel::AccelBias { .. } | Kernel::AccelMuscle { .. } | Kernel::MuscleForce { .. } => {
+                // the muscle part is affine in its activation: no (a_i, a_i) pair
+                let skip = match self {
+                    Kernel::AccelMuscle { a, .. } | Kernel::MuscleForce { a, .. } => Some(*a),
+                    _ => None,
+                };
+                let ins = self.inputs(tapes);
+                let mut v = Vec::new();
+                for (i, &x) in ins.iter().enumerate() {
+                    for &y in &ins[..=i] {
+                        if !(Some(x) == skip && x == y) {
+                            v.push((x.max(y), x.min(y)));
+                        }
+                    }
+                }
+                v
+            }
+            Kernel::Activation { a, e, .. } => {
+                let (hi, lo) = ((*a).max(*e), (*a).min(*e));
+                vec![(*a, *a), (*e, *e), (hi, lo)]
+            }
+            Kernel::ShoulderSkeleton { q, u, udot, .. } => {
+                // affine in u̇ (no u–u̇, u̇–u̇ pairs) and in the reserves (none)
+                let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
+                let mut v = all_pairs(&qu);
+                v.extend(cross_pairs(udot.clone(), &q.clone().collect::<Vec<_>>()));
+                v
+            }
+            Kernel::ShoulderChainForce { q, lambda, .. } => {
+                // affine in λ
+                let qs: Vec<usize> = q.clone().collect();
+                let mut v = all_pairs(&qs);
+                v.extend(cross_pairs(lambda.clone(), &qs));
+                v
+            }
+            Kernel::ShoulderMuscles { q, u, a, .. } => {
+                // affine in each activation: no a–a pairs
+                let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
+                let mut v = all_pairs(&qu);
+                v.extend(cross_pairs(a.clone(), &qu));
+                v
+            }
+            Kernel::ShoulderChain { q, .. } => all_pairs(&q.clone().collect::<Vec<_>>()),
+        }
+    }
+}
+
+/// Every slot pair (lower triangle, (larger, smaller)) among `slots`.
+fn all_pairs(slots: &[usize]) -> Vec<(usize, usize)> {
+    let mut v = Vec::new();
+    for (i, &x) in slots.iter().enumerate() {
+        for &y in &slots[..=i] {
+            v.push((x.max(y), x.min(y)));
+        }
+    }
+    v
+}
+
+/// The pairs of each slot of `a` with each of `b` ((larger, smaller)).
+fn cross_pairs(a: Range<usize>, b: &[usize]) -> Vec<(usize, usize)> {
+    a.flat_map(|x| b.iter().map(move |&y| (x.max(y), x.min(y))))
+        .collect()
+}
+
+/// An element's slots in local variables: (slot, constant, [(local var, coefficient)]).
+type LocalSlots = Vec<(usize, f64, Vec<(usize, f64)>)>;
+
+/// The slots `re`'s kernel reads, the global variable of each local variable (those slots'
+/// and the scale's, sorted), and the slots and the scale in local variables.
+fn localise(re: &RawElement, tapes: &[Tape]) -> (Vec<usize>, LocalSlots, (f64, Vec<(usize, f64)>)) {
+    let inputs = re.kernel.inputs(tapes);
+    let used: Vec<&(usize, Affine)> = re
+        .slots
+        .iter()
+        .filter(|(s, _)| inputs.binary_search(s).is_ok())
+        .collect();
+    let mut vars: Vec<usize> = used
+        .iter()
+        .flat_map(|(_, a)| a.terms.iter().map(|t| t.0))
+        .chain(re.scale.terms.iter().map(|t| t.0))
+        .collect();
+    vars.sort_unstable();
+    vars.dedup();
+    let local = |v: usize| vars.binary_search(&v).expect("present");
+    let slots: LocalSlots = used
+        .iter()
+        .map(|(s, a)| {
+            (
+                *s,
+                a.c0,
+                a.terms.iter().map(|&(v, c)| (local(v), c)).collect(),
+            )
+        })
+        .collect();
+    let scale = (
+        re.scale.c0,
+        re.scale
+            .terms
+            .iter()
+            .map(|&(v, c)| (local(v), c))
+            .collect::<Vec<_>>(),
+    );
+    (vars, slots, scale)
+}
+
+/// The structural Hessian pairs of an element in local variables ((larger, smaller), sorted):
+/// the kernel's slot pairs, and with an affine scale its variables with every slot variable.
+fn local_hessian_pairs(
+    kernel: &Kernel,
+    slots: &LocalSlots,
+    scale: &(f64, Vec<(usize, f64)>),
+    tapes: &[Tape],
+) -> Vec<(usize, usize)> {
+    let slot_vars = |s: usize| -> Vec<usize> {
+        slots
+            .iter()
+            .find(|x| x.0 == s)
+            .map(|x| x.2.iter().map(|t| t.0).collect())
+            .unwrap_or_default()
+    };
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    for (sa, sb) in kernel.hessian_pairs(tapes) {
+        for &a in &slot_vars(sa) {
+            for &bb in &slot_vars(sb) {
+                pairs.push((a.max(bb), a.min(bb)));
+            }
+        }
+    }
+    if !scale.1.is_empty() {
+        let all: Vec<usize> = slots.iter().flat_map(|x| x.2.iter().map(|t| t.0)).collect();
+        // d²(s·f)/ds dv = df/dv; d²(s·f)/dv² = 2 df/dv when s depends on v too
+        for &(a, _) in &scale.1 {
+            for &bb in &all {
+                pairs.push((a.max(bb), a.min(bb)));
+            }
+        }
+    }
+    pairs.sort_unstable();
+    pairs.dedup();
+    pairs
+}
+
+/// The Jacobian and Hessian structure with the finished elements.
+pub(super) struct Structure {
+    /// (row, Jacobian nonzero, coefficient) of the constant Jacobian entries.
+    pub(super) linear: Vec<(usize, usize, f64)>,
+    /// Row of each Jacobian nonzero.
+    pub(super) jac_rows: Vec<usize>,
+    /// Column of each Jacobian nonzero.
+    pub(super) jac_cols: Vec<usize>,
+    /// Row of each Hessian nonzero (lower triangle).
+    pub(super) hess_rows: Vec<usize>,
+    /// Column of each Hessian nonzero.
+    pub(super) hess_cols: Vec<usize>,
+    /// The elements with their local variables and nonzeros.
+    pub(super) elements: Vec<Element>,
+    /// Jacobian nonzero of each (row, column).
+    jmap: HashMap<(usize, usize), usize>,
+    /// Hessian nonzero of each (row, column).
+    hmap: HashMap<(usize, usize), usize>,
+}
+
+impl Structure {
+    /// Numbers the nonzeros of the constant entries `linear` ((row, variable, coefficient)),
+    /// then of each element, and finishes the elements.
+    pub(super) fn build(
+        linear: &[(usize, usize, f64)],
+        raw_elements: Vec<RawElement>,
+        tapes: &[Tape],
+        models: &[Arc<Model>],
+    ) -> Structure {
+        let mut st = Structure {
+            linear: Vec::with_capacity(linear.len()),
+            jac_rows: Vec::new(),
+            jac_cols: Vec::new(),
+            hess_rows: Vec::new(),
+            hess_cols: Vec::new(),
+            elements: Vec::with_capacity(raw_elements.len()),
+            jmap: HashMap::new(),
+            hmap: HashMap::new(),
+        };
+        for &(r, v, c) in linear {
+            let k = st.jac_index(r, v);
+            st.linear.push((r, k, c));
+        }
+        for re in raw_elements {
+            let el = st.element(re, tapes, models);
+            st.elements.push(el);
+        }
+        st
+    }
+
+    /// The Jacobian nonzero at (r, c), new if it has none yet.
+    fn jac_index(&mut self, r: usize, c: usize) -> usize {
+        let (rows, cols) = (&mut self.jac_rows, &mut self.jac_cols);
+        *self.jmap.entry((r, c)).or_insert_with(|| {
+            rows.push(r);
+            cols.push(c);
+            rows.len() - 1
+        })
+    }
+
+    /// The Hessian nonzero at the global pair (a, b), new if it has none yet.
+    fn hess_index(&mut self, a: usize, b: usize) -> usize {
+        let key = (a.max(b), a.min(b));
+        let (rows, cols) = (&mut self.hess_rows, &mut self.hess_cols);
+        *self.hmap.entry(key).or_insert_with(|| {
+            rows.push(key.0);
+            cols.push(key.1);
+            rows.len() - 1
+        })
+    }
+
+    /// Finishes an element: its local variables, its Jacobian nonzeros (or gradient indices)
+    /// per output and its Hessian nonzeros.
+    fn element(&mut self, re: RawElement, tapes: &[Tape], models: &[Arc<Model>]) -> Element {
+        let (vars, slots, scale) = localise(&re, tapes);
+        let jac: Vec<Vec<usize>> = re
+            .targets
+            .iter()
+            .map(|t| match t {
+                Target::Row(r) => vars.iter().map(|&v| self.jac_index(*r, v)).collect(),
+                Target::Objective => vars.clone(),
+            })
+            .collect();
+        let hess: Vec<(usize, usize, usize)> =
+            local_hessian_pairs(&re.kernel, &slots, &scale, tapes)
+                .into_iter()
+                .map(|(la, lb)| (la, lb, self.hess_index(vars[la], vars[lb])))
+                .collect();
+        debug_assert_eq!(re.targets.len(), re.kernel.outputs(models));
+        Element {
+            kernel: re.kernel,
+            targets: re.targets,
+            weight: re.weight,
+            nslots: re.nslots,
+            slots,
+            scale,
+            vars,
+            jac,
+            hess,
+        }
+    }
+}
