@@ -47,9 +47,7 @@ fn endpoint_affine(
     s: &EndpointSlot,
 ) -> Result<Affine, TranscriptionError> {
     Ok(match s {
-        EndpointSlot::Initial { phase, state } => {
-            Affine::var(layouts[*phase].state_var(0, *state))
-        }
+        EndpointSlot::Initial { phase, state } => Affine::var(layouts[*phase].state_var(0, *state)),
         EndpointSlot::Final { phase, state } => {
             let l = &layouts[*phase];
             Affine::var(l.state_var(l.num_points() - 1, *state))

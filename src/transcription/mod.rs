@@ -473,9 +473,8 @@ impl Transcription {
         let (n, m) = (b.n, b.g_lower.len());
         let scales = scaling::user_scales(problem, &b);
         let st = Structure::build(&b.linear, b.raw_elements, &b.tapes, &b.models);
-        let names = |v: &[crate::problem::Variable]| {
-            v.iter().map(|x| x.name.clone()).collect::<Vec<_>>()
-        };
+        let names =
+            |v: &[crate::problem::Variable]| v.iter().map(|x| x.name.clone()).collect::<Vec<_>>();
         let phase_names = problem
             .phases
             .iter()

@@ -61,9 +61,9 @@ fn push_chain_rows(
 /// closed chain holds already).
 fn linked_start(problem: &Problem, pi: usize) -> bool {
     problem.links.iter().any(|l| {
-        [&l.a, &l.b].iter().any(|s| {
-            matches!(s, EndpointSlot::Initial { phase, state } if *phase == pi && *state == 0)
-        })
+        [&l.a, &l.b].iter().any(
+            |s| matches!(s, EndpointSlot::Initial { phase, state } if *phase == pi && *state == 0),
+        )
     })
 }
 
