@@ -7,7 +7,6 @@ use crate::problem::{Phase, Problem, Sense};
 use crate::transcription::scheme::{barycentric_weights, SchemeKind};
 use crate::transcription::{PhaseLayout, Transcription};
 use serde::{Deserialize, Serialize};
-use std::io::Write;
 use std::path::Path;
 
 pub mod verification;
