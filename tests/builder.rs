@@ -61,9 +61,10 @@ fn a_bad_built_problem_names_the_field() {
         .build();
     let e = ocp::problem::resolve(&file).expect_err("unknown name");
     let msg = e.to_string();
+    // no text to point into: line 1, the column of the name inside the expression
+    assert!(msg.starts_with("<rust:bad>:1:"), "{msg}");
     assert!(
-        msg.starts_with("<rust:bad>:1:1: phases[0].dynamics.x: "),
+        msg.contains(": phases[0].dynamics.x: unknown variable 'nosuchname'"),
         "{msg}"
     );
-    assert!(msg.contains("nosuchname"), "{msg}");
 }

@@ -3,7 +3,7 @@
 //! The builder fills the same typed structs that a problem file is read into ([`ProblemSpec`],
 //! [`PhaseSpec`], ...), so a problem built in Rust goes through exactly the checks and the
 //! resolution of a file (`problem::resolve`), and its errors name the field the same way:
-//! `<rust:squat>:1:1: phases[0].states[2]: ...`. [`ProblemBuilder::build`] gives the
+//! `<rust:squat>:1:5: phases[0].dynamics.x: unknown variable ...`. [`ProblemBuilder::build`] gives the
 //! [`SpecFile`] that `problem::resolve` and the driver take.
 //!
 //! ```no_run
@@ -324,8 +324,8 @@ impl ProblemBuilder {
 
 impl SpecFile {
     /// A problem given as structs rather than text: files it names are relative to `dir`, and
-    /// its errors are placed at the field path under the name `<rust:NAME>` (line 1, column 1:
-    /// there is no text to point into).
+    /// its errors are placed at the field path under the name `<rust:NAME>` (line 1; the column is
+    /// that of the fault inside an expression, else 1: there is no text to point into).
     pub fn from_spec(spec: ProblemSpec, dir: &Path) -> SpecFile {
         SpecFile {
             path: PathBuf::from(format!("<rust:{}>", spec.name)),
