@@ -745,7 +745,7 @@ fn resolve_muscles(
         }
         let mut path = Vec::new();
         for (k, p) in m.path.iter().enumerate() {
-            let body = find_body(bodies, &p.body).map_err(|hint| {
+            let body = find_body(&bodies, &p.body).map_err(|hint| {
                 e(
                     &format!("{mp}.path[{k}].body"),
                     format!("unknown body '{}'{hint}", p.body),
