@@ -618,7 +618,7 @@ fn read_closed_chain(
         .rows
         .first()
         .ok_or_else(|| co.err(1, "the table is empty"))?;
-    let conoid = Conoid {
+    let mut conoid = Conoid {
         origin: (
             index.some_body(&co, cr.0, co.str(cr, "origin_body")?)?,
             co.v3(cr, ["origin_x_m", "origin_y_m", "origin_z_m"])?,
