@@ -114,7 +114,7 @@ fn shoulder_outputs(
                 let world: [f64; 3] = std::array::from_fn(|r| {
                     -(base[r] - (0..ne).map(|i| forces[i][p] * per[i][r]).sum::<f64>())
                 });
-                let f = crate::biomech::vec3::mul_t(&m.scapula_rotation(&q), world);
+                let f = crate::biomech::spatial::mul_t(&m.scapula_rotation(&q), world);
                 gh[p] = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
                 stab[p] = m.glenoid.stability(f);
             }

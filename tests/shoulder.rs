@@ -189,14 +189,14 @@ fn moment_arms_near_das3_at_mid_range() {
 #[test]
 fn spatial_inverse_dynamics_satisfies_the_power_balance() {
     let s = shoulder();
-    let tree = &s.multibody;
+    let tree = &s.tree;
     let q = das3_equilibrium();
     let u: Vec<f64> = (0..11)
         .map(|j| 0.3 * ((j as f64) * 1.7).sin() + 0.1)
         .collect();
     let ud: Vec<f64> = (0..11).map(|j| 2.0 * ((j as f64) * 0.9).cos()).collect();
     let mut tau = vec![0.0; 11];
-    tree.inverse_dynamics(&q, &u, &ud, &mut tau);
+    tree.inverse_dynamics(&q, &u, &ud, &[], &mut tau);
     let h = 1e-6;
     let at = |s_: f64| {
         let qs: Vec<f64> = (0..11)
@@ -210,7 +210,7 @@ fn spatial_inverse_dynamics_satisfies_the_power_balance() {
     close(power, de, 1e-6 * (1.0 + de.abs()), "τ·u vs dE/dt");
     // holding still, every joint moment is the gravity moment: −∂V/∂q
     let zero = vec![0.0; 11];
-    tree.inverse_dynamics(&q, &zero, &zero, &mut tau);
+    tree.inverse_dynamics(&q, &zero, &zero, &[], &mut tau);
     for j in 0..11 {
         let (mut qp, mut qm) = (q.clone(), q.clone());
         qp[j] += h;

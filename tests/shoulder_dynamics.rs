@@ -38,7 +38,7 @@ fn mass_matrix_is_the_hessian_of_the_kinetic_energy() {
     let (q, _) = posture(&s);
     let m = s.mass_matrix(&q);
     let h = 1e-3;
-    let e = |u: &[f64]| s.multibody.energy(&q, u);
+    let e = |u: &[f64]| s.tree.energy(&q, u);
     let zero = vec![0.0; 11];
     for i in 0..11 {
         for j in 0..11 {
@@ -75,7 +75,7 @@ fn rigid_forward_dynamics_inverts_the_inverse_dynamics_and_keeps_the_chain_close
     let (udot, lam) = s.forward_dynamics(&q, &u, &tau).unwrap();
     // M u̇ + h = τ + W λ
     let mut id = vec![0.0; 11];
-    s.multibody.inverse_dynamics(&q, &u, &udot, &mut id);
+    s.tree.inverse_dynamics(&q, &u, &udot, &[], &mut id);
     let w = s.constraint_basis(&q);
     for j in 0..11 {
         let wl: f64 = (0..3).map(|k| w[j][k] * lam[k]).sum();
@@ -173,9 +173,9 @@ fn gh_reaction_is_newtons_law_for_the_arm() {
     let (base, per) = s.gh_reaction_terms(&q, &zero, &zero, &[]).unwrap();
     // static, no muscles: the scapula carries the arm's weight
     let gh = s.gh_body().unwrap();
-    let inside = s.multibody.subtree(gh);
+    let inside = s.tree.subtree(gh);
     let mass: f64 = s
-        .multibody
+        .tree
         .bodies
         .iter()
         .zip(&inside)
@@ -200,8 +200,8 @@ fn gh_reaction_is_newtons_law_for_the_arm() {
         if !(straight && b0 == Some(scap) && b1.is_some_and(|b| inside[b])) {
             continue;
         }
-        let o = s.multibody.position(&k, b0, p0);
-        let x = s.multibody.position(&k, b1, p1);
+        let o = s.tree.position(&k, b0, p0);
+        let x = s.tree.position(&k, b1, p1);
         let d: Vec<f64> = (0..3).map(|c| o[c] - x[c]).collect();
         let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         for c in 0..3 {

@@ -220,8 +220,7 @@ fn abduction_ocp_converges_from_the_ifdo_guess() {
             // M u̇ + h − τ_passive − Wλ − R r − Σ r_i F_i, with h = RNEA at u̇ = 0
             let mass = m.mass_matrix(&q);
             let mut h = vec![0.0; n];
-            m.multibody
-                .inverse_dynamics(&q, &u, &vec![0.0; n], &[], &mut h);
+            m.tree.inverse_dynamics(&q, &u, &vec![0.0; n], &[], &mut h);
             let passive = m.passive_moments(&q, &u);
             let w = m.constraint_basis(&q);
             let (lengths, arms) = m.lengths_and_moment_arms(&q);

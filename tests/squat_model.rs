@@ -241,7 +241,7 @@ fn model_parameters_match_the_specification() {
     // Guards the independence of the tests below: the model file uses the §2/§4 values.
     let m = squat();
     assert_eq!(m.ndof(), 2);
-    assert_eq!(m.multibody.gravity, [0.0, -G, 0.0]);
+    assert_eq!(m.multibody.gravity, [0.0, -G]);
     let names: Vec<&str> = m.muscles.iter().map(|x| x.name.as_str()).collect();
     assert_eq!(names, ["SOL", "TA", "BFSH", "VAS", "GAS"]);
     for (mu, &(name, f0, l0, lts, alpha0, vmax)) in m.muscles.iter().zip(&MUSCLES) {

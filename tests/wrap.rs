@@ -9,7 +9,7 @@ mod common;
 use common::shoulder;
 use num_dual::Dual64;
 use ocp::biomech::shoulder::das3_equilibrium;
-use ocp::biomech::vec3;
+use ocp::biomech::spatial;
 use ocp::biomech::wrap::{cylinder, ellipsoid, ellipsoid_path, sphere, Quadrant, WrapAction};
 use std::f64::consts::PI;
 
@@ -472,9 +472,9 @@ fn serratus_anterior_over_the_thorax() {
     let straight = |q: &[f64], i: usize| {
         let k = s.kinematics(q);
         let e = &s.elements[i];
-        let a = s.multibody.position(&k, e.path[0].0, e.path[0].1);
-        let b = s.multibody.position(&k, e.path[1].0, e.path[1].1);
-        vec3::norm(vec3::sub(b, a))
+        let a = s.tree.position(&k, e.path[0].0, e.path[0].1);
+        let b = s.tree.position(&k, e.path[1].0, e.path[1].1);
+        spatial::norm(spatial::sub(b, a))
     };
     let eq = das3_equilibrium();
     let mid = common::mid_range(&s);
@@ -532,10 +532,10 @@ fn via_point_paths_wrap_one_segment_per_object() {
     let pts: Vec<[f64; 3]> = e
         .path
         .iter()
-        .map(|(b, p)| s.multibody.position(&k, *b, *p))
+        .map(|(b, p)| s.tree.position(&k, *b, *p))
         .collect();
     let to_wrap = |x: [f64; 3]| {
-        let local = vec3::mul_t(&k.rot[o.body], vec3::sub(x, k.origin[o.body]));
+        let local = spatial::mul_t(&k.rot[o.body], spatial::sub(x, k.origin[o.body]));
         let rel = [0, 1, 2].map(|j| local[j] - o.centre[j]);
         [0, 1, 2].map(|j| (0..3).map(|m| rel[m] * o.frame[m][j]).sum::<f64>())
     };

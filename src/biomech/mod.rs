@@ -1,29 +1,26 @@
-//! Musculoskeletal models as data: multibody trees ([`multibody`]), De Groote 2016 muscles on
+//! Musculoskeletal models as data: planar multibody trees, De Groote 2016 muscles on
 //! straight-line paths through origin, via and insertion points, and activation dynamics.
 //!
 //! A model file (`models/*.yaml`) lists coordinates, bodies, muscles and activation constants;
-//! [`load_model`] turns it into a [`Model`]. The file is planar (2-D locations, centres of
-//! mass and path points, a scalar inertia, joint axes ±1); it loads into the 3-D tree as
-//! location `[x, y, 0]`, axis `[0, 0, ±1]`, inertia `Izz = I`. Model code is generic over
+//! [`load_model`] turns it into a [`Model`]. Model code is generic over
 //! `D: DualNum<Primitive = f64> + Copy`; parameters stay `f64`.
 //!
 //! Moment arms are the exact derivatives ∂l/∂q of the path length, computed from the point
-//! Jacobians of the tree (∂P/∂q_j = axis_j × (P − O_j) for every joint j between the ground
-//! and P's body), so they need no second dual layer.
+//! Jacobians of the tree (∂P/∂q_j = axis_j · perp(P − O_j) for every joint j between the
+//! ground and P's body), so they need no second dual layer.
 
 pub mod multibody;
 pub mod muscle;
 pub mod shoulder;
-pub mod vec3;
+pub mod spatial;
 pub mod wrap;
 
 use crate::spec::{nearest, Locator, SpecError};
-use multibody::{Body, ExternalForce, Joint, Kinematics, Multibody};
+use multibody::{Body, Joint, Kinematics, Multibody, V2};
 use muscle::{Activation, MuscleParams, MuscleState};
 use num_dual::DualNum;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use vec3::{dot, sub, V3};
 
 /// A generalised coordinate and its speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -150,9 +147,8 @@ pub struct Muscle {
     pub name: String,
     /// Parameters.
     pub params: MuscleParams,
-    /// Path points: (body, point in body frame, z = 0 for a planar model file); `None` =
-    /// ground.
-    pub path: Vec<(Option<usize>, [f64; 3])>,
+    /// Path points: (body, point in body frame); `None` = ground.
+    pub path: Vec<(Option<usize>, [f64; 2])>,
 }
 
 /// A resolved model.
@@ -216,31 +212,35 @@ impl Model {
         i: usize,
     ) -> MusclePath<D> {
         let n = self.ndof();
-        let mut ja = vec![[D::zero(); 3]; n];
-        let mut jb = vec![[D::zero(); 3]; n];
-        let m = &self.muscles[i];
-        let mut length = D::zero();
-        let mut velocity = D::zero();
-        let mut arms = vec![D::zero(); n];
-        for w in m.path.windows(2) {
-            let (pa, va) = self.multibody.point(k, w[0].0, w[0].1);
-            let (pb, vb) = self.multibody.point(k, w[1].0, w[1].1);
-            let d = sub(pb, pa);
-            let len = dot(d, d).sqrt();
-            let e = d.map(|x| x / len);
-            length += len;
-            velocity += dot(e, sub(vb, va));
-            self.multibody.point_jacobian(k, w[0].0, pa, &mut ja);
-            self.multibody.point_jacobian(k, w[1].0, pb, &mut jb);
-            for j in 0..n {
-                arms[j] += dot(e, sub(jb[j], ja[j]));
-            }
-        }
-        MusclePath {
-            length,
-            velocity,
-            moment_arms: arms,
-        }
+        let mut ja = vec![[D::zero(); 2]; n];
+        let mut jb = vec![[D::zero(); 2]; n];
+        std::iter::once(&self.muscles[i])
+            .map(|m| {
+                let mut length = D::zero();
+                let mut velocity = D::zero();
+                let mut arms = vec![D::zero(); n];
+                for w in m.path.windows(2) {
+                    let (pa, va) = self.multibody.point(k, w[0].0, w[0].1);
+                    let (pb, vb) = self.multibody.point(k, w[1].0, w[1].1);
+                    let d: V2<D> = [pb[0] - pa[0], pb[1] - pa[1]];
+                    let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                    let e = [d[0] / len, d[1] / len];
+                    length += len;
+                    velocity += e[0] * (vb[0] - va[0]) + e[1] * (vb[1] - va[1]);
+                    self.multibody.point_jacobian(k, w[0].0, pa, &mut ja);
+                    self.multibody.point_jacobian(k, w[1].0, pb, &mut jb);
+                    for j in 0..n {
+                        arms[j] += e[0] * (jb[j][0] - ja[j][0]) + e[1] * (jb[j][1] - ja[j][1]);
+                    }
+                }
+                MusclePath {
+                    length,
+                    velocity,
+                    moment_arms: arms,
+                }
+            })
+            .next()
+            .expect("one muscle")
     }
 
     /// The part of u̇ that does not come from the muscles: −M⁻¹ h(q, u).
@@ -270,18 +270,7 @@ impl Model {
         out: &mut [D],
     ) {
         let k = self.multibody.kinematics(q, u);
-        self.muscle_generalized_force_at(&k, a, i, out);
-    }
-
-    /// [`Model::muscle_generalized_force`] on kinematics at hand.
-    fn muscle_generalized_force_at<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        k: &Kinematics<D>,
-        a: D,
-        i: usize,
-        out: &mut [D],
-    ) {
-        let p = self.muscle_path(k, i);
+        let p = self.muscle_path(&k, i);
         let f = self.muscles[i].params.state(a, p.length, p.velocity).force;
         for (o, r) in out.iter_mut().zip(&p.moment_arms) {
             *o = -(f * *r);
@@ -299,9 +288,9 @@ impl Model {
         i: usize,
         out: &mut [D],
     ) {
+        self.muscle_generalized_force(q, u, a, i, out);
         let mb = &self.multibody;
         let k = mb.kinematics(q, u);
-        self.muscle_generalized_force_at(&k, a, i, out);
         let mut m = mb.mass_matrix_from(&k);
         multibody::solve_in_place(&mut m, out, mb.ndof);
     }
@@ -315,17 +304,7 @@ impl Model {
         gen_force: &mut [D],
     ) -> Vec<MuscleState<D>> {
         let k = self.multibody.kinematics(q, u);
-        self.muscle_forces_at(&k, a, gen_force)
-    }
-
-    /// [`Model::muscle_forces`] on kinematics at hand.
-    fn muscle_forces_at<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        k: &Kinematics<D>,
-        a: &[D],
-        gen_force: &mut [D],
-    ) -> Vec<MuscleState<D>> {
-        let paths = self.muscle_paths(k);
+        let paths = self.muscle_paths(&k);
         gen_force.iter_mut().for_each(|g| *g = D::zero());
         self.muscles
             .iter()
@@ -341,27 +320,27 @@ impl Model {
             .collect()
     }
 
-    /// Forces that the muscles exert on the bodies: (body, world point, world force) at every
-    /// path point on a body, for muscle forces `forces` (N, tension positive). Each straight
-    /// segment pulls its two end points towards each other.
+    /// Forces that the muscles exert on the bodies: (body, world force) at every path point
+    /// on a body, for muscle forces `forces` (N, tension positive). Each straight segment
+    /// pulls its two end points towards each other.
     pub fn muscle_point_forces<D: DualNum<Primitive = f64> + Copy>(
         &self,
         k: &Kinematics<D>,
         forces: &[D],
-    ) -> Vec<ExternalForce<D>> {
+    ) -> Vec<(usize, V2<D>)> {
         let mut out = Vec::new();
         for (m, &f) in self.muscles.iter().zip(forces) {
             for w in m.path.windows(2) {
-                let pa = self.multibody.position(k, w[0].0, w[0].1);
-                let pb = self.multibody.position(k, w[1].0, w[1].1);
-                let d = sub(pb, pa);
-                let len = dot(d, d).sqrt();
-                let e = d.map(|x| x / len * f);
+                let (pa, _) = self.multibody.point(k, w[0].0, w[0].1);
+                let (pb, _) = self.multibody.point(k, w[1].0, w[1].1);
+                let d: V2<D> = [pb[0] - pa[0], pb[1] - pa[1]];
+                let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                let e = [d[0] / len * f, d[1] / len * f];
                 if let Some(a) = w[0].0 {
-                    out.push((a, pa, e));
+                    out.push((a, e));
                 }
                 if let Some(b) = w[1].0 {
-                    out.push((b, pb, e.map(|x| -x)));
+                    out.push((b, [-e[0], -e[1]]));
                 }
             }
         }
@@ -376,12 +355,12 @@ impl Model {
         q: &[D],
         u: &[D],
         a: &[D],
-    ) -> Vec<V3<D>> {
-        let k = self.multibody.kinematics(q, u);
+    ) -> Vec<V2<D>> {
         let mut gf = vec![D::zero(); self.ndof()];
-        let states = self.muscle_forces_at(&k, a, &mut gf);
+        let states = self.muscle_forces(q, u, a, &mut gf);
         let mut udot = vec![D::zero(); self.ndof()];
-        self.multibody.forward_dynamics_from(&k, &gf, &mut udot);
+        self.multibody.forward_dynamics(q, u, &gf, &mut udot);
+        let k = self.multibody.kinematics(q, u);
         let f: Vec<D> = states.iter().map(|s| s.force).collect();
         self.joint_reactions_at(&k, &udot, &f)
     }
@@ -393,7 +372,7 @@ impl Model {
         k: &Kinematics<D>,
         udot: &[D],
         forces: &[D],
-    ) -> Vec<V3<D>> {
+    ) -> Vec<V2<D>> {
         let ext = self.muscle_point_forces(k, forces);
         self.multibody.joint_reactions(k, udot, &ext)
     }
@@ -401,8 +380,7 @@ impl Model {
     /// Body weight (N): total mass times |g|.
     pub fn body_weight(&self) -> f64 {
         let m: f64 = self.multibody.bodies.iter().map(|b| b.mass).sum();
-        let g = self.multibody.gravity;
-        m * g[0].hypot(g[1]).hypot(g[2])
+        m * self.multibody.gravity[0].hypot(self.multibody.gravity[1])
     }
 
     /// u̇ for coordinates q, speeds u and activations a.
@@ -413,10 +391,9 @@ impl Model {
         a: &[D],
         udot: &mut [D],
     ) {
-        let k = self.multibody.kinematics(q, u);
         let mut gf = vec![D::zero(); self.ndof()];
-        self.muscle_forces_at(&k, a, &mut gf);
-        self.multibody.forward_dynamics_from(&k, &gf, udot);
+        self.muscle_forces(q, u, a, &mut gf);
+        self.multibody.forward_dynamics(q, u, &gf, udot);
     }
 }
 
@@ -519,9 +496,6 @@ pub fn load_model_str(
     resolve_model(&spec, file, &loc, settings)
 }
 
-/// The checker of a model file's fields: (field path, message) → error at that field.
-type FieldError<'a> = &'a dyn Fn(&str, String) -> SpecError;
-
 fn resolve_model(
     spec: &ModelSpec,
     file: &Path,
@@ -533,25 +507,6 @@ fn resolve_model(
     if !(scale.is_finite() && scale > 0.0) {
         return Err(e("", format!("mass_scale must be positive, got {scale}")));
     }
-    check_coordinates(spec, &e)?;
-    let bodies = resolve_bodies(spec, scale, &e)?;
-    let muscles = resolve_muscles(spec, &bodies, &e)?;
-    let activation = resolve_activation(spec, settings, &e)?;
-    Ok(Model {
-        name: spec.name.clone(),
-        multibody: Multibody {
-            bodies,
-            ndof: spec.coordinates.len(),
-            gravity: [spec.gravity[0], spec.gravity[1], 0.0],
-        },
-        coordinates: spec.coordinates.clone(),
-        muscles,
-        activation,
-    })
-}
-
-/// Checks the gravity and the coordinates (at least one, bounds in order, no duplicates).
-fn check_coordinates(spec: &ModelSpec, e: FieldError) -> Result<(), SpecError> {
     if spec.coordinates.is_empty() {
         return Err(e(
             "coordinates",
@@ -591,12 +546,6 @@ fn check_coordinates(spec: &ModelSpec, e: FieldError) -> Result<(), SpecError> {
             ));
         }
     }
-    Ok(())
-}
-
-/// The bodies of the tree (the planar file's 2-D data in the plane z = 0, masses and
-/// inertias times `scale`); every coordinate must drive exactly one joint.
-fn resolve_bodies(spec: &ModelSpec, scale: f64, e: FieldError) -> Result<Vec<Body>, SpecError> {
     let mut bodies: Vec<Body> = Vec::new();
     let mut used = vec![false; spec.coordinates.len()];
     for (i, b) in spec.bodies.iter().enumerate() {
@@ -631,15 +580,48 @@ fn resolve_bodies(spec: &ModelSpec, scale: f64, e: FieldError) -> Result<Vec<Bod
         if !b.location.iter().chain(&b.com).all(|v| v.is_finite()) {
             return Err(e(&bp, "location and com must be finite".into()));
         }
-        let joint = resolve_joint(spec, b, &bp, &mut used, e)?;
+        let joint = match &b.joint {
+            None => Joint::Weld,
+            Some(j) => {
+                let Some(c) = spec.coordinates.iter().position(|c| c.name == j.coordinate) else {
+                    let hint = nearest(
+                        &j.coordinate,
+                        spec.coordinates.iter().map(|c| c.name.as_str()),
+                    )
+                    .map(|n| format!("; did you mean `{n}`?"))
+                    .unwrap_or_default();
+                    return Err(e(
+                        &format!("{bp}.joint.coordinate"),
+                        format!("unknown coordinate '{}'{hint}", j.coordinate),
+                    ));
+                };
+                if used[c] {
+                    return Err(e(
+                        &format!("{bp}.joint.coordinate"),
+                        format!("coordinate '{}' drives two joints", j.coordinate),
+                    ));
+                }
+                used[c] = true;
+                if j.axis != 1.0 && j.axis != -1.0 {
+                    return Err(e(
+                        &format!("{bp}.joint.axis"),
+                        format!("axis must be 1 or -1, got {}", j.axis),
+                    ));
+                }
+                Joint::Revolute {
+                    coordinate: c,
+                    axis: j.axis,
+                }
+            }
+        };
         bodies.push(Body {
             name: b.name.clone(),
             parent,
             joint,
-            location: [b.location[0], b.location[1], 0.0],
+            location: b.location,
             mass: b.mass * scale,
-            com: [b.com[0], b.com[1], 0.0],
-            inertia: [[0.0; 3], [0.0; 3], [0.0, 0.0, b.inertia * scale]],
+            com: b.com,
+            inertia: b.inertia * scale,
             joint_name: b
                 .joint_name
                 .clone()
@@ -652,60 +634,6 @@ fn resolve_bodies(spec: &ModelSpec, scale: f64, e: FieldError) -> Result<Vec<Bod
             format!("coordinate '{}' drives no joint", spec.coordinates[c].name),
         ));
     }
-    Ok(bodies)
-}
-
-/// The joint of body `b` (at `bp` in the file): a weld, or a revolute joint about ±z driven
-/// by a coordinate not `used` yet.
-fn resolve_joint(
-    spec: &ModelSpec,
-    b: &BodySpec,
-    bp: &str,
-    used: &mut [bool],
-    e: FieldError,
-) -> Result<Joint, SpecError> {
-    Ok(match &b.joint {
-        None => Joint::Weld,
-        Some(j) => {
-            let Some(c) = spec.coordinates.iter().position(|c| c.name == j.coordinate) else {
-                let hint = nearest(
-                    &j.coordinate,
-                    spec.coordinates.iter().map(|c| c.name.as_str()),
-                )
-                .map(|n| format!("; did you mean `{n}`?"))
-                .unwrap_or_default();
-                return Err(e(
-                    &format!("{bp}.joint.coordinate"),
-                    format!("unknown coordinate '{}'{hint}", j.coordinate),
-                ));
-            };
-            if used[c] {
-                return Err(e(
-                    &format!("{bp}.joint.coordinate"),
-                    format!("coordinate '{}' drives two joints", j.coordinate),
-                ));
-            }
-            used[c] = true;
-            if j.axis != 1.0 && j.axis != -1.0 {
-                return Err(e(
-                    &format!("{bp}.joint.axis"),
-                    format!("axis must be 1 or -1, got {}", j.axis),
-                ));
-            }
-            Joint::Revolute {
-                coordinate: c,
-                axis: [0.0, 0.0, j.axis],
-            }
-        }
-    })
-}
-
-/// The muscles: parameters in range, paths of at least two points on known bodies.
-fn resolve_muscles(
-    spec: &ModelSpec,
-    bodies: &[Body],
-    e: FieldError,
-) -> Result<Vec<Muscle>, SpecError> {
     let mut muscles = Vec::new();
     for (i, m) in spec.muscles.iter().enumerate() {
         let mp = format!("muscles[{i}]");
@@ -751,7 +679,7 @@ fn resolve_muscles(
                     format!("unknown body '{}'{hint}", p.body),
                 )
             })?;
-            path.push((body, [p.point[0], p.point[1], 0.0]));
+            path.push((body, p.point));
         }
         muscles.push(Muscle {
             name: m.name.clone(),
@@ -765,15 +693,6 @@ fn resolve_muscles(
             path,
         });
     }
-    Ok(muscles)
-}
-
-/// The activation constants: the settings' or the file's, all positive.
-fn resolve_activation(
-    spec: &ModelSpec,
-    settings: &ModelSettings,
-    e: FieldError,
-) -> Result<Activation, SpecError> {
     let act = settings.activation.unwrap_or(spec.activation);
     for (f, v) in [("tau_a", act.tau_a), ("tau_d", act.tau_d), ("b", act.b)] {
         if !(v.is_finite() && v > 0.0) {
@@ -783,10 +702,20 @@ fn resolve_activation(
             ));
         }
     }
-    Ok(Activation {
-        tau_a: act.tau_a,
-        tau_d: act.tau_d,
-        b: act.b,
+    Ok(Model {
+        name: spec.name.clone(),
+        multibody: Multibody {
+            bodies,
+            ndof: spec.coordinates.len(),
+            gravity: spec.gravity,
+        },
+        coordinates: spec.coordinates.clone(),
+        muscles,
+        activation: Activation {
+            tau_a: act.tau_a,
+            tau_d: act.tau_d,
+            b: act.b,
+        },
     })
 }
 

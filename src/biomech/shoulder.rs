@@ -1,4 +1,4 @@
-//! The 3-D shoulder (DAS3, derived from the DSEM) from its CSV tables: the multibody tree of
+//! The 3-D shoulder (DAS3, derived from the DSEM) from its CSV tables: the spatial tree of
 //! thorax, clavicle, scapula, humerus, ulna, radius and hand (11 DOF, the spherical SC, AC and
 //! GH joints as Y-Z-X, Y-Z-X and Y-Z-Y body-fixed sequences), the closed chain (TS and AI on
 //! the thorax ellipsoid, the conoid ligament), muscle paths and the input-angle correction.
@@ -22,8 +22,7 @@ pub mod dynamics;
 pub mod muscles;
 pub mod ocp;
 
-use super::multibody::{Body, Joint, Kinematics, Multibody};
-use super::vec3::{self, V3};
+use super::spatial::{self, SBody, SJoint, SKinematics, Spatial, V3};
 use crate::spec::SpecError;
 use num_dual::{Dual, DualNum, DualSVec64};
 use serde::{Deserialize, Serialize};
@@ -178,7 +177,7 @@ pub struct Shoulder {
     pub name: String,
     /// The tree (with the massless frames between the rotations of SC, AC and GH).
     #[serde(skip)]
-    pub multibody: Multibody,
+    pub tree: Spatial,
     /// Coordinates in DOF order.
     pub coordinates: Vec<Coordinate>,
     /// The named segments: (name, body index).
@@ -341,7 +340,19 @@ impl Csv {
 
 /// Loads a table-based shoulder model.
 pub fn load(file: &Path, src: &str) -> Result<Shoulder, SpecError> {
-    let spec = parse_spec(file, src)?;
+    let spec: ShoulderSpec = serde_yaml::from_str(src).map_err(|e| {
+        let (line, column) = e
+            .location()
+            .map(|l| (l.line(), l.column()))
+            .unwrap_or((1, 1));
+        SpecError {
+            file: file.to_path_buf(),
+            line,
+            column,
+            path: String::new(),
+            message: e.to_string(),
+        }
+    })?;
     let top = |path: &str, m: String| {
         let loc = crate::spec::Locator::new(src);
         let (line, column) = loc.find(path);
@@ -371,89 +382,6 @@ pub fn load(file: &Path, src: &str) -> Result<Shoulder, SpecError> {
         c.check_widths()?;
     }
     // coordinates
-    let coordinates = read_coordinates(&coords)?;
-    let (mut bodies, index) = read_bodies(&joints, &coordinates)?;
-    let seg_list = read_segments(&segments, &index, &mut bodies)?;
-    let (ellipsoid, contacts, mut conoid) = read_closed_chain(&t, &index)?;
-    let wraps = read_wraps(&t, &index)?;
-    let mut elements = read_elements(&t, &index, &wraps, spec.muscle_model)?;
-    let rhythm = read_rhythm(&t)?;
-    let passive_joint = read_passive_joint(&t)?;
-    for (name, m) in &spec.muscle_models {
-        let e = elements
-            .iter_mut()
-            .find(|e| &e.name == name)
-            .ok_or_else(|| {
-                top(
-                    &format!("muscle_models.{name}"),
-                    format!("unknown element '{name}'"),
-                )
-            })?;
-        e.model = *m;
-    }
-    let glenoid = match &spec.glenoid {
-        Some(g) => dynamics::Glenoid::from_spec(g).map_err(|m| top("glenoid", m))?,
-        None => dynamics::Glenoid::dsem(),
-    };
-    let ndof = coordinates.len();
-    let multibody = Multibody {
-        bodies,
-        ndof,
-        gravity: [0.0, -9.80665, 0.0],
-    };
-    let mut model = Shoulder {
-        name: spec.name.clone(),
-        multibody,
-        coordinates,
-        segments: seg_list,
-        ellipsoid,
-        contacts,
-        conoid: conoid.clone(),
-        elements,
-        wraps,
-        scapulothoracic: spec.scapulothoracic,
-        conoid_mode: spec.conoid,
-        rhythm,
-        passive_joint,
-        glenoid,
-    };
-    let reference = match &spec.reference_posture {
-        Some(p) if p.len() == ndof && p.iter().all(|v| v.is_finite()) => p.clone(),
-        Some(p) => {
-            return Err(top(
-                "reference_posture",
-                format!("{} finite angles needed, got {}", ndof, p.len()),
-            ))
-        }
-        None => das3_equilibrium(),
-    };
-    conoid.reference_length = model.conoid_length(&reference);
-    model.conoid = conoid;
-    Ok(model)
-}
-
-/// Reads one table of the model's folder.
-type Tables<'a> = dyn Fn(&str) -> Result<Csv, SpecError> + 'a;
-
-/// Parses the model file.
-fn parse_spec(file: &Path, src: &str) -> Result<ShoulderSpec, SpecError> {
-    serde_yaml::from_str(src).map_err(|e| {
-        let (line, column) = e
-            .location()
-            .map(|l| (l.line(), l.column()))
-            .unwrap_or((1, 1));
-        SpecError {
-            file: file.to_path_buf(),
-            line,
-            column,
-            path: String::new(),
-            message: e.to_string(),
-        }
-    })
-}
-
-/// The coordinates (`coordinates.csv`).
-fn read_coordinates(coords: &Csv) -> Result<Vec<Coordinate>, SpecError> {
     let mut coordinates = Vec::new();
     for r in &coords.rows {
         coordinates.push(Coordinate {
@@ -462,47 +390,15 @@ fn read_coordinates(coords: &Csv) -> Result<Vec<Coordinate>, SpecError> {
             range: (coords.num(r, "min_rad")?, coords.num(r, "max_rad")?),
         });
     }
-    Ok(coordinates)
-}
-
-/// The bodies of the tree by name, as the rows of `joints.csv` name them.
-struct BodyIndex(HashMap<String, usize>);
-
-impl BodyIndex {
-    /// The body named `n` in row `line` of `tbl` (`ground` = None).
-    fn body(&self, tbl: &Csv, line: usize, n: &str) -> Result<Option<usize>, SpecError> {
-        match n {
-            "ground" => Ok(None),
-            n => self
-                .0
-                .get(n)
-                .copied()
-                .map(Some)
-                .ok_or_else(|| tbl.err(line, format!("unknown body '{n}'"))),
-        }
-    }
-
-    /// [`BodyIndex::body`], the ground not allowed.
-    fn some_body(&self, tbl: &Csv, line: usize, n: &str) -> Result<usize, SpecError> {
-        self.body(tbl, line, n)?
-            .ok_or_else(|| tbl.err(line, "a point on the ground is not allowed here"))
-    }
-}
-
-/// The bodies: one per row of `joints.csv` (the child), massless until
-/// [`read_segments`] gives them their mass properties.
-fn read_bodies(
-    joints: &Csv,
-    coordinates: &[Coordinate],
-) -> Result<(Vec<Body>, BodyIndex), SpecError> {
-    let mut bodies: Vec<Body> = Vec::new();
-    let mut index = BodyIndex(HashMap::new());
+    // bodies: one per joint row (the child), with mass properties from the segments table
+    let mut bodies: Vec<SBody> = Vec::new();
+    let mut index: HashMap<String, usize> = HashMap::new();
     for r in &joints.rows {
         let parent_name = joints.str(r, "parent_body")?;
         let child = joints.str(r, "child_body")?.to_string();
         let parent = match parent_name {
             "ground" => None,
-            p => Some(*index.0.get(p).ok_or_else(|| {
+            p => Some(*index.get(p).ok_or_else(|| {
                 joints.err(
                     r.0,
                     format!("unknown parent body '{p}' (bodies must come after their parents)"),
@@ -511,7 +407,7 @@ fn read_bodies(
         };
         let jt = joints.str(r, "type")?;
         let joint = match jt {
-            "weld" => Joint::Weld,
+            "weld" => SJoint::Weld,
             "revolute" => {
                 let name = joints.str(r, "coordinate")?;
                 let coordinate = coordinates
@@ -523,7 +419,7 @@ fn read_bodies(
                 if !(n > 0.5 && n < 1.5) {
                     return Err(joints.err(r.0, format!("axis {a:?} is not a unit vector")));
                 }
-                Joint::Revolute {
+                SJoint::Revolute {
                     coordinate,
                     axis: [a[0] / n, a[1] / n, a[2] / n],
                 }
@@ -538,9 +434,8 @@ fn read_bodies(
                 "loc_z_in_parent_m",
             ],
         )?;
-        index.0.insert(child.clone(), bodies.len());
-        bodies.push(Body {
-            joint_name: format!("{parent_name}_{child}"),
+        index.insert(child.clone(), bodies.len());
+        bodies.push(SBody {
             name: child,
             parent,
             location,
@@ -550,19 +445,10 @@ fn read_bodies(
             inertia: [[0.0; 3]; 3],
         });
     }
-    Ok((bodies, index))
-}
-
-/// The mass properties of the named segments (`segments.csv`); returns (name, body).
-fn read_segments(
-    segments: &Csv,
-    index: &BodyIndex,
-    bodies: &mut [Body],
-) -> Result<Vec<(String, usize)>, SpecError> {
     let mut seg_list = Vec::new();
     for r in &segments.rows {
         let name = segments.str(r, "segment")?;
-        let &b = index.0.get(name).ok_or_else(|| {
+        let &b = index.get(name).ok_or_else(|| {
             segments.err(r.0, format!("segment '{name}' is not a body of joints.csv"))
         })?;
         let m = segments.num(r, "mass_kg")?;
@@ -577,16 +463,21 @@ fn read_segments(
         bodies[b].inertia = [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]];
         seg_list.push((name.to_string(), b));
     }
-    Ok(seg_list)
-}
-
-/// The closed chain: the thorax ellipsoid (centre, radii), the scapula contact points in use
-/// and the conoid (its reference length still 0).
-#[allow(clippy::type_complexity)]
-fn read_closed_chain(
-    t: &Tables,
-    index: &BodyIndex,
-) -> Result<(([f64; 3], [f64; 3]), Vec<Contact>, Conoid), SpecError> {
+    let body = |tbl: &Csv, line: usize, n: &str| -> Result<Option<usize>, SpecError> {
+        match n {
+            "ground" => Ok(None),
+            n => index
+                .get(n)
+                .copied()
+                .map(Some)
+                .ok_or_else(|| tbl.err(line, format!("unknown body '{n}'"))),
+        }
+    };
+    let some_body = |tbl: &Csv, line: usize, n: &str| -> Result<usize, SpecError> {
+        body(tbl, line, n)?
+            .ok_or_else(|| tbl.err(line, "a point on the ground is not allowed here"))
+    };
+    // closed chain
     let ell = t("thorax_ellipsoid.csv")?;
     ell.check_widths()?;
     let er = ell
@@ -606,7 +497,7 @@ fn read_closed_chain(
         }
         contacts.push(Contact {
             name: cp.str(r, "point")?.to_string(),
-            body: index.some_body(&cp, r.0, cp.str(r, "body")?)?,
+            body: some_body(&cp, r.0, cp.str(r, "body")?)?,
             point: cp.v3(r, ["x_m", "y_m", "z_m"])?,
             k: cp.num(r, "contact_stiffness_k_N_per_m")?,
             eps: cp.num(r, "contact_eps")?,
@@ -620,11 +511,11 @@ fn read_closed_chain(
         .ok_or_else(|| co.err(1, "the table is empty"))?;
     let mut conoid = Conoid {
         origin: (
-            index.some_body(&co, cr.0, co.str(cr, "origin_body")?)?,
+            some_body(&co, cr.0, co.str(cr, "origin_body")?)?,
             co.v3(cr, ["origin_x_m", "origin_y_m", "origin_z_m"])?,
         ),
         insertion: (
-            index.some_body(&co, cr.0, co.str(cr, "insertion_body")?)?,
+            some_body(&co, cr.0, co.str(cr, "insertion_body")?)?,
             co.v3(cr, ["insertion_x_m", "insertion_y_m", "insertion_z_m"])?,
         ),
         slack: co.num(cr, "slack_length_m")?,
@@ -632,11 +523,7 @@ fn read_closed_chain(
         eps: co.num(cr, "eps_m")?,
         reference_length: 0.0,
     };
-    Ok((ellipsoid, contacts, conoid))
-}
-
-/// The wrap objects (`wrap_objects.csv`).
-fn read_wraps(t: &Tables, index: &BodyIndex) -> Result<Vec<WrapObject>, SpecError> {
+    // wrap objects
     let wo = t("wrap_objects.csv")?;
     wo.check_widths()?;
     let mut wraps = Vec::new();
@@ -654,7 +541,7 @@ fn read_wraps(t: &Tables, index: &BodyIndex) -> Result<Vec<WrapObject>, SpecErro
         };
         wraps.push(WrapObject {
             name: wo.str(r, "wrap_object")?.to_string(),
-            body: index.some_body(&wo, r.0, wo.str(r, "body")?)?,
+            body: some_body(&wo, r.0, wo.str(r, "body")?)?,
             centre: wo.v3(r, ["centre_x_m", "centre_y_m", "centre_z_m"])?,
             rotation: wo.v3(r, ["rot_x_rad", "rot_y_rad", "rot_z_rad"])?,
             radii: [rad("radius_x_m")?, rad("radius_y_m")?, rad("radius_z_m")?],
@@ -666,10 +553,10 @@ fn read_wraps(t: &Tables, index: &BodyIndex) -> Result<Vec<WrapObject>, SpecErro
             quadrant: wo.str(r, "quadrant")?.to_string(),
             frame: {
                 let [ax, ay, az] = wo.v3(r, ["rot_x_rad", "rot_y_rad", "rot_z_rad"])?;
-                let rx = vec3::axis_angle([1.0, 0.0, 0.0], ax);
-                let ry = vec3::axis_angle([0.0, 1.0, 0.0], ay);
-                let rz = vec3::axis_angle([0.0, 0.0, 1.0], az);
-                vec3::matmul(&vec3::matmul(&rx, &ry), &rz)
+                let rx = spatial::axis_angle([1.0, 0.0, 0.0], ax);
+                let ry = spatial::axis_angle([0.0, 1.0, 0.0], ay);
+                let rz = spatial::axis_angle([0.0, 0.0, 1.0], az);
+                spatial::matmul(&spatial::matmul(&rx, &ry), &rz)
             },
             shape,
         });
@@ -678,17 +565,7 @@ fn read_wraps(t: &Tables, index: &BodyIndex) -> Result<Vec<WrapObject>, SpecErro
             return Err(wo.err(r.0, format!("unknown quadrant '{q}'")));
         }
     }
-    Ok(wraps)
-}
-
-/// The muscle elements (`muscles.csv`) with their path points (`muscle_path_points.csv`),
-/// all of contraction model `muscle_model`.
-fn read_elements(
-    t: &Tables,
-    index: &BodyIndex,
-    wraps: &[WrapObject],
-    muscle_model: muscles::ContractionModel,
-) -> Result<Vec<Element>, SpecError> {
+    // muscles and their path points
     let mu = t("muscles.csv")?;
     mu.check_widths()?;
     let pp = t("muscle_path_points.csv")?;
@@ -700,7 +577,7 @@ fn read_elements(
             .str(r, "point_index")?
             .parse()
             .map_err(|_| pp.err(r.0, "point_index is not a whole number"))?;
-        let b = index.body(&pp, r.0, pp.str(r, "body")?)?;
+        let b = body(&pp, r.0, pp.str(r, "body")?)?;
         paths
             .entry(el)
             .or_default()
@@ -750,18 +627,13 @@ fn read_elements(
             tau: (mu.num(r, "tau_act_s")?, mu.num(r, "tau_deact_s")?),
             pee_slack: mu.num(r, "pee_slack_lopt")?,
             vmax: mu.num(r, "max_contraction_velocity_lopt_per_s")?,
-            model: muscle_model,
+            model: spec.muscle_model,
             name,
         });
     }
     if let Some(extra) = paths.keys().next() {
         return Err(pp.err(1, format!("path points of an unknown element '{extra}'")));
     }
-    Ok(elements)
-}
-
-/// The de Groot & Brand rhythm regression: (output, [intercept, a, b, c, rest angle]).
-fn read_rhythm(t: &Tables) -> Result<Vec<(String, [f64; 5])>, SpecError> {
     let rh = t("shoulder_rhythm_degroot_brand_2001.csv")?;
     rh.check_widths()?;
     let mut rhythm = Vec::new();
@@ -777,11 +649,7 @@ fn read_rhythm(t: &Tables) -> Result<Vec<(String, [f64; 5])>, SpecError> {
             ],
         ));
     }
-    Ok(rhythm)
-}
-
-/// DAS3 passive joint moments (`model_constants.csv`): (K1, K2, B).
-fn read_passive_joint(t: &Tables) -> Result<(f64, f64, f64), SpecError> {
+    // DAS3 passive joint moments (model_constants.csv)
     let mc = t("model_constants.csv")?;
     mc.check_widths()?;
     let constant = |name: &str| -> Result<f64, SpecError> {
@@ -792,28 +660,79 @@ fn read_passive_joint(t: &Tables) -> Result<(f64, f64, f64), SpecError> {
             .ok_or_else(|| mc.err(1, format!("no parameter '{name}'")))?;
         mc.num(r, "value")
     };
-    Ok((
+    let passive_joint = (
         constant("passive_joint_K1")?,
         constant("passive_joint_K2")?,
         constant("passive_joint_B")?,
-    ))
+    );
+    for (name, m) in &spec.muscle_models {
+        let e = elements
+            .iter_mut()
+            .find(|e| &e.name == name)
+            .ok_or_else(|| {
+                top(
+                    &format!("muscle_models.{name}"),
+                    format!("unknown element '{name}'"),
+                )
+            })?;
+        e.model = *m;
+    }
+    let glenoid = match &spec.glenoid {
+        Some(g) => dynamics::Glenoid::from_spec(g).map_err(|m| top("glenoid", m))?,
+        None => dynamics::Glenoid::dsem(),
+    };
+    let ndof = coordinates.len();
+    let tree = Spatial {
+        bodies,
+        ndof,
+        gravity: [0.0, -9.80665, 0.0],
+    };
+    let mut model = Shoulder {
+        name: spec.name.clone(),
+        tree,
+        coordinates,
+        segments: seg_list,
+        ellipsoid,
+        contacts,
+        conoid: conoid.clone(),
+        elements,
+        wraps,
+        scapulothoracic: spec.scapulothoracic,
+        conoid_mode: spec.conoid,
+        rhythm,
+        passive_joint,
+        glenoid,
+    };
+    let reference = match &spec.reference_posture {
+        Some(p) if p.len() == ndof && p.iter().all(|v| v.is_finite()) => p.clone(),
+        Some(p) => {
+            return Err(top(
+                "reference_posture",
+                format!("{} finite angles needed, got {}", ndof, p.len()),
+            ))
+        }
+        None => das3_equilibrium(),
+    };
+    conoid.reference_length = model.conoid_length(&reference);
+    model.conoid = conoid;
+    Ok(model)
 }
 
 impl Shoulder {
     /// Number of DOF.
     pub fn ndof(&self) -> usize {
-        self.multibody.ndof
+        self.tree.ndof
     }
 
     /// Body index by name.
     pub fn body(&self, name: &str) -> Option<usize> {
-        self.multibody.bodies.iter().position(|b| b.name == name)
+        self.tree.bodies.iter().position(|b| b.name == name)
     }
 
     /// Kinematics at rest (u = 0).
-    pub fn kinematics<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Kinematics<D> {
+    pub fn kinematics<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> SKinematics<D> {
         let zero = vec![D::zero(); q.len()];
-        self.multibody.kinematics(q, &zero)
+        self.tree.kinematics(q, &zero)
     }
 
     /// The ellipsoid function F(P) = Σ((P − M)/A)² − 1 (F < 0: inside).
@@ -831,11 +750,11 @@ impl Shoulder {
     /// World positions of TS and AI.
     pub fn contact_points<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        k: &Kinematics<D>,
+        k: &SKinematics<D>,
     ) -> Vec<V3<D>> {
         self.contacts
             .iter()
-            .map(|c| self.multibody.position(k, Some(c.body), c.point))
+            .map(|c| self.tree.position(k, Some(c.body), c.point))
             .collect()
     }
 
@@ -860,12 +779,12 @@ impl Shoulder {
     pub fn conoid_length<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> D {
         let k = self.kinematics(q);
         let (o, _) = self
-            .multibody
+            .tree
             .point(&k, Some(self.conoid.origin.0), self.conoid.origin.1);
-        let (i, _) =
-            self.multibody
-                .point(&k, Some(self.conoid.insertion.0), self.conoid.insertion.1);
-        vec3::norm(vec3::sub(i, o))
+        let (i, _) = self
+            .tree
+            .point(&k, Some(self.conoid.insertion.0), self.conoid.insertion.1);
+        spatial::norm(spatial::sub(i, o))
     }
 
     /// DAS3's tension-only conoid spring force (N): k·½(d + √(d² + ε²)), d = length − slack.
@@ -896,14 +815,14 @@ impl Shoulder {
     /// Length of element `i` (straight lines through its path points).
     pub fn element_length<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        k: &Kinematics<D>,
+        k: &SKinematics<D>,
         i: usize,
     ) -> D {
         let e = &self.elements[i];
-        let mut prev = self.multibody.position(k, e.path[0].0, e.path[0].1);
+        let mut prev = self.tree.position(k, e.path[0].0, e.path[0].1);
         let mut l = D::zero();
         for (b, p) in &e.path[1..] {
-            let x = self.multibody.position(k, *b, *p);
+            let x = self.tree.position(k, *b, *p);
             l += self.segment_length(k, e, prev, x);
             prev = x;
         }
@@ -917,7 +836,7 @@ impl Shoulder {
     /// the first that crosses it, else the forced wrap that lengthens its segment least.
     fn segment_length<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        k: &Kinematics<D>,
+        k: &SKinematics<D>,
         e: &Element,
         a: V3<D>,
         b: V3<D>,
@@ -926,13 +845,13 @@ impl Shoulder {
         /// The segment a → b (world frame) over object `o` of a body at (rot, origin).
         fn over<T: DualNum<Primitive = f64> + Copy>(
             o: &WrapObject,
-            rot: &vec3::M3<T>,
+            rot: &spatial::M3<T>,
             origin: V3<T>,
             a: V3<T>,
             b: V3<T>,
         ) -> (T, WrapAction) {
             let to_wrap = |x: V3<T>| -> V3<T> {
-                let local = vec3::mul_t(rot, vec3::sub(x, origin));
+                let local = spatial::mul_t(rot, spatial::sub(x, origin));
                 let rel = [0, 1, 2].map(|i| local[i] - o.centre[i]);
                 let r = o.frame;
                 // wrap frame → body is r: wrap coordinates are rᵀ rel
@@ -947,7 +866,7 @@ impl Shoulder {
                     wrap::cylinder(pa, pb, o.radii[0], len, q)
                 }
                 "ellipsoid" => wrap::ellipsoid(pa, pb, o.radii, q),
-                _ => (vec3::norm(vec3::sub(b, a)), WrapAction::NoWrap),
+                _ => (spatial::norm(spatial::sub(b, a)), WrapAction::NoWrap),
             }
         }
         let re = |v: V3<D>| v.map(|x| x.re());
@@ -976,7 +895,7 @@ impl Shoulder {
                 let mut best: Option<(usize, f64)> = None;
                 for j in 0..pts.len() - 1 {
                     let (l, act) = over(o, &rot, origin, pts[j], pts[j + 1]);
-                    let change = l - vec3::norm(vec3::sub(pts[j + 1], pts[j]));
+                    let change = l - spatial::norm(spatial::sub(pts[j + 1], pts[j]));
                     if act == WrapAction::Mandatory {
                         best = Some((j, f64::NEG_INFINITY));
                         break;
@@ -994,7 +913,7 @@ impl Shoulder {
             }
             return len;
         }
-        vec3::norm(vec3::sub(b, a))
+        spatial::norm(spatial::sub(b, a))
     }
 
     /// Lengths (m) and moment arms −∂l/∂q (m, `arms[i][j]`) of every element, by forward dual
@@ -1379,13 +1298,13 @@ impl Shoulder {
 }
 
 fn ry(a: f64) -> [[f64; 3]; 3] {
-    vec3::axis_angle([0.0, 1.0, 0.0], a)
+    spatial::axis_angle([0.0, 1.0, 0.0], a)
 }
 fn rz(a: f64) -> [[f64; 3]; 3] {
-    vec3::axis_angle([0.0, 0.0, 1.0], a)
+    spatial::axis_angle([0.0, 0.0, 1.0], a)
 }
 fn rx(a: f64) -> [[f64; 3]; 3] {
-    vec3::axis_angle([1.0, 0.0, 0.0], a)
+    spatial::axis_angle([1.0, 0.0, 0.0], a)
 }
 fn transpose(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     [0, 1, 2].map(|i| [0, 1, 2].map(|j| m[j][i]))
@@ -1446,8 +1365,8 @@ impl Shoulder {
                 .unwrap_or(0.0)
         };
         let (cy, cz) = (get("clavicle_thorax_Y"), get("clavicle_thorax_Z"));
-        let rs = vec3::matmul(
-            &vec3::matmul(&ry(get("scapula_thorax_Y")), &rz(get("scapula_thorax_Z"))),
+        let rs = spatial::matmul(
+            &spatial::matmul(&ry(get("scapula_thorax_Y")), &rz(get("scapula_thorax_Z"))),
             &rx(get("scapula_thorax_X")),
         );
         // The regression has no clavicle axial rotation (DAS3 estimates it apart, van der
@@ -1455,13 +1374,13 @@ impl Shoulder {
         // orientations. (Choosing SC_x to minimise the chain's misfit instead was tried: it
         // finds a girdle whose scapula hardly rotates upward, 0.007°/° against 0.18°/°.)
         let cx = das3_equilibrium()[2];
-        let rc = vec3::matmul(&vec3::matmul(&ry(cy), &rz(cz)), &rx(cx));
-        let ac = yzx(&vec3::matmul(&transpose(&rc), &rs));
-        let rh = vec3::matmul(
-            &vec3::matmul(&ry(plane.to_radians()), &rz(elevation.to_radians())),
+        let rc = spatial::matmul(&spatial::matmul(&ry(cy), &rz(cz)), &rx(cx));
+        let ac = yzx(&spatial::matmul(&transpose(&rc), &rs));
+        let rh = spatial::matmul(
+            &spatial::matmul(&ry(plane.to_radians()), &rz(elevation.to_radians())),
             &ry(axial.to_radians()),
         );
-        let mut gh = yzy(&vec3::matmul(&transpose(&rs), &rh));
+        let mut gh = yzy(&spatial::matmul(&transpose(&rs), &rh));
         if let Some(prev) = near {
             let pi = std::f64::consts::PI;
             let wrap = |v: f64, to: f64| v + (2.0 * pi) * ((to - v) / (2.0 * pi)).round();

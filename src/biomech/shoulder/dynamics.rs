@@ -13,7 +13,7 @@
 //! ∇_q F(P)/|∇_P F(P)| (the unit outward normal carried to the coordinates) and −∇_q L_conoid.
 
 use super::{ChainMode, Shoulder};
-use crate::biomech::vec3::{self, V3};
+use crate::biomech::spatial::{self, V3};
 use num_dual::{Dual2, DualNum, DualSVec64};
 use serde::{Deserialize, Serialize};
 
@@ -295,13 +295,13 @@ impl Shoulder {
         let n = q.len();
         let zero = vec![D::zero(); n];
         let mut base = vec![D::zero(); n];
-        self.multibody.inverse_dynamics(q, &zero, &zero, &mut base);
+        self.tree.inverse_dynamics(q, &zero, &zero, &[], &mut base);
         let mut m = vec![vec![D::zero(); n]; n];
         let mut tau = vec![D::zero(); n];
         let mut e = zero.clone();
         for j in 0..n {
             e[j] = D::one();
-            self.multibody.inverse_dynamics(q, &zero, &e, &mut tau);
+            self.tree.inverse_dynamics(q, &zero, &e, &[], &mut tau);
             e[j] = D::zero();
             for i in 0..n {
                 m[i][j] = tau[i] - base[i];
@@ -353,7 +353,7 @@ impl Shoulder {
         let n = q.len();
         let mut h = vec![D::zero(); n];
         let zero = vec![D::zero(); n];
-        self.multibody.inverse_dynamics(q, u, &zero, &mut h);
+        self.tree.inverse_dynamics(q, u, &zero, &[], &mut h);
         let m = self.mass_matrix(q);
         let lam_c = self.compliant_chain_forces(q);
         let rigid = [
@@ -402,9 +402,8 @@ impl Shoulder {
         let h = self.body("humerus_r")?;
         // walk up through the massless GH frames that share the GH centre
         let mut b = h;
-        while let Some(p) = self.multibody.bodies[b].parent {
-            if self.multibody.bodies[p].mass == 0.0 && self.multibody.bodies[b].location == [0.0; 3]
-            {
+        while let Some(p) = self.tree.bodies[b].parent {
+            if self.tree.bodies[p].mass == 0.0 && self.tree.bodies[b].location == [0.0; 3] {
                 b = p;
             } else {
                 break;
@@ -430,17 +429,17 @@ impl Shoulder {
         let n = q.len();
         let mut tau = vec![0.0; n];
         let forces = self
-            .multibody
+            .tree
             .inverse_dynamics_forces(q, u, udot, external, &mut tau);
         let base = forces[gh];
-        let inside = self.multibody.subtree(gh);
+        let inside = self.tree.subtree(gh);
         type D3 = DualSVec64<3>;
         let qd: Vec<D3> = q.iter().map(|&v| D3::from(v)).collect();
         let mut k = self.kinematics(&qd);
         let delta: V3<D3> = [0, 1, 2].map(|i| D3::from(0.0).derivative(i));
         for (b, o) in k.origin.iter_mut().enumerate() {
             if inside[b] {
-                *o = vec3::add(*o, delta);
+                *o = spatial::add(*o, delta);
             }
         }
         let per = (0..self.elements.len())
@@ -455,7 +454,7 @@ impl Shoulder {
 
     /// The scapula → world rotation at posture `q` (a world vector v is `mul_t(&r, v)` in
     /// scapula axes).
-    pub fn scapula_rotation(&self, q: &[f64]) -> vec3::M3<f64> {
+    pub fn scapula_rotation(&self, q: &[f64]) -> spatial::M3<f64> {
         let k = self.kinematics(q);
         k.rot[self.body("scapula_r").unwrap_or(0)]
     }
@@ -472,7 +471,7 @@ impl Shoulder {
     pub fn with_hand_load(&self, kg: f64) -> Shoulder {
         let mut m = self.clone();
         if let Some(h) = m.body("hand_r") {
-            m.multibody.bodies[h].mass += kg;
+            m.tree.bodies[h].mass += kg;
         }
         m
     }
