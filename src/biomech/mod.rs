@@ -516,6 +516,40 @@ fn resolve_model(
     if let Some(g) = spec.gravity.iter().find(|g| !g.is_finite()) {
         return Err(e("gravity", format!("gravity must be finite, got {g}")));
     }
+    check_coordinates(spec, &e)?;
+    let bodies = resolve_bodies(spec, scale, &e)?;
+    let muscles = resolve_muscles(spec, &bodies, &e)?;
+    let act = settings.activation.unwrap_or(spec.activation);
+    for (f, v) in [("tau_a", act.tau_a), ("tau_d", act.tau_d), ("b", act.b)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(e(
+                &format!("activation.{f}"),
+                format!("{f} must be positive, got {v}"),
+            ));
+        }
+    }
+    Ok(Model {
+        name: spec.name.clone(),
+        multibody: Multibody {
+            bodies,
+            ndof: spec.coordinates.len(),
+            gravity: spec.gravity,
+        },
+        coordinates: spec.coordinates.clone(),
+        muscles,
+        activation: Activation {
+            tau_a: act.tau_a,
+            tau_d: act.tau_d,
+            b: act.b,
+        },
+    })
+}
+
+/// Checks the coordinates' bounds (no NaN, lower ≤ upper) and that names are unique.
+fn check_coordinates(
+    spec: &ModelSpec,
+    e: &dyn Fn(&str, String) -> SpecError,
+) -> Result<(), SpecError> {
     for (i, c) in spec.coordinates.iter().enumerate() {
         for (lo, hi, what) in [
             (c.lower, c.upper, "lower"),
@@ -546,6 +580,15 @@ fn resolve_model(
             ));
         }
     }
+    Ok(())
+}
+
+/// The bodies, parents first, with their joints; every coordinate drives exactly one joint.
+fn resolve_bodies(
+    spec: &ModelSpec,
+    scale: f64,
+    e: &dyn Fn(&str, String) -> SpecError,
+) -> Result<Vec<Body>, SpecError> {
     let mut bodies: Vec<Body> = Vec::new();
     let mut used = vec![false; spec.coordinates.len()];
     for (i, b) in spec.bodies.iter().enumerate() {
@@ -634,6 +677,15 @@ fn resolve_model(
             format!("coordinate '{}' drives no joint", spec.coordinates[c].name),
         ));
     }
+    Ok(bodies)
+}
+
+/// The muscles, with their parameters checked and their path points on known bodies.
+fn resolve_muscles(
+    spec: &ModelSpec,
+    bodies: &[Body],
+    e: &dyn Fn(&str, String) -> SpecError,
+) -> Result<Vec<Muscle>, SpecError> {
     let mut muscles = Vec::new();
     for (i, m) in spec.muscles.iter().enumerate() {
         let mp = format!("muscles[{i}]");
@@ -673,7 +725,7 @@ fn resolve_model(
         }
         let mut path = Vec::new();
         for (k, p) in m.path.iter().enumerate() {
-            let body = find_body(&bodies, &p.body).map_err(|hint| {
+            let body = find_body(bodies, &p.body).map_err(|hint| {
                 e(
                     &format!("{mp}.path[{k}].body"),
                     format!("unknown body '{}'{hint}", p.body),
@@ -693,30 +745,7 @@ fn resolve_model(
             path,
         });
     }
-    let act = settings.activation.unwrap_or(spec.activation);
-    for (f, v) in [("tau_a", act.tau_a), ("tau_d", act.tau_d), ("b", act.b)] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(e(
-                &format!("activation.{f}"),
-                format!("{f} must be positive, got {v}"),
-            ));
-        }
-    }
-    Ok(Model {
-        name: spec.name.clone(),
-        multibody: Multibody {
-            bodies,
-            ndof: spec.coordinates.len(),
-            gravity: spec.gravity,
-        },
-        coordinates: spec.coordinates.clone(),
-        muscles,
-        activation: Activation {
-            tau_a: act.tau_a,
-            tau_d: act.tau_d,
-            b: act.b,
-        },
-    })
+    Ok(muscles)
 }
 
 /// A body by name (`ground` = None); on failure, a "did you mean" hint (possibly empty).
