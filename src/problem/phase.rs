@@ -203,12 +203,7 @@ fn states<'s>(
                 ));
             }
         }
-        if names.insert(&s.name, i).is_some() {
-            return Err(file.error_at(
-                &format!("{sp}.name"),
-                format!("duplicate name '{}'", s.name),
-            ));
-        }
+        declare(file, &sp, names, &s.name, i)?;
         states.push(Variable {
             name: s.name.clone(),
             unit: s.unit.clone().unwrap_or_default(),
@@ -219,6 +214,21 @@ fn states<'s>(
         });
     }
     Ok(states)
+}
+
+/// Enters variable `name` (the item at field path `at`) into `names` as `slot`; a name the
+/// phase already has is an error at `at.name`.
+fn declare<'s>(
+    file: &SpecFile,
+    at: &str,
+    names: &mut HashMap<&'s str, usize>,
+    name: &'s str,
+    slot: usize,
+) -> Result<(), SpecError> {
+    if names.insert(name, slot).is_some() {
+        return Err(file.error_at(&format!("{at}.name"), format!("duplicate name '{name}'")));
+    }
+    Ok(())
 }
 
 /// The resolved controls, each checked, with their slots (after the states') entered in
@@ -237,12 +247,7 @@ fn controls<'s>(
         let b = opt_bounds(c.lower, c.upper);
         check_bounds(file, &cp, &b)?;
         check_profile(file, &format!("{cp}.guess"), &c.guess)?;
-        if names.insert(&c.name, nx + i).is_some() {
-            return Err(file.error_at(
-                &format!("{cp}.name"),
-                format!("duplicate name '{}'", c.name),
-            ));
-        }
+        declare(file, &cp, names, &c.name, nx + i)?;
         controls.push(Variable {
             name: c.name.clone(),
             unit: c.unit.clone().unwrap_or_default(),
