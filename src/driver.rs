@@ -282,7 +282,7 @@ pub fn ifdo_paths(
     let mut prev_a: Option<Vec<f64>> = None;
     let mut out = Vec::new();
     for (pi, ph) in problem.phases.iter().enumerate() {
-        let Some(m) = &ph.model else {
+        let Some(m) = ph.musculoskeletal() else {
             prev_q = None;
             prev_a = None;
             out.push(None);
@@ -335,7 +335,7 @@ pub fn ifdo_guess(problem: &Problem, tr: &mut Transcription) -> Result<(), Error
     let substeps = crate::inverse::IfdoSettings::default().substeps;
     let paths = ifdo_paths(problem, tr)?;
     for (pi, ph) in problem.phases.iter().enumerate() {
-        let (Some(m), Some((motion, frames))) = (&ph.model, &paths[pi]) else {
+        let (Some(m), Some((motion, frames))) = (ph.musculoskeletal(), &paths[pi]) else {
             continue;
         };
         let nd = m.ndof();
@@ -411,7 +411,7 @@ pub fn write_inverse_recorded(
     let models: Vec<_> = problem
         .phases
         .iter()
-        .filter_map(|p| p.model.clone())
+        .filter_map(|p| p.musculoskeletal().cloned())
         .collect();
     if problem.phases.len() != 1 || models.len() != 1 {
         return Err(guess(
@@ -456,7 +456,7 @@ fn write_frames(
     let mut summary = Vec::new();
     let mut plots = Vec::new();
     for (pi, ph) in problem.phases.iter().enumerate() {
-        let (Some(m), Some(frames)) = (&ph.model, &paths[pi]) else {
+        let (Some(m), Some(frames)) = (ph.musculoskeletal(), &paths[pi]) else {
             continue;
         };
         if header.is_empty() {

@@ -3,7 +3,7 @@
 
 use crate::nlp::{IterInfo, SolveResult, Status, Timing};
 use crate::plot::{Plot, Series};
-use crate::problem::{Phase, Problem, Sense};
+use crate::problem::{Phase, PhaseModel, Problem, Sense};
 use crate::transcription::scheme::{barycentric_weights, SchemeKind};
 use crate::transcription::{PhaseLayout, Transcription};
 use serde::{Deserialize, Serialize};
@@ -756,10 +756,12 @@ fn phase_solution(ph: &Phase, lay: &PhaseLayout, pt: &Point) -> (PhaseSolution, 
         .map(|s| (0..np).map(|p| x[lay.state_var(p, s)]).collect())
         .collect();
     let (controls, costates) = controls_and_costates(lay, pt);
-    let outputs = match (&ph.model, &ph.shoulder) {
-        (Some(m), _) => model_outputs(m, &states),
-        (None, Some(sh)) => shoulder_outputs(sh, &states, &controls, &lay.has_control),
-        (None, None) => Vec::new(),
+    let outputs = match &ph.model {
+        Some(PhaseModel::Musculoskeletal(m)) => model_outputs(m, &states),
+        Some(PhaseModel::Shoulder(sh)) => {
+            shoulder_outputs(sh, &states, &controls, &lay.has_control)
+        }
+        None => Vec::new(),
     };
     let path: Vec<(String, Vec<f64>)> = ph
         .path
@@ -817,13 +819,10 @@ fn max_violation(pt: &Point, gl: &[f64], gu: &[f64]) -> f64 {
 
 /// The body weight of the first phase with a model (N).
 fn body_weight(problem: &Problem) -> Option<f64> {
-    problem.phases.iter().find_map(|p| {
-        p.model.as_ref().map(|m| m.body_weight()).or_else(|| {
-            p.shoulder
-                .as_ref()
-                .map(|s| s.body_mass_kg * crate::biomech::shoulder::ocp::GRAVITY)
-        })
-    })
+    problem
+        .phases
+        .iter()
+        .find_map(|p| p.model.as_ref().map(|m| m.body_weight()))
 }
 
 /// The status in words, with the last failed evaluation when the solve failed.

@@ -163,8 +163,8 @@ fn abduction_ocp_converges_from_the_ifdo_guess() {
         ocp::driver::solve_file(&problem_file(), &Default::default()).expect("solves");
     assert!(sol.status.is_success(), "{}", sol.message);
     let sh = problem.phases[0]
-        .shoulder
-        .clone()
+        .shoulder()
+        .cloned()
         .expect("a shoulder phase");
     let m = &sh.model;
     let (n, ne) = (m.ndof(), m.elements.len());
@@ -259,6 +259,138 @@ fn abduction_ocp_converges_from_the_ifdo_guess() {
         cost("reserves"),
         cost("effort")
     );
+    forward_dynamics_reproduces_the_collocation(&problem, &sol, &sh);
+    resimulation_keeps_the_chain_closed(&problem, &sol);
+    ifdoc_follows_the_shoulder_solution(&problem, &sol);
+}
+
+/// The phase's forward dynamics (the seam every simulation uses: M u̇ − Wλ = τ with the
+/// chain's acceleration constraint), at every collocated point of the solution: its u̇ and λ
+/// balance the dynamics as the test recomputes them (mass matrix, moment arms), and drive the
+/// chain errors c as c̈ + 2αċ + α²c = 0 (Baumgarte; c along q + s u + s²/2 u̇, by central
+/// differences). The
+/// collocation's own u̇ and λ differ from them only by the chain-acceleration error of the
+/// coarse mesh; printed.
+fn forward_dynamics_reproduces_the_collocation(
+    problem: &ocp::problem::Problem,
+    sol: &ocp::solution::Solution,
+    sh: &ShoulderOcp,
+) {
+    let m = &sh.model;
+    let n = sh.ndof();
+    let ne = m.elements.len();
+    let (mut worst_res, mut worst_chain) = (0.0f64, 0.0f64);
+    let (mut d_udot, mut d_lam, mut scale) = (0.0f64, 0.0f64, 0.0f64);
+    for (ph, ps) in problem.phases.iter().zip(&sol.phases) {
+        let pm = ph.model.as_ref().expect("a model phase");
+        let nx = ps.state_names.len();
+        let ctl = |name: &str| ps.control_names.iter().position(|c| c == name).unwrap();
+        let (udot0, f0) = (ctl(&format!("udot_{}", m.coordinates[0].name)), ctl("F_TS"));
+        let r0 = ctl(&format!("r_{}", m.coordinates[0].name));
+        for p in 1..ps.time.len() {
+            let slots: Vec<f64> = (0..nx)
+                .map(|s| ps.states[s][p])
+                .chain(ps.controls.iter().map(|c| c[p]))
+                .collect();
+            let mut udot = vec![0.0; n];
+            pm.accelerations(&slots, nx, &mut udot);
+            let (q, u, act) = (&slots[..n], &slots[n..2 * n], &slots[2 * n..nx]);
+            let r: Vec<f64> = (0..n).map(|j| slots[nx + r0 + j]).collect();
+            let (udot2, lam) = sh.accelerations(q, u, act, &r).expect("regular");
+            assert_eq!(udot, udot2, "the seam and the model's accelerations");
+            // M u̇ + h − τ_passive − Wλ − R r − Σ r_i F_i
+            let mass = m.mass_matrix(q);
+            let mut h = vec![0.0; n];
+            m.tree.inverse_dynamics(q, u, &vec![0.0; n], &[], &mut h);
+            let passive = m.passive_moments(q, u);
+            let w = m.constraint_basis(q);
+            let (lengths, arms) = m.lengths_and_moment_arms(q);
+            for j in 0..n {
+                let mut res = (0..n).map(|c| mass[j][c] * udot[c]).sum::<f64>() + h[j];
+                res -= passive[j] + (0..3).map(|k| w[j][k] * lam[k]).sum::<f64>();
+                res -= sh.reserve * r[j];
+                for i in 0..ne {
+                    let v = -(0..n).map(|c| arms[i][c] * u[c]).sum::<f64>();
+                    res -= arms[i][j] * sh.element_force(i, act[i], lengths[i], v);
+                }
+                worst_res = worst_res.max(res.abs());
+            }
+            // c̈ + 2α ċ + α² c = 0 (Baumgarte) along q + s u + s²/2 u̇, by differences
+            let (ds, alpha) = (1e-4, ocp::biomech::shoulder::ocp::CHAIN_STABILIZATION);
+            let at = |s: f64| -> Vec<f64> {
+                let qs: Vec<f64> = (0..n)
+                    .map(|j| q[j] + s * u[j] + 0.5 * s * s * udot[j])
+                    .collect();
+                m.chain_errors(&qs)
+            };
+            let (cp, c0, cm) = (at(ds), at(0.0), at(-ds));
+            for k in 0..3 {
+                let acc = (cp[k] - 2.0 * c0[k] + cm[k]) / (ds * ds);
+                let rate = (cp[k] - cm[k]) / (2.0 * ds);
+                let stab = acc + 2.0 * alpha * rate + alpha * alpha * c0[k];
+                worst_chain = worst_chain.max(stab.abs());
+            }
+            for j in 0..n {
+                let c = ps.controls[udot0 + j][p];
+                d_udot = d_udot.max((udot[j] - c).abs());
+                scale = scale.max(c.abs());
+            }
+            for (k, l) in lam.iter().enumerate() {
+                d_lam = d_lam.max((l - ps.controls[f0 + k][p]).abs());
+            }
+        }
+    }
+    eprintln!(
+        "forward dynamics: residual {worst_res:.2e} N·m, chain acceleration {worst_chain:.2e}; \
+         vs the collocation: u̇ {d_udot:.2e} rad/s² (largest {scale:.2}), λ {d_lam:.2e} N"
+    );
+    assert!(
+        worst_res < 1e-6,
+        "forward dynamics residual {worst_res} N·m"
+    );
+    assert!(worst_chain < 1e-4, "chain acceleration {worst_chain}");
+}
+
+/// `ocp simulate --controls DIR` for the shoulder: the solution re-simulated with its own
+/// excitations and reserves through the rigid chain's forward dynamics (not its u̇ controls)
+/// keeps the chain closed, and stays near the collocated motion over the first interval.
+fn resimulation_keeps_the_chain_closed(
+    problem: &ocp::problem::Problem,
+    sol: &ocp::solution::Solution,
+) {
+    let o = ocp::simulate::Options::default(); // adaptive Dormand–Prince, rtol 1e-8
+    let sim = ocp::simulate::model::resimulate(problem, sol, &o).expect("re-simulates");
+    let sh = problem.phases[0].shoulder().expect("shoulder");
+    let n = sh.ndof();
+    let mut drift: f64 = 0.0;
+    for ph in &sim.phases {
+        for p in 0..ph.time.len() {
+            let q: Vec<f64> = (0..n).map(|j| ph.states[j][p]).collect();
+            for r in sh.model.chain_residuals(&q) {
+                drift = drift.max(r.abs());
+            }
+        }
+    }
+    let first = &sim.phases[0];
+    let reference = first.reference.as_ref().expect("a reference");
+    let points = sol.phases[0].points[0];
+    let dev: f64 = (0..n)
+        .map(|j| (first.states[j][points] - reference[j][points]).abs())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "re-simulation: chain drift {drift:.2e}, first interval q deviation {:.3}°, {} steps",
+        dev.to_degrees(),
+        sim.stats.steps
+    );
+    assert!(
+        drift < 1e-6,
+        "the chain opened by {drift} in the re-simulation"
+    );
+    assert!(
+        dev.to_degrees() < 2.0,
+        "first-interval deviation {}°",
+        dev.to_degrees()
+    );
 }
 
 /// Bad shoulder settings in a problem file are errors naming the file, line and field.
@@ -338,4 +470,58 @@ fn bad_shoulder_settings_name_file_line_and_field() {
         );
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// IFDOC on the shoulder (`ocp simulate … --follow DIR`): following the solution's motion
+/// from its first state, the elements driven by IFDOC's load sharing (chain forces ≥ 0, GH
+/// stability) keep the arm on the motion within a few degrees over the raise's first half, with the chain
+/// closed; without feedback (ω → 0, the same load sharing at the reference accelerations) the
+/// error grows larger.
+fn ifdoc_follows_the_shoulder_solution(
+    problem: &ocp::problem::Problem,
+    sol: &ocp::solution::Solution,
+) {
+    use ocp::simulate::model as sm;
+    let pm = problem.phases[0].model.as_ref().expect("a model phase");
+    let sh = pm.shoulder().expect("the shoulder");
+    let n = sh.ndof();
+    let ne = sh.model.elements.len();
+    let motion = sm::SolutionMotion {
+        phases: &sol.phases,
+        ndof: n,
+    };
+    let first = &sol.phases[0];
+    let x0: Vec<f64> = first.states.iter().map(|v| v[0]).take(2 * n + ne).collect();
+    let s = sm::IfdocSettings {
+        step: 0.005,
+        ..Default::default()
+    };
+    let o = ocp::simulate::Options::default();
+    let tf = first.t0 + 0.3; // the first half of the raise
+    let r = sm::ifdoc(pm, &motion, first.t0, tf, &x0, &s, &o).expect("IFDOC runs");
+    let mut drift: f64 = 0.0;
+    for k in 0..r.time.len() {
+        let q: Vec<f64> = (0..n).map(|j| r.q[j][k]).collect();
+        for c in sh.model.chain_residuals(&q) {
+            drift = drift.max(c.abs());
+        }
+    }
+    let open = sm::IfdocSettings { omega: 1e-3, ..s };
+    let r0 = sm::ifdoc(pm, &motion, first.t0, tf, &x0, &open, &o).expect("IFDOC runs");
+    eprintln!(
+        "shoulder IFDOC: largest error {:.3}° (open loop {:.3}°), residual {:.2} N·m, chain drift {drift:.1e}, {} steps",
+        r.max_deg, r0.max_deg, r.max_residual, r.time.len() - 1
+    );
+    assert!(drift < 1e-6, "the chain opened by {drift}");
+    assert!(r.max_deg < 3.0, "IFDOC error {}°", r.max_deg);
+    assert!(
+        r.max_deg < r0.max_deg,
+        "feedback {}° vs open loop {}°",
+        r.max_deg,
+        r0.max_deg
+    );
+    // what IFDOC reached is the activation it asked for: a within [0, 1]
+    for a in r.a.iter().flatten() {
+        assert!((-1e-9..=1.0 + 1e-9).contains(a), "activation {a}");
+    }
 }

@@ -415,7 +415,7 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
                 return shoulder_inverse(cli, file, output.as_deref());
             }
             let (_, problem) = driver::load(file, &Overrides::default()).map_err(classify)?;
-            if !problem.phases.iter().any(|p| p.model.is_some()) {
+            if !problem.phases.iter().any(|p| p.musculoskeletal().is_some()) {
                 return Err(Failure::Input(anyhow::anyhow!(
                     "{}: `ocp inverse` needs a problem with a `model:`",
                     file.display()
@@ -738,7 +738,7 @@ fn simulate(cli: &Cli, a: &SimulateArgs) -> Result<ExitCode, Failure> {
                 .states
                 .iter()
                 .map(|v| v[0])
-                .take(2 * nd + model.muscles.len())
+                .take(2 * nd + model.num_muscles())
                 .collect();
             let t0 = first.t0;
             let tf = sol.phases.last().expect("a phase").tf;
@@ -747,7 +747,14 @@ fn simulate(cli: &Cli, a: &SimulateArgs) -> Result<ExitCode, Failure> {
                 format!("the solution in {}", src.display()),
             )
         } else {
-            let rec = ocp::inverse::RecordedMotion::read(model, src, a.cutoff)
+            let Some(tree) = model.musculoskeletal() else {
+                return Err(input(format!(
+                    "--follow {}: a recording can be followed with a tree model; for the \
+                     shoulder, follow the output directory of an `ocp solve`",
+                    src.display()
+                )));
+            };
+            let rec = ocp::inverse::RecordedMotion::read(tree, src, a.cutoff)
                 .map_err(|e| input(format!("{}: {e}", src.display())))?;
             let (t0, tf) = rec.span;
             let a0 = sm::initial_activations(model, &rec, t0, s.criterion).map_err(sim_err)?;

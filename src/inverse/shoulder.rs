@@ -124,6 +124,35 @@ fn stress() -> Criterion {
     Criterion::SquaredStress
 }
 
+impl ShoulderInverseSpec {
+    /// The settings a task file's `shoulder_inverse:` gets when it names only `model`
+    /// (the motion: the default abduction).
+    pub fn defaults(model: std::path::PathBuf) -> ShoulderInverseSpec {
+        ShoulderInverseSpec {
+            model,
+            motion: ElevationSpec {
+                plane_deg: 0.0,
+                from_deg: 0.0,
+                to_deg: d150(),
+                raise_s: d2(),
+                lower_s: None,
+                axial_deg: 0.0,
+                elbow_deg: d5(),
+                forearm_deg: d81(),
+            },
+            hand_load_kg: 0.0,
+            body_mass_kg: d75(),
+            criterion: stress(),
+            gh_stability: yes(),
+            ifdo: yes(),
+            step_s: d_step(),
+            residual_weight: d_res(),
+            smoothing_hz: d_smooth(),
+            passive_muscle_forces: false,
+        }
+    }
+}
+
 /// A task file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -553,6 +582,48 @@ fn solve_frame(
     f: &PrescribedFrame,
     a_prev: Option<&[f64]>,
 ) -> Result<ShoulderFrame, ShoulderInverseError> {
+    let (lo, hi) = activation_bounds(model, a_prev, spec.ifdo, f.h);
+    share_frame(model, spec, f0, f, (&lo, &hi))
+}
+
+/// The load sharing of one state (IFDOC's step): the activations within `bounds` (lower,
+/// upper), the chain forces and the residual moments that give the accelerations `udot` at
+/// (q, u) at time `t` (the GH stability cone and the criterion from `spec`). The
+/// excitations are left zero.
+#[allow(clippy::too_many_arguments)]
+pub fn share_state(
+    model: &Shoulder,
+    spec: &ShoulderInverseSpec,
+    t: f64,
+    q: &[f64],
+    u: &[f64],
+    udot: &[f64],
+    bounds: (&[f64], &[f64]),
+) -> Result<ShoulderFrame, ShoulderInverseError> {
+    let f0: Vec<f64> = model
+        .elements
+        .iter()
+        .map(|e| e.max_isometric_force)
+        .collect();
+    let f = PrescribedFrame {
+        t,
+        h: spec.step_s,
+        target: f64::NAN,
+        q,
+        u,
+        udot,
+    };
+    share_frame(model, spec, &f0, &f, bounds)
+}
+
+/// [`solve_frame`] with the activation bounds given.
+fn share_frame(
+    model: &Shoulder,
+    spec: &ShoulderInverseSpec,
+    f0: &[f64],
+    f: &PrescribedFrame,
+    (lo, hi): (&[f64], &[f64]),
+) -> Result<ShoulderFrame, ShoulderInverseError> {
     let nd = model.ndof();
     let nm = model.elements.len();
     let ft = frame_terms(model, spec, f)?;
@@ -570,15 +641,14 @@ fn solve_frame(
         .collect();
     let rhs: Vec<f64> = (0..nd).map(|j| ft.moments[j] - ft.passive[j]).collect();
     let cones = gh_cones(&model.glenoid, spec, &ft);
-    let (lo, hi) = activation_bounds(model, a_prev, spec.ifdo, f.h);
     let sol = Sharing {
         b: &b,
         a_coef: &ft.a_coef,
         p_coef: &ft.p_coef,
         f0,
         moments: &rhs,
-        lo: &lo,
-        hi: &hi,
+        lo,
+        hi,
         criterion: spec.criterion,
         residual_weight: spec.residual_weight,
         extra: &extra,

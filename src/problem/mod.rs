@@ -13,6 +13,7 @@ mod endpoint;
 mod mesh;
 mod models;
 mod phase;
+mod phase_model;
 mod resolvers;
 mod settings;
 mod sources;
@@ -21,6 +22,7 @@ mod tracking;
 pub use data::{load_table, parse_table, Table};
 pub use mesh::{memory_limit, nlp_bytes, RefineSettings};
 pub use models::SHOULDER_CHAIN_FORCES;
+pub use phase_model::PhaseModel;
 pub use sources::{FilesOnly, Sources};
 
 use crate::biomech::shoulder::ocp::ShoulderOcp;
@@ -85,13 +87,9 @@ pub struct Phase {
     pub duration: Option<Bounds>,
     /// ẋ, one per state.
     pub dynamics: Vec<Dyn>,
-    /// The musculoskeletal model whose dynamics this phase uses, if any. Its states are
+    /// The model whose dynamics this phase uses, if any ([`PhaseModel`]). Its states are
     /// `q` (coordinates), `u` (speeds), then `a_<muscle>`; its controls `e_<muscle>`, first.
-    pub model: Option<Arc<Model>>,
-    /// The closed-chain shoulder whose implicit dynamics this phase uses, if any. Its states
-    /// are the coordinates, the speeds `u_<q>` and `a_<element>`; its controls `e_<element>`,
-    /// `udot_<q>`, the chain forces `F_TS`, `F_AI`, `F_conoid` and the reserves `r_<q>`.
-    pub shoulder: Option<Arc<ShoulderOcp>>,
+    pub model: Option<PhaseModel>,
     /// Implicit skeletal dynamics: the tapes `udot_<q>` (one per coordinate) that the u-state
     /// defects use; the transcription adds the inverse-dynamics residual rows.
     pub implicit_udot: Option<Vec<Tape>>,
@@ -111,6 +109,14 @@ impl Phase {
     /// Slot of `t`.
     pub fn time_slot(&self, num_params: usize) -> usize {
         self.states.len() + self.controls.len() + num_params
+    }
+    /// The phase's tree model, if it has one.
+    pub fn musculoskeletal(&self) -> Option<&Arc<Model>> {
+        self.model.as_ref().and_then(|m| m.musculoskeletal())
+    }
+    /// The phase's closed-chain shoulder, if it has one.
+    pub fn shoulder(&self) -> Option<&Arc<ShoulderOcp>> {
+        self.model.as_ref().and_then(|m| m.shoulder())
     }
 }
 
@@ -142,15 +148,8 @@ impl Phase {
                 Dyn::ModelAcceleration(j) => {
                     let m = self.model.as_ref().expect("model phase");
                     let a = acc.get_or_insert_with(|| {
-                        let nd = m.ndof();
-                        let nm = m.muscles.len();
-                        let mut udot = vec![D::zero(); nd];
-                        m.accelerations(
-                            &slots[..nd],
-                            &slots[nd..2 * nd],
-                            &slots[2 * nd..2 * nd + nm],
-                            &mut udot,
-                        );
+                        let mut udot = vec![D::zero(); m.ndof()];
+                        m.accelerations(slots, nx, &mut udot);
                         udot
                     });
                     a[*j]
@@ -158,7 +157,7 @@ impl Phase {
                 Dyn::ModelActivation(i) => {
                     let m = self.model.as_ref().expect("model phase");
                     let nd = m.ndof();
-                    m.activation.derivative(slots[nx + i], slots[2 * nd + i])
+                    m.activation_derivative(*i, slots[nx + i], slots[2 * nd + i])
                 }
             };
         }

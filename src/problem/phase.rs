@@ -6,7 +6,7 @@ use super::mesh::check_mesh;
 use super::models::{model_variables, shoulder_variables};
 use super::resolvers::PhaseResolver;
 use super::tracking::{self, Track};
-use super::{Constraint, Dyn, Phase, Table, Tracked, Variable};
+use super::{Constraint, Dyn, Phase, PhaseModel, Table, Tracked, Variable};
 use crate::biomech::shoulder::ocp::ShoulderOcp;
 use crate::biomech::Model;
 use crate::expr::{self, Tape};
@@ -37,6 +37,17 @@ pub(super) struct Context<'a> {
     pub tracks: Vec<Track>,
     /// The phase times that recordings with `timing: true` set.
     pub phase_times: HashMap<usize, (f64, f64)>,
+}
+
+impl Context<'_> {
+    /// The model of every phase of the problem, if any.
+    pub fn phase_model(&self) -> Option<PhaseModel> {
+        match (&self.model, &self.shoulder) {
+            (Some(m), _) => Some(PhaseModel::Musculoskeletal(m.clone())),
+            (None, Some(s)) => Some(PhaseModel::Shoulder(s.clone())),
+            (None, None) => None,
+        }
+    }
 }
 
 /// The hidden integrals of the cost terms, as the objective needs them: the integral index of
@@ -127,8 +138,7 @@ pub(super) fn resolve_phase(
         duration: ps.duration,
         implicit_udot: implicit_udot(ctx, &pp, &compile)?,
         dynamics,
-        model: ctx.model.clone(),
-        shoulder: ctx.shoulder.clone(),
+        model: ctx.phase_model(),
         path,
         integrals,
         mesh,
@@ -331,7 +341,8 @@ fn dynamics(
     }
 }
 
-/// The shoulder's: q̇ = u, u̇ = udot (controls), and the elements' activation dynamics.
+/// The shoulder's: q̇ = u, u̇ from the model (the transcription uses the `udot_<q>` controls
+/// of its implicit dynamics, [`implicit_udot`]), and the elements' activation dynamics.
 fn shoulder_dynamics(
     pp: &str,
     sh: &ShoulderOcp,
@@ -343,8 +354,8 @@ fn shoulder_dynamics(
     for c in &m.coordinates {
         dynamics.push(Dyn::Expr(compile(&at, &format!("u_{}", c.name))?));
     }
-    for c in &m.coordinates {
-        dynamics.push(Dyn::Expr(compile(&at, &format!("udot_{}", c.name))?));
+    for j in 0..m.coordinates.len() {
+        dynamics.push(Dyn::ModelAcceleration(j));
     }
     for (i, e) in m.elements.iter().enumerate() {
         let src = sh.activation_expr(i, &format!("e_{}", e.name), &format!("a_{}", e.name));
@@ -593,19 +604,33 @@ fn tracking_integrals(
     Ok(())
 }
 
-/// The tapes `udot_<q>` of a planar model with implicit dynamics.
+/// The tapes `udot_<q>` of a model with implicit dynamics (the shoulder's always are).
 fn implicit_udot(
     ctx: &Context<'_>,
     pp: &str,
     compile: &Compile<'_>,
 ) -> Result<Option<Vec<Tape>>, SpecError> {
-    match (&ctx.model, ctx.file.spec.model.as_ref().map(|u| u.dynamics)) {
-        (Some(m), Some(ModelDynamicsSpec::Implicit)) => Ok(Some(
-            m.coordinates
+    let udot = |names: Vec<&str>| {
+        names
+            .iter()
+            .map(|c| compile(&format!("{pp}.states"), &format!("udot_{c}")))
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
+    };
+    match (&ctx.model, &ctx.shoulder) {
+        (Some(m), _)
+            if ctx.file.spec.model.as_ref().map(|u| u.dynamics)
+                == Some(ModelDynamicsSpec::Implicit) =>
+        {
+            udot(m.coordinates.iter().map(|c| c.name.as_str()).collect())
+        }
+        (None, Some(sh)) => udot(
+            sh.model
+                .coordinates
                 .iter()
-                .map(|c| compile(&format!("{pp}.states"), &format!("udot_{}", c.name)))
-                .collect::<Result<Vec<_>, _>>()?,
-        )),
+                .map(|c| c.name.as_str())
+                .collect(),
+        ),
         _ => Ok(None),
     }
 }

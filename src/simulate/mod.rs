@@ -16,6 +16,7 @@
 //! solutions (`ocp simulate`, `ocp solve --verify`) and runs IFDOC.
 
 pub mod model;
+pub mod plant;
 
 pub use crate::solution::verification::{Method, Options, Stats};
 

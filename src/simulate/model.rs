@@ -12,10 +12,11 @@
 //!   load sharing within the activations reachable in one step (the IFDO bounds) the target
 //!   activations, and the inverse activation map the excitations held over the step.
 
+use super::plant::Plant;
 use super::{integrate, Options, SimError, Stats, System};
 use crate::biomech::Model;
-use crate::inverse::{self, Criterion, Motion};
-use crate::problem::{Dyn, Phase, Problem};
+use crate::inverse::{Criterion, Motion};
+use crate::problem::{Dyn, Phase, PhaseModel, Problem};
 use crate::solution::{PhaseSolution, Solution};
 use crate::transcription::scheme::{barycentric_weights, Element};
 use num_dual::DualNum;
@@ -71,7 +72,7 @@ impl System for PhaseSystem<'_> {
                 }
                 Dyn::ModelAcceleration(_) => {
                     let m = ph.model.as_ref().expect("model phase");
-                    p.extend((0..2 * m.ndof() + m.muscles.len()).map(|i| (s, i)));
+                    p.extend((0..2 * m.ndof() + m.num_muscles()).map(|i| (s, i)));
                 }
                 Dyn::ModelActivation(i) => {
                     let nd = ph.model.as_ref().expect("model phase").ndof();
@@ -434,10 +435,11 @@ pub struct Ifdoc {
     pub stats: Stats,
 }
 
-/// Drives `model` with IFDOC to follow `motion` over [t0, tf] from the state (q0, u0, a0).
+/// Drives `model` with IFDOC to follow `motion` over [t0, tf] from the state (q0, u0, a0):
+/// any phase model ([`Plant`]), the closed-chain shoulder included.
 #[allow(clippy::too_many_arguments)]
 pub fn ifdoc(
-    model: &Model,
+    model: &PhaseModel,
     motion: &dyn Motion,
     t0: f64,
     tf: f64,
@@ -445,8 +447,8 @@ pub fn ifdoc(
     s: &IfdocSettings,
     o: &Options,
 ) -> Result<Ifdoc, SimError> {
-    let nd = model.ndof();
-    let nm = model.muscles.len();
+    let plant = Plant::new(model, s.criterion, s.substeps);
+    let (nd, nm) = plant.dims();
     if x0.len() != 2 * nd + nm {
         return Err(SimError::Input(format!(
             "IFDOC needs {} initial states (q, u, a), got {}",
@@ -481,19 +483,8 @@ pub fn ifdoc(
     let mut run: Option<(f64, usize)> = None;
     let run_needed = (0.05 / h).ceil() as usize;
     let (mut qr, mut ur, mut udr) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
-    let mut moments = vec![0.0; nd];
-    let record = |out: &mut Ifdoc, t: f64, x: &[f64], qr: &[f64]| {
-        out.time.push(t);
-        for j in 0..nd {
-            out.q[j].push(x[j]);
-            out.q_ref[j].push(qr[j]);
-        }
-        for i in 0..nm {
-            out.a[i].push(x[2 * nd + i]);
-        }
-    };
     motion.eval(t0, &mut qr, &mut ur, &mut udr);
-    record(&mut out, t0, &x, &qr);
+    out.record(t0, &x, &qr);
     for k in 0..steps {
         let t = t0 + h * k as f64;
         let t1 = t0 + h * (k + 1) as f64;
@@ -509,22 +500,9 @@ pub fn ifdoc(
             .map(|j| q[j] + h * u[j] + 0.5 * h * h * want[j])
             .collect();
         let up: Vec<f64> = (0..nd).map(|j| u[j] + h * want[j]).collect();
-        model
-            .multibody
-            .inverse_dynamics(&qp, &up, &want, &mut moments);
-        let (b, ac, pc) = inverse::muscle_terms(model, &qp, &up);
-        let lo: Vec<f64> = a
-            .iter()
-            .map(|&v| inverse::activation_step(model, v, 0.0, h, s.substeps))
-            .collect();
-        let hi: Vec<f64> = a
-            .iter()
-            .map(|&v| inverse::activation_step(model, v, 1.0, h, s.substeps))
-            .collect();
-        let (target, r) =
-            inverse::load_sharing(model, &b, &ac, &pc, &moments, &lo, &hi, s.criterion, 1e3)
-                .map_err(|m| SimError::Input(format!("load sharing at t = {t}: {m}")))?;
-        let worst = r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let (lo, hi) = plant.reachable(a, h);
+        let shared = plant.share(t, (&qp, &up, &want), &lo, &hi)?;
+        let worst = shared.worst_residual;
         out.max_residual = out.max_residual.max(worst);
         if worst > 1.0 {
             out.saturated_steps += 1;
@@ -536,33 +514,50 @@ pub fn ifdoc(
         } else {
             run = None;
         }
-        let e: Vec<f64> = (0..nm)
-            .map(|i| inverse::invert_activation(model, a[i], target[i], h, s.substeps))
-            .collect();
+        let e = plant.excitations(a, &shared.activations, h);
         for i in 0..nm {
             out.e[i].push(e[i]);
         }
-        let sys = ModelSystem { model, e: &e };
-        let tr = integrate(&sys, t, &x, &[t1], o)?;
+        let tr = plant.step(t, &x, &e, t1, o)?;
         out.stats.add(&tr.stats);
         x = tr.states.into_iter().next_back().expect("one output");
         motion.eval(t1, &mut qr, &mut ur, &mut udr);
-        record(&mut out, t1, &x, &qr);
+        out.record(t1, &x, &qr);
     }
-    for i in 0..nm {
-        let last = *out.e[i].last().unwrap_or(&0.0);
-        out.e[i].push(last);
-    }
-    for j in 0..nd {
-        let errs: Vec<f64> = out.q[j]
-            .iter()
-            .zip(&out.q_ref[j])
-            .map(|(a, b)| (a - b).to_degrees())
-            .collect();
-        out.rms_deg[j] = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
-        out.max_deg = errs.iter().fold(out.max_deg, |m, e| m.max(e.abs()));
-    }
+    out.finish();
     Ok(out)
+}
+
+impl Ifdoc {
+    /// Appends the state `x` (q, u, a) and the reference `qr` at `t`.
+    fn record(&mut self, t: f64, x: &[f64], qr: &[f64]) {
+        let (nd, nm) = (self.q.len(), self.a.len());
+        self.time.push(t);
+        for j in 0..nd {
+            self.q[j].push(x[j]);
+            self.q_ref[j].push(qr[j]);
+        }
+        for i in 0..nm {
+            self.a[i].push(x[2 * nd + i]);
+        }
+    }
+
+    /// The last excitations held to the end, and the tracking errors.
+    fn finish(&mut self) {
+        for e in &mut self.e {
+            let last = *e.last().unwrap_or(&0.0);
+            e.push(last);
+        }
+        for j in 0..self.q.len() {
+            let errs: Vec<f64> = self.q[j]
+                .iter()
+                .zip(&self.q_ref[j])
+                .map(|(a, b)| (a - b).to_degrees())
+                .collect();
+            self.rms_deg[j] = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
+            self.max_deg = errs.iter().fold(self.max_deg, |m, e| m.max(e.abs()));
+        }
+    }
 }
 
 /// The model's own ODE (q̇ = u, u̇ from forward dynamics, ȧ from activation dynamics) for
@@ -838,32 +833,34 @@ pub fn write_simulation(
 /// plots: the joint angles against the reference, and activations with excitations.
 pub fn write_ifdoc(
     r: &Ifdoc,
-    model: &Model,
+    model: &PhaseModel,
     s: &IfdocSettings,
     dir: &std::path::Path,
 ) -> std::io::Result<serde_json::Value> {
     std::fs::create_dir_all(dir)?;
+    let coordinates = model.coordinate_names();
+    let muscles = model.muscle_names();
     let mut names = Vec::new();
     let mut cols = Vec::new();
-    for (j, c) in model.coordinates.iter().enumerate() {
-        names.push(c.name.clone());
+    for (j, c) in coordinates.iter().enumerate() {
+        names.push(c.to_string());
         cols.push(r.q[j].clone());
-        names.push(format!("{}_reference", c.name));
+        names.push(format!("{c}_reference"));
         cols.push(r.q_ref[j].clone());
     }
-    for (i, m) in model.muscles.iter().enumerate() {
-        names.push(format!("a_{}", m.name));
+    for (i, m) in muscles.iter().enumerate() {
+        names.push(format!("a_{m}"));
         cols.push(r.a[i].clone());
-        names.push(format!("e_{}", m.name));
+        names.push(format!("e_{m}"));
         cols.push(r.e[i].clone());
     }
     write_table(dir, "ifdoc", &names, &r.time, &cols)?;
     let mut sq = Vec::new();
-    for (j, c) in model.coordinates.iter().enumerate() {
+    for (j, c) in coordinates.iter().enumerate() {
         let d = |v: &Vec<f64>| v.iter().map(|x| x.to_degrees()).collect();
-        sq.push(line(c.name.clone(), r.time.clone(), d(&r.q[j]), false, j));
+        sq.push(line(c.to_string(), r.time.clone(), d(&r.q[j]), false, j));
         sq.push(line(
-            format!("{} reference", c.name),
+            format!("{c} reference"),
             r.time.clone(),
             d(&r.q_ref[j]),
             true,
@@ -881,16 +878,16 @@ pub fn write_ifdoc(
         .to_svg(),
     )?;
     let mut sa = Vec::new();
-    for (i, m) in model.muscles.iter().enumerate() {
+    for (i, m) in muscles.iter().enumerate() {
         sa.push(line(
-            format!("a_{}", m.name),
+            format!("a_{m}"),
             r.time.clone(),
             r.a[i].clone(),
             false,
             i,
         ));
         sa.push(line(
-            format!("e_{}", m.name),
+            format!("e_{m}"),
             r.time.clone(),
             r.e[i].clone(),
             true,
@@ -909,7 +906,7 @@ pub fn write_ifdoc(
     )?;
     let summary = serde_json::json!({
         "settings": s,
-        "rms_deg": model.coordinates.iter().map(|c| c.name.clone()).zip(r.rms_deg.iter().copied()).collect::<indexmap::IndexMap<_, _>>(),
+        "rms_deg": coordinates.iter().map(|c| c.to_string()).zip(r.rms_deg.iter().copied()).collect::<indexmap::IndexMap<_, _>>(),
         "max_deg": r.max_deg,
         "max_residual_Nm": r.max_residual,
         "saturated_from_s": r.saturated_from,
@@ -928,29 +925,17 @@ pub fn write_ifdoc(
 
 /// The initial activations for IFDOC along a motion: static optimisation at `t0`.
 pub fn initial_activations(
-    model: &Model,
+    model: &PhaseModel,
     motion: &dyn Motion,
     t0: f64,
     criterion: Criterion,
 ) -> Result<Vec<f64>, SimError> {
-    let nd = model.ndof();
-    let nm = model.muscles.len();
+    let plant = Plant::new(model, criterion, 1);
+    let (nd, nm) = plant.dims();
     let (mut q, mut u, mut ud) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
     motion.eval(t0, &mut q, &mut u, &mut ud);
-    let mut m = vec![0.0; nd];
-    model.multibody.inverse_dynamics(&q, &u, &ud, &mut m);
-    let (b, ac, pc) = inverse::muscle_terms(model, &q, &u);
-    inverse::load_sharing(
-        model,
-        &b,
-        &ac,
-        &pc,
-        &m,
-        &vec![0.0; nm],
-        &vec![1.0; nm],
-        criterion,
-        1e3,
-    )
-    .map(|(a, _)| a)
-    .map_err(|e| SimError::Input(format!("static optimisation at t = {t0}: {e}")))
+    plant
+        .share(t0, (&q, &u, &ud), &vec![0.0; nm], &vec![1.0; nm])
+        .map(|s| s.activations)
+        .map_err(|e| SimError::Input(format!("static optimisation at t = {t0}: {e}")))
 }

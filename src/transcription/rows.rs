@@ -131,11 +131,11 @@ impl<'a> PhaseRows<'a> {
             .implicit_udot
             .as_ref()
             .map(|ts| ts.iter().map(|t| b.tape(t)).collect());
-        let model_idx = ph.model.as_ref().map(|m| {
+        let model_idx = ph.musculoskeletal().map(|m| {
             b.models.push(m.clone());
             b.models.len() - 1
         });
-        let shoulder_idx = ph.shoulder.as_ref().map(|m| {
+        let shoulder_idx = ph.shoulder().map(|m| {
             b.shoulders.push(m.clone());
             b.shoulders.len() - 1
         });
@@ -312,7 +312,9 @@ impl<'a> PhaseRows<'a> {
         accel_rows: &[Target],
     ) {
         let (ph, nslots) = (self.ph, self.nslots);
-        if let (Some(m), Some(mi), Some(_)) = (&ph.model, self.model_idx, &self.udot_tapes) {
+        if let (Some(m), Some(mi), Some(_)) =
+            (ph.musculoskeletal(), self.model_idx, &self.udot_tapes)
+        {
             // implicit dynamics: M(q)u̇ + h(q, u) − Σ Q_i = 0 at this point
             let nd = m.ndof();
             let nm = m.muscles.len();
@@ -353,7 +355,7 @@ impl<'a> PhaseRows<'a> {
                     scale: Affine::constant(1.0),
                 });
             }
-        } else if let (Some(m), Some(mi)) = (&ph.model, self.model_idx) {
+        } else if let (Some(m), Some(mi)) = (ph.musculoskeletal(), self.model_idx) {
             let nd = m.ndof();
             let nm = m.muscles.len();
             let (q, u) = (0..nd, nd..2 * nd);
@@ -388,7 +390,7 @@ impl<'a> PhaseRows<'a> {
     /// skeleton, chain forces and muscles) and the closed chain itself.
     fn shoulder_dynamics(&self, b: &mut Builder, p: usize, slots: &[(usize, Affine)]) {
         let (ph, nx) = (self.ph, self.lay.nx);
-        let (Some(sh), Some(si)) = (&ph.shoulder, self.shoulder_idx) else {
+        let (Some(sh), Some(si)) = (ph.shoulder(), self.shoulder_idx) else {
             return;
         };
         let n = sh.ndof();
@@ -478,7 +480,7 @@ pub(super) fn push_phase_rows(
         // the closed chain at the phase's first point when it is not collocated (flipped
         // LGR) and its posture is not linked to a previous phase's end (where the chain
         // holds already: a second copy of those rows would be linearly dependent)
-        if let (Some(sh), Some(si)) = (&pr.ph.shoulder, pr.shoulder_idx) {
+        if let (Some(sh), Some(si)) = (pr.ph.shoulder(), pr.shoulder_idx) {
             if !pr.lay.has_control[0] && !linked_start(problem, pi) {
                 push_chain_rows(b, pr.lay, sh, si, &pr.ph.name, 0, pr.nslots);
             }

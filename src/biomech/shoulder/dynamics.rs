@@ -263,6 +263,14 @@ impl Shoulder {
         out
     }
 
+    /// The chain functions of W minus their values on the closed chain (TS and AI on the
+    /// ellipsoid, the conoid at its reference length): zero where the chain is closed.
+    pub fn chain_errors<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
+        let mut c = self.chain_functions(q);
+        c[2] += self.conoid.reference_length;
+        c
+    }
+
     /// The constraint-force basis W (`w[j][k]`: coordinate j, force k of TS, AI, conoid):
     /// the generalised force of the closed chain is W λ (sign conventions in the module doc).
     pub fn constraint_basis<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<[D; 3]> {
@@ -288,6 +296,30 @@ impl Shoulder {
             .map(|(&qi, &ui)| Dual2::new(qi, ui, D::zero()))
             .collect();
         self.chain_functions(&qt).iter().map(|v| v.v2).collect()
+    }
+
+    /// The accelerations nearest to `want` (least squares) that the rigid chain allows at
+    /// (q, u): `want − W (WᵀW)⁻¹ (Wᵀ want + uᵀ∇²c u)` (all three chain functions).
+    pub fn chain_consistent(&self, q: &[f64], u: &[f64], want: &[f64]) -> Vec<f64> {
+        let n = q.len();
+        let w = self.constraint_basis(q);
+        let curv = self.chain_curvature(q, u);
+        let g: Vec<Vec<f64>> = (0..3)
+            .map(|k| {
+                (0..3)
+                    .map(|l| (0..n).map(|j| w[j][k] * w[j][l]).sum())
+                    .collect()
+            })
+            .collect();
+        let b: Vec<f64> = (0..3)
+            .map(|k| (0..n).map(|j| w[j][k] * want[j]).sum::<f64>() + curv[k])
+            .collect();
+        match solve_dense(g, b) {
+            Some(m) => (0..n)
+                .map(|j| want[j] - (0..3).map(|k| w[j][k] * m[k]).sum::<f64>())
+                .collect(),
+            None => want.to_vec(),
+        }
     }
 
     /// The mass matrix M(q) (row-major), column by column from the inverse dynamics.
@@ -350,17 +382,33 @@ impl Shoulder {
         u: &[D],
         tau: &[D],
     ) -> Option<(Vec<D>, [D; 3])> {
+        let rigid = [
+            self.scapulothoracic == ChainMode::Rigid,
+            self.scapulothoracic == ChainMode::Rigid,
+            self.conoid_mode == ChainMode::Rigid,
+        ];
+        self.forward_dynamics_with(q, u, tau, rigid, 0.0)
+    }
+
+    /// [`Shoulder::forward_dynamics`] with the rigid parts of the chain (TS, AI, conoid)
+    /// chosen by the caller instead of the model's modes (an OCP keeps the whole chain rigid),
+    /// and Baumgarte stabilisation at rate `alpha` (1/s; 0: none): the rigid constraints'
+    /// accelerations are −2α ċ − α² c instead of 0, so that a simulation's drift off the
+    /// chain decays instead of growing.
+    pub fn forward_dynamics_with<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        tau: &[D],
+        rigid: [bool; 3],
+        alpha: f64,
+    ) -> Option<(Vec<D>, [D; 3])> {
         let n = q.len();
         let mut h = vec![D::zero(); n];
         let zero = vec![D::zero(); n];
         self.tree.inverse_dynamics(q, u, &zero, &[], &mut h);
         let m = self.mass_matrix(q);
         let lam_c = self.compliant_chain_forces(q);
-        let rigid = [
-            self.scapulothoracic == ChainMode::Rigid,
-            self.scapulothoracic == ChainMode::Rigid,
-            self.conoid_mode == ChainMode::Rigid,
-        ];
         let w = self.constraint_basis(q);
         let mut rhs: Vec<D> = (0..n).map(|i| tau[i] - h[i]).collect();
         for (i, r) in rhs.iter_mut().enumerate() {
@@ -385,8 +433,14 @@ impl Shoulder {
         } else {
             vec![]
         };
+        let err = if alpha > 0.0 && na > 0 {
+            self.chain_errors(q)
+        } else {
+            vec![D::zero(); 3]
+        };
         for &k in &active {
-            rhs.push(-curv[k]);
+            let rate = (0..n).fold(D::zero(), |s, j| s + w[j][k] * u[j]);
+            rhs.push(-curv[k] - rate * (2.0 * alpha) - err[k] * (alpha * alpha));
         }
         let x = solve_dense(a, rhs)?;
         let mut lam = lam_c;

@@ -31,6 +31,11 @@ pub struct ShoulderOcp {
 /// Standard gravity (m/s²), for body weights.
 pub const GRAVITY: f64 = 9.80665;
 
+/// Baumgarte rate (1/s) of the rigid chain in forward simulations of an OCP's shoulder
+/// ([`ShoulderOcp::accelerations`]): drift off the chain decays over ~50 ms, well inside the
+/// motions' time scales.
+pub const CHAIN_STABILIZATION: f64 = 20.0;
+
 /// The number of coordinates of the structured Jacobian (DAS3).
 const N: usize = 11;
 
@@ -373,6 +378,33 @@ impl ShoulderOcp {
             .zip(hs)
             .map(|(i, h)| (i, (h + h.transpose()) * 0.5))
             .collect()
+    }
+
+    /// Forward dynamics of the OCP's rigid chain (Baumgarte-stabilised at
+    /// [`CHAIN_STABILIZATION`]): u̇ and the chain forces λ (TS, AI, conoid) that the implicit
+    /// residual ([`ShoulderOcp::skeleton_residual`] +
+    /// [`ShoulderOcp::chain_force_residual`] + [`ShoulderOcp::muscle_residual`] = 0) and the
+    /// chain's acceleration constraint give at (q, u, a) with normalised reserves `r` (may be
+    /// empty). None when the constrained mass matrix is singular.
+    pub fn accelerations<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: &[D],
+        r: &[D],
+    ) -> Option<(Vec<D>, [D; 3])> {
+        let n = q.len();
+        let mut muscles = vec![D::zero(); n];
+        self.muscle_residual(q, u, a, &mut muscles);
+        let passive = self.model.passive_moments(q, u);
+        let tau: Vec<D> = (0..n)
+            .map(|j| {
+                let reserve = r.get(j).map_or(D::zero(), |&rj| rj * self.reserve);
+                passive[j] + reserve - muscles[j]
+            })
+            .collect();
+        self.model
+            .forward_dynamics_with(q, u, &tau, [true; 3], CHAIN_STABILIZATION)
     }
 
     /// The closed-chain residuals φ(q) (3 outputs).
