@@ -189,7 +189,20 @@ fn an_infeasible_problem_writes_the_last_iterate_and_says_so() {
 /// when it iterates; then SIGINT stops the solve, which writes the last iterate.
 #[test]
 fn ctrl_c_writes_the_last_iterate_and_says_so() {
-    let dir = scratch("sigint");
+    signal_writes_the_last_iterate("INT", "sigint", false);
+}
+
+/// SIGTERM (what Slurm, `timeout` and `kill` send) is handled as Ctrl-C: exit 1, the last
+/// iterate written with status `interrupted`. While the first run iterates, a second solve
+/// into the same output directory is refused (exit 2, naming the directory) instead of
+/// mixing its files with the first's.
+#[test]
+fn sigterm_writes_the_last_iterate_and_a_busy_directory_is_refused() {
+    signal_writes_the_last_iterate("TERM", "sigterm", true);
+}
+
+fn signal_writes_the_last_iterate(signal: &str, name: &str, second_run: bool) {
+    let dir = scratch(name);
     let problem = dir.join("long.yaml");
     let text = std::fs::read_to_string(root().join(LIMITED)).expect("read");
     let text = text.replacen("solver:\n", "solver:\n  print_level: 5\n", 1);
@@ -210,10 +223,24 @@ fn ctrl_c_writes_the_last_iterate_and_says_so() {
         .map_while(Result::ok)
         .any(|l| l.starts_with("iter") && l.contains("objective"));
     assert!(seen, "Ipopt printed no iterations");
+    if second_run {
+        let other = ocp()
+            .args(["solve", "-o"])
+            .arg(dir.join("out"))
+            .arg(&problem)
+            .output()
+            .expect("run ocp");
+        let err = String::from_utf8_lossy(&other.stderr);
+        assert_eq!(other.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("is in use by another ocp run") && err.contains("out"),
+            "{err}"
+        );
+    }
     let kill = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
-        .expect("kill -INT");
+        .expect("kill");
     assert!(kill.success());
     // drain stdout so that the child never blocks on a full pipe
     for _ in lines {}

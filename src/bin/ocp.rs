@@ -541,6 +541,11 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
                 bar.tick();
                 true
             };
+            // the output directory, locked for the whole run before any work is done
+            let dir = output
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("results").join(&problem.name));
+            let _lock = ocp::io::lock_dir(&dir).map_err(|e| Failure::Input(e.into()))?;
             let (_, mut sol) = driver::solve(&problem, Some(&mut observer)).map_err(classify)?;
             bar.finish_and_clear();
             sol.timing_s.setup += load_s;
@@ -552,9 +557,6 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
                     Err(e) => tracing::warn!("--verify: the re-simulation failed: {e}"),
                 }
             }
-            let dir = output
-                .clone()
-                .unwrap_or_else(|| PathBuf::from("results").join(&problem.name));
             ocp::report::write_solution(&sol, &dir)
                 .with_context(|| format!("writing the solution to {}", dir.display()))
                 .map_err(Failure::Internal)?;

@@ -90,6 +90,50 @@ fn check_regular(meta: &std::fs::Metadata, what: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// An advisory lock on an output directory (`DIR/.ocp.lock`), held while this value lives:
+/// two runs writing into one directory would mix their files.
+#[derive(Debug)]
+pub struct DirLock {
+    _file: std::fs::File,
+}
+
+/// Why an output directory could not be locked.
+#[derive(Debug, thiserror::Error)]
+pub enum LockError {
+    /// Another run holds the lock.
+    #[error("the output directory {0} is in use by another ocp run")]
+    InUse(PathBuf),
+    /// The directory or its lock file could not be created.
+    #[error("cannot write into the output directory {path}: {source}")]
+    Io {
+        /// The directory.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+/// Creates `dir` if needed and locks it for this run (see [`DirLock`]), before any work is
+/// done: a directory that cannot be written, or a path that is a file, fails here.
+pub fn lock_dir(dir: &Path) -> Result<DirLock, LockError> {
+    let io = |source| LockError::Io {
+        path: dir.to_path_buf(),
+        source,
+    };
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(dir.join(".ocp.lock"))
+        .map_err(io)?;
+    match file.try_lock() {
+        Ok(()) => Ok(DirLock { _file: file }),
+        Err(std::fs::TryLockError::WouldBlock) => Err(LockError::InUse(dir.to_path_buf())),
+        Err(std::fs::TryLockError::Error(e)) => Err(io(e)),
+    }
+}
+
 /// Writes `bytes` to `path` through a temporary file and a rename.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = path.with_extension(format!(
@@ -107,6 +151,26 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_locked_directory_is_refused_until_released() {
+        let dir = std::env::temp_dir().join(format!("ocp-lock-{}", std::process::id()));
+        let first = super::lock_dir(&dir).expect("first lock");
+        let second = super::lock_dir(&dir);
+        assert!(
+            matches!(second, Err(super::LockError::InUse(ref p)) if p == &dir),
+            "{second:?}"
+        );
+        drop(first);
+        assert!(super::lock_dir(&dir).is_ok());
+        let file = dir.join("a_file");
+        std::fs::write(&file, "x").expect("write");
+        assert!(matches!(
+            super::lock_dir(&file),
+            Err(super::LockError::Io { .. })
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     use super::*;
 
     #[test]
