@@ -108,6 +108,8 @@ pub fn read(path: &Path, time: Option<&str>) -> Result<Recording, MotionError> {
 /// Parses the text of a recording; `path` names the file in messages and its extension picks
 /// the format, as in [`read`].
 pub fn read_str(text: &str, path: &Path, time: Option<&str>) -> Result<Recording, MotionError> {
+    // a UTF-8 byte order mark (spreadsheet exports) is not part of the first line
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let ext = path
         .extension()
         .and_then(|e| e.to_str())

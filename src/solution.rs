@@ -1045,7 +1045,9 @@ impl Solution {
         let mut csv = names.join(",");
         csv.push('\n');
         for r in &rows {
-            let line: Vec<String> = r.iter().map(|v| fmt_num(*v)).collect();
+            // the phase column is a 1-based index: written as an integer
+            let mut line = vec![format!("{}", r[0] as usize)];
+            line.extend(r[1..].iter().map(|v| fmt_num(*v)));
             csv.push_str(&line.join(","));
             csv.push('\n');
         }

@@ -253,7 +253,8 @@ impl Csv {
             .headers()
             .map_err(|e| err(1, format!("bad header: {e}")))?
             .iter()
-            .map(|s| s.trim().to_string())
+            // a UTF-8 byte order mark (spreadsheet exports) is not part of the first name
+            .map(|s| s.trim_start_matches('\u{feff}').trim().to_string())
             .collect();
         let mut rows = Vec::new();
         for rec in r.records() {

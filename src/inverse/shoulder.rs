@@ -1170,7 +1170,7 @@ pub fn read_task(file: &std::path::Path) -> Result<TaskFile, crate::spec::SpecEr
         path: String::new(),
         message: format!("cannot read: {e}"),
     })?;
-    serde_yaml::from_str(&src).map_err(|e| {
+    let task: TaskFile = serde_yaml::from_str(&src).map_err(|e| {
         let (line, column) = e
             .location()
             .map(|l| (l.line(), l.column()))
@@ -1182,7 +1182,19 @@ pub fn read_task(file: &std::path::Path) -> Result<TaskFile, crate::spec::SpecEr
             path: String::new(),
             message: e.to_string(),
         }
-    })
+    })?;
+    // the name is the default output directory results/<name>
+    if let Some(why) = crate::problem::name_defect(&task.name) {
+        let (line, column) = crate::io::Locator::new(&src).find("name");
+        return Err(crate::spec::SpecError {
+            file: file.to_path_buf(),
+            line,
+            column,
+            path: "name".into(),
+            message: crate::problem::name_message(&task.name, why),
+        });
+    }
+    Ok(task)
 }
 
 /// Whether a YAML file is a shoulder task (has a top-level `shoulder_inverse:` key).

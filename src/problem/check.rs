@@ -132,6 +132,39 @@ pub(super) fn check_name(file: &SpecFile, path: &str, name: &str) -> Result<(), 
     Ok(())
 }
 
+/// What is wrong with `name` as the output directory `results/<name>`, if anything: it must be
+/// one plain file-name component, not empty, without `/` or `\\`, not `.` or `..` and not
+/// starting with `.` (which would also hide the directory).
+pub(crate) fn name_defect(name: &str) -> Option<&'static str> {
+    if name.trim().is_empty() {
+        Some("is empty")
+    } else if name.contains('/') || name.contains('\\') {
+        Some("contains a path separator (/ or \\)")
+    } else if name.starts_with('.') {
+        Some("starts with '.'")
+    } else if name.contains('\0') {
+        Some("contains a NUL character")
+    } else {
+        None
+    }
+}
+
+/// The message for a `name` that [`name_defect`] refuses.
+pub(crate) fn name_message(name: &str, why: &str) -> String {
+    format!(
+        "the name {name:?} {why}; it names the output directory results/<name>, so it must be a \
+         plain file name such as `squat_tracking`"
+    )
+}
+
+/// The problem's `name` names the default output directory: see [`name_defect`].
+pub(super) fn check_problem_name(file: &SpecFile, name: &str) -> Result<(), SpecError> {
+    match name_defect(name) {
+        Some(why) => Err(file.error_at("name", name_message(name, why))),
+        None => Ok(()),
+    }
+}
+
 pub(super) fn phase_index(names: &[String], name: &str) -> Option<usize> {
     if let Some(i) = names.iter().position(|n| n == name) {
         return Some(i);

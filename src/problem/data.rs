@@ -72,6 +72,8 @@ pub fn read_file(path: &Path) -> Result<Table, String> {
 /// Parses the text of a data file; `path` names it in messages and its extension picks the
 /// format, as in [`read_file`].
 pub fn parse_table(text: &str, path: &Path) -> Result<Table, String> {
+    // a UTF-8 byte order mark (spreadsheet exports) is not part of the header
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let ext = path
         .extension()
         .and_then(|e| e.to_str())

@@ -19,6 +19,7 @@ mod settings;
 mod sources;
 mod tracking;
 
+pub(crate) use check::{name_defect, name_message};
 pub use data::{load_table, parse_table, Table};
 pub use mesh::{memory_limit, nlp_bytes, RefineSettings};
 pub use models::SHOULDER_CHAIN_FORCES;
@@ -310,6 +311,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
 /// taken from it, any other is read.
 pub fn resolve_with(file: &SpecFile, sources: &dyn Sources) -> Result<Problem, SpecError> {
     let spec = &file.spec;
+    check::check_problem_name(file, &spec.name)?;
     if spec.phases.is_empty() {
         return Err(file.error_at("phases", "a problem needs at least one phase"));
     }
