@@ -131,11 +131,7 @@ fn names_are_checked_at_resolution() {
 #[test]
 fn sweeps_refuse_a_bad_name_before_writing() {
     let base = scratch("sweep_name");
-    std::fs::write(
-        base.join("p.yaml"),
-        problem("name: \"../../escaped\""),
-    )
-    .unwrap();
+    std::fs::write(base.join("p.yaml"), problem("name: \"../../escaped\"")).unwrap();
     let (o, err) = run(
         &base,
         &["sweep", "p.yaml", "--set", "phases[0].tf=1,2", "-o", "sw"],
@@ -172,9 +168,10 @@ fn the_phase_column_is_an_integer_and_reads_back_as_a_guess() {
     );
     assert_eq!(o.status.code(), Some(0), "{err}");
     let objective = |d: &str| {
-        let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(base.join(d).join("summary.json")).unwrap())
-                .unwrap();
+        let s: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(base.join(d).join("summary.json")).unwrap(),
+        )
+        .unwrap();
         s["objective"].as_f64().unwrap()
     };
     assert!((objective("first") - objective("second")).abs() < 1e-8);
@@ -188,8 +185,8 @@ const BOM: &str = "\u{feff}";
 #[test]
 fn a_byte_order_mark_is_not_part_of_the_first_column_name() {
     // data tables and guess files
-    let t = ocp::problem::parse_table(&format!("{BOM}time,x\n0,1\n1,2\n"), Path::new("g.csv"))
-        .unwrap();
+    let t =
+        ocp::problem::parse_table(&format!("{BOM}time,x\n0,1\n1,2\n"), Path::new("g.csv")).unwrap();
     assert_eq!(t.column("time"), Some(&[0.0, 1.0][..]));
     // recordings
     let r = ocp::motion::read_str(
@@ -224,8 +221,8 @@ fn a_tracked_recording_with_a_byte_order_mark_resolves() {
     let base = scratch("bom_track");
     let mut rec = String::from(BOM);
     rec.push_str("time,q1\n");
-    for k in 0..=20 {
-        let t = k as f64 / 20.0;
+    for k in 0..=100 {
+        let t = k as f64 / 100.0;
         rec.push_str(&format!("{t},{}\n", t * t));
     }
     std::fs::write(base.join("rec.csv"), rec).unwrap();
