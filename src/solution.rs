@@ -674,11 +674,16 @@ fn controls_and_costates(lay: &PhaseLayout, pt: &Point) -> (Vec<Vec<f64>>, Vec<V
             for (i, &p) in lay.colloc[ki].iter().enumerate() {
                 controls[c][p] = vals[i];
             }
-            // the interval's non-collocated support point
+            // the interval's non-collocated support point: the control polynomial
+            // extrapolated, within the control's bounds (it is no variable there, and an
+            // excitation below 0 at t0 is no excitation)
             let nc = el.noncollocated();
             let p = start + nc;
             if controls[c][p].is_nan() {
-                controls[c][p] = extrapolate_control(&vals, &cn, el.support[nc]);
+                let v = lay.control_var(lay.colloc[ki][0], c).expect("collocated");
+                controls[c][p] = extrapolate_control(&vals, &cn, el.support[nc])
+                    .max(pt.xl[v])
+                    .min(pt.xu[v]);
             }
         }
         for s in 0..lay.nx {

@@ -271,3 +271,28 @@ fn shoulder_tables_with_a_byte_order_mark_load() {
         Err(e) => panic!("{e}"),
     }
 }
+
+/// Issue 25 item 9: flipped LGR has no control point at a phase's start, so the value written
+/// there is the control polynomial extrapolated; it stays within the control's bounds (the
+/// squat's e_VAS was −3.97e-3 at t = 0), and every other value is the solver's, within them.
+#[test]
+fn controls_at_non_collocated_points_stay_within_their_bounds() {
+    let (problem, sol) =
+        ocp::driver::solve_file(&root().join("problems/squat.yaml"), &Default::default())
+            .expect("solves");
+    assert!(sol.status.is_success(), "{}", sol.message);
+    for (ph, ps) in problem.phases.iter().zip(&sol.phases) {
+        for (c, var) in ph.controls.iter().enumerate() {
+            let (lo, hi) = (var.bounds.lo(), var.bounds.hi());
+            for (k, &v) in ps.controls[c].iter().enumerate() {
+                assert!(
+                    v >= lo - 1e-9 && v <= hi + 1e-9,
+                    "{} {} = {v} at t = {} outside [{lo}, {hi}]",
+                    ph.name,
+                    var.name,
+                    ps.time[k]
+                );
+            }
+        }
+    }
+}
