@@ -217,24 +217,7 @@ fn abduction_ocp_converges_from_the_ifdo_guess() {
             for (k, l) in lam.iter().enumerate() {
                 assert!(*l >= -1e-8, "chain force {k} = {l} at t = {t}");
             }
-            // M u̇ + h − τ_passive − Wλ − R r − Σ r_i F_i, with h = RNEA at u̇ = 0
-            let mass = m.mass_matrix(&q);
-            let mut h = vec![0.0; n];
-            m.tree.inverse_dynamics(&q, &u, &vec![0.0; n], &[], &mut h);
-            let passive = m.passive_moments(&q, &u);
-            let w = m.constraint_basis(&q);
-            let (lengths, arms) = m.lengths_and_moment_arms(&q);
-            let mut worst: f64 = 0.0;
-            for j in 0..n {
-                let mut r = (0..n).map(|c| mass[j][c] * udot[c]).sum::<f64>() + h[j];
-                r -= passive[j] + (0..3).map(|k| w[j][k] * lam[k]).sum::<f64>();
-                r -= sh.reserve * res[j];
-                for i in 0..ne {
-                    let v = -(0..n).map(|c| arms[i][c] * u[c]).sum::<f64>();
-                    r -= arms[i][j] * sh.element_force(i, act[i], lengths[i], v);
-                }
-                worst = worst.max(r.abs());
-            }
+            let worst = dynamics_residual(&sh, (&q, &u, &act), &udot, &lam, &res);
             assert!(
                 worst < 1e-5,
                 "{} t = {t}: dynamics residual {worst} N·m",
@@ -264,6 +247,38 @@ fn abduction_ocp_converges_from_the_ifdo_guess() {
     ifdoc_follows_the_shoulder_solution(&problem, &sol);
 }
 
+/// The largest |M u̇ + h − τ_passive − Wλ − R r − Σ r_i F_i| (N·m) at (q, u, a), recomputed
+/// from the model (mass matrix, h = RNEA at u̇ = 0, first-order moment arms), not from the
+/// transcription's terms.
+fn dynamics_residual(
+    sh: &ShoulderOcp,
+    (q, u, act): (&[f64], &[f64], &[f64]),
+    udot: &[f64],
+    lam: &[f64],
+    reserves: &[f64],
+) -> f64 {
+    let m = &sh.model;
+    let (n, ne) = (m.ndof(), m.elements.len());
+    let mass = m.mass_matrix(q);
+    let mut h = vec![0.0; n];
+    m.tree.inverse_dynamics(q, u, &vec![0.0; n], &[], &mut h);
+    let passive = m.passive_moments(q, u);
+    let w = m.constraint_basis(q);
+    let (lengths, arms) = m.lengths_and_moment_arms(q);
+    let mut worst: f64 = 0.0;
+    for j in 0..n {
+        let mut r = (0..n).map(|c| mass[j][c] * udot[c]).sum::<f64>() + h[j];
+        r -= passive[j] + (0..3).map(|k| w[j][k] * lam[k]).sum::<f64>();
+        r -= sh.reserve * reserves[j];
+        for i in 0..ne {
+            let v = -(0..n).map(|c| arms[i][c] * u[c]).sum::<f64>();
+            r -= arms[i][j] * sh.element_force(i, act[i], lengths[i], v);
+        }
+        worst = worst.max(r.abs());
+    }
+    worst
+}
+
 /// The phase's forward dynamics (the seam every simulation uses: M u̇ − Wλ = τ with the
 /// chain's acceleration constraint), at every collocated point of the solution: its u̇ and λ
 /// balance the dynamics as the test recomputes them (mass matrix, moment arms), and drive the
@@ -278,7 +293,6 @@ fn forward_dynamics_reproduces_the_collocation(
 ) {
     let m = &sh.model;
     let n = sh.ndof();
-    let ne = m.elements.len();
     let (mut worst_res, mut worst_chain) = (0.0f64, 0.0f64);
     let (mut d_udot, mut d_lam, mut scale) = (0.0f64, 0.0f64, 0.0f64);
     for (ph, ps) in problem.phases.iter().zip(&sol.phases) {
@@ -298,23 +312,7 @@ fn forward_dynamics_reproduces_the_collocation(
             let r: Vec<f64> = (0..n).map(|j| slots[nx + r0 + j]).collect();
             let (udot2, lam) = sh.accelerations(q, u, act, &r).expect("regular");
             assert_eq!(udot, udot2, "the seam and the model's accelerations");
-            // M u̇ + h − τ_passive − Wλ − R r − Σ r_i F_i
-            let mass = m.mass_matrix(q);
-            let mut h = vec![0.0; n];
-            m.tree.inverse_dynamics(q, u, &vec![0.0; n], &[], &mut h);
-            let passive = m.passive_moments(q, u);
-            let w = m.constraint_basis(q);
-            let (lengths, arms) = m.lengths_and_moment_arms(q);
-            for j in 0..n {
-                let mut res = (0..n).map(|c| mass[j][c] * udot[c]).sum::<f64>() + h[j];
-                res -= passive[j] + (0..3).map(|k| w[j][k] * lam[k]).sum::<f64>();
-                res -= sh.reserve * r[j];
-                for i in 0..ne {
-                    let v = -(0..n).map(|c| arms[i][c] * u[c]).sum::<f64>();
-                    res -= arms[i][j] * sh.element_force(i, act[i], lengths[i], v);
-                }
-                worst_res = worst_res.max(res.abs());
-            }
+            worst_res = worst_res.max(dynamics_residual(sh, (q, u, act), &udot, &lam, &r));
             // c̈ + 2α ċ + α² c = 0 (Baumgarte) along q + s u + s²/2 u̇, by differences
             let (ds, alpha) = (1e-4, ocp::biomech::shoulder::ocp::CHAIN_STABILIZATION);
             let at = |s: f64| -> Vec<f64> {

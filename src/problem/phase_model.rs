@@ -106,14 +106,8 @@ impl PhaseModel {
         match self {
             PhaseModel::Musculoskeletal(m) => m.accelerations(q, u, a, out),
             PhaseModel::Shoulder(s) => {
-                // controls: e (nm), udot (nd), F (3), r (nd if reserves)
-                let r0 = nx + nm + nd + 3;
-                let r = if s.reserve > 0.0 {
-                    &slots[r0..r0 + nd]
-                } else {
-                    &[][..]
-                };
-                match s.accelerations(q, u, a, r) {
+                let (_, _, reserve) = s.control_slots(nx);
+                match s.accelerations(q, u, a, &slots[reserve]) {
                     Some((udot, _)) => out[..nd].copy_from_slice(&udot),
                     None => out[..nd].iter_mut().for_each(|o| *o = D::from(f64::NAN)),
                 }
@@ -130,10 +124,7 @@ impl PhaseModel {
     ) -> D {
         match self {
             PhaseModel::Musculoskeletal(m) => m.activation.derivative(e, a),
-            PhaseModel::Shoulder(s) => {
-                let (ta, td) = s.model.elements[i].tau;
-                (e / ta + (-e + 1.0) / td) * (e - a)
-            }
+            PhaseModel::Shoulder(s) => s.model.elements[i].activation_rate(e, a),
         }
     }
 }

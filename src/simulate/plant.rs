@@ -169,10 +169,8 @@ impl System for ShoulderSystem<'_> {
                 .iter_mut()
                 .for_each(|o| *o = D::from(f64::NAN)),
         }
-        for i in 0..ne {
-            let (ta, td) = self.model.model.elements[i].tau;
-            let e = self.e[i];
-            out[2 * n + i] = (a[i] * -1.0 + e) * (e / ta + (1.0 - e) / td);
+        for (i, el) in self.model.model.elements.iter().enumerate() {
+            out[2 * n + i] = el.activation_rate(D::from(self.e[i]), a[i]);
         }
     }
     fn pattern(&self) -> Vec<(usize, usize)> {

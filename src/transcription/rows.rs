@@ -401,10 +401,7 @@ impl<'a> PhaseRows<'a> {
             p,
             sh.model.coordinates.iter().map(|c| c.name.as_str()),
         );
-        let udot = nx + ne..nx + ne + n;
-        let lambda = udot.end..udot.end + 3;
-        let nr = if sh.reserve > 0.0 { n } else { 0 };
-        let reserve = lambda.end..lambda.end + nr;
+        let (udot, lambda, reserve) = sh.control_slots(nx);
         for kernel in [
             Kernel::ShoulderSkeleton {
                 model: si,

@@ -57,6 +57,12 @@ pub struct Das3Forces<D> {
 }
 
 impl Element {
+    /// DAS3's activation dynamics ȧ = (e/τ_a + (1 − e)/τ_d)(e − a).
+    pub fn activation_rate<D: DualNum<Primitive = f64> + Copy>(&self, e: D, a: D) -> D {
+        let (ta, td) = self.tau;
+        (e / ta + (-e + 1.0) / td) * (e - a)
+    }
+
     fn das3_ce<D: DualNum<Primitive = f64> + Copy>(&self, s: D) -> (D, D) {
         if self.pennation < 0.01 {
             (s, D::one())

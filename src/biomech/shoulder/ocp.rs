@@ -380,6 +380,25 @@ impl ShoulderOcp {
             .collect()
     }
 
+    /// The slots of the shoulder phase's controls after its `nx` states: (`udot_<q>`, the
+    /// chain forces `F_TS`, `F_AI`, `F_conoid`, the reserves `r_<q>` — empty without them);
+    /// the excitations `e_<element>` come first.
+    pub fn control_slots(
+        &self,
+        nx: usize,
+    ) -> (
+        std::ops::Range<usize>,
+        std::ops::Range<usize>,
+        std::ops::Range<usize>,
+    ) {
+        let n = self.ndof();
+        let udot = nx + self.model.elements.len()..nx + self.model.elements.len() + n;
+        let lambda = udot.end..udot.end + 3;
+        let nr = if self.reserve > 0.0 { n } else { 0 };
+        let reserve = lambda.end..lambda.end + nr;
+        (udot, lambda, reserve)
+    }
+
     /// Forward dynamics of the OCP's rigid chain (Baumgarte-stabilised at
     /// [`CHAIN_STABILIZATION`]): u̇ and the chain forces λ (TS, AI, conoid) that the implicit
     /// residual ([`ShoulderOcp::skeleton_residual`] +
