@@ -312,15 +312,19 @@ pub fn write(sol: &Solution, dir: &Path) -> std::io::Result<PathBuf> {
 }
 
 /// Writes everything a solve leaves in `dir`: the solution's own files
-/// ([`Solution::write`]), then `dir/report.html`. Each file is written under a temporary name
-/// and renamed, so a killed run leaves every file either as it was or complete.
+/// ([`Solution::write_files`]), `dir/report.html`, and last the commit record `summary.json`
+/// listing them (see [`crate::io::begin_output`]). Each file is written under a temporary name
+/// and renamed, so a killed run leaves every file either as it was or complete, and a summary
+/// only when every file it lists is there.
 pub fn write_solution(sol: &Solution, dir: &Path) -> Result<(), SolutionError> {
-    sol.write(dir)?;
-    write(sol, dir).map_err(|source| SolutionError::Io {
+    let previous = sol.begin_writing(dir)?;
+    let mut files = sol.write_files(dir)?;
+    write(sol, dir).map_err(|cause| SolutionError::Io {
         path: dir.join("report.html").display().to_string(),
-        source,
+        cause,
     })?;
-    Ok(())
+    files.push("report.html".into());
+    sol.commit(dir, &previous, &files)
 }
 
 #[cfg(test)]

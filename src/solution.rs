@@ -17,12 +17,12 @@ pub use verification::Verification;
 #[non_exhaustive]
 pub enum SolutionError {
     /// Writing a file failed.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}: {cause}")]
     Io {
         /// the file
         path: String,
-        /// the cause
-        source: std::io::Error,
+        /// the cause (not a `source`: the message says it once)
+        cause: std::io::Error,
     },
     /// Reading a solution back failed.
     #[error("cannot read {path}: {message}")]
@@ -1035,32 +1035,67 @@ impl Solution {
         (names, rows)
     }
 
-    /// Writes `solution.csv`, `solution.sto`, `summary.json`, the plots (SVG) and
-    /// `solution.json` into `dir` (created if needed). Files are written under a temporary name
-    /// and renamed, so none is ever half-written. The HTML report is written by the report
-    /// module, after these files, from the same solution.
+    /// Writes `solution.csv`, `solution.sto`, the plots (SVG), `solution.json` and, last,
+    /// `summary.json` into `dir` (created if needed); see [`crate::io::begin_output`]. Files are
+    /// written under a temporary name and renamed, so none is ever half-written, and the
+    /// summary — the commit record — is removed first and written last, so it never claims
+    /// files that are missing. The HTML report is written by the report module
+    /// ([`crate::report::write_solution`]) before the summary.
     pub fn write(&self, dir: &Path) -> Result<(), SolutionError> {
-        let io = |path: &Path| {
-            let p = path.display().to_string();
-            move |source| SolutionError::Io { path: p, source }
+        let previous = self.begin_writing(dir)?;
+        let files = self.write_files(dir)?;
+        self.commit(dir, &previous, &files)
+    }
+
+    /// Opens writing into `dir`: the files the previous run's summary listed.
+    pub fn begin_writing(&self, dir: &Path) -> Result<Vec<String>, SolutionError> {
+        crate::io::begin_output(dir).map_err(|cause| SolutionError::Io {
+            path: dir.join(crate::io::SUMMARY).display().to_string(),
+            cause,
+        })
+    }
+
+    /// Writes `summary.json`, listing `files`, and removes what `previous` listed and this
+    /// run did not write again.
+    pub fn commit(
+        &self,
+        dir: &Path,
+        previous: &[String],
+        files: &[String],
+    ) -> Result<(), SolutionError> {
+        crate::io::commit_output(dir, previous, files, self.summary_json()).map_err(|cause| {
+            SolutionError::Io {
+                path: dir.join(crate::io::SUMMARY).display().to_string(),
+                cause,
+            }
+        })
+    }
+
+    /// Writes every file of the solution but the summary into `dir`: their names.
+    pub fn write_files(&self, dir: &Path) -> Result<Vec<String>, SolutionError> {
+        let write = |name: &str, bytes: &[u8]| {
+            let path = dir.join(name);
+            atomic_write(&path, bytes).map_err(|cause| SolutionError::Io {
+                path: path.display().to_string(),
+                cause,
+            })
         };
-        std::fs::create_dir_all(dir).map_err(io(dir))?;
         let (names, rows) = self.table();
-        // CSV
-        let mut csv = names.join(",");
-        csv.push('\n');
-        for r in &rows {
-            // the phase column is a 1-based index: written as an integer
-            let mut line = vec![format!("{}", r[0] as usize)];
-            line.extend(r[1..].iter().map(|v| fmt_num(*v)));
-            csv.push_str(&line.join(","));
-            csv.push('\n');
-        }
-        atomic_write(&dir.join("solution.csv"), csv.as_bytes())
-            .map_err(io(&dir.join("solution.csv")))?;
-        // STO: time first, no phase column, non-decreasing times (drop repeated junction points)
+        write("solution.csv", csv_text(&names, &rows).as_bytes())?;
+        write("solution.sto", self.sto_text(&names, &rows).as_bytes())?;
+        let mut files = vec!["solution.csv".to_string(), "solution.sto".to_string()];
+        files.extend(self.write_plots(dir)?);
+        let full = serde_json::to_string(self).expect("serialisable");
+        write("solution.json", full.as_bytes())?;
+        files.push("solution.json".into());
+        Ok(files)
+    }
+
+    /// The table as OpenSim storage: time first, no phase column, non-decreasing times
+    /// (repeated junction points dropped).
+    fn sto_text(&self, names: &[String], rows: &[Vec<f64>]) -> String {
         let mut sto_rows: Vec<&Vec<f64>> = Vec::new();
-        for r in &rows {
+        for r in rows {
             if let Some(last) = sto_rows.last() {
                 if r[1] <= last[1] {
                     continue;
@@ -1082,16 +1117,7 @@ impl Solution {
             sto.push_str(&line.join("\t"));
             sto.push('\n');
         }
-        atomic_write(&dir.join("solution.sto"), sto.as_bytes())
-            .map_err(io(&dir.join("solution.sto")))?;
-        let json = serde_json::to_string_pretty(&self.summary_json()).expect("serialisable");
-        atomic_write(&dir.join("summary.json"), json.as_bytes())
-            .map_err(io(&dir.join("summary.json")))?;
-        self.write_plots(dir)?;
-        let full = serde_json::to_string(self).expect("serialisable");
-        atomic_write(&dir.join("solution.json"), full.as_bytes())
-            .map_err(io(&dir.join("solution.json")))?;
-        Ok(())
+        sto
     }
 
     /// Reads the `solution.json` that [`Solution::write`] put into `dir`.
@@ -1714,9 +1740,9 @@ impl Solution {
         let mut names = Vec::new();
         for (name, p) in &plots {
             let path = dir.join(format!("{name}.svg"));
-            atomic_write(&path, p.to_svg().as_bytes()).map_err(|source| SolutionError::Io {
+            atomic_write(&path, p.to_svg().as_bytes()).map_err(|cause| SolutionError::Io {
                 path: path.display().to_string(),
-                source,
+                cause,
             })?;
             names.push(format!("{name}.svg"));
         }
@@ -1729,10 +1755,10 @@ impl Solution {
             .collect();
         let all: Vec<Plot> = plots.into_iter().map(|(_, p)| p).collect();
         let path = dir.join("plots.svg");
-        atomic_write(&path, crate::plot::panel_svg(&all, 2).as_bytes()).map_err(|source| {
+        atomic_write(&path, crate::plot::panel_svg(&all, 2).as_bytes()).map_err(|cause| {
             SolutionError::Io {
                 path: path.display().to_string(),
-                source,
+                cause,
             }
         })?;
         names.push("plots.svg".into());
@@ -1740,15 +1766,28 @@ impl Solution {
             // the tracked variables and the excitations side by side
             let path = dir.join("tracking_overview.svg");
             atomic_write(&path, crate::plot::panel_svg(&overview, 2).as_bytes()).map_err(
-                |source| SolutionError::Io {
+                |cause| SolutionError::Io {
                     path: path.display().to_string(),
-                    source,
+                    cause,
                 },
             )?;
             names.push("tracking_overview.svg".into());
         }
         Ok(names)
     }
+}
+
+/// The table as CSV; the phase column is a 1-based index, written as an integer.
+fn csv_text(names: &[String], rows: &[Vec<f64>]) -> String {
+    let mut csv = names.join(",");
+    csv.push('\n');
+    for r in rows {
+        let mut line = vec![format!("{}", r[0] as usize)];
+        line.extend(r[1..].iter().map(|v| fmt_num(*v)));
+        csv.push_str(&line.join(","));
+        csv.push('\n');
+    }
+    csv
 }
 
 fn fmt_num(v: f64) -> String {

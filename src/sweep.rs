@@ -1394,10 +1394,8 @@ fn worker_thread(rd: &RunDirs, state: &Mutex<RunState>, bar: &indicatif::Progres
 /// summary and its plot.
 pub fn run(plan: &Plan, dir: &Path, opts: &RunOptions) -> Result<Summary, SweepError> {
     let dir = absolute(dir);
-    let _lock = crate::io::lock_dir(&dir).map_err(|e| match e {
-        crate::io::LockError::InUse(_) => SweepError::Input(e.to_string()),
-        _ => SweepError::Internal(e.to_string()),
-    })?;
+    // a directory in use, a file or an unwritable place: the user's to fix, before any solve
+    let _lock = crate::io::lock_dir(&dir).map_err(|e| SweepError::Input(e.to_string()))?;
     let points_dir = prepare_points_dir(&dir)?;
     let (done, todo) = pending_points(plan, &dir, opts)?;
     let logs = dir.join("logs");

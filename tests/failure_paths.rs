@@ -279,7 +279,9 @@ fn wait_for_writing(child: &mut std::process::Child, out: &Path, since: SystemTi
 /// SIGKILL at many moments while `ocp solve` writes its outputs into a folder that holds an
 /// earlier complete result: afterwards every output file is either the earlier one or a
 /// complete new one. The kills are spread over the writing phase of a first, complete run
-/// (from its first written file to its exit).
+/// (from its first written file to its exit). The summary, the commit record of a run, may be
+/// missing after a kill (it is removed first and written last), but when it is there every file
+/// it lists is there and complete.
 #[test]
 fn sigkill_while_writing_leaves_no_truncated_file() {
     let dir = scratch("sigkill");
@@ -318,9 +320,9 @@ fn sigkill_while_writing_leaves_no_truncated_file() {
     let kills = 40;
     let (mut during, mut replaced) = (0, 0);
     for k in 0..kills {
-        let old: Vec<(String, Vec<u8>)> = files
+        let old: Vec<(String, Option<Vec<u8>>)> = files
             .iter()
-            .map(|f| (f.clone(), std::fs::read(out.join(f)).expect("read")))
+            .map(|f| (f.clone(), std::fs::read(out.join(f)).ok()))
             .collect();
         // temporaries a kill left behind would look like writing
         for e in std::fs::read_dir(&out).expect("out").flatten() {
@@ -339,8 +341,12 @@ fn sigkill_while_writing_leaves_no_truncated_file() {
         during += usize::from(!status.success());
         let mut changed = 0;
         for (f, before) in &old {
-            let now = std::fs::read(out.join(f)).unwrap_or_else(|e| panic!("{f} gone: {e}"));
-            if now != *before {
+            let now = match std::fs::read(out.join(f)) {
+                Ok(now) => now,
+                Err(_) if f == "summary.json" => continue,
+                Err(e) => panic!("{f} gone: {e}"),
+            };
+            if Some(&now) != before.as_ref() {
                 changed += 1;
                 let text = String::from_utf8(now).expect("UTF-8");
                 if let Err(e) = complete(f, &text) {
@@ -349,6 +355,19 @@ fn sigkill_while_writing_leaves_no_truncated_file() {
             }
         }
         replaced += usize::from(changed > 0 && changed < old.len());
+        if let Ok(text) = std::fs::read_to_string(out.join("summary.json")) {
+            let record: serde_json::Value = serde_json::from_str(&text).expect("summary");
+            let listed = record["files"]
+                .as_array()
+                .expect("the summary lists its files");
+            for f in listed {
+                let f = f.as_str().expect("a name");
+                assert!(
+                    out.join(f).is_file(),
+                    "kill {k}: the summary lists {f}, missing"
+                );
+            }
+        }
         for e in std::fs::read_dir(&out).expect("out") {
             let name = e.expect("entry").file_name().to_string_lossy().into_owned();
             assert!(

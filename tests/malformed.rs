@@ -76,7 +76,7 @@ const CASES: &[Case] = &[
     case("state_lower_above_upper.yaml", 6, 9, "phases[0].states[0]", "lower bound 5 is above upper bound 1"),
     case("control_lower_above_upper.yaml", 8, 9, "phases[0].controls[0]", "lower bound 1 is above upper bound -1"),
     case("time_lower_above_upper.yaml", 4, 9, "phases[0].tf", "lower bound 5 is above upper bound 2"),
-    case("t0_above_tf.yaml", 4, 9, "phases[0].tf", "the initial time's lower bound exceeds the final time's upper bound"),
+    case("t0_above_tf.yaml", 4, 9, "phases[0].tf", "the final time is never after the initial time (t0 ≥ 5, tf ≤ 2); a phase needs a positive duration"),
     case("parameter_lower_above_upper.yaml", 3, 5, "parameters[0]", "lower bound 2 is above upper bound 1"),
     case("path_lower_above_upper.yaml", 10, 9, "phases[0].path[0]", "lower bound 1 is above upper bound 0"),
     case("event_lower_above_upper.yaml", 10, 5, "events[0]", "lower bound 3 is above upper bound 2"),

@@ -296,3 +296,114 @@ fn controls_at_non_collocated_points_stay_within_their_bounds() {
         }
     }
 }
+
+/// The names of the files directly in `dir`.
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// Every file `dir/summary.json` lists is in `dir`: the summary and its list.
+fn committed(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("summary parses");
+    for f in v["files"].as_array().expect("files listed") {
+        let f = f.as_str().expect("a name");
+        assert!(dir.join(f).is_file(), "{f} listed, missing from {dir:?}");
+    }
+    v
+}
+
+/// A write that fails after the solve (here `solution.sto` cannot replace the directory of that
+/// name; a full disk fails the same way): exit 2 with the path and the cause said once, no
+/// temporary file left, no summary claiming the run (the earlier one is removed first), and
+/// the solution written into a fresh directory the message names.
+#[test]
+fn a_write_failing_after_the_solve_names_the_file_and_rescues_the_solution() {
+    let dir = scratch("write_fails");
+    let tmp = dir.join("tmp");
+    std::fs::create_dir_all(&tmp).unwrap();
+    std::fs::write(dir.join("p.yaml"), problem("name: blocked")).unwrap();
+    let out = dir.join("out");
+    std::fs::create_dir_all(out.join("solution.sto")).unwrap();
+    let earlier = r#"{"status": "solved", "files": ["solution.csv"]}"#;
+    std::fs::write(out.join("summary.json"), earlier).unwrap();
+    let o = ocp()
+        .current_dir(&dir)
+        .env("TMPDIR", &tmp)
+        .args(["solve", "p.yaml", "-q", "-o", "out"])
+        .output()
+        .expect("run ocp");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("out/solution.sto"), "{err}");
+    assert_eq!(err.matches("Is a directory").count(), 1, "{err}");
+    assert!(!err.contains("internal error"), "{err}");
+    let left = names(&out);
+    assert!(!left.iter().any(|f| f.contains(".tmp")), "{left:?}");
+    assert!(!left.contains(&"summary.json".to_string()), "{left:?}");
+    let rescued: Vec<String> = names(&tmp)
+        .into_iter()
+        .filter(|n| n.starts_with("ocp-rescue-blocked-"))
+        .collect();
+    assert_eq!(rescued.len(), 1, "{:?}", names(&tmp));
+    let rescue = tmp.join(&rescued[0]);
+    assert!(err.contains(&rescue.display().to_string()), "{err}");
+    let summary = committed(&rescue);
+    assert_eq!(summary["status"], "solved");
+    assert!(rescue.join("solution.json").is_file());
+}
+
+/// At the next run into a directory: temporary files of processes that are gone are removed
+/// (those of live ones kept), the plots the previous run's summary listed and this run does not
+/// write are removed (files ocp did not write are kept), and the new summary lists its files.
+#[test]
+fn a_run_cleans_what_earlier_runs_left_and_lists_what_it_wrote() {
+    let dir = scratch("cleans");
+    std::fs::write(dir.join("p.yaml"), problem("name: clean")).unwrap();
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // 4999999 is above the largest process id Linux gives (2^22)
+    let dead = "solution.csv.tmp4999999";
+    let live = format!("plots.svg.tmp{}", std::process::id());
+    for f in [dead, &live, "tracking_hip.svg", "my_figure.svg"] {
+        std::fs::write(out.join(f), "x").unwrap();
+    }
+    let earlier = r#"{"status": "solved", "files": ["tracking_hip.svg", "solution.csv"]}"#;
+    std::fs::write(out.join("summary.json"), earlier).unwrap();
+    let (o, err) = run(&dir, &["solve", "p.yaml", "-q", "-o", "out"]);
+    assert!(o.status.success(), "{err}");
+    let left = names(&out);
+    assert!(!left.contains(&dead.to_string()), "{left:?}");
+    assert!(left.contains(&live), "{left:?}");
+    assert!(!left.contains(&"tracking_hip.svg".to_string()), "{left:?}");
+    assert!(left.contains(&"my_figure.svg".to_string()), "{left:?}");
+    let summary = committed(&out);
+    let files = summary["files"].as_array().unwrap();
+    for f in ["solution.csv", "solution.json", "report.html", "plots.svg"] {
+        assert!(files.iter().any(|g| g == f), "{f} not listed: {files:?}");
+    }
+}
+
+/// An output path that is a file, or lies below one: exit 2 before solving, the cause said once.
+#[test]
+fn an_output_path_that_is_not_a_directory_is_refused_once() {
+    let dir = scratch("output_file");
+    std::fs::write(dir.join("p.yaml"), problem("name: f")).unwrap();
+    std::fs::write(dir.join("afile"), "x").unwrap();
+    let (o, err) = run(&dir, &["solve", "p.yaml", "-o", "afile"]);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("afile is a file, not a directory"), "{err}");
+    let (o, err) = run(&dir, &["solve", "p.yaml", "-o", "afile/sub"]);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("afile/sub"), "{err}");
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+    assert_eq!(std::fs::read_to_string(dir.join("afile")).unwrap(), "x");
+}

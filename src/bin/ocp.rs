@@ -231,6 +231,11 @@ fn main() -> ExitCode {
     let _ = ctrlc::set_handler(|| {
         ocp::nlp::interrupt_flag().store(true, std::sync::atomic::Ordering::SeqCst);
     });
+    // the environment is input too: a bad OCP_MEMORY_LIMIT is refused before any work
+    if let Err(e) = ocp::problem::memory_limit_from_env() {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     match run(&cli) {
         Ok(code) => code,
         Err(Failure::Input(e)) => {
@@ -557,9 +562,9 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
                     Err(e) => tracing::warn!("--verify: the re-simulation failed: {e}"),
                 }
             }
-            ocp::report::write_solution(&sol, &dir)
-                .with_context(|| format!("writing the solution to {}", dir.display()))
-                .map_err(Failure::Internal)?;
+            if let Err(e) = ocp::report::write_solution(&sol, &dir) {
+                return Err(rescue(&sol, &dir, e));
+            }
             if *json {
                 println!(
                     "{}",
@@ -581,6 +586,30 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// A solution that could not be written into `dir` (a full disk, a file in the way): written
+/// into a fresh directory under the system's temporary directory instead, so the solve is not
+/// lost; the error says where it went. Exit 2: the output place is the user's to fix.
+fn rescue(
+    sol: &ocp::solution::Solution,
+    dir: &std::path::Path,
+    e: ocp::solution::SolutionError,
+) -> Failure {
+    let name: String = sol
+        .problem
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    let fallback = std::env::temp_dir().join(format!("ocp-rescue-{name}-{}", std::process::id()));
+    let outcome = match ocp::report::write_solution(sol, &fallback) {
+        Ok(()) => format!("the solution was written to {} instead", fallback.display()),
+        Err(e2) => format!("it could not be written elsewhere either ({e2})"),
+    };
+    Failure::Input(anyhow::anyhow!(
+        "{e}; {} holds no summary.json of this run; {outcome}",
+        dir.display()
+    ))
 }
 
 /// `ocp model ...`.

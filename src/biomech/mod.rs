@@ -9,6 +9,7 @@
 //! Jacobians of the tree (∂P/∂q_j = axis_j · perp(P − O_j) for every joint j between the
 //! ground and P's body), so they need no second dual layer.
 
+mod checks;
 pub mod multibody;
 pub mod muscle;
 pub mod shoulder;
@@ -528,7 +529,7 @@ fn resolve_model(
             ));
         }
     }
-    Ok(Model {
+    let model = Model {
         name: spec.name.clone(),
         multibody: Multibody {
             bodies,
@@ -542,7 +543,11 @@ fn resolve_model(
             tau_d: act.tau_d,
             b: act.b,
         },
-    })
+    };
+    let q = checks::reference_posture(spec);
+    checks::check_paths(&model, &q, &e)?;
+    checks::check_inertia(&model, &q, &e)?;
+    Ok(model)
 }
 
 /// Checks the coordinates' bounds (no NaN, lower ≤ upper) and that names are unique.

@@ -356,6 +356,26 @@ impl<'r> Compiler<'r> {
             *v = self.node(a)?;
         }
         let [a, b, eps] = vals;
+        // a constant smoothing width must be positive: with 0 the function is the exact
+        // |x|, max or min, whose derivative is undefined (NaN) where the arguments meet
+        let width = match name {
+            "smooth_abs" => Some((b, &args[1])),
+            "smooth_max" | "smooth_min" => Some((eps, &args[2])),
+            _ => None,
+        };
+        if let Some((C(w), arg)) = width {
+            if !(w > 0.0) {
+                return Err(err(
+                    ExprErrorKind::Other,
+                    arg.span(),
+                    format!(
+                        "{name}: the smoothing width must be a positive number, got {w}; \
+                         for the exact function use {}",
+                        &name[7..]
+                    ),
+                ));
+            }
+        }
         Ok(match name {
             "atan2" => self.binary(a, b, Op::Atan2),
             "min" => self.binary(a, b, Op::Min),

@@ -408,7 +408,6 @@ fn builtin_values() {
             (X + Y - ((X - Y).powi(2) + Z * Z).sqrt()) / 2.0,
         ),
         ("smooth_abs(w, 2)", 2.5),
-        ("smooth_abs(x, 0)", X),
         ("pi", PI),
         ("2*pi/3", 2.0 * PI / 3.0),
         ("c*x + g", 2.5 * X + 9.81),
@@ -528,6 +527,29 @@ fn cycles() {
     let e = compile_err("x * r");
     assert_eq!(e.message, "cyclic definition: r -> r");
     assert_eq!(e.span, Span::new(4, 5));
+}
+
+/// A constant smoothing width of 0 (or less) would give NaN derivatives where the arguments
+/// meet: an error at the width, naming the exact function to use instead.
+#[test]
+fn a_smoothing_width_must_be_positive() {
+    let e = compile_err("1 + smooth_abs(x, 0)");
+    assert_eq!(e.kind, ExprErrorKind::Other);
+    assert_eq!(e.span, Span::new(18, 19));
+    assert_eq!(
+        e.message,
+        "smooth_abs: the smoothing width must be a positive number, got 0; for the exact function use abs"
+    );
+    let e = compile_err("smooth_max(x, y, -0.1)");
+    assert!(
+        e.message
+            .contains("got -0.1; for the exact function use max"),
+        "{}",
+        e.message
+    );
+    let e = compile_err("smooth_min(x, y, 0*2)");
+    assert!(e.message.contains("use min"), "{}", e.message);
+    assert!(compile(&parse("smooth_abs(x, y)").unwrap(), &Res::new()).is_ok());
 }
 
 #[test]

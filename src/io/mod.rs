@@ -9,8 +9,10 @@
 //!   each output either as it was or complete.
 
 mod locate;
+mod output;
 
 pub use locate::{Locator, MAX_DEPTH};
+pub use output::{begin_output, commit_output, remove_stale_temporaries, SUMMARY};
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -103,23 +105,29 @@ pub enum LockError {
     /// Another run holds the lock.
     #[error("the output directory {0} is in use by another ocp run")]
     InUse(PathBuf),
+    /// The output path names something that is not a directory.
+    #[error("the output directory {0} is a file, not a directory")]
+    NotADirectory(PathBuf),
     /// The directory or its lock file could not be created.
-    #[error("cannot write into the output directory {path}: {source}")]
+    #[error("cannot write into the output directory {path}: {cause}")]
     Io {
         /// The directory.
         path: PathBuf,
-        /// The error.
-        source: std::io::Error,
+        /// The error (not a `source`: the message says it once).
+        cause: std::io::Error,
     },
 }
 
 /// Creates `dir` if needed and locks it for this run (see [`DirLock`]), before any work is
 /// done: a directory that cannot be written, or a path that is a file, fails here.
 pub fn lock_dir(dir: &Path) -> Result<DirLock, LockError> {
-    let io = |source| LockError::Io {
+    let io = |cause| LockError::Io {
         path: dir.to_path_buf(),
-        source,
+        cause,
     };
+    if std::fs::metadata(dir).is_ok_and(|m| !m.is_dir()) {
+        return Err(LockError::NotADirectory(dir.to_path_buf()));
+    }
     std::fs::create_dir_all(dir).map_err(io)?;
     let file = std::fs::OpenOptions::new()
         .create(true)
@@ -128,25 +136,33 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, LockError> {
         .open(dir.join(".ocp.lock"))
         .map_err(io)?;
     match file.try_lock() {
-        Ok(()) => Ok(DirLock { _file: file }),
+        Ok(()) => {
+            remove_stale_temporaries(dir);
+            Ok(DirLock { _file: file })
+        }
         Err(std::fs::TryLockError::WouldBlock) => Err(LockError::InUse(dir.to_path_buf())),
         Err(std::fs::TryLockError::Error(e)) => Err(io(e)),
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename.
+/// Writes `bytes` to `path` through a temporary file (`path.tmpPID`) and a rename; when
+/// writing fails (a full disk, say) the temporary file is removed, and `path` is as it was.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = path.with_extension(format!(
         "{}.tmp{}",
         path.extension().and_then(|e| e.to_str()).unwrap_or(""),
         std::process::id()
     ));
-    {
+    let written = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
     }
-    std::fs::rename(&tmp, path)
+    written
 }
 
 #[cfg(test)]
@@ -166,7 +182,7 @@ mod tests {
         std::fs::write(&file, "x").expect("write");
         assert!(matches!(
             super::lock_dir(&file),
-            Err(super::LockError::Io { .. })
+            Err(super::LockError::NotADirectory(_))
         ));
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -126,6 +126,15 @@ pub fn parse_table(text: &str, path: &Path) -> Result<Table, String> {
                     names[j]
                 )
             })?;
+            if !v.is_finite() {
+                return Err(format!(
+                    "{}:{}: '{c}' in column '{}' is not a finite number; \
+                     every cell of a table must be one",
+                    path.display(),
+                    first_line + k,
+                    names[j]
+                ));
+            }
             cols[j].push(v);
         }
     }

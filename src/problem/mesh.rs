@@ -85,22 +85,15 @@ pub fn nlp_bytes(ph: &Phase, points: usize, per_interval: usize) -> f64 {
     points as f64 * (30.0 * 8.0 * nonzeros + 200.0 * (vars + rows))
 }
 
-/// The memory a solve may plan to use: `OCP_MEMORY_LIMIT` (bytes, or with a `K`/`M`/`G`
-/// suffix) if set, else the `MemAvailable` of /proc/meminfo, else 4 GiB.
+/// The memory a solve may plan to use: `OCP_MEMORY_LIMIT` (see [`parse_memory_limit`]) if set
+/// and valid, else the `MemAvailable` of /proc/meminfo, else 4 GiB. An invalid
+/// `OCP_MEMORY_LIMIT` is refused by the command line before anything runs
+/// ([`memory_limit_from_env`]); here it is warned about and not used.
 pub fn memory_limit() -> f64 {
-    if let Ok(v) = std::env::var("OCP_MEMORY_LIMIT") {
-        let v = v.trim();
-        let (num, mult) = match v.char_indices().last() {
-            Some((i, 'K' | 'k')) => (&v[..i], 1024.0),
-            Some((i, 'M' | 'm')) => (&v[..i], 1024.0 * 1024.0),
-            Some((i, 'G' | 'g')) => (&v[..i], 1024.0 * 1024.0 * 1024.0),
-            _ => (v, 1.0),
-        };
-        if let Ok(x) = num.trim().parse::<f64>() {
-            if x.is_finite() && x > 0.0 {
-                return x * mult;
-            }
-        }
+    match memory_limit_from_env() {
+        Ok(Some(x)) => return x,
+        Ok(None) => {}
+        Err(e) => tracing::warn!("{e}; using the available memory instead"),
     }
     std::fs::read_to_string("/proc/meminfo")
         .ok()
@@ -111,6 +104,40 @@ pub fn memory_limit() -> f64 {
         })
         .map(|kb| kb * 1024.0)
         .unwrap_or(4.0 * 1024.0 * 1024.0 * 1024.0)
+}
+
+/// `OCP_MEMORY_LIMIT` as bytes: `None` when it is not set, an error naming the variable when
+/// it is not a size.
+pub fn memory_limit_from_env() -> Result<Option<f64>, String> {
+    match std::env::var("OCP_MEMORY_LIMIT") {
+        Err(std::env::VarError::NotPresent) => Ok(None),
+        Err(std::env::VarError::NotUnicode(_)) => {
+            Err("OCP_MEMORY_LIMIT is not valid text; give bytes or a number with K, M or G".into())
+        }
+        Ok(v) => parse_memory_limit(&v)
+            .map(Some)
+            .map_err(|e| format!("OCP_MEMORY_LIMIT={v:?}: {e}")),
+    }
+}
+
+/// A memory size: a positive number of bytes, or a number with a `K`, `M` or `G` suffix
+/// (KiB, MiB, GiB), as in `OCP_MEMORY_LIMIT=8G`.
+pub fn parse_memory_limit(v: &str) -> Result<f64, String> {
+    let v = v.trim();
+    let (num, mult) = match v.char_indices().last() {
+        Some((i, 'K' | 'k')) => (&v[..i], 1024.0),
+        Some((i, 'M' | 'm')) => (&v[..i], 1024.0 * 1024.0),
+        Some((i, 'G' | 'g')) => (&v[..i], 1024.0 * 1024.0 * 1024.0),
+        _ => (v, 1.0),
+    };
+    match num.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x * mult),
+        _ => Err(
+            "not a memory size; give a positive number of bytes, or one with K, M or G \
+                  (e.g. 8G)"
+                .into(),
+        ),
+    }
 }
 
 fn gib(b: f64) -> String {

@@ -21,7 +21,9 @@ mod tracking;
 
 pub(crate) use check::{name_defect, name_message};
 pub use data::{load_table, parse_table, Table};
-pub use mesh::{memory_limit, nlp_bytes, RefineSettings};
+pub use mesh::{
+    memory_limit, memory_limit_from_env, nlp_bytes, parse_memory_limit, RefineSettings,
+};
 pub use models::SHOULDER_CHAIN_FORCES;
 pub use phase_model::PhaseModel;
 pub use sources::{FilesOnly, Sources};

@@ -150,14 +150,45 @@ pub(super) fn resolve_phase(
 fn check_times(file: &SpecFile, pp: &str, ps: &PhaseSpec) -> Result<(), SpecError> {
     check_bounds(file, &format!("{pp}.t0"), &ps.t0)?;
     check_bounds(file, &format!("{pp}.tf"), &ps.tf)?;
-    if let Some(d) = &ps.duration {
-        check_bounds(file, &format!("{pp}.duration"), d)?;
-    }
-    if ps.t0.lo() > ps.tf.hi() {
+    if ps.t0.lo() >= ps.tf.hi() {
         return Err(file.error_at(
             &format!("{pp}.tf"),
-            "the initial time's lower bound exceeds the final time's upper bound",
+            format!(
+                "the final time is never after the initial time (t0 ≥ {}, tf ≤ {}); \
+                 a phase needs a positive duration",
+                ps.t0.lo(),
+                ps.tf.hi()
+            ),
         ));
+    }
+    if let Some(d) = &ps.duration {
+        let dp = format!("{pp}.duration");
+        check_bounds(file, &dp, d)?;
+        if d.lo() < 0.0 || d.hi() <= 0.0 {
+            return Err(file.error_at(
+                &dp,
+                format!(
+                    "a phase's duration is positive: bounds [{}, {}] are not; \
+                     give lower ≥ 0 and upper > 0",
+                    d.lo(),
+                    d.hi()
+                ),
+            ));
+        }
+        let (shortest, longest) = (ps.tf.lo() - ps.t0.hi(), ps.tf.hi() - ps.t0.lo());
+        if d.lo() > longest || d.hi() < shortest {
+            return Err(file.error_at(
+                &dp,
+                format!(
+                    "the duration's bounds [{}, {}] leave no duration t0 and tf allow \
+                     (from {} to {})",
+                    d.lo(),
+                    d.hi(),
+                    shortest.max(0.0),
+                    longest
+                ),
+            ));
+        }
     }
     Ok(())
 }

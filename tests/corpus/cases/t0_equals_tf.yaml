@@ -1,0 +1,12 @@
+name: m
+phases:
+  - t0: 0
+    tf: 0
+    states:
+      - {name: x, initial: 0}
+    controls:
+      - {name: u, lower: -1, upper: 1}
+    dynamics:
+      x: "u"
+objective:
+  minimize: "p1.final(x)"
