@@ -407,3 +407,48 @@ fn an_output_path_that_is_not_a_directory_is_refused_once() {
     assert_eq!(err.matches("os error").count(), 1, "{err}");
     assert_eq!(std::fs::read_to_string(dir.join("afile")).unwrap(), "x");
 }
+
+/// A guess table with a NaN cell is an input error naming the file, its line and the column
+/// (it used to solve with the NaN in the guess).
+#[test]
+fn a_guess_with_a_nan_cell_is_refused_with_its_place() {
+    let dir = scratch("guess_nan");
+    std::fs::write(dir.join("p.yaml"), problem("name: g")).unwrap();
+    std::fs::write(dir.join("g.csv"), "time,x,v\n0,0,0\n0.5,nan,1\n1,1,0\n").unwrap();
+    let (o, err) = run(&dir, &["solve", "p.yaml", "--guess", "g.csv", "-o", "out"]);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("g.csv:3: 'nan' in column 'x'"), "{err}");
+    assert!(!dir.join("out/summary.json").exists());
+}
+
+/// `OCP_MEMORY_LIMIT` that is not a size is an input error naming the variable (it used to be
+/// ignored); a valid one is taken.
+#[test]
+fn a_memory_limit_that_is_not_a_size_is_refused() {
+    let dir = scratch("memory_limit");
+    std::fs::write(dir.join("p.yaml"), problem("name: m")).unwrap();
+    for bad in ["banana", "-2G", "0", "nanM"] {
+        let o = ocp()
+            .current_dir(&dir)
+            .env("OCP_MEMORY_LIMIT", bad)
+            .args(["check", "p.yaml"])
+            .output()
+            .expect("run ocp");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {err}");
+        assert!(
+            err.contains("OCP_MEMORY_LIMIT") && err.contains("not a memory size"),
+            "{err}"
+        );
+    }
+    // 1 KiB is too little for any NLP: the limit is used, at the mesh
+    let o = ocp()
+        .current_dir(&dir)
+        .env("OCP_MEMORY_LIMIT", "1K")
+        .args(["check", "p.yaml"])
+        .output()
+        .expect("run ocp");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("the mesh is too large"), "{err}");
+}

@@ -36,7 +36,7 @@ pub(super) fn check_paths(
             let (pa, _) = model.multibody.point(&k, w[0].0, w[0].1);
             let (pb, _) = model.multibody.point(&k, w[1].0, w[1].1);
             let len = (pb[0] - pa[0]).hypot(pb[1] - pa[1]);
-            if !(len >= MIN_SEGMENT) {
+            if len.is_nan() || len < MIN_SEGMENT {
                 return Err(e(
                     &format!("muscles[{i}].path[{}]", s + 1),
                     format!(
@@ -67,7 +67,7 @@ pub(super) fn check_inertia(
     let scale = (0..n).map(|i| m[i * n + i].abs()).fold(0.0, f64::max);
     for j in 0..n {
         let pivot = m[j * n + j] - (0..j).map(|k| m[j * n + k].powi(2)).sum::<f64>();
-        if !(pivot > 1e-12 * scale.max(f64::MIN_POSITIVE)) {
+        if pivot.is_nan() || pivot <= 1e-12 * scale.max(f64::MIN_POSITIVE) {
             return Err(e(
                 &format!("coordinates[{j}]"),
                 format!(

@@ -364,7 +364,7 @@ impl<'r> Compiler<'r> {
             _ => None,
         };
         if let Some((C(w), arg)) = width {
-            if !(w > 0.0) {
+            if w.is_nan() || w <= 0.0 {
                 return Err(err(
                     ExprErrorKind::Other,
                     arg.span(),
