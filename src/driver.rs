@@ -151,6 +151,7 @@ pub fn solve(
     if let Some(table) = &problem.guess {
         apply_guess(problem, &mut tr, table);
     }
+    consistent_guess(problem, &mut tr);
     let mut setup = t.elapsed().as_secs_f64();
     let mut history: Vec<MeshIteration> = Vec::new();
     let mut total_timing = crate::nlp::Timing::default();
@@ -265,6 +266,35 @@ pub fn solve(
         tr = next;
         setup += t_setup.elapsed().as_secs_f64();
         iteration += 1;
+    }
+}
+
+/// Fits the controls that have no guess of their own (no `guess` in the problem file, no column
+/// in the guess table) to the guessed states, so that the start satisfies the dynamics where
+/// the controls can make it ([`Transcription::consistent_controls`]). Model phases get theirs
+/// from the inverse path instead.
+fn consistent_guess(problem: &Problem, tr: &mut Transcription) {
+    let free: Vec<Vec<bool>> = problem
+        .phases
+        .iter()
+        .map(|ph| {
+            ph.controls
+                .iter()
+                .map(|c| {
+                    ph.model.is_none()
+                        && c.guess.is_none()
+                        && problem
+                            .guess
+                            .as_ref()
+                            .is_none_or(|t| t.column(&c.name).is_none())
+                })
+                .collect()
+        })
+        .collect();
+    if let Some((before, after)) = tr.consistent_controls(&free) {
+        tracing::debug!(
+            "guess: controls fitted to the states, largest defect {before:.3e} → {after:.3e}"
+        );
     }
 }
 

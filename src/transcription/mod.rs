@@ -25,6 +25,7 @@
 //! scatter) is in this file.
 
 mod endpoint;
+mod guess;
 mod layout;
 pub mod refine;
 mod rows;
