@@ -11,6 +11,9 @@ pub struct Locator {
     values: HashMap<String, (usize, usize)>,
     keys: HashMap<String, (usize, usize)>,
     duplicate: Option<(String, (usize, usize))>,
+    /// Every key that occurs twice in one mapping: the positions of its second and first
+    /// occurrence.
+    repeated: HashMap<String, ((usize, usize), (usize, usize))>,
     too_deep: Option<(usize, usize)>,
 }
 
@@ -76,7 +79,11 @@ impl Locator {
                         if let Some(Frame::Map { path, key }) = stack.last_mut() {
                             let p = child(path, s);
                             let simple = !p.split(['.', '[']).any(|seg| seg.starts_with('?'));
-                            if loc.keys.insert(p.clone(), pos).is_some()
+                            let before = loc.keys.insert(p.clone(), pos);
+                            if let Some(first) = before {
+                                loc.repeated.entry(p.clone()).or_insert((pos, first));
+                            }
+                            if before.is_some()
                                 && simple
                                 && s != "<<"
                                 && loc.duplicate.is_none()
@@ -154,6 +161,22 @@ impl Locator {
         self.duplicate.as_ref().map(|(p, pos)| (p.as_str(), *pos))
     }
 
+    /// If the key `path` occurs twice in its mapping: the positions of its second and its first
+    /// occurrence.
+    pub fn repeated_key(&self, path: &str) -> Option<((usize, usize), (usize, usize))> {
+        self.repeated.get(path).copied()
+    }
+
+    /// The path of the last key read at or before `line` and `column` (the field a syntax
+    /// error there is in), if the index reached one.
+    pub fn key_before(&self, line: usize, column: usize) -> Option<&str> {
+        self.keys
+            .iter()
+            .filter(|(_, &pos)| pos <= (line, column))
+            .max_by_key(|(_, &pos)| pos)
+            .map(|(p, _)| p.as_str())
+    }
+
     /// Where the nesting first went deeper than [`MAX_DEPTH`], if it did (the index then
     /// covers only what came before).
     pub fn too_deep(&self) -> Option<(usize, usize)> {
@@ -192,5 +215,19 @@ mod tests {
     fn duplicate_keys() {
         let l = Locator::new("a:\n  x: 1\n  y: 2\n  x: 3\nb: [{x: 1}, {x: 2}]\n");
         assert_eq!(l.duplicate_key(), Some(("a.x", (4, 3))));
+        assert_eq!(l.repeated_key("a.x"), Some(((4, 3), (2, 3))));
+        assert_eq!(l.repeated_key("a.y"), None);
+        assert_eq!(l.repeated_key("b[0].x"), None);
+    }
+
+    #[test]
+    fn the_key_before_a_position() {
+        let l = Locator::new("name: a\nphases:\n  - {t0: 0, tf: 1}\n");
+        assert_eq!(l.key_before(1, 7), Some("name"));
+        assert_eq!(l.key_before(3, 12), Some("phases[0].t0"));
+        assert_eq!(l.key_before(3, 17), Some("phases[0].tf"));
+        assert_eq!(l.key_before(3, 3), Some("phases"));
+        assert_eq!(l.key_before(1, 1), Some("name"));
+        assert_eq!(Locator::new("\n\nname: a").key_before(1, 1), None);
     }
 }

@@ -5,6 +5,7 @@
 //! resolved problem (names to indices, expressions compiled).
 
 pub mod build;
+pub mod messages;
 
 pub use crate::io::{read_limited, Locator, SpecError, MAX_FILE_SIZE};
 
@@ -1039,68 +1040,16 @@ pub fn utf8<'a>(bytes: &'a [u8], path: &Path) -> Result<&'a str, SpecError> {
 pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
     let locator = Locator::new(src);
     check_depth(&locator, path)?;
-    let spec: ProblemSpec = serde_yaml::from_str(src).map_err(|e| {
-        // serde_yaml reports the first error it meets while deserializing, so a type error
-        // before a syntax error (e.g. in an unclosed flow map, where the following lines are
-        // read as part of a scalar) would hide the syntax error: report that one first.
-        let e = match serde_yaml::from_str::<de::IgnoredAny>(src) {
-            Err(syntax) => syntax,
-            Ok(_) => e,
-        };
-        let raw = e.to_string();
-        let (line, column) = position_in(src, &raw)
-            .or_else(|| e.location().map(|l| (l.line(), l.column())))
-            .unwrap_or((1, 1));
-        // serde_yaml prefixes the field path: "phases[0].states[1]: unknown field ..."
-        let (fpath, msg) = split_path(&raw);
-        let msg = strip_location(&msg);
-        let msg = if is_cost_path(&fpath) && msg.starts_with("unknown field `") {
-            // Cost terms are flattened: serde lists only the fields of the term's type.
-            format!("{msg}, or one of `name`, `weight`, `type`")
-        } else {
-            msg
-        };
-        let msg = match msg.as_str() {
-            "repetition limit exceeded" => "the aliases expand to too many nodes (repetition \
-                                            limit exceeded): is this an alias bomb?"
-                .to_string(),
-            "recursion limit exceeded" => {
-                "the YAML is nested too deeply (recursion limit exceeded)".to_string()
-            }
-            _ => msg,
-        };
-        let mut msg = add_suggestion(&msg);
-        let at = src
-            .lines()
-            .nth(line.saturating_sub(1))
-            .and_then(|l| l.chars().nth(column.saturating_sub(1)));
-        if at == Some('\t') {
-            msg.push_str(" (a tab: YAML indentation must use spaces)");
-        }
-        if src
-            .lines()
-            .all(|l| l.trim().is_empty() || l.trim_start().starts_with('#'))
-        {
-            msg = "the file is empty; a problem file needs at least `name`, `phases` and \
-                   `objective`"
-                .into();
-        }
-        SpecError {
-            file: path.to_path_buf(),
-            line,
-            column,
-            path: fpath,
-            message: msg,
-        }
-    })?;
+    let spec: ProblemSpec =
+        serde_yaml::from_str(src).map_err(|e| yaml_error(&e, src, path, &locator))?;
     if let Some((key, (line, column))) = locator.duplicate_key() {
-        let name = key.rsplit_once('.').map_or(key, |(_, k)| k);
+        let first = locator.repeated_key(key).map_or(line, |(_, (l, _))| l);
         return Err(SpecError {
             file: path.to_path_buf(),
             line,
             column,
             path: key.to_string(),
-            message: format!("duplicate key `{name}`"),
+            message: twice(first),
         });
     }
     let dir = path
@@ -1131,6 +1080,150 @@ pub fn check_depth(locator: &Locator, path: &Path) -> Result<(), SpecError> {
             ),
         }),
     }
+}
+
+/// The message of a key that occurs twice in one map, the first time on line `first`.
+fn twice(first: usize) -> String {
+    format!("this key appears twice in the same map (first at line {first}); give it once")
+}
+
+/// The located error of serde_yaml's error `e` on problem file `path` (text `src`).
+fn yaml_error(e: &serde_yaml::Error, src: &str, path: &Path, locator: &Locator) -> SpecError {
+    if src
+        .lines()
+        .all(|l| l.trim().is_empty() || l.trim_start().starts_with('#'))
+    {
+        let (line, column) = e.location().map_or((1, 1), |l| (l.line(), l.column()));
+        return SpecError {
+            file: path.to_path_buf(),
+            line,
+            column,
+            path: String::new(),
+            message: "the file is empty; a problem file needs at least `name`, `phases` and \
+                      `objective`"
+                .into(),
+        };
+    }
+    // serde_yaml reports the first error it meets while deserializing, so a type error
+    // before a syntax error (e.g. in an unclosed flow map, where the following lines are
+    // read as part of a scalar) would hide the syntax error: report that one first.
+    match serde_yaml::from_str::<de::IgnoredAny>(src) {
+        Err(syntax) => syntax_error(&syntax, src, path, locator),
+        Ok(_) => data_error(e, src, path, locator),
+    }
+}
+
+/// A YAML syntax error (or a limit of the reader): at the reader's position (for a quoted
+/// text that is never closed: where it opens), in the field whose key is on that line.
+fn syntax_error(e: &serde_yaml::Error, src: &str, path: &Path, locator: &Locator) -> SpecError {
+    let raw = e.to_string();
+    let mut at = position_in(src, &raw)
+        .or_else(|| e.location().map(|l| (l.line(), l.column())))
+        .unwrap_or((1, 1));
+    if let Some(open) = raw
+        .split_once("while scanning a quoted scalar")
+        .and_then(|(_, ctx)| line_column_in(ctx))
+    {
+        at = open;
+    }
+    let (line, column) = at;
+    let text = strip_marks(&raw);
+    let message = match text.as_str() {
+        "repetition limit exceeded" => "the aliases expand to too many nodes (repetition \
+                                        limit exceeded): is this an alias bomb?"
+            .to_string(),
+        "recursion limit exceeded" => {
+            "the YAML is nested too deeply (recursion limit exceeded)".to_string()
+        }
+        _ => messages::plain_syntax_message(&text, char_at(src, line, column)),
+    };
+    SpecError {
+        file: path.to_path_buf(),
+        line,
+        column,
+        path: locator
+            .key_before(line, column)
+            .unwrap_or_default()
+            .to_string(),
+        message,
+    }
+}
+
+/// A well-formed file that does not fit the problem's fields: serde's message in plain
+/// words, at its field (a repeated key: at its second occurrence).
+fn data_error(e: &serde_yaml::Error, src: &str, path: &Path, locator: &Locator) -> SpecError {
+    let raw = e.to_string();
+    let (mut line, mut column) = position_in(src, &raw)
+        .or_else(|| e.location().map(|l| (l.line(), l.column())))
+        .unwrap_or((1, 1));
+    // serde_yaml prefixes the field path: "phases[0].states[1]: unknown field ..."
+    let (mut fpath, msg) = split_path(&raw);
+    let msg = strip_location(&msg);
+    let mut msg = if is_cost_path(&fpath) && msg.starts_with("unknown field `") {
+        // Cost terms are flattened: serde lists only the fields of the term's type.
+        format!("{msg}, or one of `name`, `weight`, `type`")
+    } else {
+        messages::plain_serde_message(&msg)
+    };
+    // serde names a repeated field at its map: point at the second occurrence
+    if let Some(name) = msg
+        .strip_prefix("duplicate field `")
+        .and_then(|r| r.strip_suffix('`'))
+    {
+        let key = if fpath.is_empty() {
+            name.to_string()
+        } else {
+            format!("{fpath}.{name}")
+        };
+        if let Some(((l, c), (first, _))) = locator.repeated_key(&key) {
+            (line, column) = (l, c);
+            fpath = key;
+            msg = twice(first);
+        }
+    }
+    let mut msg = add_suggestion(&msg);
+    if char_at(src, line, column) == Some('\t') {
+        msg.push_str(" (a tab: YAML indentation must use spaces)");
+    }
+    SpecError {
+        file: path.to_path_buf(),
+        line,
+        column,
+        path: fpath,
+        message: msg,
+    }
+}
+
+/// The character at 1-based `line` and `column` of `src`.
+fn char_at(src: &str, line: usize, column: usize) -> Option<char> {
+    src.lines()
+        .nth(line.saturating_sub(1))
+        .and_then(|l| l.chars().nth(column.saturating_sub(1)))
+}
+
+/// The first `line A column B` of the reader's text `s`.
+fn line_column_in(s: &str) -> Option<(usize, usize)> {
+    let (_, rest) = s.split_once("line ")?;
+    let (l, rest) = rest.split_once(" column ")?;
+    let c: String = rest.chars().take_while(|c| c.is_ascii_digit()).collect();
+    Some((l.trim().parse().ok()?, c.parse().ok()?))
+}
+
+/// The reader's text without its ` at line A column B` and ` at position N` marks.
+fn strip_marks(msg: &str) -> String {
+    let mut out = msg.to_string();
+    for mark in [" at line ", " at position "] {
+        while let Some(i) = out.find(mark) {
+            let rest = &out[i + mark.len()..];
+            // `A column B` or `N`: digits, optionally " column " and digits
+            let mut end = rest.chars().take_while(|c| c.is_ascii_digit()).count();
+            if let Some(r) = rest[end..].strip_prefix(" column ") {
+                end += " column ".len() + r.chars().take_while(|c| c.is_ascii_digit()).count();
+            }
+            out.replace_range(i..i + mark.len() + end, "");
+        }
+    }
+    out
 }
 
 /// The line and column of a message's trailing `at position N` (a character offset, which
