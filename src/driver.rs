@@ -24,6 +24,14 @@ pub enum Error {
     /// Ipopt could not run.
     #[error(transparent)]
     Nlp(#[from] NlpError),
+    /// A command-line value is invalid (the problem file is not at fault).
+    #[error("{flag}: {message}")]
+    Flag {
+        /// The flag, e.g. `--tolerance`.
+        flag: &'static str,
+        /// What is wrong and what is expected.
+        message: String,
+    },
 }
 
 impl Error {
@@ -31,7 +39,10 @@ impl Error {
     pub fn is_input_error(&self) -> bool {
         matches!(
             self,
-            Error::Spec(_) | Error::Transcription(_) | Error::Nlp(NlpError::InvalidOption(_))
+            Error::Spec(_)
+                | Error::Transcription(_)
+                | Error::Nlp(NlpError::InvalidOption(_))
+                | Error::Flag { .. }
         )
     }
 }
@@ -59,6 +70,44 @@ pub struct Overrides {
     pub guess: Option<std::path::PathBuf>,
 }
 
+impl Overrides {
+    /// Checks the values before they replace the problem file's, so that a bad value is blamed
+    /// on its flag (`--points: ...`), not on the problem file. The ranges are those the problem
+    /// file's settings are checked against (`problem::mesh`, `IpoptOptions::validate`).
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |flag: &'static str, message: String| Err(Error::Flag { flag, message });
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        if let Some(k) = self.intervals.filter(|k| !(1..=100_000).contains(k)) {
+            return bad(
+                "--intervals",
+                format!("intervals per phase must be in 1..=100000, got {k}"),
+            );
+        }
+        if let Some(n) = self.points.filter(|n| !(1..=30).contains(n)) {
+            return bad(
+                "--points",
+                format!("points per interval must be in 1..=30, got {n}"),
+            );
+        }
+        if let Some(t) = self.tolerance.filter(|&t| !positive(t)) {
+            return bad("--tolerance", format!("must be a positive number, got {t}"));
+        }
+        if let Some(t) = self.mesh_tolerance.filter(|&t| !positive(t)) {
+            return bad(
+                "--mesh-tolerance",
+                format!("must be a positive number, got {t}"),
+            );
+        }
+        if let Some(k) = self.max_iterations.filter(|&k| k > i32::MAX as usize) {
+            return bad(
+                "--max-iterations",
+                format!("must be at most {}, got {k}", i32::MAX),
+            );
+        }
+        Ok(())
+    }
+}
+
 /// The shoulder's inverse tasks as sources of a problem: a `track.file` or `guess.file` that
 /// is a task is run (once per process) for its corrected motion or its IFDO path.
 struct ShoulderTasks;
@@ -83,6 +132,7 @@ pub fn resolve(file: &SpecFile) -> Result<Problem, SpecError> {
 
 /// Loads and resolves a problem file, applying overrides.
 pub fn load(path: &Path, o: &Overrides) -> Result<(SpecFile, Problem), Error> {
+    o.validate()?;
     let mut file = spec::load(path)?;
     {
         let s = &mut file.spec;
@@ -128,7 +178,14 @@ pub fn load(path: &Path, o: &Overrides) -> Result<(SpecFile, Problem), Error> {
             });
         }
     }
-    let problem = resolve(&file)?;
+    let problem = resolve(&file).map_err(|e| match &o.guess {
+        // `--guess` replaced the problem's `guess:`: its errors are the flag's file's
+        Some(_) if e.path.starts_with("guess") => Error::Flag {
+            flag: "--guess",
+            message: e.message,
+        },
+        _ => e.into(),
+    })?;
     Ok((file, problem))
 }
 

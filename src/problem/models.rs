@@ -150,14 +150,25 @@ pub(super) fn load_models(
         mass_scale: m.mass_scale,
         activation: m.activation,
     };
+    let model_path = file.dir.join(&m.file);
     let located = |e: SpecError| {
         if e.line == 1 && e.column == 1 && e.path.is_empty() {
-            file.error_at("model.file", e.message)
+            // name the path as resolved: a problem copied without its model says where the
+            // model was looked for
+            let message = match e.message.strip_prefix("cannot read the model file") {
+                Some(why) => format!(
+                    "cannot read the model file {}{why} (the path is relative to the problem \
+                     file's folder)",
+                    model_path.display()
+                ),
+                None => e.message,
+            };
+            file.error_at("model.file", message)
         } else {
             e
         }
     };
-    match crate::biomech::load(&file.dir.join(&m.file), &settings).map_err(located)? {
+    match crate::biomech::load(&model_path, &settings).map_err(located)? {
         crate::biomech::AnyModel::Planar(p) => {
             reject_fields(
                 file,

@@ -79,10 +79,22 @@ pub(super) fn guess_table(
             .map_err(|m| file.error_at("guess.file", m));
     }
     let t = data::read_file(&path).map_err(|m| file.error_at("guess.file", m))?;
-    if t.column("time").is_none() {
+    let Some(time) = t.column("time") else {
         return Err(file.error_at(
             "guess.file",
             format!("{} has no `time` column", g.display()),
+        ));
+    };
+    // a NaN time would become a phase's initial or final time in the guess
+    if let Some(i) = time.iter().position(|x| !x.is_finite()) {
+        return Err(file.error_at(
+            "guess.file",
+            format!(
+                "{}: column `time` has {} at row {}; the times must be finite numbers",
+                path.display(),
+                time[i],
+                i + 1
+            ),
         ));
     }
     Ok(Some(t))

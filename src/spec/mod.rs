@@ -1137,14 +1137,18 @@ fn syntax_error(e: &serde_yaml::Error, src: &str, path: &Path, locator: &Locator
         }
         _ => messages::plain_syntax_message(&text, char_at(src, line, column)),
     };
+    // a badly indented line is not in the field before it: name a field only when its key
+    // is on that line
+    let indentation = text.contains("did not find expected key")
+        || text.contains("did not find expected '-' indicator");
+    let field = locator
+        .key_before(line, column)
+        .filter(|k| !indentation || locator.find_key(k).0 == line);
     SpecError {
         file: path.to_path_buf(),
         line,
         column,
-        path: locator
-            .key_before(line, column)
-            .unwrap_or_default()
-            .to_string(),
+        path: field.unwrap_or_default().to_string(),
         message,
     }
 }
