@@ -41,12 +41,15 @@ const fn case(
 #[rustfmt::skip]
 const CASES: &[Case] = &[
     // YAML syntax
-    case("yaml_bad_indentation.yaml", 7, 6, "", "did not find expected key"),
-    case("yaml_unclosed_flow_map.yaml", 7, 13, "", "did not find expected ',' or '}'…while parsing a flow mapping"),
-    case("yaml_tab_indentation.yaml", 8, 1, "", "found character that cannot start any token (a tab: YAML indentation must use spaces)"),
+    case("yaml_bad_indentation.yaml", 7, 6, "", "this line is indented differently from the keys of its map; keys of one map start in the same column (did not find expected key, while parsing a block mapping)"),
+    case("yaml_unclosed_flow_map.yaml", 7, 13, "phases[0].states", "a `{...}` map is not closed, or a comma is missing between its entries (did not find expected ',' or '}', while parsing a flow mapping)"),
+    case("yaml_tab_indentation.yaml", 8, 1, "", "a tab: YAML indentation must use spaces (found character that cannot start any token"),
+    case("yaml_key_value_on_one_line.yaml", 2, 10, "phases", "a `key: value` cannot follow another key on the same line; put the nested map on its own indented lines or quote the value (mapping values are not allowed in this context)"),
+    case("yaml_unclosed_quote.yaml", 10, 13, "objective.minimize", "a quoted text is not closed: add the closing quote (found unexpected end of stream, while scanning a quoted scalar)"),
     case("empty_file.yaml", 1, 1, "", "the file is empty; a problem file needs at least `name`, `phases` and `objective`"),
     case("comments_only.yaml", 2, 1, "", "the file is empty"),
-    case("duplicate_dynamics_key.yaml", 9, 7, "phases[0].dynamics.x", "duplicate key `x`"),
+    case("duplicate_dynamics_key.yaml", 9, 7, "phases[0].dynamics.x", "this key appears twice in the same map (first at line 8); give it once"),
+    case("duplicate_field_in_mesh.yaml", 14, 3, "mesh.points", "this key appears twice in the same map (first at line 13); give it once"),
     // unknown fields, with suggestions
     case("unknown_field_top_level.yaml", 11, 1, "", "unknown field `solvr`, expected one of `name`…did you mean `solver`?"),
     case("unknown_field_in_phase.yaml", 4, 5, "phases[0]", "unknown field `tfinal`…did you mean `tf`?"),
@@ -61,10 +64,12 @@ const CASES: &[Case] = &[
     case("unknown_hessian_mode.yaml", 12, 12, "solver.hessian", "unknown variant `limited`, expected `exact` or `limited_memory`"),
     case("unknown_spacing.yaml", 12, 3, "mesh", "unknown spacing `chebyshev`"),
     // wrong types
-    case("wrong_type_string_for_number.yaml", 6, 26, "phases[0].states[0].lower", "invalid type: string \"abc\""),
-    case("wrong_type_string_for_bounds.yaml", 3, 9, "phases[0].t0", "invalid type: string \"zero\", expected a number (fixed value) or a map {lower, upper}"),
-    case("wrong_type_list_for_map.yaml", 8, 7, "phases[0].dynamics", "invalid type: sequence, expected a map"),
-    case("wrong_type_negative_intervals.yaml", 12, 14, "mesh.intervals", "invalid type: integer `-5`"),
+    case("wrong_type_string_for_number.yaml", 6, 26, "phases[0].states[0].lower", "got the text \"abc\", expected a number"),
+    case("wrong_type_string_for_bounds.yaml", 3, 9, "phases[0].t0", "got the text \"zero\", expected a number (fixed value) or a map {lower, upper}"),
+    case("wrong_type_list_for_map.yaml", 8, 7, "phases[0].dynamics", "got a list, expected a map"),
+    case("wrong_type_negative_intervals.yaml", 12, 14, "mesh.intervals", "got -5, expected a whole number ≥ 0"),
+    case("top_level_list.yaml", 1, 1, "", "got a list, expected a map of the problem's fields (name, phases, objective, ...)"),
+    case("number_out_of_range.yaml", 6, 38, "phases[0].states[0].final", "the number 1e400 is out of the range of a 64-bit float (|x| ≤ 1.8e308)"),
     // missing required fields
     case("missing_phases.yaml", 1, 1, "", "missing field `phases`"),
     case("missing_states.yaml", 3, 5, "phases[0].states", "a phase needs at least one state"),

@@ -83,11 +83,7 @@ impl Locator {
                             if let Some(first) = before {
                                 loc.repeated.entry(p.clone()).or_insert((pos, first));
                             }
-                            if before.is_some()
-                                && simple
-                                && s != "<<"
-                                && loc.duplicate.is_none()
-                            {
+                            if before.is_some() && simple && s != "<<" && loc.duplicate.is_none() {
                                 loc.duplicate = Some((p, pos));
                             }
                             *key = Some(s.to_string());

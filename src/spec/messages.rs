@@ -35,7 +35,18 @@ pub fn plain_serde_message(msg: &str) -> String {
     if let Some(n) = overflowing_number(got) {
         return format!("the number {n} is out of the range of a 64-bit float ({F64_RANGE})");
     }
-    format!("got {}, expected {}", plain_got(got), plain_expected(expected))
+    if got.ends_with(" as u128") || got.ends_with(" as i128") {
+        return format!(
+            "got {}, which is too large, expected {}",
+            plain_got(got),
+            plain_expected(expected)
+        );
+    }
+    format!(
+        "got {}, expected {}",
+        plain_got(got),
+        plain_expected(expected)
+    )
 }
 
 /// What a Rust type or serde expectation means in the file.
@@ -60,8 +71,9 @@ fn plain_expected(e: &str) -> String {
 
 /// The words for serde's description of what the file has (`integer `-3``, `sequence`).
 fn plain_got(u: &str) -> String {
+    // `integer `N``, also `integer `N` as u128` (beyond 64 bits)
     for kind in ["integer `", "floating point `", "boolean `", "character `"] {
-        if let Some(v) = u.strip_prefix(kind).and_then(|r| r.strip_suffix('`')) {
+        if let Some((v, _)) = u.strip_prefix(kind).and_then(|r| r.split_once('`')) {
             return v.to_string();
         }
     }
@@ -163,6 +175,12 @@ mod tests {
         assert_eq!(
             plain_serde_message("invalid type: string \"abc\", expected f64"),
             "got the text \"abc\", expected a number"
+        );
+        assert_eq!(
+            plain_serde_message(
+                "invalid type: integer `99999999999999999999999` as u128, expected usize"
+            ),
+            "got 99999999999999999999999, which is too large, expected a whole number ≥ 0"
         );
         assert_eq!(
             plain_serde_message("invalid type: floating point `1.5`, expected i64"),

@@ -1128,19 +1128,15 @@ fn syntax_error(e: &serde_yaml::Error, src: &str, path: &Path, locator: &Locator
     }
     let (line, column) = at;
     let text = strip_marks(&raw);
-    let message = match text.as_str() {
-        "repetition limit exceeded" => "the aliases expand to too many nodes (repetition \
-                                        limit exceeded): is this an alias bomb?"
-            .to_string(),
-        "recursion limit exceeded" => {
-            "the YAML is nested too deeply (recursion limit exceeded)".to_string()
-        }
-        _ => messages::plain_syntax_message(&text, char_at(src, line, column)),
-    };
+    let at_char = char_at(src, line, column);
+    let message =
+        limit_message(&text).unwrap_or_else(|| messages::plain_syntax_message(&text, at_char));
     // a badly indented line is not in the field before it: name a field only when its key
     // is on that line
     let indentation = text.contains("did not find expected key")
-        || text.contains("did not find expected '-' indicator");
+        || text.contains("did not find expected '-' indicator")
+        || text.contains("tab character")
+        || at_char == Some('\t');
     let field = locator
         .key_before(line, column)
         .filter(|k| !indentation || locator.find_key(k).0 == line);
@@ -1167,7 +1163,7 @@ fn data_error(e: &serde_yaml::Error, src: &str, path: &Path, locator: &Locator) 
         // Cost terms are flattened: serde lists only the fields of the term's type.
         format!("{msg}, or one of `name`, `weight`, `type`")
     } else {
-        messages::plain_serde_message(&msg)
+        limit_message(&msg).unwrap_or_else(|| messages::plain_serde_message(&msg))
     };
     // serde names a repeated field at its map: point at the second occurrence
     if let Some(name) = msg
@@ -1195,6 +1191,21 @@ fn data_error(e: &serde_yaml::Error, src: &str, path: &Path, locator: &Locator) 
         column,
         path: fpath,
         message: msg,
+    }
+}
+
+/// The reader's limits in words.
+fn limit_message(text: &str) -> Option<String> {
+    match text {
+        "repetition limit exceeded" => Some(
+            "the aliases expand to too many nodes (repetition limit exceeded): is this an \
+             alias bomb?"
+                .into(),
+        ),
+        "recursion limit exceeded" => {
+            Some("the YAML is nested too deeply (recursion limit exceeded)".into())
+        }
+        _ => None,
     }
 }
 

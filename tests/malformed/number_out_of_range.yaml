@@ -1,0 +1,10 @@
+name: m
+phases:
+  - t0: 0
+    tf: 1
+    states:
+      - {name: x, initial: 0, final: 1e400}
+    dynamics:
+      x: "1"
+objective:
+  minimize: "p1.final(x)"

@@ -1,0 +1,2 @@
+name: a
+phases: x: y
