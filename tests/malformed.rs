@@ -16,7 +16,7 @@ struct Case {
     file: &'static str,
     line: usize,
     column: usize,
-    /// The exact field path (empty for YAML syntax errors).
+    /// The exact field path (empty when the error names no field).
     path: &'static str,
     /// Pieces of the message, separated by `…`, that must occur in this order.
     message: &'static str,

@@ -31,7 +31,8 @@ pub struct SpecError {
     pub line: usize,
     /// 1-based column.
     pub column: usize,
-    /// Field path, e.g. `phases[1].dynamics.v` (empty for syntax errors).
+    /// Field path, e.g. `phases[1].dynamics.v` (empty when no field is known, e.g. for a
+    /// badly indented line).
     pub path: String,
     /// What is wrong.
     pub message: String,
