@@ -1,9 +1,23 @@
 #!/usr/bin/env bash
 # Quick start 2: install what is missing and run the whole test suite.
+#
+# Results must not depend on the BLAS behind Debian's MUMPS and Ipopt (issue 28): the whole
+# suite runs with the reference BLAS, then the solver-heavy test binaries (benchmarks with
+# published optima, optimality, refinement, the squat) run again with OpenBLAS. Each BLAS is
+# picked per process with LD_LIBRARY_PATH, so the machine's own choice
+# (update-alternatives) is left as it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# the end-to-end report test drives a real browser
-export OCP_EXTRA_PACKAGES="chromium"
+# the end-to-end report test drives a real browser; OpenBLAS for the second BLAS
+export OCP_EXTRA_PACKAGES="chromium libopenblas0-serial"
 source scripts/setup.sh
 export PATH="$HOME/.cargo/bin:$PATH"
-cargo test --quiet "$@"
+lib=/usr/lib/$(gcc -print-multiarch 2>/dev/null || echo x86_64-linux-gnu)
+reference="$lib/blas:$lib/lapack"
+openblas="$lib/openblas-serial"
+LD_LIBRARY_PATH="$reference${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" cargo test --quiet "$@"
+if [ $# -eq 0 ]; then
+    echo "again with OpenBLAS ($openblas):"
+    LD_LIBRARY_PATH="$openblas${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" cargo test --quiet \
+        --test benchmarks --test optimality --test refinement --test squat
+fi

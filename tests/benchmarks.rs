@@ -415,3 +415,34 @@ fn a_cost_term_with_weight_zero_reports_its_value() {
     assert_eq!((t.value, t.weighted), (2.0, 0.0));
     assert!((sol.objective - 0.5).abs() < 1e-9, "{}", sol.objective);
 }
+
+/// Issue 28: the hyper-sensitive problem (ẋ = −x³ + u over 10 000 s) from its shipped mesh and
+/// from 4 × 3 reaches its optimum without wandering. From a start that violates the dynamics
+/// everywhere (controls at their default 0) Ipopt's path was chaotic: 312 iterations with the
+/// reference BLAS, 4020 to 8158 with OpenBLAS (scripts/test.sh runs this file under both).
+/// With the controls of the start fitted to its states it takes 77 / 164 (reference) and
+/// 190 / 307 (OpenBLAS).
+#[test]
+fn hyper_sensitive_converges_on_any_blas_without_wandering() {
+    let coarse = Overrides {
+        intervals: Some(4),
+        points: Some(3),
+        ..Overrides::default()
+    };
+    for (o, mesh) in [(Overrides::default(), "its mesh"), (coarse, "4 × 3")] {
+        let sol = solve("hyper_sensitive", &o);
+        assert_eq!(sol.status, Status::Solved, "from {mesh}: {}", sol.message);
+        let r = sol.reference.expect("reference");
+        assert!(
+            r.ok,
+            "from {mesh}: objective {} vs {}",
+            sol.objective, r.objective
+        );
+        assert!(
+            sol.iterations <= 600,
+            "from {mesh}: {} Ipopt iterations over {} meshes",
+            sol.iterations,
+            sol.mesh_history.len()
+        );
+    }
+}

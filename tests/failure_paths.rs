@@ -448,7 +448,7 @@ fn nan_at_the_start_ends_with_a_status_naming_function_and_phase() {
 }
 
 /// A cost term whose integrand is NaN at the initial guess: an input error naming the
-/// integral and the phase.
+/// problem file, the integral and the phase.
 #[test]
 fn nan_in_a_cost_at_the_guess_names_the_integral() {
     let dir = scratch("nan_cost");
@@ -465,6 +465,9 @@ fn nan_in_a_cost_at_the_guess_names_the_integral() {
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert_eq!(
         stderr.trim_end(),
-        "error: initial guess: the integral 'J' of phase 'p1' is NaN at the initial guess"
+        format!(
+            "error: {}: initial guess: the integral 'J' of phase 'p1' is NaN at the initial guess",
+            problem.display()
+        )
     );
 }

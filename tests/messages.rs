@@ -139,8 +139,8 @@ fn a_nan_time_in_the_guess_flag_file_names_that_file() {
     assert_eq!(
         stderr,
         format!(
-            "error: --guess: {}: column `time` has NaN at row 3; the times must be finite \
-             numbers",
+            "error: --guess: {}:4: 'nan' in column 'time' is not a finite number; every cell \
+             of a table must be one",
             csv.display()
         )
     );
@@ -166,7 +166,7 @@ fn a_nan_time_in_the_problems_guess_file_names_that_file_and_the_field() {
     assert_eq!(code, Some(2), "{stderr}");
     assert_eq!(
         stderr,
-        "error: p.yaml:18:15: guess.file: g.csv: column `time` has NaN at row 3; the times \
-         must be finite numbers"
+        "error: p.yaml:18:15: guess.file: g.csv:4: 'nan' in column 'time' is not a finite \
+         number; every cell of a table must be one"
     );
 }

@@ -214,6 +214,15 @@ fn classify(e: driver::Error) -> Failure {
     }
 }
 
+/// An error found after the problem file was read (building or starting the NLP: a NaN at
+/// the initial guess, say) names the problem file first.
+fn in_file(file: &std::path::Path, f: Failure) -> Failure {
+    match f {
+        Failure::Input(e) => Failure::Input(e.context(file.display().to_string())),
+        other => other,
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let level = if cli.quiet {
@@ -490,8 +499,8 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
         }
         Command::Check { file, json, mesh } => {
             let (_, problem) = driver::load(file, &overrides(mesh)).map_err(classify)?;
-            let tr =
-                ocp::transcription::Transcription::new(&problem).map_err(|e| classify(e.into()))?;
+            let tr = ocp::transcription::Transcription::new(&problem)
+                .map_err(|e| in_file(file, classify(e.into())))?;
             let summary = check_summary(&problem, &tr);
             if *json {
                 println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
@@ -551,7 +560,8 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
                 .clone()
                 .unwrap_or_else(|| PathBuf::from("results").join(&problem.name));
             let _lock = ocp::io::lock_dir(&dir).map_err(|e| Failure::Input(e.into()))?;
-            let (_, mut sol) = driver::solve(&problem, Some(&mut observer)).map_err(classify)?;
+            let (_, mut sol) = driver::solve(&problem, Some(&mut observer))
+                .map_err(|e| in_file(file, classify(e)))?;
             bar.finish_and_clear();
             sol.timing_s.setup += load_s;
             sol.timing_s.total += load_s;
