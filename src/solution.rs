@@ -1040,7 +1040,7 @@ impl Solution {
     /// written under a temporary name and renamed, so none is ever half-written, and the
     /// summary — the commit record — is removed first and written last, so it never claims
     /// files that are missing. The HTML report is written by the report module
-    /// ([`crate::report::write_solution`]) before the summary.
+    /// (`report::write_solution`) before the summary.
     pub fn write(&self, dir: &Path) -> Result<(), SolutionError> {
         let previous = self.begin_writing(dir)?;
         let files = self.write_files(dir)?;
