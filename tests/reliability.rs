@@ -452,3 +452,39 @@ fn a_memory_limit_that_is_not_a_size_is_refused() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("the mesh is too large"), "{err}");
 }
+
+/// `ocp check` on a shoulder task file checks it as `ocp inverse` reads it (it used to say
+/// "unknown field `shoulder_inverse`"), and a bad field in it is located once, without the
+/// reader's own "at line … column …".
+#[test]
+fn check_reads_a_shoulder_task_file_as_a_task() {
+    let task = root().join("problems/shoulder_abduction_fast.yaml");
+    let (o, err) = run(root(), &["check", task.to_str().unwrap()]);
+    assert!(o.status.success(), "{err}");
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("a valid shoulder inverse task") && out.contains("ocp inverse"),
+        "{out}"
+    );
+    let dir = scratch("task_check");
+    let text = std::fs::read_to_string(&task).unwrap();
+    let bad = text.replacen(
+        "shoulder_inverse:\n",
+        "shoulder_inverse:\n  bogus_field: 1\n",
+        1,
+    );
+    let line = bad.lines().position(|l| l.contains("bogus_field")).unwrap() + 1;
+    // keep the model path valid from the scratch folder
+    let bad = bad.replace("../models/", &format!("{}/models/", root().display()));
+    std::fs::write(dir.join("task.yaml"), bad).unwrap();
+    let (o, err) = run(&dir, &["check", "task.yaml"]);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with(&format!("error: task.yaml:{line}:3: ")),
+        "{err}"
+    );
+    assert!(
+        err.contains("unknown field `bogus_field`") && !err.contains(" at line "),
+        "{err}"
+    );
+}

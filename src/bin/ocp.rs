@@ -376,6 +376,25 @@ fn print_sweep(s: &ocp::sweep::Summary, dir: &std::path::Path) {
     );
 }
 
+/// `ocp check` on a shoulder task file (`shoulder_inverse:`): the task and its model are read
+/// and checked as `ocp inverse` reads them, nothing is run.
+fn check_task(cli: &Cli, file: &std::path::Path, json: bool) -> Result<ExitCode, Failure> {
+    let task = ocp::inverse::shoulder::read_task(file).map_err(|e| Failure::Input(e.into()))?;
+    ocp::inverse::shoulder::task_model(file, &task).map_err(|e| Failure::Input(e.into()))?;
+    if json {
+        let v = serde_json::json!({"task": task.name, "kind": "shoulder_inverse", "valid": true});
+        println!("{v}");
+    } else if !cli.quiet {
+        println!(
+            "{}: a valid shoulder inverse task '{}'; run it with `ocp inverse {}`",
+            file.display(),
+            task.name,
+            file.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// `ocp inverse` on a shoulder task file (`shoulder_inverse:`).
 fn shoulder_inverse(
     cli: &Cli,
@@ -496,6 +515,9 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
                 Some(r) if r.converged => Ok(ExitCode::SUCCESS),
                 Some(_) => Ok(ExitCode::from(1)),
             }
+        }
+        Command::Check { file, json, .. } if ocp::inverse::shoulder::is_task(file) => {
+            check_task(cli, file, *json)
         }
         Command::Check { file, json, mesh } => {
             let (_, problem) = driver::load(file, &overrides(mesh)).map_err(classify)?;

@@ -491,7 +491,7 @@ pub fn load_model_str(
             line,
             column,
             path,
-            message: msg,
+            message: crate::spec::messages::plain_serde_message(&msg),
         }
     })?;
     resolve_model(&spec, file, &loc, settings)

@@ -1163,29 +1163,15 @@ impl ShoulderInverse {
 
 /// Reads a task file (`shoulder_inverse:`), with file:line:column on errors.
 pub fn read_task(file: &std::path::Path) -> Result<TaskFile, crate::spec::SpecError> {
-    let src = std::fs::read_to_string(file).map_err(|e| crate::spec::SpecError {
-        file: file.to_path_buf(),
-        line: 1,
-        column: 1,
-        path: String::new(),
-        message: format!("cannot read: {e}"),
-    })?;
-    let task: TaskFile = serde_yaml::from_str(&src).map_err(|e| {
-        let (line, column) = e
-            .location()
-            .map(|l| (l.line(), l.column()))
-            .unwrap_or((1, 1));
-        crate::spec::SpecError {
-            file: file.to_path_buf(),
-            line,
-            column,
-            path: String::new(),
-            message: e.to_string(),
-        }
-    })?;
+    // a regular file of bounded size only (never blocks on a FIFO)
+    let bytes = crate::spec::read_limited(file, crate::spec::MAX_FILE_SIZE as u64, "task file")
+        .map_err(|m| crate::spec::SpecError::whole_file(file, m))?;
+    let src = crate::spec::utf8(&bytes, file)?;
+    let task: TaskFile = serde_yaml::from_str(src)
+        .map_err(|e| crate::spec::yaml_error(&e, src, file, &crate::io::Locator::new(src)))?;
     // the name is the default output directory results/<name>
     if let Some(why) = crate::problem::name_defect(&task.name) {
-        let (line, column) = crate::io::Locator::new(&src).find("name");
+        let (line, column) = crate::io::Locator::new(src).find("name");
         return Err(crate::spec::SpecError {
             file: file.to_path_buf(),
             line,

@@ -1087,8 +1087,9 @@ fn twice(first: usize) -> String {
     format!("this key appears twice in the same map (first at line {first}); give it once")
 }
 
-/// The located error of serde_yaml's error `e` on problem file `path` (text `src`).
-fn yaml_error(e: &serde_yaml::Error, src: &str, path: &Path, locator: &Locator) -> SpecError {
+/// The located error of serde_yaml's error `e` on file `path` (text `src`): syntax errors and
+/// serde's in plain words, at their field. Used for problem files and shoulder task files.
+pub fn yaml_error(e: &serde_yaml::Error, src: &str, path: &Path, locator: &Locator) -> SpecError {
     if src
         .lines()
         .all(|l| l.trim().is_empty() || l.trim_start().starts_with('#'))
