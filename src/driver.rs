@@ -6,7 +6,7 @@ use crate::problem::{Problem, Sources, Table};
 use crate::solution::{MeshIteration, Solution};
 use crate::spec::{self, SchemeSpec, SpecError, SpecFile};
 use crate::transcription::initial_meshes;
-use crate::transcription::refine::{interpolate, interval_errors, refine_mesh};
+use crate::transcription::refine::{interpolate, interval_errors, refine_mesh, split_mesh};
 use crate::transcription::{Transcription, TranscriptionError};
 use std::path::Path;
 use std::time::Instant;
@@ -214,6 +214,8 @@ pub fn solve(
     let mut total_timing = crate::nlp::Timing::default();
     let mut total_iters = 0;
     let mut iteration = 0;
+    let mut good: Option<GoodMesh> = None;
+    let mut fallbacks = 0;
     loop {
         let t_it = Instant::now();
         let mut opts = problem.solver.clone();
@@ -275,6 +277,46 @@ pub fn solve(
             let sol = done(&mut tr, &res, history);
             return Ok((tr, sol));
         };
+        // a refined mesh that failed or came out worse is not the start of the next one: back
+        // to the last good mesh, refined the cautious way (issue 28)
+        let worse = good
+            .as_ref()
+            .is_some_and(|g| !res.status.is_success() || max_error >= g.max_error);
+        if worse && fallbacks < MAX_FALLBACKS && iteration < settings.max_iterations {
+            let g = good.as_ref().expect("worse than a good mesh");
+            let split: Vec<_> = g
+                .meshes
+                .iter()
+                .zip(&g.errors)
+                .map(|(m, e)| split_mesh(m, e, settings))
+                .collect();
+            if split.iter().any(Option::is_some) {
+                fallbacks += 1;
+                tracing::warn!(
+                    "mesh {iteration} {} (largest error {max_error:.2e} after {:.2e}): \
+                     refining mesh {} again by halving its intervals above tolerance",
+                    if res.status.is_success() {
+                        "came out worse"
+                    } else {
+                        "failed"
+                    },
+                    g.max_error,
+                    g.iteration
+                );
+                meshes = g
+                    .meshes
+                    .iter()
+                    .cloned()
+                    .zip(split)
+                    .map(|(o, n)| n.unwrap_or(o))
+                    .collect();
+                let mut next = Transcription::with_meshes(problem, &meshes)?;
+                next.x0 = interpolate(&g.tr, &g.x, &next);
+                tr = next;
+                iteration += 1;
+                continue;
+            }
+        }
         if !res.status.is_success()
             || max_error <= settings.tolerance
             || iteration >= settings.max_iterations
@@ -313,17 +355,43 @@ pub fn solve(
             return Ok((tr, sol));
         }
         let t_setup = Instant::now();
-        meshes = meshes
-            .into_iter()
+        let old_meshes = std::mem::take(&mut meshes);
+        meshes = old_meshes
+            .iter()
+            .cloned()
             .zip(new)
             .map(|(old, n)| n.unwrap_or(old))
             .collect();
         let mut next = Transcription::with_meshes(problem, &meshes)?;
         next.x0 = interpolate(&tr, &res.x, &next);
-        tr = next;
+        let prev = std::mem::replace(&mut tr, next);
+        if good.as_ref().is_none_or(|g| max_error < g.max_error) {
+            good = Some(GoodMesh {
+                tr: prev,
+                x: res.x.clone(),
+                meshes: old_meshes,
+                errors,
+                max_error,
+                iteration,
+            });
+        }
         setup += t_setup.elapsed().as_secs_f64();
         iteration += 1;
     }
+}
+
+/// How many times one solve goes back to its last good mesh (see [`GoodMesh`]).
+const MAX_FALLBACKS: usize = 2;
+
+/// The last mesh iteration that solved with the smallest error so far: where refinement goes
+/// back to when a refined mesh fails or comes out worse.
+struct GoodMesh {
+    tr: Transcription,
+    x: Vec<f64>,
+    meshes: Vec<crate::transcription::scheme::Mesh>,
+    errors: Vec<Vec<f64>>,
+    max_error: f64,
+    iteration: usize,
 }
 
 /// Fits the controls that have no guess of their own (no `guess` in the problem file, no column

@@ -266,3 +266,34 @@ fn mesh_history_is_in_the_json_summary() {
     assert!(h.last().unwrap()["max_error"].as_f64().unwrap() <= 1e-7);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 28: a refined mesh that comes out worse than the one it was refined from is not the
+/// start of the next one. Hyper-sensitive from 4 × 3 with its controls guessed 0 (the old
+/// default start): mesh 1 (16 intervals) has a larger error than mesh 0 (0.92 vs 0.34, a
+/// detour to J = 13.6); refinement goes back to mesh 0, halves its intervals above tolerance
+/// (8 intervals) and converges from there to the optimum, on the same path under either BLAS.
+#[test]
+fn a_worse_refined_mesh_falls_back_to_the_last_good_one() {
+    let mut f = load("hyper_sensitive");
+    f.spec.mesh.intervals = 4;
+    f.spec.mesh.points = 3;
+    f.spec.phases[0].controls[0].guess = Some(spec::GuessSpec::Constant(0.0));
+    let problem = ocp::problem::resolve(&f).unwrap();
+    let sol = driver::solve(&problem, None).unwrap().1;
+    assert_eq!(sol.status, Status::Solved, "{}", sol.message);
+    let r = sol.reference.expect("reference");
+    assert!(r.ok, "objective {} vs {}", sol.objective, r.objective);
+    let h = &sol.mesh_history;
+    let err = |i: usize| h[i].max_error.expect("refined");
+    let worse = (1..h.len())
+        .find(|&i| err(i) >= (0..i).map(err).fold(f64::INFINITY, f64::min))
+        .unwrap_or_else(|| panic!("no mesh came out worse here: {h:?}"));
+    let best = (0..worse)
+        .min_by(|&a, &b| err(a).total_cmp(&err(b)))
+        .unwrap();
+    assert!(
+        h[worse + 1].intervals[0] <= 2 * h[best].intervals[0]
+            && h[worse + 1].intervals[0] > h[best].intervals[0],
+        "after the worse mesh {worse} the next is not mesh {best} halved: {h:?}"
+    );
+}

@@ -189,6 +189,27 @@ pub fn refine_mesh(mesh: &Mesh, errors: &[f64], s: &RefineSettings) -> Option<Me
     Some(Mesh { breaks, points })
 }
 
+/// The cautious rule, for a fallback after a refined mesh failed or came out worse: every
+/// interval with error above tolerance is split into two halves with its points. Returns `None`
+/// when every interval meets the tolerance or the mesh would exceed `max_intervals`.
+pub fn split_mesh(mesh: &Mesh, errors: &[f64], s: &RefineSettings) -> Option<Mesh> {
+    if errors.iter().all(|&e| e <= s.tolerance) {
+        return None;
+    }
+    let mut breaks = vec![mesh.breaks[0]];
+    let mut points = Vec::new();
+    for (k, &e) in errors.iter().enumerate() {
+        let (a, b, n) = (mesh.breaks[k], mesh.breaks[k + 1], mesh.points[k]);
+        if e > s.tolerance {
+            breaks.push(0.5 * (a + b));
+            points.push(n);
+        }
+        breaks.push(b);
+        points.push(n);
+    }
+    (points.len() <= s.max_intervals).then_some(Mesh { breaks, points })
+}
+
 /// Interpolates the solution `x` of `old` onto `new` (same problem, other meshes): states
 /// by the old collocation polynomials, controls by the old control polynomials, times,
 /// integrals and parameters copied. The result is clamped into the new bounds.
