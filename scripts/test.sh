@@ -8,8 +8,8 @@
 # (update-alternatives) is left as it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# the end-to-end report test drives a real browser; OpenBLAS for the second BLAS
-export OCP_EXTRA_PACKAGES="chromium libopenblas0-serial"
+# the end-to-end report test drives a real browser; the reference BLAS and OpenBLAS, both
+export OCP_EXTRA_PACKAGES="chromium libblas3 liblapack3 libopenblas0-serial"
 source scripts/setup.sh
 export PATH="$HOME/.cargo/bin:$PATH"
 lib=/usr/lib/$(gcc -print-multiarch 2>/dev/null || echo x86_64-linux-gnu)
