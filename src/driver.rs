@@ -77,16 +77,17 @@ impl Overrides {
     pub fn validate(&self) -> Result<(), Error> {
         let bad = |flag: &'static str, message: String| Err(Error::Flag { flag, message });
         let positive = |x: f64| x.is_finite() && x > 0.0;
-        if let Some(k) = self.intervals.filter(|k| !(1..=100_000).contains(k)) {
+        use crate::problem::{MAX_INTERVALS, MAX_POINTS};
+        if let Some(k) = self.intervals.filter(|k| !(1..=MAX_INTERVALS).contains(k)) {
             return bad(
                 "--intervals",
-                format!("intervals per phase must be in 1..=100000, got {k}"),
+                format!("intervals per phase must be in 1..={MAX_INTERVALS}, got {k}"),
             );
         }
-        if let Some(n) = self.points.filter(|n| !(1..=30).contains(n)) {
+        if let Some(n) = self.points.filter(|n| !(1..=MAX_POINTS).contains(n)) {
             return bad(
                 "--points",
-                format!("points per interval must be in 1..=30, got {n}"),
+                format!("points per interval must be in 1..={MAX_POINTS}, got {n}"),
             );
         }
         if let Some(t) = self.tolerance.filter(|&t| !positive(t)) {
@@ -303,16 +304,7 @@ pub fn solve(
                     g.max_error,
                     g.iteration
                 );
-                meshes = g
-                    .meshes
-                    .iter()
-                    .cloned()
-                    .zip(split)
-                    .map(|(o, n)| n.unwrap_or(o))
-                    .collect();
-                let mut next = Transcription::with_meshes(problem, &meshes)?;
-                next.x0 = interpolate(&g.tr, &g.x, &next);
-                tr = next;
+                (meshes, tr) = refined(problem, &g.meshes, split, &g.tr, &g.x)?;
                 iteration += 1;
                 continue;
             }
@@ -355,15 +347,8 @@ pub fn solve(
             return Ok((tr, sol));
         }
         let t_setup = Instant::now();
-        let old_meshes = std::mem::take(&mut meshes);
-        meshes = old_meshes
-            .iter()
-            .cloned()
-            .zip(new)
-            .map(|(old, n)| n.unwrap_or(old))
-            .collect();
-        let mut next = Transcription::with_meshes(problem, &meshes)?;
-        next.x0 = interpolate(&tr, &res.x, &next);
+        let (next_meshes, next) = refined(problem, &meshes, new, &tr, &res.x)?;
+        let old_meshes = std::mem::replace(&mut meshes, next_meshes);
         let prev = std::mem::replace(&mut tr, next);
         if good.as_ref().is_none_or(|g| max_error < g.max_error) {
             good = Some(GoodMesh {
@@ -378,6 +363,26 @@ pub fn solve(
         setup += t_setup.elapsed().as_secs_f64();
         iteration += 1;
     }
+}
+
+/// The next mesh iteration: each phase's mesh of `base` replaced by its refinement in `new`
+/// (where there is one), transcribed, and started from the solution `x` of `from`.
+fn refined(
+    problem: &Problem,
+    base: &[crate::transcription::scheme::Mesh],
+    new: Vec<Option<crate::transcription::scheme::Mesh>>,
+    from: &Transcription,
+    x: &[f64],
+) -> Result<(Vec<crate::transcription::scheme::Mesh>, Transcription), Error> {
+    let meshes: Vec<_> = base
+        .iter()
+        .cloned()
+        .zip(new)
+        .map(|(old, n)| n.unwrap_or(old))
+        .collect();
+    let mut next = Transcription::with_meshes(problem, &meshes)?;
+    next.x0 = interpolate(from, x, &next);
+    Ok((meshes, next))
 }
 
 /// How many times one solve goes back to its last good mesh (see [`GoodMesh`]).

@@ -173,17 +173,29 @@ pub(super) fn check_mesh_size(
     Ok(())
 }
 
+/// Most intervals per phase a mesh may have.
+pub const MAX_INTERVALS: usize = 100_000;
+
+/// Most collocation points per interval.
+pub const MAX_POINTS: usize = 30;
+
 pub(super) fn check_mesh(file: &SpecFile, path: &str, m: &MeshSpec) -> Result<(), SpecError> {
-    if m.intervals == 0 || m.intervals > 100_000 {
+    if !(1..=MAX_INTERVALS).contains(&m.intervals) {
         return Err(file.error_at(
             &format!("{path}.intervals"),
-            format!("intervals must be in 1..=100000, got {}", m.intervals),
+            format!(
+                "intervals must be in 1..={MAX_INTERVALS}, got {}",
+                m.intervals
+            ),
         ));
     }
-    if m.points == 0 || m.points > 30 {
+    if !(1..=MAX_POINTS).contains(&m.points) {
         return Err(file.error_at(
             &format!("{path}.points"),
-            format!("points per interval must be in 1..=30, got {}", m.points),
+            format!(
+                "points per interval must be in 1..={MAX_POINTS}, got {}",
+                m.points
+            ),
         ));
     }
     Ok(())

@@ -23,6 +23,7 @@ pub(crate) use check::{name_defect, name_message};
 pub use data::{load_table, parse_table, Table};
 pub use mesh::{
     memory_limit, memory_limit_from_env, nlp_bytes, parse_memory_limit, RefineSettings,
+    MAX_INTERVALS, MAX_POINTS,
 };
 pub use models::SHOULDER_CHAIN_FORCES;
 pub use phase_model::PhaseModel;

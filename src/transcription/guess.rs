@@ -7,7 +7,8 @@
 //! trajectory violated everywhere, and a badly violated start is where Ipopt's path becomes
 //! chaotic. The hyper-sensitive benchmark (ẋ = −x³ + u over 10 000 s) from its default guess
 //! took 312 iterations with the reference BLAS and 4020–8158 with OpenBLAS, walking to
-//! different intermediate optima; from the consistent controls it takes 49 with either.
+//! different intermediate optima; from the fitted controls it takes 77 and 190, on the same
+//! mesh history under both.
 
 use super::Transcription;
 use crate::nlp::Nlp;
@@ -56,18 +57,21 @@ impl Transcription {
                 damping.iter_mut().for_each(|d| *d *= 100.0);
                 continue;
             }
-            // keep each point's step only where its defects went down
+            // keep each point's step only where its defects went down; a point's defects
+            // depend on its own controls only, so its rows of `gt` are those at the new `x`
             for (k, b) in blocks.iter().enumerate() {
                 if b.norm(&gt) < b.norm(&g) {
                     for &v in &b.cols {
                         x[v] = trial[v];
+                    }
+                    for &r in &b.rows {
+                        g[r] = gt[r];
                     }
                     damping[k] = (damping[k] * 0.1).max(1e-12);
                 } else {
                     damping[k] *= 100.0;
                 }
             }
-            self.constraints(&x, true, &mut g).ok()?;
         }
         let after = worst(&blocks, &g);
         self.x0 = x;
