@@ -240,7 +240,7 @@ pub fn invert_activation(model: &Model, a: f64, target: f64, h: f64, substeps: u
 pub fn muscle_terms(model: &Model, q: &[f64], u: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let nd = model.ndof();
     let nm = model.muscles.len();
-    let k = model.multibody.kinematics(q, u);
+    let k = model.kinematics(q, u);
     let mut b = vec![0.0; nd * nm];
     let mut a_coef = vec![0.0; nm];
     let mut p_coef = vec![0.0; nm];
@@ -599,7 +599,7 @@ pub fn ifdo(
     let eval =
         |t: f64, q: &mut Vec<f64>, u: &mut Vec<f64>, ud: &mut Vec<f64>, mo: &mut Vec<f64>| {
             motion.eval(t, q, u, ud);
-            model.multibody.inverse_dynamics(q, u, ud, mo);
+            model.inverse_dynamics(q, u, ud, mo);
         };
     eval(t0, &mut q, &mut u, &mut ud, &mut moments);
     let (b, ac, pc) = muscle_terms(model, &q, &u);

@@ -114,7 +114,7 @@ fn shoulder_outputs(
                 let world: [f64; 3] = std::array::from_fn(|r| {
                     -(base[r] - (0..ne).map(|i| forces[i][p] * per[i][r]).sum::<f64>())
                 });
-                let f = crate::biomech::spatial::mul_t(&m.scapula_rotation(&q), world);
+                let f = crate::biomech::vec3::mul_t(&m.scapula_rotation(&q), world);
                 gh[p] = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
                 stab[p] = m.glenoid.stability(f);
             }
@@ -196,7 +196,7 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
         for j in 0..nd {
             out[3 * nm + j].1[p] = gf[j];
         }
-        let k = m.multibody.kinematics(&q, &u);
+        let k = m.kinematics(&q, &u);
         for (i, path) in m.muscle_paths(&k).iter().enumerate() {
             out[base_p + i].1[p] = -ms[i].force * path.velocity;
             for j in 0..nd {
@@ -205,7 +205,7 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
         }
         // the muscle forces and kinematics above, with u̇ from the forward dynamics
         let mut udot = vec![0.0; nd];
-        m.multibody.forward_dynamics(&q, &u, &gf, &mut udot);
+        m.forward_dynamics(&q, &u, &gf, &mut udot);
         let forces: Vec<f64> = ms.iter().map(|s| s.force).collect();
         for (b, r) in m.joint_reactions_at(&k, &udot, &forces).iter().enumerate() {
             out[base_j + 3 * b].1[p] = r[0];

@@ -15,7 +15,7 @@ fn squat_model() -> Model {
 fn inverse_dynamics_recovers_the_moments_of_a_forward_simulation() {
     // drive the skeleton with known generalised forces, integrate with RK4, and recover them
     let m = squat_model();
-    let mb = &m.multibody;
+    let mb = &m;
     let tau = |t: f64| {
         [
             300.0 * (3.0 * t).sin() + 250.0,

@@ -6,6 +6,7 @@
 
 mod common;
 use common::shoulder;
+use ocp::biomech::multibody::Spatial;
 use ocp::biomech::shoulder::das3_equilibrium;
 use ocp::biomech::{load, AnyModel};
 use std::path::{Path, PathBuf};
@@ -196,26 +197,28 @@ fn spatial_inverse_dynamics_satisfies_the_power_balance() {
         .collect();
     let ud: Vec<f64> = (0..11).map(|j| 2.0 * ((j as f64) * 0.9).cos()).collect();
     let mut tau = vec![0.0; 11];
-    tree.inverse_dynamics(&q, &u, &ud, &[], &mut tau);
+    tree.inverse_dynamics::<f64, Spatial>(&q, &u, &ud, &[], &mut tau);
     let h = 1e-6;
     let at = |s_: f64| {
         let qs: Vec<f64> = (0..11)
             .map(|j| q[j] + s_ * u[j] + 0.5 * s_ * s_ * ud[j])
             .collect();
         let us: Vec<f64> = (0..11).map(|j| u[j] + s_ * ud[j]).collect();
-        tree.energy(&qs, &us)
+        tree.energy::<f64, Spatial>(&qs, &us)
     };
     let de = (at(h) - at(-h)) / (2.0 * h);
     let power: f64 = tau.iter().zip(&u).map(|(t, v)| t * v).sum();
     close(power, de, 1e-6 * (1.0 + de.abs()), "τ·u vs dE/dt");
     // holding still, every joint moment is the gravity moment: −∂V/∂q
     let zero = vec![0.0; 11];
-    tree.inverse_dynamics(&q, &zero, &zero, &[], &mut tau);
+    tree.inverse_dynamics::<f64, Spatial>(&q, &zero, &zero, &[], &mut tau);
     for j in 0..11 {
         let (mut qp, mut qm) = (q.clone(), q.clone());
         qp[j] += h;
         qm[j] -= h;
-        let dv = (tree.energy(&qp, &zero) - tree.energy(&qm, &zero)) / (2.0 * h);
+        let dv = (tree.energy::<f64, Spatial>(&qp, &zero)
+            - tree.energy::<f64, Spatial>(&qm, &zero))
+            / (2.0 * h);
         close(tau[j], dv, 1e-6, &format!("gravity moment {j}"));
     }
 }

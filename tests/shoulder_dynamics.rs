@@ -7,6 +7,7 @@
 
 mod common;
 use common::shoulder;
+use ocp::biomech::multibody::Spatial;
 use ocp::biomech::shoulder::dynamics::Glenoid;
 use ocp::biomech::shoulder::{das3_equilibrium, ChainMode, Shoulder};
 
@@ -38,7 +39,7 @@ fn mass_matrix_is_the_hessian_of_the_kinetic_energy() {
     let (q, _) = posture(&s);
     let m = s.mass_matrix(&q);
     let h = 1e-3;
-    let e = |u: &[f64]| s.tree.energy(&q, u);
+    let e = |u: &[f64]| s.tree.energy::<f64, Spatial>(&q, u);
     let zero = vec![0.0; 11];
     for i in 0..11 {
         for j in 0..11 {
@@ -75,7 +76,7 @@ fn rigid_forward_dynamics_inverts_the_inverse_dynamics_and_keeps_the_chain_close
     let (udot, lam) = s.forward_dynamics(&q, &u, &tau).unwrap();
     // M u̇ + h = τ + W λ
     let mut id = vec![0.0; 11];
-    s.tree.inverse_dynamics(&q, &u, &udot, &[], &mut id);
+    s.inverse_dynamics(&q, &u, &udot, &[], &mut id);
     let w = s.constraint_basis(&q);
     for j in 0..11 {
         let wl: f64 = (0..3).map(|k| w[j][k] * lam[k]).sum();

@@ -58,7 +58,7 @@ fn balance(hand: f64) {
     for f in &r.frames {
         // recomputed here from the model, not from the run's own terms
         let mut id = vec![0.0; 11];
-        s.tree.inverse_dynamics(&f.q, &f.u, &f.udot, &[], &mut id);
+        s.inverse_dynamics(&f.q, &f.u, &f.udot, &[], &mut id);
         let passive = s.passive_moments(&f.q, &f.u);
         let (_, arms) = s.lengths_and_moment_arms(&f.q);
         let w = s.constraint_basis(&f.q);

@@ -261,7 +261,7 @@ fn dynamics_residual(
     let (n, ne) = (m.ndof(), m.elements.len());
     let mass = m.mass_matrix(q);
     let mut h = vec![0.0; n];
-    m.tree.inverse_dynamics(q, u, &vec![0.0; n], &[], &mut h);
+    m.inverse_dynamics(q, u, &vec![0.0; n], &[], &mut h);
     let passive = m.passive_moments(q, u);
     let w = m.constraint_basis(q);
     let (lengths, arms) = m.lengths_and_moment_arms(q);

@@ -189,7 +189,7 @@ fn passive_squat_skeleton_conserves_energy() {
     m.muscles.clear();
     let sys = ModelSystem { model: &m, e: &[] };
     let x0 = [0.3, 0.6, 0.0, 0.0];
-    let energy = |x: &[f64]| m.multibody.energy(&x[..2], &x[2..4]);
+    let energy = |x: &[f64]| m.energy(&x[..2], &x[2..4]);
     let e0 = energy(&x0);
     let times: Vec<f64> = (1..=100).map(|k| 0.1 * k as f64).collect();
     // the scale of the energy exchanged: the largest kinetic energy on the way
@@ -220,7 +220,7 @@ fn passive_squat_skeleton_conserves_energy() {
         let ke_max = tr
             .states
             .iter()
-            .map(|x| (energy(x) - m.multibody.energy(&x[..2], &[0.0, 0.0])).abs())
+            .map(|x| (energy(x) - m.energy(&x[..2], &[0.0, 0.0])).abs())
             .fold(0.0, f64::max);
         let drift = tr
             .states

@@ -22,7 +22,7 @@ use num_dual::DualSVec64;
 use ocp::biomech::muscle::{
     active_force_length, force_velocity, passive_force_length, MuscleParams,
 };
-use ocp::biomech::{load_model, Model, ModelSettings};
+use ocp::biomech::{in_plane, load_model, Model, ModelSettings};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -241,7 +241,7 @@ fn model_parameters_match_the_specification() {
     // Guards the independence of the tests below: the model file uses the §2/§4 values.
     let m = squat();
     assert_eq!(m.ndof(), 2);
-    assert_eq!(m.multibody.gravity, [0.0, -G]);
+    assert_eq!(m.multibody.gravity, [0.0, -G, 0.0]);
     let names: Vec<&str> = m.muscles.iter().map(|x| x.name.as_str()).collect();
     assert_eq!(names, ["SOL", "TA", "BFSH", "VAS", "GAS"]);
     for (mu, &(name, f0, l0, lts, alpha0, vmax)) in m.muscles.iter().zip(&MUSCLES) {
@@ -259,7 +259,6 @@ fn model_parameters_match_the_specification() {
 #[test]
 fn equations_of_motion_match_the_closed_form() {
     let m = squat();
-    let mb = &m.multibody;
     let mut rng = Rng(0x5eed_1234_abcd_0001);
     for n in 0..100 {
         let q = rng.posture();
@@ -273,7 +272,7 @@ fn equations_of_motion_match_the_closed_form() {
             mh[1][0] * ud[0] + mh[1][1] * ud[1] - r[1],
         ];
         let mut tau = [0.0; 2];
-        mb.inverse_dynamics(&q, &u, &ud, &mut tau);
+        m.inverse_dynamics(&q, &u, &ud, &mut tau);
         for j in 0..2 {
             assert_close(
                 tau[j],
@@ -282,7 +281,7 @@ fn equations_of_motion_match_the_closed_form() {
                 &format!("state {n} q={q:?} u={u:?} u̇={ud:?}: Q{}", j + 1),
             );
         }
-        let mm = mb.mass_matrix(&q);
+        let mm = m.mass_matrix(&q);
         for i in 0..2 {
             for j in 0..2 {
                 assert_close(
@@ -295,7 +294,7 @@ fn equations_of_motion_match_the_closed_form() {
         }
         // forward dynamics inverts it: u̇ = Mhat⁻¹ (rhs0 + Q) with Q = 0 here
         let mut acc = [0.0; 2];
-        mb.forward_dynamics(&q, &u, &[0.0, 0.0], &mut acc);
+        m.forward_dynamics(&q, &u, &[0.0, 0.0], &mut acc);
         let det = mh[0][0] * mh[1][1] - mh[0][1] * mh[1][0];
         let fd = [
             (mh[1][1] * r[0] - mh[0][1] * r[1]) / det,
@@ -335,8 +334,7 @@ fn static_holding_torques_match_the_table() {
     ];
     let torques = |q1: f64, q2: f64| {
         let mut tau = [0.0; 2];
-        m.multibody
-            .inverse_dynamics(&[deg(q1), deg(q2)], &[0.0; 2], &[0.0; 2], &mut tau);
+        m.inverse_dynamics(&[deg(q1), deg(q2)], &[0.0; 2], &[0.0; 2], &mut tau);
         // Q1 = −T_A, Q2 = −T_K
         (-tau[0], -tau[1])
     };
@@ -362,7 +360,7 @@ fn muscle_lengths_and_moment_arms_match_the_closed_forms() {
     for n in 0..100 {
         let q = rng.posture();
         let u = rng.pair(-5.0, 5.0);
-        let k = m.multibody.kinematics(&q, &u);
+        let k = m.kinematics(&q, &u);
         let paths = m.muscle_paths(&k);
         let (l, arms) = lengths_closed_form(q);
         assert_eq!(paths.len(), 5);
@@ -426,7 +424,7 @@ fn muscle_lengths_and_moment_arms_match_the_table() {
     ];
     for row in rows {
         let q = [deg(row.q[0]), deg(row.q[1])];
-        let k = m.multibody.kinematics(&q, &[0.0; 2]);
+        let k = m.kinematics(&q, &[0.0; 2]);
         let paths = m.muscle_paths(&k);
         for (i, p) in paths.iter().enumerate() {
             let at = format!("{} at ({}°, {}°)", MUSCLES[i].0, row.q[0], row.q[1]);
@@ -548,17 +546,16 @@ fn activation_dynamics_match_the_formula() {
 /// (max |E − E0| of `multibody.energy`, the same for the §3 closed form, the largest
 /// difference of the two changes, the largest potential energy released).
 fn passive_fall(m: &Model, dt: f64) -> (f64, f64, f64, f64) {
-    let mb = &m.multibody;
     let f = |x: [f64; 4]| -> [f64; 4] {
         let mut ud = [0.0; 2];
-        mb.forward_dynamics(&[x[0], x[1]], &[x[2], x[3]], &[0.0, 0.0], &mut ud);
+        m.forward_dynamics(&[x[0], x[1]], &[x[2], x[3]], &[0.0, 0.0], &mut ud);
         [x[2], x[3], ud[0], ud[1]]
     };
     let axpy =
         |x: [f64; 4], h: f64, k: [f64; 4]| -> [f64; 4] { std::array::from_fn(|i| x[i] + h * k[i]) };
     let energies = |x: [f64; 4]| {
         let (q, u) = ([x[0], x[1]], [x[2], x[3]]);
-        (mb.energy(&q, &u), energy_closed_form(q, u))
+        (m.energy(&q, &u), energy_closed_form(q, u))
     };
     let mut x = [deg(10.0), deg(25.0), 0.3, -0.5];
     let (e0, c0) = energies(x);
@@ -590,7 +587,7 @@ fn passive_skeleton_conserves_energy() {
     let moving_mass = M_C + M_D + M_H;
     assert_printed(energy_closed_form(q, u), 521.93, 2, "closed-form E0");
     assert_printed(
-        m.multibody.energy(&q, &u) - moving_mass * G * H_B,
+        m.energy(&q, &u) - moving_mass * G * H_B,
         521.93,
         2,
         "model E0 (zero at ankle)",
@@ -643,14 +640,14 @@ fn model_energy_equals_the_closed_form_up_to_a_constant() {
     let m = squat();
     let mut rng = Rng(0x5eed_1234_abcd_0007);
     let (q0, u0) = ([0.0; 2], [0.0; 2]);
-    let offset = m.multibody.energy(&q0, &u0) - energy_closed_form(q0, u0);
+    let offset = m.energy(&q0, &u0) - energy_closed_form(q0, u0);
     // the constant is the potential of the moving mass at ankle height HB
     assert_close(offset, (M_C + M_D + M_H) * G * H_B, 1e-12, "energy offset");
     for n in 0..100 {
         let q = rng.posture();
         let u = rng.pair(-5.0, 5.0);
         assert_close(
-            m.multibody.energy(&q, &u) - offset,
+            m.energy(&q, &u) - offset,
             energy_closed_form(q, u),
             1e-12,
             &format!("{n}: energy at q={q:?}, u={u:?}"),
@@ -870,7 +867,7 @@ fn joint_reactions_match_the_momentum_balance_of_each_subtree() {
         false
     };
     let momentum = |q: &[f64], u: &[f64], root: usize| -> [f64; 2] {
-        let k = mb.kinematics(q, u);
+        let k = m.kinematics(q, u);
         let mut p = [0.0; 2];
         for j in (0..nb).filter(|&j| in_subtree(root, j)) {
             let (_, v) = mb.point(&k, Some(j), mb.bodies[j].com);
@@ -889,8 +886,8 @@ fn joint_reactions_match_the_momentum_balance_of_each_subtree() {
         let mut gf = [0.0; 2];
         let states = m.muscle_forces(&q, &u, &a, &mut gf);
         let mut udot = [0.0; 2];
-        mb.forward_dynamics(&q, &u, &gf, &mut udot);
-        let k = mb.kinematics(&q, &u);
+        m.forward_dynamics(&q, &u, &gf, &mut udot);
+        let k = m.kinematics(&q, &u);
         let h = 1e-5;
         for root in 0..nb {
             let qp = [q[0] + h * u[0], q[1] + h * u[1]];
@@ -907,8 +904,8 @@ fn joint_reactions_match_the_momentum_balance_of_each_subtree() {
             for (mu, s) in m.muscles.iter().zip(&states) {
                 for w in mu.path.windows(2) {
                     let inside = |b: Option<usize>| b.is_some_and(|b| in_subtree(root, b));
-                    let (pa, _) = mb.point(&k, w[0].0, w[0].1);
-                    let (pb, _) = mb.point(&k, w[1].0, w[1].1);
+                    let (pa, _) = mb.point(&k, w[0].0, in_plane(w[0].1));
+                    let (pb, _) = mb.point(&k, w[1].0, in_plane(w[1].1));
                     let d = [pb[0] - pa[0], pb[1] - pa[1]];
                     let l = d[0].hypot(d[1]);
                     let sign = match (inside(w[0].0), inside(w[1].0)) {
@@ -938,8 +935,8 @@ fn joint_reactions_match_the_momentum_balance_of_each_subtree() {
     }
     // the skeleton held still (by joint moments, no muscles): each joint carries the weight
     // above it
-    let k = mb.kinematics(&[0.4, 0.9], &[0.0, 0.0]);
-    let r = mb.joint_reactions(&k, &[0.0, 0.0], &[]);
+    let k = m.kinematics(&[0.4, 0.9], &[0.0, 0.0]);
+    let r = mb.joint_reactions(&k, &[0.0, 0.0], &[0.0, 0.0], &[]);
     let masses: Vec<f64> = mb.bodies.iter().map(|b| b.mass).collect();
     for (j, above) in [masses.iter().sum(), masses[1] + masses[2], masses[2]]
         .into_iter()

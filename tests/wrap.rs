@@ -9,7 +9,7 @@ mod common;
 use common::shoulder;
 use num_dual::Dual64;
 use ocp::biomech::shoulder::das3_equilibrium;
-use ocp::biomech::spatial;
+use ocp::biomech::vec3;
 use ocp::biomech::wrap::{cylinder, ellipsoid, ellipsoid_path, sphere, Quadrant, WrapAction};
 use std::f64::consts::PI;
 
@@ -474,7 +474,7 @@ fn serratus_anterior_over_the_thorax() {
         let e = &s.elements[i];
         let a = s.tree.position(&k, e.path[0].0, e.path[0].1);
         let b = s.tree.position(&k, e.path[1].0, e.path[1].1);
-        spatial::norm(spatial::sub(b, a))
+        vec3::norm(vec3::sub(b, a))
     };
     let eq = das3_equilibrium();
     let mid = common::mid_range(&s);
@@ -535,7 +535,7 @@ fn via_point_paths_wrap_one_segment_per_object() {
         .map(|(b, p)| s.tree.position(&k, *b, *p))
         .collect();
     let to_wrap = |x: [f64; 3]| {
-        let local = spatial::mul_t(&k.rot[o.body], spatial::sub(x, k.origin[o.body]));
+        let local = vec3::mul_t(&k.rot[o.body], vec3::sub(x, k.origin[o.body]));
         let rel = [0, 1, 2].map(|j| local[j] - o.centre[j]);
         [0, 1, 2].map(|j| (0..3).map(|m| rel[m] * o.frame[m][j]).sum::<f64>())
     };

@@ -30,11 +30,11 @@ pub(super) fn check_paths(
     e: &dyn Fn(&str, String) -> SpecError,
 ) -> Result<(), SpecError> {
     let zero = vec![0.0; q.len()];
-    let k = model.multibody.kinematics(q, &zero);
+    let k = model.kinematics(q, &zero);
     for (i, m) in model.muscles.iter().enumerate() {
         for (s, w) in m.path.windows(2).enumerate() {
-            let (pa, _) = model.multibody.point(&k, w[0].0, w[0].1);
-            let (pb, _) = model.multibody.point(&k, w[1].0, w[1].1);
+            let (pa, _) = model.multibody.point(&k, w[0].0, super::in_plane(w[0].1));
+            let (pb, _) = model.multibody.point(&k, w[1].0, super::in_plane(w[1].1));
             let len = (pb[0] - pa[0]).hypot(pb[1] - pa[1]);
             if len.is_nan() || len < MIN_SEGMENT {
                 return Err(e(
@@ -63,7 +63,7 @@ pub(super) fn check_inertia(
     e: &dyn Fn(&str, String) -> SpecError,
 ) -> Result<(), SpecError> {
     let n = model.ndof();
-    let mut m = model.multibody.mass_matrix(q);
+    let mut m = model.mass_matrix(q);
     let scale = (0..n).map(|i| m[i * n + i].abs()).fold(0.0, f64::max);
     for j in 0..n {
         let pivot = m[j * n + j] - (0..j).map(|k| m[j * n + k].powi(2)).sum::<f64>();

@@ -1,4 +1,5 @@
-//! Musculoskeletal models as data: planar multibody trees, De Groote 2016 muscles on
+//! Musculoskeletal models as data: multibody trees ([`multibody`], planar models on its
+//! planar algebra), De Groote 2016 muscles on
 //! straight-line paths through origin, via and insertion points, and activation dynamics.
 //!
 //! A model file (`models/*.yaml`) lists coordinates, bodies, muscles and activation constants;
@@ -13,11 +14,11 @@ mod checks;
 pub mod multibody;
 pub mod muscle;
 pub mod shoulder;
-pub mod spatial;
+pub mod vec3;
 pub mod wrap;
 
 use crate::spec::{nearest, Locator, SpecError};
-use multibody::{Body, Joint, Kinematics, Multibody, V2};
+use multibody::{Body, Joint, Multibody, Planar};
 use muscle::{Activation, MuscleParams, MuscleState};
 use num_dual::DualNum;
 use serde::{Deserialize, Serialize};
@@ -152,6 +153,14 @@ pub struct Muscle {
     pub path: Vec<(Option<usize>, [f64; 2])>,
 }
 
+/// Kinematics of a planar model's skeleton.
+pub type PlanarKinematics<D> = multibody::Kinematics<D, Planar>;
+
+/// A point of the plane as a point of space (z = 0).
+pub fn in_plane(p: [f64; 2]) -> [f64; 3] {
+    [p[0], p[1], 0.0]
+}
+
 /// A resolved model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model {
@@ -196,10 +205,53 @@ impl Model {
         self.multibody.ndof
     }
 
+    /// Forward kinematics of the (planar) skeleton.
+    pub fn kinematics<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+    ) -> PlanarKinematics<D> {
+        self.multibody.kinematics(q, u)
+    }
+
+    /// Inverse dynamics of the skeleton: τ = M(q) u̇ + h(q, u).
+    pub fn inverse_dynamics<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        udot: &[D],
+        tau: &mut [D],
+    ) {
+        self.multibody
+            .inverse_dynamics::<D, Planar>(q, u, udot, &[], tau);
+    }
+
+    /// Forward dynamics of the skeleton: u̇ = M(q)⁻¹ (Q − h(q, u)).
+    pub fn forward_dynamics<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        gen_force: &[D],
+        udot: &mut [D],
+    ) {
+        self.multibody
+            .forward_dynamics::<D, Planar>(q, u, gen_force, udot);
+    }
+
+    /// Kinetic plus potential energy of the skeleton.
+    pub fn energy<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D], u: &[D]) -> D {
+        self.multibody.energy::<D, Planar>(q, u)
+    }
+
+    /// Mass matrix of the skeleton (row-major).
+    pub fn mass_matrix<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
+        self.multibody.mass_matrix::<D, Planar>(q)
+    }
+
     /// Path length, lengthening velocity and moment arms of every muscle.
     pub fn muscle_paths<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        k: &Kinematics<D>,
+        k: &PlanarKinematics<D>,
     ) -> Vec<MusclePath<D>> {
         (0..self.muscles.len())
             .map(|i| self.muscle_path(k, i))
@@ -209,7 +261,7 @@ impl Model {
     /// Path length, lengthening velocity and moment arms of muscle `i`.
     pub fn muscle_path<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        k: &Kinematics<D>,
+        k: &PlanarKinematics<D>,
         i: usize,
     ) -> MusclePath<D> {
         let n = self.ndof();
@@ -221,9 +273,9 @@ impl Model {
                 let mut velocity = D::zero();
                 let mut arms = vec![D::zero(); n];
                 for w in m.path.windows(2) {
-                    let (pa, va) = self.multibody.point(k, w[0].0, w[0].1);
-                    let (pb, vb) = self.multibody.point(k, w[1].0, w[1].1);
-                    let d: V2<D> = [pb[0] - pa[0], pb[1] - pa[1]];
+                    let (pa, va) = self.multibody.point(k, w[0].0, in_plane(w[0].1));
+                    let (pb, vb) = self.multibody.point(k, w[1].0, in_plane(w[1].1));
+                    let d: [D; 2] = [pb[0] - pa[0], pb[1] - pa[1]];
                     let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
                     let e = [d[0] / len, d[1] / len];
                     length += len;
@@ -252,8 +304,8 @@ impl Model {
         out: &mut [D],
     ) {
         let mb = &self.multibody;
-        let k = mb.kinematics(q, u);
-        let h = mb.bias_from(&k);
+        let k = self.kinematics(q, u);
+        let h = mb.bias_from(&k, u);
         let mut m = mb.mass_matrix_from(&k);
         for (o, hi) in out.iter_mut().zip(&h) {
             *o = -*hi;
@@ -270,7 +322,7 @@ impl Model {
         i: usize,
         out: &mut [D],
     ) {
-        let k = self.multibody.kinematics(q, u);
+        let k = self.kinematics(q, u);
         let p = self.muscle_path(&k, i);
         let f = self.muscles[i].params.state(a, p.length, p.velocity).force;
         for (o, r) in out.iter_mut().zip(&p.moment_arms) {
@@ -291,7 +343,7 @@ impl Model {
     ) {
         self.muscle_generalized_force(q, u, a, i, out);
         let mb = &self.multibody;
-        let k = mb.kinematics(q, u);
+        let k = self.kinematics(q, u);
         let mut m = mb.mass_matrix_from(&k);
         multibody::solve_in_place(&mut m, out, mb.ndof);
     }
@@ -304,7 +356,7 @@ impl Model {
         a: &[D],
         gen_force: &mut [D],
     ) -> Vec<MuscleState<D>> {
-        let k = self.multibody.kinematics(q, u);
+        let k = self.kinematics(q, u);
         let paths = self.muscle_paths(&k);
         gen_force.iter_mut().for_each(|g| *g = D::zero());
         self.muscles
@@ -326,15 +378,15 @@ impl Model {
     /// pulls its two end points towards each other.
     pub fn muscle_point_forces<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        k: &Kinematics<D>,
+        k: &PlanarKinematics<D>,
         forces: &[D],
-    ) -> Vec<(usize, V2<D>)> {
+    ) -> Vec<(usize, [D; 2])> {
         let mut out = Vec::new();
         for (m, &f) in self.muscles.iter().zip(forces) {
             for w in m.path.windows(2) {
-                let (pa, _) = self.multibody.point(k, w[0].0, w[0].1);
-                let (pb, _) = self.multibody.point(k, w[1].0, w[1].1);
-                let d: V2<D> = [pb[0] - pa[0], pb[1] - pa[1]];
+                let (pa, _) = self.multibody.point(k, w[0].0, in_plane(w[0].1));
+                let (pb, _) = self.multibody.point(k, w[1].0, in_plane(w[1].1));
+                let d: [D; 2] = [pb[0] - pa[0], pb[1] - pa[1]];
                 let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
                 let e = [d[0] / len * f, d[1] / len * f];
                 if let Some(a) = w[0].0 {
@@ -356,12 +408,12 @@ impl Model {
         q: &[D],
         u: &[D],
         a: &[D],
-    ) -> Vec<V2<D>> {
+    ) -> Vec<[D; 2]> {
         let mut gf = vec![D::zero(); self.ndof()];
         let states = self.muscle_forces(q, u, a, &mut gf);
         let mut udot = vec![D::zero(); self.ndof()];
-        self.multibody.forward_dynamics(q, u, &gf, &mut udot);
-        let k = self.multibody.kinematics(q, u);
+        self.forward_dynamics(q, u, &gf, &mut udot);
+        let k = self.kinematics(q, u);
         let f: Vec<D> = states.iter().map(|s| s.force).collect();
         self.joint_reactions_at(&k, &udot, &f)
     }
@@ -370,12 +422,13 @@ impl Model {
     /// (see [`Model::joint_reactions`]).
     pub fn joint_reactions_at<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        k: &Kinematics<D>,
+        k: &PlanarKinematics<D>,
         udot: &[D],
         forces: &[D],
-    ) -> Vec<V2<D>> {
+    ) -> Vec<[D; 2]> {
         let ext = self.muscle_point_forces(k, forces);
-        self.multibody.joint_reactions(k, udot, &ext)
+        self.multibody
+            .joint_reactions(k, &vec![D::zero(); self.ndof()], udot, &ext)
     }
 
     /// Body weight (N): total mass times |g|.
@@ -394,7 +447,7 @@ impl Model {
     ) {
         let mut gf = vec![D::zero(); self.ndof()];
         self.muscle_forces(q, u, a, &mut gf);
-        self.multibody.forward_dynamics(q, u, &gf, udot);
+        self.forward_dynamics(q, u, &gf, udot);
     }
 }
 
@@ -534,7 +587,7 @@ fn resolve_model(
         multibody: Multibody {
             bodies,
             ndof: spec.coordinates.len(),
-            gravity: spec.gravity,
+            gravity: in_plane(spec.gravity),
         },
         coordinates: spec.coordinates.clone(),
         muscles,
@@ -658,7 +711,7 @@ fn resolve_bodies(
                 }
                 Joint::Revolute {
                     coordinate: c,
-                    axis: j.axis,
+                    axis: [0.0, 0.0, j.axis],
                 }
             }
         };
@@ -666,10 +719,10 @@ fn resolve_bodies(
             name: b.name.clone(),
             parent,
             joint,
-            location: b.location,
+            location: in_plane(b.location),
             mass: b.mass * scale,
-            com: b.com,
-            inertia: b.inertia * scale,
+            com: in_plane(b.com),
+            inertia: multibody::planar_inertia(b.inertia * scale),
             joint_name: b
                 .joint_name
                 .clone()

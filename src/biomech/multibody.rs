@@ -1,50 +1,33 @@
-//! Planar multibody trees: forward kinematics, recursive Newton–Euler inverse dynamics, the
-//! mass matrix and forward dynamics, generic over dual numbers.
+//! One multibody tree for every model, in the style of Pinocchio: an f64 [`Multibody`] (bodies
+//! parents first, a joint per body) and algorithms generic over the dual number — forward
+//! kinematics, point positions, velocities and Jacobians, recursive Newton–Euler with external
+//! forces, the mass matrix, forward dynamics, joint reactions and energy.
 //!
-//! Conventions: world axes x forward, y up; a body's angle ψ is counter-clockwise from the
-//! world axes. A body's frame has its origin at its joint with the parent. `R(ψ)` maps body to
-//! world coordinates: `p_world = o + R(ψ) p_body`. A revolute joint adds `axis · q` to the
-//! parent's angle (axis = ±1); a weld adds nothing. Bodies are ordered parents first.
+//! Conventions: a body's frame has its origin at its joint with the parent, at `location`
+//! (parent frame; ground: world). A revolute joint rotates the child by `q · axis` about a unit
+//! axis given in the parent frame (a Y-Z-X sequence of body-fixed rotations is three revolute
+//! joints through massless intermediate bodies); a weld adds nothing. The orientation of body
+//! `b` maps its frame to the world: `p_world = origin_b + R_b p_body`.
+//!
+//! The algorithms run on an [`Algebra`]: [`Spatial`] (3-D vectors, rotation matrices) for any
+//! tree, or [`Planar`] for a tree that lies in the plane z = 0 with every axis along ±z (the
+//! squat). The planar algebra is the spatial one restricted to that plane, as Pinocchio's
+//! `JointModelRZ` is a revolute joint whose motion subspace is a constant: vectors keep their
+//! x-y part, angular quantities their z part, orientations an angle. It computes exactly what
+//! [`Spatial`] computes on such a tree (tested), at the cost of a planar code.
 
+use crate::biomech::vec3::{self, M3, V3};
 use num_dual::DualNum;
-
-/// A 2-vector of scalars.
-pub type V2<D> = [D; 2];
-
-fn rot<D: DualNum<Primitive = f64> + Copy>(psi: D, p: [f64; 2]) -> V2<D> {
-    let (s, c) = psi.sin_cos();
-    [c * p[0] - s * p[1], s * p[0] + c * p[1]]
-}
-
-fn cross<D: DualNum<Primitive = f64> + Copy>(a: V2<D>, b: V2<D>) -> D {
-    a[0] * b[1] - a[1] * b[0]
-}
-
-fn perp<D: DualNum<Primitive = f64> + Copy>(a: V2<D>) -> V2<D> {
-    [-a[1], a[0]]
-}
-
-fn add<D: DualNum<Primitive = f64> + Copy>(a: V2<D>, b: V2<D>) -> V2<D> {
-    [a[0] + b[0], a[1] + b[1]]
-}
-
-fn sub<D: DualNum<Primitive = f64> + Copy>(a: V2<D>, b: V2<D>) -> V2<D> {
-    [a[0] - b[0], a[1] - b[1]]
-}
-
-fn scale<D: DualNum<Primitive = f64> + Copy>(a: V2<D>, s: D) -> V2<D> {
-    [a[0] * s, a[1] * s]
-}
 
 /// How a body hangs on its parent.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Joint {
-    /// Rotation by `axis · q[coordinate]`.
+    /// Rotation by `q[coordinate]` about `axis` (unit, parent frame).
     Revolute {
         /// Index of the generalised coordinate.
         coordinate: usize,
-        /// +1 (counter-clockwise) or −1.
-        axis: f64,
+        /// Unit axis in the parent frame.
+        axis: [f64; 3],
     },
     /// Rigidly attached.
     Weld,
@@ -59,19 +42,19 @@ pub struct Body {
     pub parent: Option<usize>,
     /// Joint.
     pub joint: Joint,
-    /// Joint location in the parent frame (ground: world coordinates).
-    pub location: [f64; 2],
-    /// Mass (kg).
-    pub mass: f64,
-    /// Centre of mass in the body frame (m).
-    pub com: [f64; 2],
-    /// Moment of inertia about the centre of mass (kg m²).
-    pub inertia: f64,
     /// Name of the joint with the parent (a weld is a joint too: it carries a reaction).
     pub joint_name: String,
+    /// Joint location in the parent frame (ground: world coordinates), m.
+    pub location: [f64; 3],
+    /// Mass (kg); 0 for the massless frames between the rotations of a spherical joint.
+    pub mass: f64,
+    /// Centre of mass in the body frame (m).
+    pub com: [f64; 3],
+    /// Inertia about the centre of mass, body frame (kg m²).
+    pub inertia: [[f64; 3]; 3],
 }
 
-/// A planar tree of bodies rooted at the ground.
+/// A tree of bodies rooted at the ground.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Multibody {
     /// Bodies, parents first.
@@ -79,124 +62,343 @@ pub struct Multibody {
     /// Number of generalised coordinates.
     pub ndof: usize,
     /// Gravity (m/s²) in world coordinates.
-    pub gravity: [f64; 2],
+    pub gravity: [f64; 3],
+}
+
+/// The vector algebra the algorithms run on: linear vectors `V`, angular vectors `W` and
+/// orientations `R`.
+pub trait Algebra<D: DualNum<Primitive = f64> + Copy>: Copy + std::fmt::Debug {
+    /// A point, a linear velocity or a force.
+    type V: Copy + std::fmt::Debug;
+    /// An angular velocity, acceleration or moment.
+    type W: Copy + std::fmt::Debug;
+    /// A body → world rotation.
+    type R: Copy + std::fmt::Debug;
+    /// Whether angular vectors have three components (gyroscopic terms exist).
+    const SPATIAL: bool;
+    /// A constant vector.
+    fn v(p: [f64; 3]) -> Self::V;
+    /// The zero angular vector.
+    fn w0() -> Self::W;
+    /// The identity rotation.
+    fn identity() -> Self::R;
+    /// a + b.
+    fn add(a: Self::V, b: Self::V) -> Self::V;
+    /// a − b.
+    fn sub(a: Self::V, b: Self::V) -> Self::V;
+    /// s a.
+    fn scale(a: Self::V, s: D) -> Self::V;
+    /// a · b.
+    fn dot(a: Self::V, b: Self::V) -> D;
+    /// a + b (angular).
+    fn wadd(a: Self::W, b: Self::W) -> Self::W;
+    /// s a (angular).
+    fn wscale(a: Self::W, s: D) -> Self::W;
+    /// a · b (angular).
+    fn wdot(a: Self::W, b: Self::W) -> D;
+    /// R p for a constant p.
+    fn rotate(r: &Self::R, p: [f64; 3]) -> Self::V;
+    /// R · Rot(axis, q).
+    fn turn(r: &Self::R, axis: [f64; 3], q: D) -> Self::R;
+    /// R axis, as an angular vector.
+    fn axis(r: &Self::R, axis: [f64; 3]) -> Self::W;
+    /// ω × v.
+    fn w_cross_v(w: Self::W, v: Self::V) -> Self::V;
+    /// a × b, an angular vector (a moment r × f).
+    fn v_cross_v(a: Self::V, b: Self::V) -> Self::W;
+    /// a × b of two angular vectors (zero in the plane).
+    fn w_cross_w(a: Self::W, b: Self::W) -> Self::W;
+    /// ω × (ω × r).
+    fn centripetal(w: Self::W, r: Self::V) -> Self::V;
+    /// R I Rᵀ w: the inertia `i` (body frame) applied to a world angular vector.
+    fn inertia(r: &Self::R, i: &[[f64; 3]; 3], w: Self::W) -> Self::W;
+}
+
+/// 3-D vectors and rotation matrices: any tree.
+#[derive(Debug, Clone, Copy)]
+pub struct Spatial;
+
+/// The plane z = 0: x-y vectors, z angular components, orientations as angles. Only for trees
+/// where [`Multibody::is_planar`] holds.
+#[derive(Debug, Clone, Copy)]
+pub struct Planar;
+
+/// An orientation in the plane: the angle and its cosine and sine.
+#[derive(Debug, Clone, Copy)]
+pub struct PlaneRotation<D> {
+    /// Angle (counter-clockwise about z).
+    pub angle: D,
+    /// cos(angle).
+    pub cos: D,
+    /// sin(angle).
+    pub sin: D,
+}
+
+impl<D: DualNum<Primitive = f64> + Copy> Algebra<D> for Spatial {
+    type V = V3<D>;
+    type W = V3<D>;
+    type R = M3<D>;
+    const SPATIAL: bool = true;
+    fn v(p: [f64; 3]) -> V3<D> {
+        vec3::constant(p)
+    }
+    fn w0() -> V3<D> {
+        [D::zero(); 3]
+    }
+    fn identity() -> M3<D> {
+        vec3::identity()
+    }
+    fn add(a: V3<D>, b: V3<D>) -> V3<D> {
+        vec3::add(a, b)
+    }
+    fn sub(a: V3<D>, b: V3<D>) -> V3<D> {
+        vec3::sub(a, b)
+    }
+    fn scale(a: V3<D>, s: D) -> V3<D> {
+        vec3::scale(a, s)
+    }
+    fn dot(a: V3<D>, b: V3<D>) -> D {
+        vec3::dot(a, b)
+    }
+    fn wadd(a: V3<D>, b: V3<D>) -> V3<D> {
+        vec3::add(a, b)
+    }
+    fn wscale(a: V3<D>, s: D) -> V3<D> {
+        vec3::scale(a, s)
+    }
+    fn wdot(a: V3<D>, b: V3<D>) -> D {
+        vec3::dot(a, b)
+    }
+    fn rotate(r: &M3<D>, p: [f64; 3]) -> V3<D> {
+        vec3::mul_const(r, p)
+    }
+    fn turn(r: &M3<D>, axis: [f64; 3], q: D) -> M3<D> {
+        vec3::matmul(r, &vec3::axis_angle(axis, q))
+    }
+    fn axis(r: &M3<D>, axis: [f64; 3]) -> V3<D> {
+        vec3::mul_const(r, axis)
+    }
+    fn w_cross_v(w: V3<D>, v: V3<D>) -> V3<D> {
+        vec3::cross(w, v)
+    }
+    fn v_cross_v(a: V3<D>, b: V3<D>) -> V3<D> {
+        vec3::cross(a, b)
+    }
+    fn w_cross_w(a: V3<D>, b: V3<D>) -> V3<D> {
+        vec3::cross(a, b)
+    }
+    fn centripetal(w: V3<D>, r: V3<D>) -> V3<D> {
+        vec3::cross(w, vec3::cross(w, r))
+    }
+    fn inertia(r: &M3<D>, i: &[[f64; 3]; 3], w: V3<D>) -> V3<D> {
+        vec3::mul(r, vec3::const_mul(i, vec3::mul_t(r, w)))
+    }
+}
+
+impl<D: DualNum<Primitive = f64> + Copy> Algebra<D> for Planar {
+    type V = [D; 2];
+    type W = D;
+    type R = PlaneRotation<D>;
+    const SPATIAL: bool = false;
+    fn v(p: [f64; 3]) -> [D; 2] {
+        [D::from(p[0]), D::from(p[1])]
+    }
+    fn w0() -> D {
+        D::zero()
+    }
+    fn identity() -> PlaneRotation<D> {
+        PlaneRotation {
+            angle: D::zero(),
+            cos: D::one(),
+            sin: D::zero(),
+        }
+    }
+    fn add(a: [D; 2], b: [D; 2]) -> [D; 2] {
+        [a[0] + b[0], a[1] + b[1]]
+    }
+    fn sub(a: [D; 2], b: [D; 2]) -> [D; 2] {
+        [a[0] - b[0], a[1] - b[1]]
+    }
+    fn scale(a: [D; 2], s: D) -> [D; 2] {
+        [a[0] * s, a[1] * s]
+    }
+    fn dot(a: [D; 2], b: [D; 2]) -> D {
+        a[0] * b[0] + a[1] * b[1]
+    }
+    fn wadd(a: D, b: D) -> D {
+        a + b
+    }
+    fn wscale(a: D, s: D) -> D {
+        a * s
+    }
+    fn wdot(a: D, b: D) -> D {
+        a * b
+    }
+    fn rotate(r: &PlaneRotation<D>, p: [f64; 3]) -> [D; 2] {
+        [r.cos * p[0] - r.sin * p[1], r.sin * p[0] + r.cos * p[1]]
+    }
+    fn turn(r: &PlaneRotation<D>, axis: [f64; 3], q: D) -> PlaneRotation<D> {
+        let angle = r.angle + q * axis[2];
+        let (sin, cos) = angle.sin_cos();
+        PlaneRotation { angle, cos, sin }
+    }
+    fn axis(_: &PlaneRotation<D>, axis: [f64; 3]) -> D {
+        D::from(axis[2])
+    }
+    fn w_cross_v(w: D, v: [D; 2]) -> [D; 2] {
+        [-(v[1] * w), v[0] * w]
+    }
+    fn v_cross_v(a: [D; 2], b: [D; 2]) -> D {
+        a[0] * b[1] - a[1] * b[0]
+    }
+    fn w_cross_w(_: D, _: D) -> D {
+        D::zero()
+    }
+    fn centripetal(w: D, r: [D; 2]) -> [D; 2] {
+        let w2 = -(w * w);
+        [r[0] * w2, r[1] * w2]
+    }
+    fn inertia(_: &PlaneRotation<D>, i: &[[f64; 3]; 3], w: D) -> D {
+        w * i[2][2]
+    }
+}
+
+/// Orientations, positions and velocities of every body for one (q, u).
+#[derive(Debug, Clone)]
+pub struct Kinematics<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>> {
+    /// Body → world rotations.
+    pub rot: Vec<A::R>,
+    /// Joint origins in the world.
+    pub origin: Vec<A::V>,
+    /// Angular velocities (world).
+    pub omega: Vec<A::W>,
+    /// Origin velocities (world).
+    pub velocity: Vec<A::V>,
 }
 
 /// Accelerations of every body (forward pass of Newton–Euler).
-struct BodyAccelerations<D> {
-    alpha: Vec<D>,
-    acc: Vec<V2<D>>,
-    acc_com: Vec<V2<D>>,
-    com: Vec<V2<D>>,
+struct BodyAccelerations<V, W> {
+    alpha: Vec<W>,
+    acc: Vec<V>,
+    acc_com: Vec<V>,
+    com: Vec<V>,
 }
 
-/// Positions and velocities of every body for one (q, u).
-#[derive(Debug, Clone)]
-pub struct Kinematics<D> {
-    /// Body angles.
-    pub angle: Vec<D>,
-    /// Joint origins in the world.
-    pub origin: Vec<V2<D>>,
-    /// Angular velocities.
-    pub omega: Vec<D>,
-    /// Origin velocities.
-    pub velocity: Vec<V2<D>>,
-}
+/// An external force on a body: (body, world point of application, world force).
+pub type PointForce<V> = (usize, V, V);
 
 impl Multibody {
-    /// Forward kinematics (positions and velocities).
-    pub fn kinematics<D: DualNum<Primitive = f64> + Copy>(
+    /// Whether the tree lies in the plane z = 0 with every joint axis along ±z and gravity in
+    /// the plane, so that [`Planar`] computes it exactly.
+    pub fn is_planar(&self) -> bool {
+        self.gravity[2] == 0.0
+            && self.bodies.iter().all(|b| {
+                b.location[2] == 0.0
+                    && b.com[2] == 0.0
+                    && match b.joint {
+                        Joint::Revolute { axis, .. } => axis[0] == 0.0 && axis[1] == 0.0,
+                        Joint::Weld => true,
+                    }
+            })
+    }
+
+    /// Forward kinematics (orientations, positions and velocities).
+    pub fn kinematics<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
         &self,
         q: &[D],
         u: &[D],
-    ) -> Kinematics<D> {
+    ) -> Kinematics<D, A> {
+        debug_assert!(A::SPATIAL || self.is_planar());
         let n = self.bodies.len();
-        let mut k = Kinematics {
-            angle: Vec::with_capacity(n),
+        let mut k = Kinematics::<D, A> {
+            rot: Vec::with_capacity(n),
             origin: Vec::with_capacity(n),
             omega: Vec::with_capacity(n),
             velocity: Vec::with_capacity(n),
         };
         for b in &self.bodies {
-            let (pa, po, pw, pv) = match b.parent {
-                Some(p) => (k.angle[p], k.origin[p], k.omega[p], k.velocity[p]),
-                None => (D::zero(), [D::zero(); 2], D::zero(), [D::zero(); 2]),
+            let (pr, po, pw, pv) = match b.parent {
+                Some(p) => (k.rot[p], k.origin[p], k.omega[p], k.velocity[p]),
+                None => (A::identity(), A::v([0.0; 3]), A::w0(), A::v([0.0; 3])),
             };
-            let r = rot(pa, b.location);
-            let o = add(po, r);
-            let v = add(pv, scale(perp(r), pw));
-            let (a, w) = match b.joint {
-                Joint::Revolute { coordinate, axis } => {
-                    (pa + q[coordinate] * axis, pw + u[coordinate] * axis)
-                }
-                Joint::Weld => (pa, pw),
+            let r = A::rotate(&pr, b.location);
+            let (rot, w) = match b.joint {
+                Joint::Revolute { coordinate, axis } => (
+                    A::turn(&pr, axis, q[coordinate]),
+                    A::wadd(pw, A::wscale(A::axis(&pr, axis), u[coordinate])),
+                ),
+                Joint::Weld => (pr, pw),
             };
-            k.angle.push(a);
-            k.origin.push(o);
+            k.rot.push(rot);
+            k.origin.push(A::add(po, r));
             k.omega.push(w);
-            k.velocity.push(v);
+            k.velocity.push(A::add(pv, A::w_cross_v(pw, r)));
         }
         k
     }
 
-    /// World position of a point fixed in `body` (None = ground), and its velocity.
-    pub fn point<D: DualNum<Primitive = f64> + Copy>(
+    /// World position of point `p` (body frame) of `body` (None = ground).
+    pub fn position<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
         &self,
-        k: &Kinematics<D>,
+        k: &Kinematics<D, A>,
         body: Option<usize>,
-        p: [f64; 2],
-    ) -> (V2<D>, V2<D>) {
+        p: [f64; 3],
+    ) -> A::V {
         match body {
-            None => ([D::from(p[0]), D::from(p[1])], [D::zero(); 2]),
+            None => A::v(p),
+            Some(b) => A::add(k.origin[b], A::rotate(&k.rot[b], p)),
+        }
+    }
+
+    /// World position and velocity of point `p` (body frame) of `body` (None = ground).
+    pub fn point<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        k: &Kinematics<D, A>,
+        body: Option<usize>,
+        p: [f64; 3],
+    ) -> (A::V, A::V) {
+        match body {
+            None => (A::v(p), A::v([0.0; 3])),
             Some(b) => {
-                let r = rot(k.angle[b], p);
+                let r = A::rotate(&k.rot[b], p);
                 (
-                    add(k.origin[b], r),
-                    add(k.velocity[b], scale(perp(r), k.omega[b])),
+                    A::add(k.origin[b], r),
+                    A::add(k.velocity[b], A::w_cross_v(k.omega[b], r)),
                 )
             }
         }
     }
 
-    /// ∂(world position of point p on `body`)/∂q_j for every coordinate j.
-    pub fn point_jacobian<D: DualNum<Primitive = f64> + Copy>(
+    /// ∂(world position `pos` of a point fixed on `body`)/∂q_j for every coordinate j.
+    pub fn point_jacobian<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
         &self,
-        k: &Kinematics<D>,
+        k: &Kinematics<D, A>,
         body: Option<usize>,
-        pos: V2<D>,
-        out: &mut [V2<D>],
+        pos: A::V,
+        out: &mut [A::V],
     ) {
-        out.iter_mut().for_each(|o| *o = [D::zero(); 2]);
+        out.iter_mut().for_each(|o| *o = A::v([0.0; 3]));
         let mut b = body;
         while let Some(i) = b {
+            let parent = self.bodies[i].parent;
             if let Joint::Revolute { coordinate, axis } = self.bodies[i].joint {
-                out[coordinate] = scale(perp(sub(pos, k.origin[i])), D::from(axis));
+                let pr = parent.map_or_else(A::identity, |p| k.rot[p]);
+                out[coordinate] = A::w_cross_v(A::axis(&pr, axis), A::sub(pos, k.origin[i]));
             }
-            b = self.bodies[i].parent;
+            b = parent;
         }
-    }
-
-    /// Inverse dynamics τ = M(q) u̇ + h(q, u) by recursive Newton–Euler (gravity included).
-    pub fn inverse_dynamics<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        u: &[D],
-        udot: &[D],
-        tau: &mut [D],
-    ) {
-        let k = self.kinematics(q, u);
-        self.rnea(&k, udot, true, tau);
     }
 
     /// Forward pass of Newton–Euler: angular accelerations, joint-origin accelerations, centre
     /// of mass accelerations (with gravity: relative to a ground that accelerates at −g, so
     /// that `m a_c` already contains `−m g`) and the world offsets joint → centre of mass.
-    fn accelerations_of<D: DualNum<Primitive = f64> + Copy>(
+    fn accelerations_of<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
         &self,
-        k: &Kinematics<D>,
+        k: &Kinematics<D, A>,
+        u: &[D],
         udot: &[D],
         gravity: bool,
-    ) -> BodyAccelerations<D> {
+    ) -> BodyAccelerations<A::V, A::W> {
         let n = self.bodies.len();
         let mut out = BodyAccelerations {
             alpha: Vec::with_capacity(n),
@@ -205,24 +407,32 @@ impl Multibody {
             com: Vec::with_capacity(n),
         };
         let g = if gravity {
-            [D::from(-self.gravity[0]), D::from(-self.gravity[1])]
+            A::v(self.gravity.map(|x| -x))
         } else {
-            [D::zero(); 2]
+            A::v([0.0; 3])
         };
         for (i, b) in self.bodies.iter().enumerate() {
-            let (pal, pacc, pw, pa) = match b.parent {
-                Some(p) => (out.alpha[p], out.acc[p], k.omega[p], k.angle[p]),
-                None => (D::zero(), g, D::zero(), D::zero()),
+            let (pal, pacc, pw, pr) = match b.parent {
+                Some(p) => (out.alpha[p], out.acc[p], k.omega[p], k.rot[p]),
+                None => (A::w0(), g, A::w0(), A::identity()),
             };
-            let r = rot(pa, b.location);
-            let a_o = add(add(pacc, scale(perp(r), pal)), scale(r, -(pw * pw)));
+            let r = A::rotate(&pr, b.location);
+            let a_o = A::add(A::add(pacc, A::w_cross_v(pal, r)), A::centripetal(pw, r));
             let al = match b.joint {
-                Joint::Revolute { coordinate, axis } => pal + udot[coordinate] * axis,
+                Joint::Revolute { coordinate, axis } => {
+                    let ax = A::axis(&pr, axis);
+                    let al = A::wadd(pal, A::wscale(ax, udot[coordinate]));
+                    if A::SPATIAL {
+                        A::wadd(al, A::w_cross_w(pw, A::wscale(ax, u[coordinate])))
+                    } else {
+                        al
+                    }
+                }
                 Joint::Weld => pal,
             };
-            let d = rot(k.angle[i], b.com);
+            let d = A::rotate(&k.rot[i], b.com);
             let w = k.omega[i];
-            let a_c = add(add(a_o, scale(perp(d), al)), scale(d, -(w * w)));
+            let a_c = A::add(A::add(a_o, A::w_cross_v(al, d)), A::centripetal(w, d));
             out.alpha.push(al);
             out.acc.push(a_o);
             out.acc_com.push(a_c);
@@ -231,78 +441,114 @@ impl Multibody {
         out
     }
 
-    /// Recursive Newton–Euler on precomputed kinematics (its angular velocities are used).
-    pub fn rnea<D: DualNum<Primitive = f64> + Copy>(
+    /// Recursive Newton–Euler on kinematics `k` (its angular velocities are used; `u` only for
+    /// the spatial joints' relative-velocity term): τ = M u̇ + h (with gravity if `gravity`)
+    /// minus the generalised forces of `external`. Returns for every body the force (world)
+    /// that its parent exerts on it through their joint, i.e. on the body's whole subtree.
+    pub fn rnea<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
         &self,
-        k: &Kinematics<D>,
+        k: &Kinematics<D, A>,
+        u: &[D],
         udot: &[D],
         gravity: bool,
+        external: &[PointForce<A::V>],
         tau: &mut [D],
-    ) {
+    ) -> Vec<A::V> {
         let n = self.bodies.len();
-        let ba = self.accelerations_of(k, udot, gravity);
+        let ba = self.accelerations_of(k, u, udot, gravity);
         // backward pass: force and moment (about the body's joint origin) from the parent
-        let mut force: Vec<V2<D>> = vec![[D::zero(); 2]; n];
-        let mut moment: Vec<D> = vec![D::zero(); n];
+        let mut force: Vec<A::V> = vec![A::v([0.0; 3]); n];
+        let mut moment: Vec<A::W> = vec![A::w0(); n];
+        for &(b, p, f) in external {
+            force[b] = A::sub(force[b], f);
+            moment[b] = A::wadd(
+                moment[b],
+                A::wscale(A::v_cross_v(A::sub(p, k.origin[b]), f), D::from(-1.0)),
+            );
+        }
         tau.iter_mut().for_each(|t| *t = D::zero());
         for i in (0..n).rev() {
             let b = &self.bodies[i];
-            let ma = scale(ba.acc_com[i], D::from(b.mass));
-            let f = add(force[i], ma);
-            let m = moment[i] + ba.alpha[i] * b.inertia + cross(ba.com[i], ma);
+            let ma = A::scale(ba.acc_com[i], D::from(b.mass));
+            let f = A::add(force[i], ma);
+            let mut m = A::wadd(moment[i], A::inertia(&k.rot[i], &b.inertia, ba.alpha[i]));
+            if A::SPATIAL {
+                let w = k.omega[i];
+                m = A::wadd(m, A::w_cross_w(w, A::inertia(&k.rot[i], &b.inertia, w)));
+            }
+            m = A::wadd(m, A::v_cross_v(ba.com[i], ma));
             if let Joint::Revolute { coordinate, axis } = b.joint {
-                tau[coordinate] += m * axis;
+                let pr = b.parent.map_or_else(A::identity, |p| k.rot[p]);
+                tau[coordinate] += A::wdot(m, A::axis(&pr, axis));
             }
             if let Some(p) = b.parent {
-                let lever = sub(k.origin[i], k.origin[p]);
-                force[p] = add(force[p], f);
-                moment[p] += m + cross(lever, f);
+                let lever = A::sub(k.origin[i], k.origin[p]);
+                force[p] = A::add(force[p], f);
+                moment[p] = A::wadd(moment[p], A::wadd(m, A::v_cross_v(lever, f)));
             }
+            force[i] = f;
         }
+        force
+    }
+
+    /// Inverse dynamics τ = M(q) u̇ + h(q, u) (gravity included) with external forces
+    /// `external` (body, world point, world force).
+    pub fn inverse_dynamics<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        q: &[D],
+        u: &[D],
+        udot: &[D],
+        external: &[PointForce<A::V>],
+        tau: &mut [D],
+    ) -> Vec<A::V> {
+        let k = self.kinematics::<D, A>(q, u);
+        self.rnea(&k, u, udot, true, external, tau)
     }
 
     /// Joint reaction forces: for every body, the force (world axes, N) that its parent (or the
-    /// ground) exerts on it at its joint, for accelerations `udot` and external point forces
-    /// `external` = (body, force in world axes) acting on the bodies (muscles, contacts).
-    /// Newton for the subtree of each body: R_i = Σ_subtree m (a_c − g) − Σ_subtree F_ext.
-    pub fn joint_reactions<D: DualNum<Primitive = f64> + Copy>(
+    /// ground) exerts on it at its joint, for accelerations `udot` and external forces
+    /// `external` = (body, world force) on the bodies (muscles, contacts). Newton for the
+    /// subtree of each body: R_i = Σ_subtree m (a_c − g) − Σ_subtree F_ext.
+    pub fn joint_reactions<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
         &self,
-        k: &Kinematics<D>,
+        k: &Kinematics<D, A>,
+        u: &[D],
         udot: &[D],
-        external: &[(usize, V2<D>)],
-    ) -> Vec<V2<D>> {
+        external: &[(usize, A::V)],
+    ) -> Vec<A::V> {
         let n = self.bodies.len();
-        let ba = self.accelerations_of(k, udot, true);
-        let mut force: Vec<V2<D>> = (0..n)
-            .map(|i| scale(ba.acc_com[i], D::from(self.bodies[i].mass)))
+        let ba = self.accelerations_of(k, u, udot, true);
+        let mut force: Vec<A::V> = (0..n)
+            .map(|i| A::scale(ba.acc_com[i], D::from(self.bodies[i].mass)))
             .collect();
-        for (b, f) in external {
-            force[*b] = sub(force[*b], *f);
+        for &(b, f) in external {
+            force[b] = A::sub(force[b], f);
         }
         for i in (0..n).rev() {
             if let Some(p) = self.bodies[i].parent {
-                force[p] = add(force[p], force[i]);
+                force[p] = A::add(force[p], force[i]);
             }
         }
         force
     }
 
-    /// Mass matrix (row-major) from the positions in `k`: columns are RNEA with unit
+    /// Mass matrix (row-major) from the positions in `k`: columns are Newton–Euler with unit
     /// accelerations, no velocities and no gravity.
-    pub fn mass_matrix_from<D: DualNum<Primitive = f64> + Copy>(
+    pub fn mass_matrix_from<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
         &self,
-        k: &Kinematics<D>,
+        k: &Kinematics<D, A>,
     ) -> Vec<D> {
         let n = self.ndof;
         let mut k0 = k.clone();
-        k0.omega.iter_mut().for_each(|w| *w = D::zero());
+        k0.omega.iter_mut().for_each(|w| *w = A::w0());
         let mut m = vec![D::zero(); n * n];
         let mut col = vec![D::zero(); n];
         let mut e = vec![D::zero(); n];
+        let zero = vec![D::zero(); n];
         for j in 0..n {
             e.iter_mut().for_each(|x| *x = D::zero());
             e[j] = D::one();
-            self.rnea(&k0, &e, false, &mut col);
+            self.rnea(&k0, &zero, &e, false, &[], &mut col);
             for i in 0..n {
                 m[i * n + j] = col[i];
             }
@@ -311,48 +557,74 @@ impl Multibody {
     }
 
     /// Mass matrix (row-major).
-    pub fn mass_matrix<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
+    pub fn mass_matrix<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        q: &[D],
+    ) -> Vec<D> {
         let zero = vec![D::zero(); self.ndof];
-        let k = self.kinematics(q, &zero);
+        let k = self.kinematics::<D, A>(q, &zero);
         self.mass_matrix_from(&k)
     }
 
     /// Bias forces h(q, u) (Coriolis, centrifugal and gravity) from `k`.
-    pub fn bias_from<D: DualNum<Primitive = f64> + Copy>(&self, k: &Kinematics<D>) -> Vec<D> {
+    pub fn bias_from<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        k: &Kinematics<D, A>,
+        u: &[D],
+    ) -> Vec<D> {
         let zero = vec![D::zero(); self.ndof];
         let mut h = vec![D::zero(); self.ndof];
-        self.rnea(k, &zero, true, &mut h);
+        self.rnea(k, u, &zero, true, &[], &mut h);
         h
     }
 
     /// Forward dynamics: u̇ = M(q)⁻¹ (Q − h(q, u)) for generalised forces `gen_force`.
-    pub fn forward_dynamics<D: DualNum<Primitive = f64> + Copy>(
+    pub fn forward_dynamics<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
         &self,
         q: &[D],
         u: &[D],
         gen_force: &[D],
         udot: &mut [D],
     ) {
-        let k = self.kinematics(q, u);
-        let h = self.bias_from(&k);
+        let k = self.kinematics::<D, A>(q, u);
+        let h = self.bias_from(&k, u);
         let mut m = self.mass_matrix_from(&k);
         let mut rhs: Vec<D> = (0..self.ndof).map(|i| gen_force[i] - h[i]).collect();
         solve_in_place(&mut m, &mut rhs, self.ndof);
         udot.copy_from_slice(&rhs);
     }
 
+    /// Whether each body is `root` or one of its descendants.
+    pub fn subtree(&self, root: usize) -> Vec<bool> {
+        let mut inside = vec![false; self.bodies.len()];
+        for (i, b) in self.bodies.iter().enumerate() {
+            inside[i] = i == root || b.parent.is_some_and(|p| inside[p]);
+        }
+        inside
+    }
+
     /// Kinetic plus potential energy.
-    pub fn energy<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D], u: &[D]) -> D {
-        let k = self.kinematics(q, u);
+    pub fn energy<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(&self, q: &[D], u: &[D]) -> D {
+        let k = self.kinematics::<D, A>(q, u);
+        let g = A::v(self.gravity);
         let mut e = D::zero();
         for (i, b) in self.bodies.iter().enumerate() {
+            if b.mass == 0.0 && b.inertia == [[0.0; 3]; 3] {
+                continue;
+            }
             let (c, v) = self.point(&k, Some(i), b.com);
-            e += (v[0] * v[0] + v[1] * v[1]) * (0.5 * b.mass)
-                + k.omega[i] * k.omega[i] * (0.5 * b.inertia)
-                - (c[0] * self.gravity[0] + c[1] * self.gravity[1]) * b.mass;
+            let w = k.omega[i];
+            e += A::dot(v, v) * (0.5 * b.mass)
+                + A::wdot(w, A::inertia(&k.rot[i], &b.inertia, w)) * 0.5
+                - A::dot(c, g) * b.mass;
         }
         e
     }
+}
+
+/// A planar body's inertia: `izz` about the centre of mass, about z.
+pub fn planar_inertia(izz: f64) -> [[f64; 3]; 3] {
+    [[0.0; 3], [0.0; 3], [0.0, 0.0, izz]]
 }
 
 /// Solves `a x = b` (row-major n×n) by Gaussian elimination with partial pivoting on the real
@@ -391,5 +663,155 @@ pub fn solve_in_place<D: DualNum<Primitive = f64> + Copy>(a: &mut [D], b: &mut [
             s -= a[c * n + j] * b[j];
         }
         b[c] = s / a[c * n + c];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use num_dual::Dual64;
+
+    /// A 3-link planar chain with a weld, hanging from a ground joint.
+    fn chain() -> Multibody {
+        let body = |name: &str, parent, joint, location: [f64; 3], mass, com: [f64; 3], i| Body {
+            name: name.into(),
+            parent,
+            joint,
+            joint_name: format!("{name}_joint"),
+            location,
+            mass,
+            com,
+            inertia: planar_inertia(i),
+        };
+        let rz = |c, s: f64| Joint::Revolute {
+            coordinate: c,
+            axis: [0.0, 0.0, s],
+        };
+        Multibody {
+            bodies: vec![
+                body(
+                    "a",
+                    None,
+                    rz(0, 1.0),
+                    [0.1, 0.2, 0.0],
+                    3.0,
+                    [0.0, -0.3, 0.0],
+                    0.2,
+                ),
+                body(
+                    "b",
+                    Some(0),
+                    rz(1, -1.0),
+                    [0.0, -0.6, 0.0],
+                    2.0,
+                    [0.1, -0.2, 0.0],
+                    0.1,
+                ),
+                body(
+                    "c",
+                    Some(1),
+                    Joint::Weld,
+                    [0.0, -0.5, 0.0],
+                    0.5,
+                    [0.05, 0.0, 0.0],
+                    0.01,
+                ),
+                body(
+                    "d",
+                    Some(2),
+                    rz(2, 1.0),
+                    [0.2, 0.0, 0.0],
+                    1.0,
+                    [0.0, 0.1, 0.0],
+                    0.05,
+                ),
+            ],
+            ndof: 3,
+            gravity: [0.0, -9.81, 0.0],
+        }
+    }
+
+    #[test]
+    fn planar_algebra_computes_what_the_spatial_one_computes() {
+        let mb = chain();
+        assert!(mb.is_planar());
+        let q = [0.3, -0.7, 1.1];
+        let u = [0.5, 1.5, -2.0];
+        let ud = [1.0, -3.0, 0.4];
+        let (mut tp, mut ts) = ([0.0; 3], [0.0; 3]);
+        let kp = mb.kinematics::<f64, Planar>(&q, &u);
+        let ks = mb.kinematics::<f64, Spatial>(&q, &u);
+        let ext_p = [(3, [0.4, 0.1], [2.0, -1.0])];
+        let ext_s = [(3, [0.4, 0.1, 0.0], [2.0, -1.0, 0.0])];
+        let fp = mb.rnea(&kp, &u, &ud, true, &ext_p, &mut tp);
+        let fs = mb.rnea(&ks, &u, &ud, true, &ext_s, &mut ts);
+        for j in 0..3 {
+            assert!((tp[j] - ts[j]).abs() < 1e-12, "{tp:?} vs {ts:?}");
+        }
+        for (a, b) in fp.iter().zip(&fs) {
+            assert!((a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12);
+            assert!(b[2].abs() < 1e-12);
+        }
+        let (ep, es) = (
+            mb.energy::<f64, Planar>(&q, &u),
+            mb.energy::<f64, Spatial>(&q, &u),
+        );
+        assert!((ep - es).abs() < 1e-12);
+        let (mp, ms) = (
+            mb.mass_matrix::<f64, Planar>(&q),
+            mb.mass_matrix::<f64, Spatial>(&q),
+        );
+        for (a, b) in mp.iter().zip(&ms) {
+            assert!((a - b).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn forward_dynamics_conserves_energy_rate() {
+        // dE/dt = u · Q for the forward dynamics under generalised forces Q (no damping):
+        // checks M, h and the energy against each other on both algebras.
+        let mb = chain();
+        let q = [0.3, -0.7, 1.1];
+        let u = [0.5, 1.5, -2.0];
+        let gf = [0.7, -0.2, 0.3];
+        for spatial in [false, true] {
+            let mut ud = [0.0; 3];
+            if spatial {
+                mb.forward_dynamics::<f64, Spatial>(&q, &u, &gf, &mut ud);
+            } else {
+                mb.forward_dynamics::<f64, Planar>(&q, &u, &gf, &mut ud);
+            }
+            // dE/dt along (u, u̇) by one forward dual in time
+            let qd: Vec<Dual64> = (0..3).map(|i| Dual64::new(q[i], u[i])).collect();
+            let uu: Vec<Dual64> = (0..3).map(|i| Dual64::new(u[i], ud[i])).collect();
+            let de = if spatial {
+                mb.energy::<Dual64, Spatial>(&qd, &uu).eps
+            } else {
+                mb.energy::<Dual64, Planar>(&qd, &uu).eps
+            };
+            let power: f64 = (0..3).map(|i| u[i] * gf[i]).sum();
+            assert!((de - power).abs() < 1e-10, "{de} vs {power}");
+        }
+    }
+
+    #[test]
+    fn point_jacobian_matches_the_derivative_of_the_position() {
+        let mb = chain();
+        let q = [0.3, -0.7, 1.1];
+        let k = mb.kinematics::<f64, Spatial>(&q, &[0.0; 3]);
+        let p = [0.1, 0.2, 0.0];
+        let pos = mb.position(&k, Some(3), p);
+        let mut jac = vec![[0.0; 3]; 3];
+        mb.point_jacobian(&k, Some(3), pos, &mut jac);
+        for j in 0..3 {
+            let qd: Vec<Dual64> = (0..3)
+                .map(|i| Dual64::new(q[i], if i == j { 1.0 } else { 0.0 }))
+                .collect();
+            let kd = mb.kinematics::<Dual64, Spatial>(&qd, &[Dual64::from(0.0); 3]);
+            let pd = mb.position(&kd, Some(3), p);
+            for c in 0..3 {
+                assert!((pd[c].eps - jac[j][c]).abs() < 1e-12);
+            }
+        }
     }
 }

@@ -23,7 +23,11 @@ mod load;
 pub mod muscles;
 pub mod ocp;
 
-use super::spatial::{self, SKinematics, Spatial, V3};
+use super::multibody::{self, Multibody};
+use super::vec3::{self, V3};
+
+/// Kinematics of the shoulder's tree.
+pub type Kinematics<D> = multibody::Kinematics<D, multibody::Spatial>;
 use crate::spec::SpecError;
 use num_dual::{Dual, DualNum, DualSVec64};
 use serde::{Deserialize, Serialize};
@@ -177,7 +181,7 @@ pub struct Shoulder {
     pub name: String,
     /// The tree (with the massless frames between the rotations of SC, AC and GH).
     #[serde(skip)]
-    pub tree: Spatial,
+    pub tree: Multibody,
     /// Coordinates in DOF order.
     pub coordinates: Vec<Coordinate>,
     /// The named segments: (name, body index).
@@ -355,8 +359,22 @@ impl Shoulder {
         self.tree.bodies.iter().position(|b| b.name == name)
     }
 
+    /// Inverse dynamics of the tree, τ = M(q) u̇ + h(q, u) with external forces (body, world
+    /// point, world force); returns the force each body's parent exerts on it.
+    pub fn inverse_dynamics<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        udot: &[D],
+        external: &[(usize, V3<D>, V3<D>)],
+        tau: &mut [D],
+    ) -> Vec<V3<D>> {
+        self.tree
+            .inverse_dynamics::<D, multibody::Spatial>(q, u, udot, external, tau)
+    }
+
     /// Kinematics at rest (u = 0).
-    pub fn kinematics<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> SKinematics<D> {
+    pub fn kinematics<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Kinematics<D> {
         let zero = vec![D::zero(); q.len()];
         self.tree.kinematics(q, &zero)
     }
@@ -376,7 +394,7 @@ impl Shoulder {
     /// World positions of TS and AI.
     pub fn contact_points<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        k: &SKinematics<D>,
+        k: &Kinematics<D>,
     ) -> Vec<V3<D>> {
         self.contacts
             .iter()
@@ -410,7 +428,7 @@ impl Shoulder {
         let (i, _) = self
             .tree
             .point(&k, Some(self.conoid.insertion.0), self.conoid.insertion.1);
-        spatial::norm(spatial::sub(i, o))
+        vec3::norm(vec3::sub(i, o))
     }
 
     /// DAS3's tension-only conoid spring force (N): k·½(d + √(d² + ε²)), d = length − slack.
@@ -441,7 +459,7 @@ impl Shoulder {
     /// Length of element `i` (straight lines through its path points).
     pub fn element_length<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        k: &SKinematics<D>,
+        k: &Kinematics<D>,
         i: usize,
     ) -> D {
         let e = &self.elements[i];
@@ -462,7 +480,7 @@ impl Shoulder {
     /// the first that crosses it, else the forced wrap that lengthens its segment least.
     fn segment_length<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        k: &SKinematics<D>,
+        k: &Kinematics<D>,
         e: &Element,
         a: V3<D>,
         b: V3<D>,
@@ -471,13 +489,13 @@ impl Shoulder {
         /// The segment a → b (world frame) over object `o` of a body at (rot, origin).
         fn over<T: DualNum<Primitive = f64> + Copy>(
             o: &WrapObject,
-            rot: &spatial::M3<T>,
+            rot: &vec3::M3<T>,
             origin: V3<T>,
             a: V3<T>,
             b: V3<T>,
         ) -> (T, WrapAction) {
             let to_wrap = |x: V3<T>| -> V3<T> {
-                let local = spatial::mul_t(rot, spatial::sub(x, origin));
+                let local = vec3::mul_t(rot, vec3::sub(x, origin));
                 let rel = [0, 1, 2].map(|i| local[i] - o.centre[i]);
                 let r = o.frame;
                 // wrap frame → body is r: wrap coordinates are rᵀ rel
@@ -492,7 +510,7 @@ impl Shoulder {
                     wrap::cylinder(pa, pb, o.radii[0], len, q)
                 }
                 "ellipsoid" => wrap::ellipsoid(pa, pb, o.radii, q),
-                _ => (spatial::norm(spatial::sub(b, a)), WrapAction::NoWrap),
+                _ => (vec3::norm(vec3::sub(b, a)), WrapAction::NoWrap),
             }
         }
         let re = |v: V3<D>| v.map(|x| x.re());
@@ -521,7 +539,7 @@ impl Shoulder {
                 let mut best: Option<(usize, f64)> = None;
                 for j in 0..pts.len() - 1 {
                     let (l, act) = over(o, &rot, origin, pts[j], pts[j + 1]);
-                    let change = l - spatial::norm(spatial::sub(pts[j + 1], pts[j]));
+                    let change = l - vec3::norm(vec3::sub(pts[j + 1], pts[j]));
                     if act == WrapAction::Mandatory {
                         best = Some((j, f64::NEG_INFINITY));
                         break;
@@ -539,7 +557,7 @@ impl Shoulder {
             }
             return len;
         }
-        spatial::norm(spatial::sub(b, a))
+        vec3::norm(vec3::sub(b, a))
     }
 
     /// Lengths (m) and moment arms −∂l/∂q (m, `arms[i][j]`) of every element, by forward dual
@@ -924,13 +942,13 @@ impl Shoulder {
 }
 
 fn ry(a: f64) -> [[f64; 3]; 3] {
-    spatial::axis_angle([0.0, 1.0, 0.0], a)
+    vec3::axis_angle([0.0, 1.0, 0.0], a)
 }
 fn rz(a: f64) -> [[f64; 3]; 3] {
-    spatial::axis_angle([0.0, 0.0, 1.0], a)
+    vec3::axis_angle([0.0, 0.0, 1.0], a)
 }
 fn rx(a: f64) -> [[f64; 3]; 3] {
-    spatial::axis_angle([1.0, 0.0, 0.0], a)
+    vec3::axis_angle([1.0, 0.0, 0.0], a)
 }
 fn transpose(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     [0, 1, 2].map(|i| [0, 1, 2].map(|j| m[j][i]))
@@ -991,8 +1009,8 @@ impl Shoulder {
                 .unwrap_or(0.0)
         };
         let (cy, cz) = (get("clavicle_thorax_Y"), get("clavicle_thorax_Z"));
-        let rs = spatial::matmul(
-            &spatial::matmul(&ry(get("scapula_thorax_Y")), &rz(get("scapula_thorax_Z"))),
+        let rs = vec3::matmul(
+            &vec3::matmul(&ry(get("scapula_thorax_Y")), &rz(get("scapula_thorax_Z"))),
             &rx(get("scapula_thorax_X")),
         );
         // The regression has no clavicle axial rotation (DAS3 estimates it apart, van der
@@ -1000,13 +1018,13 @@ impl Shoulder {
         // orientations. (Choosing SC_x to minimise the chain's misfit instead was tried: it
         // finds a girdle whose scapula hardly rotates upward, 0.007°/° against 0.18°/°.)
         let cx = das3_equilibrium()[2];
-        let rc = spatial::matmul(&spatial::matmul(&ry(cy), &rz(cz)), &rx(cx));
-        let ac = yzx(&spatial::matmul(&transpose(&rc), &rs));
-        let rh = spatial::matmul(
-            &spatial::matmul(&ry(plane.to_radians()), &rz(elevation.to_radians())),
+        let rc = vec3::matmul(&vec3::matmul(&ry(cy), &rz(cz)), &rx(cx));
+        let ac = yzx(&vec3::matmul(&transpose(&rc), &rs));
+        let rh = vec3::matmul(
+            &vec3::matmul(&ry(plane.to_radians()), &rz(elevation.to_radians())),
             &ry(axial.to_radians()),
         );
-        let mut gh = yzy(&spatial::matmul(&transpose(&rs), &rh));
+        let mut gh = yzy(&vec3::matmul(&transpose(&rs), &rh));
         if let Some(prev) = near {
             let pi = std::f64::consts::PI;
             let wrap = |v: f64, to: f64| v + (2.0 * pi) * ((to - v) / (2.0 * pi)).round();

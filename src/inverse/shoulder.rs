@@ -14,7 +14,7 @@
 use super::{Affine, Criterion, ExtraForce, Shared, Sharing};
 use crate::biomech::shoulder::dynamics::Glenoid;
 use crate::biomech::shoulder::Shoulder;
-use crate::biomech::spatial::{mul_t, M3};
+use crate::biomech::vec3::{mul_t, M3};
 use crate::motion::CubicSpline;
 use serde::{Deserialize, Serialize};
 
@@ -484,7 +484,7 @@ fn frame_terms(
     let nd = model.ndof();
     let nm = model.elements.len();
     let mut moments = vec![0.0; nd];
-    model.tree.inverse_dynamics(q, u, udot, &[], &mut moments);
+    model.inverse_dynamics(q, u, udot, &[], &mut moments);
     let passive = model.passive_moments(q, u);
     let (lengths, arms) = model.lengths_and_moment_arms(q);
     let velocities: Vec<f64> = arms

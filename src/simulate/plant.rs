@@ -104,7 +104,7 @@ impl<'a> Plant<'a> {
         match self.model {
             PhaseModel::Musculoskeletal(m) => {
                 let mut moments = vec![0.0; m.ndof()];
-                m.multibody.inverse_dynamics(q, u, want, &mut moments);
+                m.inverse_dynamics(q, u, want, &mut moments);
                 let (b, ac, pc) = inverse::muscle_terms(m, q, u);
                 let (a, r) =
                     inverse::load_sharing(m, &b, &ac, &pc, &moments, lo, hi, self.criterion, 1e3)

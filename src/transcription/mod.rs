@@ -759,12 +759,7 @@ impl Ctx<'_> {
             }
             Kernel::InverseDynamics { model, q, u, udot } => {
                 let (qv, uv) = (&slot_buf[q.clone()], &slot_buf[u.clone()]);
-                self.models[*model].multibody.inverse_dynamics(
-                    qv,
-                    uv,
-                    &slot_buf[udot.clone()],
-                    out,
-                );
+                self.models[*model].inverse_dynamics(qv, uv, &slot_buf[udot.clone()], out);
             }
             Kernel::MuscleForce {
                 model,

@@ -13,7 +13,7 @@
 //! ∇_q F(P)/|∇_P F(P)| (the unit outward normal carried to the coordinates) and −∇_q L_conoid.
 
 use super::{ChainMode, Shoulder};
-use crate::biomech::spatial::{self, V3};
+use crate::biomech::vec3::{self, V3};
 use num_dual::{Dual2, DualNum, DualSVec64};
 use serde::{Deserialize, Serialize};
 
@@ -327,13 +327,13 @@ impl Shoulder {
         let n = q.len();
         let zero = vec![D::zero(); n];
         let mut base = vec![D::zero(); n];
-        self.tree.inverse_dynamics(q, &zero, &zero, &[], &mut base);
+        self.inverse_dynamics(q, &zero, &zero, &[], &mut base);
         let mut m = vec![vec![D::zero(); n]; n];
         let mut tau = vec![D::zero(); n];
         let mut e = zero.clone();
         for j in 0..n {
             e[j] = D::one();
-            self.tree.inverse_dynamics(q, &zero, &e, &[], &mut tau);
+            self.inverse_dynamics(q, &zero, &e, &[], &mut tau);
             e[j] = D::zero();
             for i in 0..n {
                 m[i][j] = tau[i] - base[i];
@@ -406,7 +406,7 @@ impl Shoulder {
         let n = q.len();
         let mut h = vec![D::zero(); n];
         let zero = vec![D::zero(); n];
-        self.tree.inverse_dynamics(q, u, &zero, &[], &mut h);
+        self.inverse_dynamics(q, u, &zero, &[], &mut h);
         let m = self.mass_matrix(q);
         let lam_c = self.compliant_chain_forces(q);
         let w = self.constraint_basis(q);
@@ -482,9 +482,7 @@ impl Shoulder {
         let gh = self.gh_body()?;
         let n = q.len();
         let mut tau = vec![0.0; n];
-        let forces = self
-            .tree
-            .inverse_dynamics_forces(q, u, udot, external, &mut tau);
+        let forces = self.inverse_dynamics(q, u, udot, external, &mut tau);
         let base = forces[gh];
         let inside = self.tree.subtree(gh);
         type D3 = DualSVec64<3>;
@@ -493,7 +491,7 @@ impl Shoulder {
         let delta: V3<D3> = [0, 1, 2].map(|i| D3::from(0.0).derivative(i));
         for (b, o) in k.origin.iter_mut().enumerate() {
             if inside[b] {
-                *o = spatial::add(*o, delta);
+                *o = vec3::add(*o, delta);
             }
         }
         let per = (0..self.elements.len())
@@ -508,7 +506,7 @@ impl Shoulder {
 
     /// The scapula → world rotation at posture `q` (a world vector v is `mul_t(&r, v)` in
     /// scapula axes).
-    pub fn scapula_rotation(&self, q: &[f64]) -> spatial::M3<f64> {
+    pub fn scapula_rotation(&self, q: &[f64]) -> vec3::M3<f64> {
         let k = self.kinematics(q);
         k.rot[self.body("scapula_r").unwrap_or(0)]
     }

@@ -6,7 +6,8 @@ use super::{
     das3_equilibrium, dynamics, muscles, Conoid, Contact, Coordinate, Csv, Element, Shoulder,
     ShoulderSpec, WrapObject,
 };
-use crate::biomech::spatial::{self, SBody, SJoint, Spatial};
+use crate::biomech::multibody::{Body, Joint, Multibody};
+use crate::biomech::vec3;
 use crate::spec::SpecError;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -24,7 +25,7 @@ struct Tables<'a> {
 /// The bodies of the tree, one per row of `joints.csv`, and their names.
 struct Bodies {
     /// The bodies in tree order.
-    bodies: Vec<SBody>,
+    bodies: Vec<Body>,
     /// Body name → index into `bodies`.
     index: HashMap<String, usize>,
 }
@@ -58,7 +59,7 @@ pub(super) fn load(file: &Path, src: &str) -> Result<Shoulder, SpecError> {
         None => dynamics::Glenoid::dsem(),
     };
     let ndof = coordinates.len();
-    let tree = Spatial {
+    let tree = Multibody {
         bodies: bodies.bodies,
         ndof,
         gravity: [0.0, -9.80665, 0.0],
@@ -119,7 +120,7 @@ impl Bodies {
     /// One body per row of `joints.csv` (the child), massless until
     /// [`Bodies::add_mass_properties`].
     fn from_joints(joints: &Csv, coordinates: &[Coordinate]) -> Result<Bodies, SpecError> {
-        let mut bodies: Vec<SBody> = Vec::new();
+        let mut bodies: Vec<Body> = Vec::new();
         let mut index: HashMap<String, usize> = HashMap::new();
         for r in &joints.rows {
             let parent_name = joints.str(r, "parent_body")?;
@@ -143,7 +144,8 @@ impl Bodies {
                 ],
             )?;
             index.insert(child.clone(), bodies.len());
-            bodies.push(SBody {
+            bodies.push(Body {
+                joint_name: child.clone(),
                 name: child,
                 parent,
                 location,
@@ -206,10 +208,10 @@ fn joint(
     joints: &Csv,
     r: &(usize, Vec<String>),
     coordinates: &[Coordinate],
-) -> Result<SJoint, SpecError> {
+) -> Result<Joint, SpecError> {
     let jt = joints.str(r, "type")?;
     Ok(match jt {
-        "weld" => SJoint::Weld,
+        "weld" => Joint::Weld,
         "revolute" => {
             let name = joints.str(r, "coordinate")?;
             let coordinate = coordinates
@@ -221,7 +223,7 @@ fn joint(
             if !(n > 0.5 && n < 1.5) {
                 return Err(joints.err(r.0, format!("axis {a:?} is not a unit vector")));
             }
-            SJoint::Revolute {
+            Joint::Revolute {
                 coordinate,
                 axis: [a[0] / n, a[1] / n, a[2] / n],
             }
@@ -469,10 +471,10 @@ fn wrap_object(
         quadrant: wo.str(r, "quadrant")?.to_string(),
         frame: {
             let [ax, ay, az] = wo.v3(r, ["rot_x_rad", "rot_y_rad", "rot_z_rad"])?;
-            let rx = spatial::axis_angle([1.0, 0.0, 0.0], ax);
-            let ry = spatial::axis_angle([0.0, 1.0, 0.0], ay);
-            let rz = spatial::axis_angle([0.0, 0.0, 1.0], az);
-            spatial::matmul(&spatial::matmul(&rx, &ry), &rz)
+            let rx = vec3::axis_angle([1.0, 0.0, 0.0], ax);
+            let ry = vec3::axis_angle([0.0, 1.0, 0.0], ay);
+            let rz = vec3::axis_angle([0.0, 0.0, 1.0], az);
+            vec3::matmul(&vec3::matmul(&rx, &ry), &rz)
         },
         shape,
     })

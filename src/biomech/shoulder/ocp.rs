@@ -101,7 +101,7 @@ impl ShoulderOcp {
         out: &mut [D],
     ) {
         let m = &self.model;
-        m.tree.inverse_dynamics(q, u, udot, &[], out);
+        m.inverse_dynamics(q, u, udot, &[], out);
         let p = m.passive_moments(q, u);
         for j in 0..q.len() {
             out[j] -= p[j];
