@@ -17,6 +17,7 @@ mod phase_model;
 mod resolvers;
 mod settings;
 mod sources;
+pub mod terms;
 mod tracking;
 
 pub(crate) use check::{name_defect, name_message};

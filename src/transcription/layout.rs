@@ -6,16 +6,13 @@
 use super::scheme::{Element as RefElement, Mesh};
 use super::sparsity::RawElement;
 use super::{scheme_kind, PhaseLayout, TimeVar};
-use crate::biomech::shoulder::ocp::ShoulderOcp;
-use crate::biomech::Model;
 use crate::expr::Tape;
 use crate::problem::{Phase, Variable};
 use crate::spec::{Bounds, GuessSpec};
-use std::sync::Arc;
 
 /// The NLP under construction: the variables (bounds, guesses), the rows (bounds, constant
 /// parts, names, scales), the constant Jacobian entries, the nonlinear elements and what
-/// they evaluate (tapes, models, shoulders), each in the order it was added.
+/// they evaluate (tapes), each in the order it was added.
 #[derive(Default)]
 pub(super) struct Builder {
     /// Number of variables so far.
@@ -42,10 +39,6 @@ pub(super) struct Builder {
     pub(super) raw_elements: Vec<RawElement>,
     /// The expression tapes the elements evaluate.
     pub(super) tapes: Vec<Tape>,
-    /// The models of the model phases.
-    pub(super) models: Vec<Arc<Model>>,
-    /// The closed-chain shoulders of the shoulder phases.
-    pub(super) shoulders: Vec<Arc<ShoulderOcp>>,
 }
 
 impl Builder {

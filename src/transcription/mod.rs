@@ -33,18 +33,15 @@ mod scaling;
 pub mod scheme;
 mod sparsity;
 
-use crate::biomech::shoulder::ocp::ShoulderOcp;
-use crate::biomech::Model;
 use crate::expr::Tape;
 use crate::nlp::{EvalError, EvalResult, Nlp};
+use crate::problem::terms::ModelTerm;
 use crate::problem::Problem;
 use crate::spec::{SchemeSpec, SpacingSpec};
 use layout::Builder;
 use num_dual::{Dual2SVec64, DualNum, DualSVec64, HyperDual64};
 use scheme::{Element as RefElement, Mesh, SchemeKind};
 use sparsity::Structure;
-use std::ops::Range;
-use std::sync::Arc;
 
 /// Errors of building the NLP.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -119,61 +116,15 @@ enum Target {
 enum Kernel {
     /// One expression tape (one output).
     Expr(usize),
-    /// −M⁻¹h: the model's accelerations without muscles (ndof outputs) from the q, u slots.
-    AccelBias {
-        model: usize,
-        q: Range<usize>,
-        u: Range<usize>,
-    },
-    /// M⁻¹Q_i: the accelerations muscle `muscle` causes (ndof outputs), from q, u, a_i.
-    AccelMuscle {
-        model: usize,
-        muscle: usize,
-        q: Range<usize>,
-        u: Range<usize>,
-        a: usize,
-    },
-    /// Inverse dynamics M(q)u̇ + h(q, u) (ndof outputs) from the q, u and udot slots.
-    InverseDynamics {
-        model: usize,
-        q: Range<usize>,
-        u: Range<usize>,
-        udot: Range<usize>,
-    },
-    /// The generalised force Q_i of muscle `muscle` (ndof outputs) from q, u, a_i.
-    MuscleForce {
-        model: usize,
-        muscle: usize,
-        q: Range<usize>,
-        u: Range<usize>,
-        a: usize,
-    },
-    /// ȧ of one muscle from its a and e slots.
-    Activation { model: usize, a: usize, e: usize },
-    /// The shoulder's M(q)u̇ + h − τ_passive − R_max r (ndof outputs).
-    ShoulderSkeleton {
-        model: usize,
-        q: Range<usize>,
-        u: Range<usize>,
-        udot: Range<usize>,
-        reserve: Range<usize>,
-    },
-    /// The shoulder's −W(q)λ (ndof outputs).
-    ShoulderChainForce {
-        model: usize,
-        q: Range<usize>,
-        lambda: Range<usize>,
-    },
-    /// The shoulder's Σ_i ∇l_i F_i = −Σ_i Q_i over all elements (ndof outputs), with a
-    /// structured exact Jacobian.
-    ShoulderMuscles {
-        model: usize,
-        q: Range<usize>,
-        u: Range<usize>,
-        a: Range<usize>,
-    },
-    /// The shoulder's closed-chain residuals φ(q) (3 outputs).
-    ShoulderChain { model: usize, q: Range<usize> },
+    /// A term of the phase's model (see [`ModelTerm`]).
+    Model(ModelTerm),
+}
+
+impl Kernel {
+    /// Whether one evaluation is expensive (the threads share such elements out evenly).
+    fn is_heavy(&self) -> bool {
+        matches!(self, Kernel::Model(t) if t.is_heavy())
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -310,8 +261,8 @@ pub struct Transcription {
     pub row_names: Vec<String>,
     /// The row of every event constraint.
     pub event_rows: Vec<usize>,
-    models: Vec<Arc<Model>>,
-    shoulders: Vec<Arc<ShoulderOcp>>,
+    /// Whether some elements are expensive (then the derivatives run on all cores).
+    heavy: bool,
     ws: Vec<f64>,
     slot_buf: Vec<f64>,
     /// Number of objective elements per objective term (for the cost breakdown).
@@ -358,9 +309,9 @@ pub fn initial_meshes(problem: &Problem) -> Result<Vec<Mesh>, TranscriptionError
         .collect()
 }
 
-/// Runs `f` on every element, accumulating into `vals`: on all cores when `heavy` (the
-/// shoulder's per-point terms take milliseconds each), each thread with its own buffer
-/// (elements share nonzeros), summed at the end.
+/// Runs `f` on every element, accumulating into `vals`: on all cores when `heavy` (heavy
+/// model terms, such as the shoulder's muscles, take milliseconds each), each thread with its
+/// own buffer (elements share nonzeros), summed at the end.
 fn for_elements<F>(elements: &[Element], heavy: bool, vals: &mut [f64], f: F)
 where
     F: Fn(&Element, &mut [f64]) + Sync,
@@ -383,15 +334,10 @@ where
                 let f = &f;
                 sc.spawn(move || {
                     let mut buf = vec![0.0; n];
-                    // the shoulder's terms round-robin among threads, the light ones too
+                    // the heavy terms round-robin among threads, the light ones too
                     let (mut heavy_k, mut light_k) = (0, 0);
                     for el in elements {
-                        let k = if matches!(
-                            el.kernel,
-                            Kernel::ShoulderMuscles { .. }
-                                | Kernel::ShoulderSkeleton { .. }
-                                | Kernel::ShoulderChainForce { .. }
-                        ) {
+                        let k = if el.kernel.is_heavy() {
                             heavy_k += 1;
                             heavy_k
                         } else {
@@ -473,7 +419,7 @@ impl Transcription {
     ) -> Transcription {
         let (n, m) = (b.n, b.g_lower.len());
         let scales = scaling::user_scales(problem, &b);
-        let st = Structure::build(&b.linear, b.raw_elements, &b.tapes, &b.models);
+        let st = Structure::build(&b.linear, b.raw_elements, &b.tapes);
         let names =
             |v: &[crate::problem::Variable]| v.iter().map(|x| x.name.clone()).collect::<Vec<_>>();
         let phase_names = problem
@@ -488,6 +434,7 @@ impl Transcription {
                 )
             })
             .collect();
+        let heavy = st.elements.iter().any(|e| e.kernel.is_heavy());
         Transcription {
             phases: layouts,
             param_offset,
@@ -510,8 +457,7 @@ impl Transcription {
             warm: None,
             row_names: b.row_names,
             event_rows,
-            models: b.models,
-            shoulders: b.shoulders,
+            heavy,
             ws: Vec::new(),
             slot_buf: Vec::new(),
             term_elements,
@@ -551,11 +497,7 @@ impl Transcription {
                     .map(|&e| {
                         let el = &self.elements[e];
                         let z: Vec<f64> = el.vars.iter().map(|&v| x[v]).collect();
-                        let ctx = Ctx {
-                            tapes: &self.tapes,
-                            models: &self.models,
-                            shoulders: &self.shoulders,
-                        };
+                        let ctx = Ctx { tapes: &self.tapes };
                         // the unweighted value: evaluate with weight 1 (a weight may be 0)
                         let mut unit = el.clone();
                         unit.weight = 1.0;
@@ -584,11 +526,7 @@ impl Transcription {
         }
         let mut z = Vec::new();
         let mut out = Vec::new();
-        let ctx = Ctx {
-            tapes: &self.tapes,
-            models: &self.models,
-            shoulders: &self.shoulders,
-        };
+        let ctx = Ctx { tapes: &self.tapes };
         for el in &self.elements {
             if el.targets[0] == Target::Objective {
                 continue;
@@ -715,8 +653,6 @@ impl Transcription {
 /// Read-only evaluation context.
 struct Ctx<'a> {
     tapes: &'a [Tape],
-    models: &'a [Arc<Model>],
-    shoulders: &'a [Arc<ShoulderOcp>],
 }
 
 impl Ctx<'_> {
@@ -740,66 +676,7 @@ impl Ctx<'_> {
         }
         match &el.kernel {
             Kernel::Expr(t) => out[0] = self.tapes[*t].eval(slot_buf, ws),
-            Kernel::AccelBias { model, q, u } => {
-                self.models[*model].bias_accelerations(
-                    &slot_buf[q.clone()],
-                    &slot_buf[u.clone()],
-                    out,
-                );
-            }
-            Kernel::AccelMuscle {
-                model,
-                muscle,
-                q,
-                u,
-                a,
-            } => {
-                let (qv, uv) = (&slot_buf[q.clone()], &slot_buf[u.clone()]);
-                self.models[*model].muscle_accelerations(qv, uv, slot_buf[*a], *muscle, out);
-            }
-            Kernel::InverseDynamics { model, q, u, udot } => {
-                let (qv, uv) = (&slot_buf[q.clone()], &slot_buf[u.clone()]);
-                self.models[*model].inverse_dynamics(qv, uv, &slot_buf[udot.clone()], out);
-            }
-            Kernel::MuscleForce {
-                model,
-                muscle,
-                q,
-                u,
-                a,
-            } => {
-                let (qv, uv) = (&slot_buf[q.clone()], &slot_buf[u.clone()]);
-                self.models[*model].muscle_generalized_force(qv, uv, slot_buf[*a], *muscle, out);
-            }
-            Kernel::Activation { model, a, e } => {
-                out[0] = self.models[*model]
-                    .activation
-                    .derivative(slot_buf[*e], slot_buf[*a]);
-            }
-            Kernel::ShoulderSkeleton {
-                model,
-                q,
-                u,
-                udot,
-                reserve,
-            } => self.shoulders[*model].skeleton_residual(
-                &slot_buf[q.clone()],
-                &slot_buf[u.clone()],
-                &slot_buf[udot.clone()],
-                &slot_buf[reserve.clone()],
-                out,
-            ),
-            Kernel::ShoulderChainForce { model, q, lambda } => self.shoulders[*model]
-                .chain_force_residual(&slot_buf[q.clone()], &slot_buf[lambda.clone()], out),
-            Kernel::ShoulderMuscles { model, q, u, a } => self.shoulders[*model].muscle_residual(
-                &slot_buf[q.clone()],
-                &slot_buf[u.clone()],
-                &slot_buf[a.clone()],
-                out,
-            ),
-            Kernel::ShoulderChain { model, q } => {
-                self.shoulders[*model].chain(&slot_buf[q.clone()], out)
-            }
+            Kernel::Model(term) => term.eval(slot_buf, out),
         }
         let mut sc = D::from(el.scale.0 * el.weight);
         for &(l, c) in &el.scale.1 {
@@ -852,9 +729,8 @@ impl Ctx<'_> {
         }
     }
 
-    /// The shoulder's muscle term from its structured Jacobian
-    /// ([`ShoulderOcp::muscle_jacobian`]) instead of forward duals: false when the element
-    /// is not such a term (or the model has no structured Jacobian).
+    /// A model term's closed-form Jacobian ([`ModelTerm::slot_jacobian`]) instead of forward
+    /// duals: false when the element has none (or an affine scale).
     fn structured_gradients(
         &self,
         el: &Element,
@@ -862,7 +738,7 @@ impl Ctx<'_> {
         grads: &mut Vec<f64>,
         values: &mut Vec<f64>,
     ) -> bool {
-        let Kernel::ShoulderMuscles { model, q, u, a } = &el.kernel else {
+        let Kernel::Model(term) = &el.kernel else {
             return false;
         };
         if !el.scale.1.is_empty() {
@@ -872,11 +748,7 @@ impl Ctx<'_> {
         for (s, c0, terms) in &el.slots {
             slot[*s] = *c0 + terms.iter().map(|&(l, c)| c * x[el.vars[l]]).sum::<f64>();
         }
-        let Some(j) = self.shoulders[*model].muscle_jacobian(
-            &slot[q.clone()],
-            &slot[u.clone()],
-            &slot[a.clone()],
-        ) else {
+        let Some(j) = term.slot_jacobian(&slot) else {
             return false;
         };
         let n = el.vars.len();
@@ -887,19 +759,8 @@ impl Ctx<'_> {
         values.clear();
         values.extend(j.value.iter().map(|v| v * w));
         for (s, _, terms) in &el.slots {
-            let col = |k: usize| -> f64 {
-                if q.contains(s) {
-                    j.dq[k][s - q.start]
-                } else if u.contains(s) {
-                    j.du[k][s - u.start]
-                } else if a.contains(s) {
-                    j.da[k][s - a.start]
-                } else {
-                    0.0
-                }
-            };
             for k in 0..no {
-                let d = col(k) * w;
+                let d = (j.d)(k, *s) * w;
                 for &(l, c) in terms {
                     grads[k * n + l] += d * c;
                 }
@@ -908,10 +769,10 @@ impl Ctx<'_> {
         true
     }
 
-    /// The shoulder's muscle term from [`ShoulderOcp::muscle_hessian`]: false when the element
-    /// is not such a term.
+    /// A model term's closed-form Hessian ([`ModelTerm::slot_hessian`]): false when the
+    /// element has none (or an affine scale, or a slot of several variables).
     fn structured_hessian(&self, el: &Element, x: &[f64], mult: &[f64], vals: &mut [f64]) -> bool {
-        let Kernel::ShoulderMuscles { model, q, u, a } = &el.kernel else {
+        let Kernel::Model(term) = &el.kernel else {
             return false;
         };
         if !el.scale.1.is_empty() {
@@ -930,29 +791,8 @@ impl Ctx<'_> {
         }
         let w = el.weight * el.scale.0;
         let nu: Vec<f64> = mult.iter().map(|m| m * w).collect();
-        let Some(h) = self.shoulders[*model].muscle_hessian(
-            &slot[q.clone()],
-            &slot[u.clone()],
-            &slot[a.clone()],
-            &nu,
-        ) else {
+        let Some(block) = term.slot_hessian(&slot, &nu) else {
             return false;
-        };
-        let block = |s1: usize, s2: usize| -> f64 {
-            let (qi, ui, ai) = (
-                |s: usize| q.contains(&s).then(|| s - q.start),
-                |s: usize| u.contains(&s).then(|| s - u.start),
-                |s: usize| a.contains(&s).then(|| s - a.start),
-            );
-            match (qi(s1), ui(s1), ai(s1), qi(s2), ui(s2), ai(s2)) {
-                (Some(i), _, _, Some(j), _, _) => h.qq[i][j],
-                (_, Some(i), _, Some(j), _, _) => h.uq[i][j],
-                (Some(j), _, _, _, Some(i), _) => h.uq[i][j],
-                (_, Some(i), _, _, Some(j), _) => h.uu[i][j],
-                (_, _, Some(e), Some(j), _, _) | (Some(j), _, _, _, _, Some(e)) => h.aq[e][j],
-                (_, _, Some(e), _, Some(j), _) | (_, Some(j), _, _, _, Some(e)) => h.au[e][j],
-                _ => 0.0,
-            }
         };
         for &(la, lb, nz) in &el.hess {
             let ((sa, ca), (sb, cb)) = (of_local[la], of_local[lb]);
@@ -1062,11 +902,7 @@ impl Nlp for Transcription {
         let mut f = 0.0;
         let mut z = Vec::new();
         let mut out = [0.0];
-        let ctx = Ctx {
-            tapes: &self.tapes,
-            models: &self.models,
-            shoulders: &self.shoulders,
-        };
+        let ctx = Ctx { tapes: &self.tapes };
         let mut bad = None;
         for (e, el) in self.elements.iter().enumerate() {
             if el.targets[0] == Target::Objective {
@@ -1091,11 +927,7 @@ impl Nlp for Transcription {
     fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> EvalResult {
         grad.fill(0.0);
         let (mut gr, mut vals) = (Vec::new(), Vec::new());
-        let ctx = Ctx {
-            tapes: &self.tapes,
-            models: &self.models,
-            shoulders: &self.shoulders,
-        };
+        let ctx = Ctx { tapes: &self.tapes };
         for el in &self.elements {
             if el.targets[0] == Target::Objective {
                 ctx.gradients(el, x, &mut gr, &mut vals);
@@ -1132,12 +964,8 @@ impl Nlp for Transcription {
         for &(_, k, c) in &self.linear {
             vals[k] += c;
         }
-        let ctx = Ctx {
-            tapes: &self.tapes,
-            models: &self.models,
-            shoulders: &self.shoulders,
-        };
-        let heavy = !self.shoulders.is_empty();
+        let ctx = Ctx { tapes: &self.tapes };
+        let heavy = self.heavy;
         for_elements(&self.elements, heavy, vals, |el, vals| {
             if el.targets[0] == Target::Objective {
                 return;
@@ -1191,12 +1019,8 @@ impl Nlp for Transcription {
         vals: &mut [f64],
     ) -> EvalResult {
         vals.fill(0.0);
-        let ctx = Ctx {
-            tapes: &self.tapes,
-            models: &self.models,
-            shoulders: &self.shoulders,
-        };
-        let heavy = !self.shoulders.is_empty();
+        let ctx = Ctx { tapes: &self.tapes };
+        let heavy = self.heavy;
         for_elements(&self.elements, heavy, vals, |el, vals| {
             let mult: Vec<f64> = el
                 .targets

@@ -1,60 +1,57 @@
 //! The rows of each phase. At every collocation point, in this order: the defects
-//! `Σ_j D_ij X_j − α_k f(X_i, U_i, t_i, p)`, the model's dynamics (the elements of its
-//! explicit accelerations, or its implicit residual rows), the shoulder's residual and
-//! closed-chain rows, the path constraints. After the intervals: the integral rows
+//! `Σ_j D_ij X_j − α_k f(X_i, U_i, t_i, p)`, the phase model's blocks (the elements of its
+//! explicit accelerations in the speed defects, or its residual rows, then its posture
+//! constraints such as a closed chain; see [`crate::problem::terms`]), the path constraints. After the intervals: the integral rows
 //! `q − Σ α_k w_i g_i`, then the duration row.
 
 use super::layout::Builder;
 use super::scaling::defect_scale;
 use super::sparsity::RawElement;
 use super::{Affine, Kernel, PhaseLayout, Target, TimeVar};
-use crate::biomech::shoulder::ocp::ShoulderOcp;
+use crate::problem::terms::{BlockRows, TermBlock};
 use crate::problem::{Dyn, EndpointSlot, Phase, Problem};
 
-/// The implicit-dynamics residual rows (= 0) of one point, one per coordinate.
-fn residual_rows<'a>(
-    b: &mut Builder,
-    phase: &str,
-    p: usize,
-    coordinates: impl Iterator<Item = &'a str>,
-) -> Vec<Target> {
-    coordinates
-        .map(|c| {
-            Target::Row(b.row(
-                0.0,
-                0.0,
-                format!("{phase}: dynamics residual {c} at point {p}"),
-            ))
-        })
-        .collect()
-}
-
-/// The three closed-chain rows φ(q) = 0 of a shoulder phase at point `p`.
-fn push_chain_rows(
+/// The rows and elements of a model block at point `p`: its rows (new equality rows, or the
+/// speed defects `accel_rows` with the interval's time factor `alpha`) and one element per
+/// term. A posture block reads the states only.
+#[allow(clippy::too_many_arguments)]
+fn push_block(
     b: &mut Builder,
     lay: &PhaseLayout,
-    sh: &ShoulderOcp,
-    si: usize,
     phase: &str,
     p: usize,
     nslots: usize,
+    block: TermBlock,
+    slots: &[(usize, Affine)],
+    (alpha, accel_rows): (&Affine, &[Target]),
 ) {
-    let n = sh.ndof();
-    let targets: Vec<Target> = ["TS on the thorax", "AI on the thorax", "conoid length"]
-        .iter()
-        .map(|what| Target::Row(b.row(0.0, 0.0, format!("{phase}: chain {what} at point {p}"))))
-        .collect();
-    let slots: Vec<(usize, Affine)> = (0..n)
-        .map(|j| (j, Affine::var(lay.state_var(p, j))))
-        .collect();
-    b.raw_elements.push(RawElement {
-        kernel: Kernel::ShoulderChain { model: si, q: 0..n },
-        targets,
-        weight: 1.0,
-        nslots,
-        slots,
-        scale: Affine::constant(1.0),
-    });
+    let (targets, scale) = match &block.rows {
+        BlockRows::New(labels) => (
+            labels
+                .iter()
+                .map(|l| Target::Row(b.row(0.0, 0.0, format!("{phase}: {l} at point {p}"))))
+                .collect::<Vec<_>>(),
+            Affine::constant(1.0),
+        ),
+        BlockRows::SpeedDefects => (accel_rows.to_vec(), alpha.clone()),
+    };
+    let slots: Vec<(usize, Affine)> = if block.posture {
+        (0..lay.nx)
+            .map(|j| (j, Affine::var(lay.state_var(p, j))))
+            .collect()
+    } else {
+        slots.to_vec()
+    };
+    for (term, weight) in block.terms {
+        b.raw_elements.push(RawElement {
+            kernel: Kernel::Model(term),
+            targets: targets.clone(),
+            weight,
+            nslots,
+            slots: slots.clone(),
+            scale: scale.clone(),
+        });
+    }
 }
 
 /// Whether the first posture of phase `pi` is linked to a previous phase's end (where the
@@ -67,8 +64,8 @@ fn linked_start(problem: &Problem, pi: usize) -> bool {
     })
 }
 
-/// What the rows of one phase share: the phase, its layout, its slots and where its tapes,
-/// model and shoulder are in the builder's lists.
+/// What the rows of one phase share: the phase, its layout, its slots and where its tapes
+/// are in the builder's list.
 struct PhaseRows<'a> {
     ph: &'a Phase,
     lay: &'a PhaseLayout,
@@ -84,10 +81,6 @@ struct PhaseRows<'a> {
     dyn_tapes: Vec<Option<usize>>,
     /// tapes of the implicit u̇ (one per coordinate)
     udot_tapes: Option<Vec<usize>>,
-    /// index of the phase's model
-    model_idx: Option<usize>,
-    /// index of the phase's shoulder
-    shoulder_idx: Option<usize>,
     /// tape of the first path constraint
     path_base: usize,
     /// tape of the first integrand
@@ -109,7 +102,7 @@ struct IntervalRows {
 }
 
 impl<'a> PhaseRows<'a> {
-    /// Adds the phase's tapes, model and shoulder to the builder's lists.
+    /// Adds the phase's tapes to the builder's list.
     fn new(
         b: &mut Builder,
         problem: &'a Problem,
@@ -131,14 +124,6 @@ impl<'a> PhaseRows<'a> {
             .implicit_udot
             .as_ref()
             .map(|ts| ts.iter().map(|t| b.tape(t)).collect());
-        let model_idx = ph.musculoskeletal().map(|m| {
-            b.models.push(m.clone());
-            b.models.len() - 1
-        });
-        let shoulder_idx = ph.shoulder().map(|m| {
-            b.shoulders.push(m.clone());
-            b.shoulders.len() - 1
-        });
         let path_base = b.tapes.len();
         b.tapes.extend(ph.path.iter().map(|c| c.tape.clone()));
         let int_base = b.tapes.len();
@@ -152,8 +137,6 @@ impl<'a> PhaseRows<'a> {
             param_offset,
             dyn_tapes,
             udot_tapes,
-            model_idx,
-            shoulder_idx,
             path_base,
             int_base,
             t0a: lay.t0.affine(),
@@ -201,8 +184,7 @@ impl<'a> PhaseRows<'a> {
                 let slots = self.point_slots(p);
                 rows_k.push(b.g_lower.len());
                 let accel_rows = self.defects(b, ki, i, p, &slots, &alpha);
-                self.model_dynamics(b, p, &slots, &alpha, &accel_rows);
-                self.shoulder_dynamics(b, p, &slots);
+                self.model_blocks(b, p, &slots, &alpha, &accel_rows);
                 for (c, pc) in ph.path.iter().enumerate() {
                     let r = b.row(
                         pc.bounds.lo(),
@@ -280,12 +262,7 @@ impl<'a> PhaseRows<'a> {
                 }
                 Dyn::ModelActivation(mi) => {
                     let m = ph.model.as_ref().expect("model phase");
-                    let nd = m.ndof();
-                    Kernel::Activation {
-                        model: self.model_idx.expect("model phase"),
-                        a: 2 * nd + mi,
-                        e: lay.nx + mi,
-                    }
+                    Kernel::Model(m.activation_term(*mi, lay.nx))
                 }
             };
             b.raw_elements.push(RawElement {
@@ -300,10 +277,10 @@ impl<'a> PhaseRows<'a> {
         accel_rows
     }
 
-    /// The model's dynamics at point `p`: with implicit dynamics the residual rows
-    /// M(q)u̇ + h(q, u) − Σ Q_i = 0, else the elements of −α_k u̇(q, u, a) in the
-    /// `accel_rows` defects.
-    fn model_dynamics(
+    /// The phase model's blocks at point `p` ([`crate::problem::PhaseModel::point_blocks`]):
+    /// with implicit dynamics its residual rows, else the elements of −α_k u̇(q, u, a) in the
+    /// `accel_rows` defects; then its posture constraints.
+    fn model_blocks(
         &self,
         b: &mut Builder,
         p: usize,
@@ -311,127 +288,22 @@ impl<'a> PhaseRows<'a> {
         alpha: &Affine,
         accel_rows: &[Target],
     ) {
-        let (ph, nslots) = (self.ph, self.nslots);
-        if let (Some(m), Some(mi), Some(_)) =
-            (ph.musculoskeletal(), self.model_idx, &self.udot_tapes)
-        {
-            // implicit dynamics: M(q)u̇ + h(q, u) − Σ Q_i = 0 at this point
-            let nd = m.ndof();
-            let nm = m.muscles.len();
-            let rows = residual_rows(
-                b,
-                &ph.name,
-                p,
-                m.coordinates.iter().map(|c| c.name.as_str()),
-            );
-            let (q, u) = (0..nd, nd..2 * nd);
-            let first_udot = self.lay.nx + nm;
-            b.raw_elements.push(RawElement {
-                kernel: Kernel::InverseDynamics {
-                    model: mi,
-                    q: q.clone(),
-                    u: u.clone(),
-                    udot: first_udot..first_udot + nd,
-                },
-                targets: rows.clone(),
-                weight: 1.0,
-                nslots,
-                slots: slots.to_vec(),
-                scale: Affine::constant(1.0),
-            });
-            for muscle in 0..nm {
-                b.raw_elements.push(RawElement {
-                    kernel: Kernel::MuscleForce {
-                        model: mi,
-                        muscle,
-                        q: q.clone(),
-                        u: u.clone(),
-                        a: 2 * nd + muscle,
-                    },
-                    targets: rows.clone(),
-                    weight: -1.0,
-                    nslots,
-                    slots: slots.to_vec(),
-                    scale: Affine::constant(1.0),
-                });
-            }
-        } else if let (Some(m), Some(mi)) = (ph.musculoskeletal(), self.model_idx) {
-            let nd = m.ndof();
-            let nm = m.muscles.len();
-            let (q, u) = (0..nd, nd..2 * nd);
-            let mut kernels = vec![Kernel::AccelBias {
-                model: mi,
-                q: q.clone(),
-                u: u.clone(),
-            }];
-            for muscle in 0..nm {
-                kernels.push(Kernel::AccelMuscle {
-                    model: mi,
-                    muscle,
-                    q: q.clone(),
-                    u: u.clone(),
-                    a: 2 * nd + muscle,
-                });
-            }
-            for kernel in kernels {
-                b.raw_elements.push(RawElement {
-                    kernel,
-                    targets: accel_rows.to_vec(),
-                    weight: -1.0,
-                    nslots,
-                    slots: slots.to_vec(),
-                    scale: alpha.clone(),
-                });
-            }
-        }
-    }
-
-    /// The shoulder's implicit closed-chain dynamics at point `p` (residual rows of the
-    /// skeleton, chain forces and muscles) and the closed chain itself.
-    fn shoulder_dynamics(&self, b: &mut Builder, p: usize, slots: &[(usize, Affine)]) {
-        let (ph, nx) = (self.ph, self.lay.nx);
-        let (Some(sh), Some(si)) = (ph.shoulder(), self.shoulder_idx) else {
+        let Some(m) = &self.ph.model else {
             return;
         };
-        let n = sh.ndof();
-        let ne = sh.model.elements.len();
-        let rows = residual_rows(
-            b,
-            &ph.name,
-            p,
-            sh.model.coordinates.iter().map(|c| c.name.as_str()),
-        );
-        let (udot, lambda, reserve) = sh.control_slots(nx);
-        for kernel in [
-            Kernel::ShoulderSkeleton {
-                model: si,
-                q: 0..n,
-                u: n..2 * n,
-                udot,
-                reserve,
-            },
-            Kernel::ShoulderChainForce {
-                model: si,
-                q: 0..n,
-                lambda,
-            },
-            Kernel::ShoulderMuscles {
-                model: si,
-                q: 0..n,
-                u: n..2 * n,
-                a: 2 * n..2 * n + ne,
-            },
-        ] {
-            b.raw_elements.push(RawElement {
-                kernel,
-                targets: rows.clone(),
-                weight: 1.0,
-                nslots: self.nslots,
-                slots: slots.to_vec(),
-                scale: Affine::constant(1.0),
-            });
+        for block in m.point_blocks(self.lay.nx, self.udot_tapes.is_some()) {
+            let rows = (alpha, accel_rows);
+            push_block(
+                b,
+                self.lay,
+                &self.ph.name,
+                p,
+                self.nslots,
+                block,
+                slots,
+                rows,
+            );
         }
-        push_chain_rows(b, self.lay, sh, si, &ph.name, p, self.nslots);
     }
 
     /// One row `q − Σ α_k w_i g_i = 0` per integral, with its quadrature elements.
@@ -477,9 +349,12 @@ pub(super) fn push_phase_rows(
         // the closed chain at the phase's first point when it is not collocated (flipped
         // LGR) and its posture is not linked to a previous phase's end (where the chain
         // holds already: a second copy of those rows would be linearly dependent)
-        if let (Some(sh), Some(si)) = (pr.ph.shoulder(), pr.shoulder_idx) {
+        if let Some(m) = &pr.ph.model {
             if !pr.lay.has_control[0] && !linked_start(problem, pi) {
-                push_chain_rows(b, pr.lay, sh, si, &pr.ph.name, 0, pr.nslots);
+                for block in m.posture_blocks() {
+                    let none = (&Affine::constant(1.0), &[][..]);
+                    push_block(b, pr.lay, &pr.ph.name, 0, pr.nslots, block, &[], none);
+                }
             }
         }
         let mut rows = pr.intervals(b);

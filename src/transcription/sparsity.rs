@@ -4,11 +4,8 @@
 //! Jacobian entries first, then element by element.
 
 use super::{Affine, Element, Kernel, Target};
-use crate::biomech::Model;
 use crate::expr::Tape;
 use std::collections::HashMap;
-use std::ops::Range;
-use std::sync::Arc;
 
 /// An element as the rows add it: its slots as affine functions of global variables.
 pub(super) struct RawElement {
@@ -28,137 +25,31 @@ pub(super) struct RawElement {
 
 impl Kernel {
     /// Number of outputs.
-    pub(super) fn outputs(&self, models: &[Arc<Model>]) -> usize {
+    pub(super) fn outputs(&self) -> usize {
         match self {
             Kernel::Expr(_) => 1,
-            Kernel::AccelBias { model, .. }
-            | Kernel::AccelMuscle { model, .. }
-            | Kernel::InverseDynamics { model, .. }
-            | Kernel::MuscleForce { model, .. } => models[*model].ndof(),
-            Kernel::Activation { .. } => 1,
-            Kernel::ShoulderSkeleton { q, .. }
-            | Kernel::ShoulderChainForce { q, .. }
-            | Kernel::ShoulderMuscles { q, .. } => q.len(),
-            Kernel::ShoulderChain { .. } => 3,
+            Kernel::Model(t) => t.outputs(),
         }
     }
-    /// The slots the kernel reads.
+    /// The slots the kernel reads, sorted.
     pub(super) fn inputs(&self, tapes: &[Tape]) -> Vec<usize> {
-        let mut v = match self {
-            Kernel::Expr(t) => tapes[*t].inputs().to_vec(),
-            Kernel::AccelBias { q, u, .. } => q.clone().chain(u.clone()).collect(),
-            Kernel::AccelMuscle { q, u, a, .. } | Kernel::MuscleForce { q, u, a, .. } => q
-                .clone()
-                .chain(u.clone())
-                .chain(std::iter::once(*a))
-                .collect(),
-            Kernel::InverseDynamics { q, u, udot, .. } => {
-                q.clone().chain(u.clone()).chain(udot.clone()).collect()
+        match self {
+            Kernel::Expr(t) => {
+                let mut v = tapes[*t].inputs().to_vec();
+                v.sort_unstable();
+                v.dedup();
+                v
             }
-            Kernel::Activation { a, e, .. } => vec![*a, *e],
-            Kernel::ShoulderSkeleton {
-                q,
-                u,
-                udot,
-                reserve,
-                ..
-            } => q
-                .clone()
-                .chain(u.clone())
-                .chain(udot.clone())
-                .chain(reserve.clone())
-                .collect(),
-            Kernel::ShoulderChainForce { q, lambda, .. } => {
-                q.clone().chain(lambda.clone()).collect()
-            }
-            Kernel::ShoulderMuscles { q, u, a, .. } => {
-                q.clone().chain(u.clone()).chain(a.clone()).collect()
-            }
-            Kernel::ShoulderChain { q, .. } => q.clone().collect(),
-        };
-        v.sort_unstable();
-        v.dedup();
-        v
+            Kernel::Model(t) => t.inputs(),
+        }
     }
     /// Slot pairs with a possibly nonzero second derivative (lower triangle by slot).
     pub(super) fn hessian_pairs(&self, tapes: &[Tape]) -> Vec<(usize, usize)> {
         match self {
             Kernel::Expr(t) => tapes[*t].hessian_pairs().to_vec(),
-            Kernel::InverseDynamics { udot, .. } => {
-                // affine in the accelerations: no (u̇_i, u̇_j) pairs
-                let ins = self.inputs(tapes);
-                let mut v = Vec::new();
-                for (i, &x) in ins.iter().enumerate() {
-                    for &y in &ins[..=i] {
-                        if !(udot.contains(&x) && udot.contains(&y)) {
-                            v.push((x.max(y), x.min(y)));
-                        }
-                    }
-                }
-                v
-            }
-            Kernel::AccelBias { .. } | Kernel::AccelMuscle { .. } | Kernel::MuscleForce { .. } => {
-                // the muscle part is affine in its activation: no (a_i, a_i) pair
-                let skip = match self {
-                    Kernel::AccelMuscle { a, .. } | Kernel::MuscleForce { a, .. } => Some(*a),
-                    _ => None,
-                };
-                let ins = self.inputs(tapes);
-                let mut v = Vec::new();
-                for (i, &x) in ins.iter().enumerate() {
-                    for &y in &ins[..=i] {
-                        if !(Some(x) == skip && x == y) {
-                            v.push((x.max(y), x.min(y)));
-                        }
-                    }
-                }
-                v
-            }
-            Kernel::Activation { a, e, .. } => {
-                let (hi, lo) = ((*a).max(*e), (*a).min(*e));
-                vec![(*a, *a), (*e, *e), (hi, lo)]
-            }
-            Kernel::ShoulderSkeleton { q, u, udot, .. } => {
-                // affine in u̇ (no u–u̇, u̇–u̇ pairs) and in the reserves (none)
-                let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
-                let mut v = all_pairs(&qu);
-                v.extend(cross_pairs(udot.clone(), &q.clone().collect::<Vec<_>>()));
-                v
-            }
-            Kernel::ShoulderChainForce { q, lambda, .. } => {
-                // affine in λ
-                let qs: Vec<usize> = q.clone().collect();
-                let mut v = all_pairs(&qs);
-                v.extend(cross_pairs(lambda.clone(), &qs));
-                v
-            }
-            Kernel::ShoulderMuscles { q, u, a, .. } => {
-                // affine in each activation: no a–a pairs
-                let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
-                let mut v = all_pairs(&qu);
-                v.extend(cross_pairs(a.clone(), &qu));
-                v
-            }
-            Kernel::ShoulderChain { q, .. } => all_pairs(&q.clone().collect::<Vec<_>>()),
+            Kernel::Model(t) => t.hessian_pairs(),
         }
     }
-}
-
-/// Every slot pair (lower triangle, (larger, smaller)) among `slots`.
-fn all_pairs(slots: &[usize]) -> Vec<(usize, usize)> {
-    let mut v = Vec::new();
-    for (i, &x) in slots.iter().enumerate() {
-        for &y in &slots[..=i] {
-            v.push((x.max(y), x.min(y)));
-        }
-    }
-    v
-}
-
-/// The pairs of each slot of `a` with each of `b` ((larger, smaller)).
-fn cross_pairs(a: Range<usize>, b: &[usize]) -> Vec<(usize, usize)> {
-    a.flat_map(|x| b.iter().map(move |&y| (x.max(y), x.min(y))))
-        .collect()
 }
 
 /// An element's slots in local variables: (slot, constant, [(local var, coefficient)]).
@@ -266,7 +157,6 @@ impl Structure {
         linear: &[(usize, usize, f64)],
         raw_elements: Vec<RawElement>,
         tapes: &[Tape],
-        models: &[Arc<Model>],
     ) -> Structure {
         let mut st = Structure {
             linear: Vec::with_capacity(linear.len()),
@@ -283,7 +173,7 @@ impl Structure {
             st.linear.push((r, k, c));
         }
         for re in raw_elements {
-            let el = st.element(re, tapes, models);
+            let el = st.element(re, tapes);
             st.elements.push(el);
         }
         st
@@ -312,7 +202,7 @@ impl Structure {
 
     /// Finishes an element: its local variables, its Jacobian nonzeros (or gradient indices)
     /// per output and its Hessian nonzeros.
-    fn element(&mut self, re: RawElement, tapes: &[Tape], models: &[Arc<Model>]) -> Element {
+    fn element(&mut self, re: RawElement, tapes: &[Tape]) -> Element {
         let (vars, slots, scale) = localise(&re, tapes);
         let jac: Vec<Vec<usize>> = re
             .targets
@@ -327,7 +217,7 @@ impl Structure {
                 .into_iter()
                 .map(|(la, lb)| (la, lb, self.hess_index(vars[la], vars[lb])))
                 .collect();
-        debug_assert_eq!(re.targets.len(), re.kernel.outputs(models));
+        debug_assert_eq!(re.targets.len(), re.kernel.outputs());
         Element {
             kernel: re.kernel,
             targets: re.targets,
