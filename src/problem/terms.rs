@@ -481,6 +481,12 @@ impl ModelTerm {
         }
     }
 
+    /// Whether [`ModelTerm::slot_jacobian`] and [`ModelTerm::slot_hessian`] give closed-form
+    /// derivatives (else they return None: use dual numbers).
+    pub fn has_closed_form_derivatives(&self) -> bool {
+        matches!(self, ModelTerm::ChainMuscles { .. })
+    }
+
     /// The term's outputs and exact first derivatives in closed form, when it has them
     /// (None: use dual numbers).
     pub fn slot_jacobian(&self, s: &[f64]) -> Option<SlotJacobian> {

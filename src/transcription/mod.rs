@@ -741,7 +741,7 @@ impl Ctx<'_> {
         let Kernel::Model(term) = &el.kernel else {
             return false;
         };
-        if !el.scale.1.is_empty() {
+        if !term.has_closed_form_derivatives() || !el.scale.1.is_empty() {
             return false;
         }
         let mut slot = vec![0.0; el.nslots];
@@ -775,7 +775,7 @@ impl Ctx<'_> {
         let Kernel::Model(term) = &el.kernel else {
             return false;
         };
-        if !el.scale.1.is_empty() {
+        if !term.has_closed_form_derivatives() || !el.scale.1.is_empty() {
             return false;
         }
         let mut slot = vec![0.0; el.nslots];
