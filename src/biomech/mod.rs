@@ -10,6 +10,7 @@
 //! ground and P's body), so they need no second dual layer.
 
 mod checks;
+pub mod contraction;
 pub mod multibody;
 pub mod muscle;
 pub mod shoulder;

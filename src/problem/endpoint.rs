@@ -3,7 +3,7 @@
 
 use super::check::{check_bounds, compile_at, opt_bounds, phase_index};
 use super::phase::Context;
-use super::resolvers::{linear_slot_tape, squares_tape, sum_tape, EndpointResolver};
+use super::resolvers::{squares_tape, sum_tape, EndpointResolver};
 use super::{Constraint, EndpointSlot, Link, ObjectiveTerm, Phase, Sense};
 use crate::expr::Tape;
 use crate::spec::{Bounds, CostKind, CostSpec, SpecError, SpecFile};
@@ -152,6 +152,16 @@ impl CostTerms<'_, '_> {
             weight: c.weight,
             tape,
         };
+        if let Some(t) = c.kind.integrand_term() {
+            // the sum of its hidden integrals over its phases
+            let ps_: Vec<usize> = match t.phase() {
+                None => (0..self.phases.len()).collect(),
+                Some(ph) => vec![self.phase(&cp, ph)?],
+            };
+            let slots: Vec<usize> = ps_.into_iter().map(|p| self.integral_slot(ci, p)).collect();
+            objective.push(term(sum_tape(&slots)));
+            return Ok(());
+        }
         match &c.kind {
             CostKind::Expression { expr } => objective.push(term(compile_ep(
                 self.er,
@@ -159,19 +169,6 @@ impl CostTerms<'_, '_> {
                 &format!("{cp}.expr"),
                 expr,
             )?)),
-            CostKind::Effort { phase, .. } => {
-                let ps_: Vec<usize> = match phase {
-                    None => (0..self.phases.len()).collect(),
-                    Some(ph) => vec![self.phase(&cp, ph)?],
-                };
-                let slots: Vec<usize> =
-                    ps_.into_iter().map(|p| self.integral_slot(ci, p)).collect();
-                objective.push(term(sum_tape(&slots)));
-            }
-            CostKind::Integral { phase, .. } => {
-                let p = self.phase(&cp, phase)?;
-                objective.push(term(linear_slot_tape(self.integral_slot(ci, p))));
-            }
             CostKind::Tracking { .. } => {
                 let tr = self
                     .ctx
@@ -191,6 +188,7 @@ impl CostTerms<'_, '_> {
                     objective.push(term(tape));
                 }
             }
+            _ => unreachable!("an integrand term, pushed above"),
         }
         Ok(())
     }

@@ -11,8 +11,8 @@ use crate::biomech::shoulder::ocp::ShoulderOcp;
 use crate::biomech::Model;
 use crate::expr::{self, Tape};
 use crate::spec::{
-    nearest, Bounds, ControlSpec, CostKind, ModelDynamicsSpec, PhaseSpec, SpecError, SpecFile,
-    StateSpec,
+    costs::TermPhase, nearest, Bounds, ControlSpec, ModelDynamicsSpec, PhaseSpec, SpecError,
+    SpecFile, StateSpec,
 };
 use indexmap::IndexMap;
 use std::collections::HashMap;
@@ -493,7 +493,8 @@ fn integrals(
     Ok(integrals)
 }
 
-/// The effort and integral cost terms over this phase become hidden integrals of it.
+/// The integrand cost terms over this phase (effort, integral, …: the registry of
+/// [`crate::spec::costs`]) become hidden integrals of it.
 fn cost_integrals(
     ctx: &Context<'_>,
     v: &Vars<'_>,
@@ -502,100 +503,39 @@ fn cost_integrals(
     costs: &mut CostIntegrals,
 ) -> Result<(), SpecError> {
     let pi = v.pi;
+    let phase = TermPhase {
+        name: &ctx.phase_names[pi],
+        states: v.states,
+        controls: v.controls,
+        model: ctx.model.is_some() || ctx.shoulder.is_some(),
+    };
     for (ci, c) in ctx.file.spec.objective.costs.iter().enumerate() {
-        if let CostKind::Effort { phase, .. } = &c.kind {
-            let mine = match phase {
-                None => true,
-                Some(ph) => phase_index(&ctx.phase_names, ph) == Some(pi),
-            };
-            if mine {
-                let src = effort_integrand(ctx, v, ci, &c.kind)?;
-                costs.index.insert((ci, pi), integrals.len());
-                integrals.push(Constraint {
-                    name: format!("__cost_{}", c.name),
-                    tape: compile(&format!("objective.costs[{ci}]"), &src)?,
-                    // a sum of squares: its integral cannot be negative (keeps the
-                    // solver's iterates from trading a negative cost for infeasibility)
-                    bounds: opt_bounds(Some(0.0), None),
-                });
-            }
+        let Some(term) = c.kind.integrand_term() else {
+            continue;
+        };
+        let mine = match term.phase() {
+            None => true,
+            Some(ph) => phase_index(&ctx.phase_names, ph) == Some(pi),
+        };
+        if !mine {
+            continue;
         }
-        if let CostKind::Integral { phase, integrand } = &c.kind {
-            let Some(idx) = phase_index(&ctx.phase_names, phase) else {
-                continue;
-            };
-            if idx == pi {
-                costs.index.insert((ci, pi), integrals.len());
-                integrals.push(Constraint {
-                    name: format!("__cost_{}", c.name),
-                    tape: compile(&format!("objective.costs[{ci}].integrand"), integrand)?,
-                    bounds: Bounds::default(),
-                });
-            }
-        }
+        let cp = format!("objective.costs[{ci}]");
+        let ig = term
+            .integrand(&phase)
+            .map_err(|(field, msg)| ctx.file.error_at(&format!("{cp}{field}"), msg))?;
+        costs.index.insert((ci, pi), integrals.len());
+        integrals.push(Constraint {
+            name: format!("__cost_{}", c.name),
+            tape: compile(&format!("{cp}{}", ig.field), &ig.src)?,
+            bounds: if ig.nonnegative {
+                opt_bounds(Some(0.0), None)
+            } else {
+                Bounds::default()
+            },
+        });
     }
     Ok(())
-}
-
-/// The integrand Σ v² of effort cost term `ci` over the phase: its controls (by default the
-/// muscle excitations of a model phase, every control otherwise) and states.
-fn effort_integrand(
-    ctx: &Context<'_>,
-    v: &Vars<'_>,
-    ci: usize,
-    kind: &CostKind,
-) -> Result<String, SpecError> {
-    let CostKind::Effort {
-        controls: which,
-        states: effort_states,
-        ..
-    } = kind
-    else {
-        unreachable!("an effort cost term");
-    };
-    let file = ctx.file;
-    let phase_name = &ctx.phase_names[v.pi];
-    let eff_controls = v.controls;
-    let names: Vec<&str> = eff_controls.iter().map(|c| c.name.as_str()).collect();
-    let mut list: Vec<String> = match which {
-        Some(w) => tracking::expand_names(w, &names),
-        None if effort_states.is_some() => Vec::new(),
-        // in a model phase: the muscle excitations (not the implicit udot_*)
-        None => eff_controls
-            .iter()
-            .filter(|c| (ctx.model.is_none() && ctx.shoulder.is_none()) || c.name.starts_with("e_"))
-            .map(|c| c.name.clone())
-            .collect(),
-    };
-    for (k, n) in list.iter().enumerate() {
-        if !eff_controls.iter().any(|c| &c.name == n) {
-            return Err(file.error_at(
-                &format!("objective.costs[{ci}].controls[{k}]"),
-                format!("phase '{phase_name}' has no control '{n}'"),
-            ));
-        }
-    }
-    if let Some(w) = effort_states {
-        let names: Vec<&str> = v.states.iter().map(|s| s.name.as_str()).collect();
-        let more = tracking::expand_names(w, &names);
-        for (k, n) in more.iter().enumerate() {
-            if !names.contains(&n.as_str()) {
-                return Err(file.error_at(
-                    &format!("objective.costs[{ci}].states[{k}]"),
-                    format!("phase '{phase_name}' has no state '{n}'"),
-                ));
-            }
-        }
-        list.extend(more);
-    }
-    if list.is_empty() {
-        return Err(file.error_at(
-            &format!("objective.costs[{ci}]"),
-            format!("phase '{phase_name}' has no controls for an effort cost"),
-        ));
-    }
-    let src: Vec<String> = list.iter().map(|n| format!("{n}^2")).collect();
-    Ok(src.join(" + "))
 }
 
 /// The tracking terms over this phase become hidden integrals too, over the hidden tables of

@@ -147,18 +147,6 @@ impl Resolver for EndpointResolver<'_> {
     }
 }
 
-/// A tape that returns one input slot.
-pub(super) fn linear_slot_tape(slot: usize) -> Tape {
-    struct R(usize);
-    impl Resolver for R {
-        fn ident(&self, _: &str) -> Option<Resolved<'_>> {
-            Some(Resolved::Input(self.0))
-        }
-    }
-    let ast = expr::parse("s").expect("valid");
-    expr::compile(&ast, &R(slot)).expect("valid")
-}
-
 /// A tape Σ slot_k.
 pub(super) fn sum_tape(slots: &[usize]) -> Tape {
     struct R<'a>(&'a [usize]);

@@ -475,27 +475,3 @@ pub(super) fn tracked(tr: &Track, phase: usize, cost: &str, vars: Vec<Var>) -> V
         })
         .collect()
 }
-
-/// Names with a trailing `*` expanded to every name with that prefix (kept as written when
-/// none matches, for the caller to report).
-pub(super) fn expand_names(list: &[String], names: &[&str]) -> Vec<String> {
-    let mut out = Vec::new();
-    for n in list {
-        match n.strip_suffix('*') {
-            Some(prefix) => {
-                let m: Vec<String> = names
-                    .iter()
-                    .filter(|x| x.starts_with(prefix))
-                    .map(|x| x.to_string())
-                    .collect();
-                if m.is_empty() {
-                    out.push(n.clone());
-                } else {
-                    out.extend(m);
-                }
-            }
-            None => out.push(n.clone()),
-        }
-    }
-    out
-}

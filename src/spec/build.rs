@@ -289,11 +289,7 @@ impl ProblemBuilder {
     }
     /// ∫ Σ u² over every control of every phase (the muscle excitations of a model problem).
     pub fn effort(self, weight: f64) -> ProblemBuilder {
-        let kind = CostKind::Effort {
-            phase: None,
-            controls: None,
-            states: None,
-        };
+        let kind = CostKind::Effort(super::costs::effort::Effort::default());
         self.cost("effort", weight, kind)
     }
     /// The mesh of every phase: intervals × points, scheme; no refinement.

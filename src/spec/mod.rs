@@ -5,9 +5,11 @@
 //! resolved problem (names to indices, expressions compiled).
 
 pub mod build;
+pub mod costs;
 pub mod messages;
 
 pub use crate::io::{read_limited, Locator, SpecError, MAX_FILE_SIZE};
+pub use costs::CostKind;
 
 use crate::nlp::HessianMode;
 use indexmap::IndexMap;
@@ -573,73 +575,6 @@ pub struct CostSpec {
 
 fn one() -> f64 {
     1.0
-}
-
-/// Kinds of cost term.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
-pub enum CostKind {
-    /// An endpoint expression (like `minimize`).
-    Expression {
-        /// The expression.
-        expr: String,
-    },
-    /// An integral of an expression over a phase.
-    Integral {
-        /// Phase name.
-        phase: String,
-        /// Integrand.
-        integrand: String,
-    },
-    /// ∫ Σ u² over the phase (all phases if `phase` is absent), over the listed controls
-    /// (default: every control, i.e. the muscle excitations of a model phase).
-    Effort {
-        /// Phase name.
-        #[serde(default)]
-        phase: Option<String>,
-        /// Control names (a trailing `*` matches every name with that prefix, e.g. `e_*`).
-        #[serde(default)]
-        controls: Option<Vec<String>>,
-        /// State names whose squares are added too (e.g. `[a_*]` for Σ a²). When `states` is
-        /// given and `controls` is not, only the states count.
-        #[serde(default)]
-        states: Option<Vec<String>>,
-    },
-    /// Σ_j Σ_s (s(t_j) − y_{s,j})² at measurement times t_j of a data table, with the state
-    /// interpolated by the collocation polynomial (fixed-time phases).
-    DataFit {
-        /// Phase name.
-        phase: String,
-        /// Data table name.
-        data: String,
-        /// Column with the measurement times.
-        time: String,
-        /// state name → data column.
-        states: IndexMap<String, String>,
-    },
-    /// ∫ Σ_v ((r_v(t) − v) / s_v)² over a phase (every phase if `phase` is absent), where the
-    /// reference r_v is a recorded signal after filtering and resampling (`kind: state`), its
-    /// time derivative (`kind: speed`, tracked by the coordinate's speed in a model phase), or
-    /// a recorded control (`kind: control`).
-    Tracking {
-        /// Phase name.
-        #[serde(default)]
-        phase: Option<String>,
-        /// The recording (default: the top-level `track`).
-        #[serde(default)]
-        track: Option<TrackSpec>,
-        /// `state` (default), `speed` or `control`.
-        #[serde(default)]
-        kind: TrackKind,
-        /// The tracked variables: a list of names, or a map name → `{signal, scale}` (default:
-        /// every signal of the recording's `columns`).
-        #[serde(default)]
-        states: Option<TrackedVars>,
-        /// The normalisation s of every variable without its own (a number or a constant
-        /// expression such as `pi/2`; default 1).
-        #[serde(default)]
-        scale: Option<NumExpr>,
-    },
 }
 
 /// What a tracking term compares.
