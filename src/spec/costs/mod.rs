@@ -145,4 +145,5 @@ macro_rules! cost_terms {
 cost_terms! {
     Integral => integral,
     Effort => effort,
+    SquaredStates => squared_states,
 }
