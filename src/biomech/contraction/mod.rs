@@ -95,4 +95,5 @@ macro_rules! contraction_models {
 contraction_models! {
     #[default] Das3 => das3,
     DeGroote => de_groote,
+    Linear => linear,
 }
