@@ -95,5 +95,4 @@ macro_rules! contraction_models {
 contraction_models! {
     #[default] Das3 => das3,
     DeGroote => de_groote,
-    Linear => linear,
 }

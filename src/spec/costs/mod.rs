@@ -145,5 +145,4 @@ macro_rules! cost_terms {
 cost_terms! {
     Integral => integral,
     Effort => effort,
-    SquaredStates => squared_states,
 }
