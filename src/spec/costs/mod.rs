@@ -2,11 +2,13 @@
 //! phases (all phases, or the one they name), each in its own file with its serde struct and
 //! its [`IntegrandTerm`] implementation.
 //!
-//! A new term is its file here plus one line in the `cost_terms!` list at the end of this file: the line
-//! declares the file's module and adds a variant `type: <module>` to [`CostKind`] (in list
-//! order, after `expression`, before `data_fit` and `tracking`), and `problem` resolves every
+//! A new term is its file here plus one line in the `cost_terms!` list at the end of this
+//! file: the line declares the file's module and adds a variant `type: <module>` to
+//! [`CostKind`] (in list order, after `expression`, before `data_fit` and `tracking`, which is
+//! also the order of serde's "expected one of" listing), and `problem` resolves every
 //! registered term the same way: a hidden integral of its integrand in each of its phases,
-//! their sum in the objective, times the term's weight.
+//! their sum in the objective, times the term's weight (applied to every term in one place,
+//! `problem::endpoint`).
 
 use super::{ControlSpec, NumExpr, StateSpec, TrackKind, TrackSpec, TrackedVars};
 use indexmap::IndexMap;
@@ -89,7 +91,8 @@ macro_rules! cost_terms {
                 expr: String,
             },
             $(
-                #[doc = concat!("A `", stringify!($module), "` term: [`", stringify!($module), "::", stringify!($variant), "`].")]
+                #[doc = concat!("A `", stringify!($module), "` term: [`", stringify!($module),
+                    "::", stringify!($variant), "`].")]
                 $variant($module::$variant),
             )*
             /// Σ_j Σ_s (s(t_j) − y_{s,j})² at measurement times t_j of a data table, with the
