@@ -42,7 +42,7 @@ MODELS = [
 ]
 # States per model; the default is 10, fewer where the file would grow past ~2 MB.
 N_STATES = collections.defaultdict(lambda: 10)
-N_STATES.update({"LaiUhlrich2022_scaled": 4, "das3": 4})
+N_STATES.update({})
 
 H_LENGTH = 1e-6  # central differences of muscle lengths (m per rad or m)
 H_ENERGY = 1e-5  # central differences of the potential energy
@@ -563,6 +563,7 @@ def run_model(stem, models_dir, n_states):
             "muscle_length": lengths,
             "moment_arm": marm,
             "dl_dq_partial_fd": dl_partial,
+            **({"dl_dq_total_fd": dl_total} if full.couplers else {}),
             "path_points_in_ground": path_pts,
             "mass_matrix_mobility_order": Mn,
             "inverse_dynamics": tau,
@@ -578,6 +579,10 @@ def run_model(stem, models_dir, n_states):
     chk["moment_arm_vs_minus_dl_dq_max_abs_muscles_without_ellipsoid_wrap"] = max(
         [v for mu, v in ma_per.items() if not ell.intersection(
             next(x["wraps"] for x in muscles if x["name"] == mu))] or [0.0])
+    chk["moment_arm_vs_minus_dl_dq_max_abs_muscles_without_wrap"] = max(
+        [v for mu, v in ma_per.items() if not next(x["wraps"] for x in muscles if x["name"] == mu)] or [0.0])
+    chk["muscles_with_moment_arm_discrepancy_over_1e-6"] = sorted(
+        mu for mu, v in ma_per.items() if v > 1e-6)
     chk["moment_arm_vs_minus_dl_dq_per_muscle"] = ma_per
     return {
         "model": stem + ".osim",
@@ -653,6 +658,9 @@ def main():
         if n != 10:
             notes.append("only %d states (not 10) to keep the file under ~2 MB" % n)
         data["notes"] = notes
+        if data["coordinate_couplers"]:
+            notes.append("dl_dq_total_fd: like dl_dq_partial_fd but the dependent coordinates follow"
+                         " the couplers (for a dependent coordinate's own column, the partial)")
         text = to_json(clean(data)) + "\n"
         out = os.path.join(args.out, stem + ".json")
         with open(out, "w") as fh:
@@ -660,7 +668,7 @@ def main():
         c = data["checks"]
         print("%-24s %2d states %2d coords %3d muscles %7.0f kB  checks: %s" % (
             stem, n, len(data["coordinates"]), len(data["muscles"]), len(text) / 1e3,
-            {k: v for k, v in c.items() if k not in ("moment_arm_worst", "moment_arm_vs_minus_dl_dq_per_muscle")}), flush=True)
+            {k: v for k, v in c.items() if k not in ("moment_arm_worst", "moment_arm_vs_minus_dl_dq_per_muscle", "muscles_with_moment_arm_discrepancy_over_1e-6")}), flush=True)
         print("    worst moment arm:", c.get("moment_arm_worst"), flush=True)
 
 
