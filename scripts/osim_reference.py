@@ -130,14 +130,21 @@ def xml_inventory(path):
     per joint its frames; wrap objects per body; path point classes."""
     tree = ET.parse(path)
     root = tree.getroot()
+    model_el = root.find("Model")
+    # skip <defaults>: it holds one template object per class, not part of the model
+    parts = [ch for ch in model_el if ch.tag != "defaults"]
     classes = collections.Counter()
-    for el in root.iter():
-        if el.tag[:1].isupper() and el.tag != "OpenSimDocument":
-            classes[el.tag] += 1
+    for part in parts:
+        for el in part.iter():
+            if el.tag[:1].isupper():
+                classes[el.tag] += 1
 
     def func_desc(el):
-        # the first child with a capitalised tag is the function object
+        """The function object held by el: a capitalised child, or one inside a
+        <function> property element (MultiplierFunction, older files)."""
         for ch in el:
+            if ch.tag == "function":
+                return func_desc(ch)
             if ch.tag[:1].isupper():
                 d = {"class": ch.tag}
                 if ch.tag == "MultiplierFunction":
@@ -155,13 +162,17 @@ def xml_inventory(path):
                 elif ch.tag in ("SimmSpline", "NaturalCubicSpline", "GCVSpline", "PiecewiseLinearFunction",
                                 "PiecewiseConstantFunction"):
                     x = ch.find("x")
-                    y = ch.find("y")
                     d["n_points"] = len(x.text.split()) if x is not None else 0
                 return d
         return None
 
+    def func_name(d):
+        if d is None:
+            return None
+        return d["class"] + ("(" + func_name(d["function"]) + ")" if "function" in d else "")
+
     joints = []
-    for jset in root.iter("JointSet"):
+    for jset in model_el.findall("JointSet"):
         objs = jset.find("objects")
         if objs is None:
             continue
@@ -193,18 +204,17 @@ def xml_inventory(path):
                 for ta in st.findall("TransformAxis"):
                     a = ta.find("axis")
                     cn = ta.find("coordinates")
-                    f = ta.find("function")
                     axes.append({
                         "name": ta.get("name"),
                         "coordinates": cn.text.split() if cn is not None and cn.text else [],
                         "axis": [float(x) for x in a.text.split()] if a is not None else None,
-                        "function": func_desc(f) if f is not None else None,
+                        "function": func_desc(ta),
                     })
                 jd["spatial_transform"] = axes
             joints.append(jd)
 
     wraps = []
-    for body in root.iter("Body"):
+    for body in model_el.find("BodySet").iter("Body"):
         ws = body.find("WrapObjectSet")
         if ws is None:
             continue
@@ -215,7 +225,7 @@ def xml_inventory(path):
             wraps.append({"name": w.get("name"), "class": w.tag, "body": body.get("name")})
 
     constraints = []
-    for cset in root.iter("ConstraintSet"):
+    for cset in model_el.findall("ConstraintSet"):
         objs = cset.find("objects")
         if objs is None:
             continue
@@ -230,17 +240,61 @@ def xml_inventory(path):
                 cd["scale_factor"] = float(sf.text) if sf is not None else 1.0
             constraints.append(cd)
 
-    functions = sorted(k for k in classes if k in (
-        "Constant", "LinearFunction", "MultiplierFunction", "SimmSpline", "NaturalCubicSpline",
-        "GCVSpline", "PolynomialFunction", "PiecewiseLinearFunction", "PiecewiseConstantFunction",
-        "StepFunction", "Sine", "FunctionAdapter", "LinearFunction", "ExpressionBasedFunction"))
+    # path points that are not fixed, and how the paths wrap
+    moving, conditional, path_wraps = [], [], []
+    for fs in model_el.findall("ForceSet"):
+        for el in fs.iter():
+            if el.tag == "MovingPathPoint":
+                d = {"name": el.get("name")}
+                for ax in "xyz":
+                    sc = el.find("socket_%s_coordinate" % ax)
+                    loc = el.find("%s_location" % ax)
+                    d[ax] = {"coordinate": sc.text.strip() if sc is not None and sc.text else None,
+                             "function": func_name(func_desc(loc)) if loc is not None else None}
+                moving.append(d)
+            elif el.tag == "ConditionalPathPoint":
+                sc = el.find("socket_coordinate")
+                rg = el.find("range")
+                conditional.append({"name": el.get("name"),
+                                    "coordinate": sc.text.strip() if sc is not None and sc.text else None,
+                                    "range": [float(x) for x in rg.text.split()] if rg is not None else None})
+            elif el.tag == "PathWrap":
+                wo = el.find("wrap_object")
+                me = el.find("method")
+                rg = el.find("range")
+                path_wraps.append({"name": el.get("name"), "wrap_object": wo.text.strip() if wo is not None else None,
+                                   "method": me.text.strip() if me is not None else None,
+                                   "range": [int(x) for x in rg.text.split()] if rg is not None else None})
+    wrap_quadrants = {}
+    for body in model_el.find("BodySet").iter("Body"):
+        ws = body.find("WrapObjectSet")
+        objs = ws.find("objects") if ws is not None else None
+        for w in (objs if objs is not None else []):
+            qd = w.find("quadrant")
+            wrap_quadrants[w.get("name")] = qd.text.strip() if qd is not None and qd.text else "all"
+    for w in wraps:
+        w["quadrant"] = wrap_quadrants.get(w["name"])
+
+    function_names = {"Constant", "LinearFunction", "MultiplierFunction", "SimmSpline", "NaturalCubicSpline",
+                      "GCVSpline", "PolynomialFunction", "PiecewiseLinearFunction", "PiecewiseConstantFunction",
+                      "StepFunction", "Sine", "FunctionAdapter", "ExpressionBasedFunction"}
+    functions = sorted(k for k in classes if k in function_names)
+    axis_functions = collections.Counter()
+    for j in joints:
+        for a in j.get("spatial_transform", []):
+            axis_functions[func_name(a["function"]) + (" of " + ",".join(a["coordinates"])
+                                                       if a["coordinates"] else " (no coordinate)")] += 1
     return {
         "document_version": root.get("Version"),
         "classes": dict(sorted(classes.items())),
         "joint_classes": dict(collections.Counter(j["class"] for j in joints)),
         "function_classes": functions,
         "joints": joints,
+        "custom_joint_axis_functions": dict(sorted(axis_functions.items())),
         "wrap_objects": wraps,
+        "path_wraps": path_wraps,
+        "moving_path_points": moving,
+        "conditional_path_points": conditional,
         "constraints": constraints,
     }
 
@@ -486,8 +540,9 @@ def run_model(stem, models_dir, n_states):
         path_pts = {}
         for mu in muscles_o:
             cp = mu.getGeometryPath().getCurrentPath(s)
-            path_pts[mu.getName()] = [[cp.get(j).getName()] + vec3(cp.get(j).getLocationInGround(s))
-                                      for j in range(cp.getSize())]
+            path_pts[mu.getName()] = {
+                "points": [cp.get(j).getName() for j in range(cp.getSize())],
+                "xyz": [vec3(cp.get(j).getLocationInGround(s)) for j in range(cp.getSize())]}
 
         # finite differences of the lengths: partial (other q held, couplers ignored) and
         # total (dependent coordinates follow the couplers)
@@ -637,8 +692,8 @@ NOTES = [
     "body_origin_in_ground_and_R: Body.getPositionInGround, Body.getTransformInGround().R()"
     " (row-major, columns are the body axes in ground).",
     "path_points_in_ground: GeometryPath.getCurrentPath: active points only (conditional"
-    " points out of range are absent; wrap tangent points appear as <wrap>-in / -out), each"
-    " [name, x, y, z].",
+    " points out of range are absent; the tangent points of an active wrap appear as"
+    " pwpt1, pwpt2), per muscle {points: names, xyz: locations in ground}.",
     "inertia: Body inertia property about the mass center in body axes (xx yy zz xy xz yz).",
 ]
 
