@@ -494,6 +494,9 @@ def run_model(stem, models_dir, n_states):
     states = []
     chk = collections.defaultdict(float)
     chk["mass_matrix_min_eigenvalue"] = math.inf
+    for key in ("moment_arm_entries_compared", "moment_arm_entries_off_by_over_1e-6",
+                "moment_arm_entries_off_by_over_1e-3"):
+        chk[key] = 0
     ma_worst = None
     ma_per = {}
     for k in range(n_states):
@@ -568,6 +571,9 @@ def run_model(stem, models_dir, n_states):
             err = np.abs(marm[:, ind_cols] + dl_total[:, ind_cols])
             for a, mu in enumerate(muscles_o):
                 ma_per[mu.getName()] = max(ma_per.get(mu.getName(), 0.0), float(err[a].max()))
+            chk["moment_arm_entries_compared"] += int(err.size)
+            chk["moment_arm_entries_off_by_over_1e-6"] += int((err > 1e-6).sum())
+            chk["moment_arm_entries_off_by_over_1e-3"] += int((err > 1e-3).sum())
             e = float(err.max())
             if e > chk["moment_arm_vs_minus_dl_dq_max_abs"]:
                 chk["moment_arm_vs_minus_dl_dq_max_abs"] = e
