@@ -534,6 +534,8 @@ def run_model(stem, models_dir, n_states):
         body_pose = {b.getName(): {"origin": vec3(b.getPositionInGround(s)),
                                    "R": rot(b.getTransformInGround(s).R())} for b in body_objs}
         lengths = np.array([mu.getLength(s) for mu in muscles_o])
+        m.realizeVelocity(s)
+        lengthening = np.array([mu.getGeometryPath().getLengtheningSpeed(s) for mu in muscles_o])
         # moment arms (OpenSim's MomentArmSolver, constraint-aware) about every unlocked coordinate
         marm = np.zeros((len(muscles_o), len(unlocked)))
         for a, mu in enumerate(muscles_o):
@@ -582,6 +584,15 @@ def run_model(stem, models_dir, n_states):
                             "coordinate": full.names[unlocked[ind_cols[b_]]],
                             "moment_arm": marm[a, ind_cols[b_]], "minus_dl_dq": -dl_total[a, ind_cols[b_]]}
 
+        if muscles_o and ind_cols:
+            ui = np.array([u[unlocked[b_]] for b_ in ind_cols])
+            e = np.abs(lengthening + marm[:, ind_cols] @ ui)
+            chk["lengthening_speed_vs_minus_moment_arm_dot_u_max_abs"] = max(
+                chk["lengthening_speed_vs_minus_moment_arm_dot_u_max_abs"], float(e.max()))
+            chk["lengthening_speed_vs_minus_dl_dq_dot_u_max_abs"] = max(
+                chk["lengthening_speed_vs_minus_dl_dq_dot_u_max_abs"],
+                float(np.abs(lengthening - dl_total[:, ind_cols] @ ui).max()))
+
         # mass matrix and inverse dynamics: gravity only (forces off)
         sb = bare.state
         bare.set_q(sb, q)
@@ -622,6 +633,7 @@ def run_model(stem, models_dir, n_states):
             "q": q, "u": u, "udot": udot,
             "body_origin_in_ground_and_R": body_pose,
             "muscle_length": lengths,
+            "muscle_lengthening_speed": lengthening,
             "moment_arm": marm,
             "dl_dq_partial_fd": dl_partial,
             **({"dl_dq_total_fd": dl_total} if full.couplers else {}),
@@ -695,6 +707,10 @@ NOTES = [
     " -dl/dq_i with the dependent coordinate following. dl_dq_partial_fd is the central"
     " difference (h = 1e-6) of the length in one coordinate with all other q held (couplers"
     " ignored), the number an importer that keeps all coordinates would compute.",
+    "muscle_lengthening_speed: GeometryPath.getLengtheningSpeed at (q, u). OpenSim computes it,"
+    " like the moment arm, from the velocities of the current path points; it equals"
+    " -sum_j moment_arm_j u_j (independent j) except on paths with two or more wraps, and"
+    " where a wrap is active both can differ from d(length)/dt (see checks).",
     "body_origin_in_ground_and_R: Body.getPositionInGround, Body.getTransformInGround().R()"
     " (row-major, columns are the body axes in ground).",
     "path_points_in_ground: GeometryPath.getCurrentPath: active points only (conditional"
