@@ -40,9 +40,9 @@ MODELS = [
     "LaiUhlrich2022_scaled",
     "das3",
 ]
-# States per model; the default is 10, fewer where the file would grow past ~2 MB.
+# States per model: 10 each (LaiUhlrich2022_scaled, the largest, is 1.5 MB); lower one here
+# if a file would grow past ~2 MB, and the file's notes say so.
 N_STATES = collections.defaultdict(lambda: 10)
-N_STATES.update({})
 
 H_LENGTH = 1e-6  # central differences of muscle lengths (m per rad or m)
 H_ENERGY = 1e-5  # central differences of the potential energy
