@@ -264,3 +264,26 @@ fn muscle_power_and_moment_arm_outputs_are_consistent() {
         assert!((rk - dc * r1 * q1.cos() / l1).abs() < 1e-12);
     }
 }
+
+/// "No passive fibre force" as a problem setting: it reaches every muscle of the planar
+/// model (it used to be refused as a shoulder-only setting) and changes the optimum, since
+/// the fibres of the squat carry passive force wherever they are longer than 0.2 l0.
+#[test]
+fn squat_without_passive_fibre_forces_solves_to_another_optimum() {
+    let mut f = squat_file();
+    f.spec.model.as_mut().unwrap().passive_muscle_forces = Some(false);
+    let problem = ocp::problem::resolve(&f).unwrap();
+    let m = problem.phases[0].model.as_ref().unwrap();
+    let tree = m.musculoskeletal().expect("the squat is a tree model");
+    assert!(tree.muscles.iter().all(|mu| !mu.params.passive_fiber_force));
+    let (_, off) = driver::solve(&problem, None).unwrap();
+    assert_eq!(off.status, Status::Solved, "{}", off.message);
+    let on = solve(&squat_file());
+    let rel = (off.objective - on.objective).abs() / on.objective;
+    assert!(
+        rel > 1e-4,
+        "J without passive forces {} vs with {}",
+        off.objective,
+        on.objective
+    );
+}

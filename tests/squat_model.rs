@@ -251,6 +251,7 @@ fn model_parameters_match_the_specification() {
             tendon_slack_length: lts,
             pennation_angle: alpha0,
             max_contraction_velocity: vmax,
+            passive_fiber_force: true,
         };
         assert_eq!(mu.params, expected, "{name}");
     }
@@ -952,4 +953,91 @@ fn joint_reactions_match_the_momentum_balance_of_each_subtree() {
             .collect::<Vec<_>>(),
         ["ankle", "knee", "hip"]
     );
+}
+
+/// squat.md §6's passive force–length curve, typed in: f_PE(l̃) with k_PE = 4, e0 = 0.6,
+/// shifted and scaled so that f_PE(0.2) = 0 and f_PE(1.6) = 1.
+fn passive_curve(l: f64) -> f64 {
+    let (k, e0) = (4.0f64, 0.6f64);
+    let off = (k * (0.2 - 1.0) / e0).exp();
+    ((k * (l - 1.0) / e0).exp() - off) / (k.exp() - off)
+}
+
+/// The musculotendon length at which muscle `i` (§4 table) has normalised fibre length `l`.
+fn length_at(i: usize, l: f64) -> f64 {
+    let (_, _, l0, lts, alpha0, _) = MUSCLES[i];
+    let w = l0 * alpha0.sin();
+    lts + ((l * l0).powi(2) - w * w).sqrt()
+}
+
+#[test]
+fn passive_fibre_force_switches_off_per_model_and_per_muscle() {
+    // a stretched, inactive muscle pulls only through its passive fibre force:
+    // F = f_PE(l̃) cos α F0 with it, 0 without it
+    let l = 1.4;
+    let on = squat();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/squat2d.yaml");
+    let off = load_model(
+        &path,
+        &ModelSettings {
+            passive_muscle_forces: Some(false),
+            ..Default::default()
+        },
+    )
+    .expect("loads");
+    for (i, &(name, f0, l0, _, alpha0, _)) in MUSCLES.iter().enumerate() {
+        let lmt = length_at(i, l);
+        let cos_a = (1.0 - (alpha0.sin() / l).powi(2)).sqrt();
+        let expected = passive_curve(l) * cos_a * f0;
+        assert!(
+            expected > 0.01 * f0,
+            "{name}: the test's stretch is too small"
+        );
+        let with = on.muscles[i].params.state(0.0, lmt, 0.0).force;
+        assert_close(with, expected, 1e-9, &format!("{name} with passive force"));
+        assert_eq!(
+            off.muscles[i].params.state(0.0, lmt, 0.0).force,
+            0.0,
+            "{name}"
+        );
+        // the active part is unchanged: at a = 1 the difference is the passive force
+        let a1 = on.muscles[i].params.state(1.0, lmt, 0.0).force;
+        let a1_off = off.muscles[i].params.state(1.0, lmt, 0.0).force;
+        assert_close(a1 - a1_off, expected, 1e-9, &format!("{name} active part"));
+        let _ = l0;
+    }
+    // per muscle in the model file: only VAS loses it
+    let text = std::fs::read_to_string(&path).expect("model file");
+    let marked = text.replacen(
+        "- name: VAS",
+        "- name: VAS\n    passive_fiber_force: false",
+        1,
+    );
+    assert_ne!(marked, text, "the model file lists VAS as `- name: VAS`");
+    let dir = std::env::temp_dir().join(format!("ocp-passive-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let file = dir.join("squat2d.yaml");
+    std::fs::write(&file, marked).expect("write");
+    let m = load_model(&file, &ModelSettings::default()).expect("marked model loads");
+    for (i, mu) in m.muscles.iter().enumerate() {
+        assert_eq!(
+            mu.params.passive_fiber_force,
+            mu.name != "VAS",
+            "{}",
+            mu.name
+        );
+        let f = mu.params.state(0.0, length_at(i, l), 0.0).force;
+        assert_eq!(f == 0.0, mu.name == "VAS", "{}: {f}", mu.name);
+    }
+    // and the problem file's setting wins over the model file's
+    let all_on = load_model(
+        &file,
+        &ModelSettings {
+            passive_muscle_forces: Some(true),
+            ..Default::default()
+        },
+    )
+    .expect("loads");
+    assert!(all_on.muscles.iter().all(|m| m.params.passive_fiber_force));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -115,6 +115,9 @@ pub struct MuscleSpec {
     pub pennation_angle: f64,
     /// Maximum contraction velocity (m/s).
     pub max_contraction_velocity: f64,
+    /// Whether the passive fibre force acts (default true).
+    #[serde(default = "yes")]
+    pub passive_fiber_force: bool,
     /// Origin, via points, insertion.
     pub path: Vec<PathPointSpec>,
 }
@@ -198,6 +201,14 @@ pub struct ModelSettings {
     /// Replaces the activation time constants.
     #[serde(default)]
     pub activation: Option<ActivationSpec>,
+    /// Switches every muscle's passive fibre force on or off, whatever the model file says
+    /// per muscle.
+    #[serde(default)]
+    pub passive_muscle_forces: Option<bool>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Model {
@@ -573,7 +584,7 @@ fn resolve_model(
     }
     check_coordinates(spec, &e)?;
     let bodies = resolve_bodies(spec, scale, &e)?;
-    let muscles = resolve_muscles(spec, &bodies, &e)?;
+    let muscles = resolve_muscles(spec, &bodies, settings.passive_muscle_forces, &e)?;
     let act = settings.activation.unwrap_or(spec.activation);
     for (f, v) in [("tau_a", act.tau_a), ("tau_d", act.tau_d), ("b", act.b)] {
         if !(v.is_finite() && v > 0.0) {
@@ -739,10 +750,12 @@ fn resolve_bodies(
     Ok(bodies)
 }
 
-/// The muscles, with their parameters checked and their path points on known bodies.
+/// The muscles, with their parameters checked and their path points on known bodies;
+/// `passive`, when given, switches every muscle's passive fibre force.
 fn resolve_muscles(
     spec: &ModelSpec,
     bodies: &[Body],
+    passive: Option<bool>,
     e: &dyn Fn(&str, String) -> SpecError,
 ) -> Result<Vec<Muscle>, SpecError> {
     let mut muscles = Vec::new();
@@ -800,6 +813,7 @@ fn resolve_muscles(
                 tendon_slack_length: m.tendon_slack_length,
                 pennation_angle: m.pennation_angle,
                 max_contraction_velocity: m.max_contraction_velocity,
+                passive_fiber_force: passive.unwrap_or(m.passive_fiber_force),
             },
             path,
         });

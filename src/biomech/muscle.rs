@@ -62,6 +62,8 @@ pub struct MuscleParams {
     pub pennation_angle: f64,
     /// Maximum contraction velocity (m/s).
     pub max_contraction_velocity: f64,
+    /// Whether the passive fibre force acts (off: a common sensitivity of a model's results).
+    pub passive_fiber_force: bool,
 }
 
 /// The muscle's state at one instant.
@@ -96,7 +98,11 @@ impl MuscleParams {
         let lmt = lm / l0;
         let vmt = v_mt * cos_a / self.max_contraction_velocity;
         let active = a * active_force_length(lmt) * force_velocity(vmt);
-        let passive = passive_force_length(lmt);
+        let passive = if self.passive_fiber_force {
+            passive_force_length(lmt)
+        } else {
+            D::zero()
+        };
         MuscleState {
             force: (active + passive) * cos_a * self.max_isometric_force,
             fiber_length: lmt,

@@ -149,6 +149,7 @@ pub(super) fn load_models(
     let settings = ModelSettings {
         mass_scale: m.mass_scale,
         activation: m.activation,
+        passive_muscle_forces: m.passive_muscle_forces,
     };
     let model_path = file.dir.join(&m.file);
     let located = |e: SpecError| {
@@ -174,7 +175,6 @@ pub(super) fn load_models(
                 file,
                 &[
                     ("reserve", m.reserve.is_some()),
-                    ("passive_muscle_forces", m.passive_muscle_forces.is_some()),
                     ("body_mass_kg", m.body_mass_kg.is_some()),
                 ],
                 &format!("a setting of the shoulder model; '{}' is planar", p.name),

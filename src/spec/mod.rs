@@ -227,8 +227,10 @@ pub struct ModelUseSpec {
     /// (default: none).
     #[serde(default)]
     pub reserve: Option<f64>,
-    /// Shoulder models: include the elements' passive (parallel-element) forces (default
-    /// false, as in the shoulder's inverse path).
+    /// Whether the muscles' passive fibre forces act. Tree models (the squat): every muscle
+    /// on or off (default: as the model file says per muscle, `passive_fiber_force`, itself
+    /// default true); "no passive fibre force" is a common sensitivity. Shoulder models: the
+    /// elements' parallel-element forces (default false, as in the shoulder's inverse path).
     #[serde(default)]
     pub passive_muscle_forces: Option<bool>,
     /// Shoulder models: the subject's body mass (kg) for forces in % body weight (default 75;

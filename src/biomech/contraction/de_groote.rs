@@ -20,6 +20,7 @@ impl Element {
             tendon_slack_length: self.tendon_slack_length,
             pennation_angle: self.pennation,
             max_contraction_velocity: self.vmax * self.optimal_fiber_length,
+            passive_fiber_force: true,
         }
     }
 }
