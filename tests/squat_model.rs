@@ -804,6 +804,13 @@ const MALFORMED: &[(&str, usize, usize, &str, &str)] = &[
         "bodies[1].joint.coordinate",
         "unknown coordinate 'q3'",
     ),
+    (
+        "passive_not_a_bool.yaml",
+        67,
+        26,
+        "muscles[3].passive_fiber_force",
+        "got the text \"sometimes\", expected true or false",
+    ),
 ];
 
 fn malformed_dir() -> PathBuf {
