@@ -176,25 +176,7 @@ impl Contraction for Das3 {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use crate::biomech::contraction::ContractionModel;
-
-    fn element(pennation: f64) -> Element {
-        Element {
-            name: "m".into(),
-            group: "g".into(),
-            path: vec![],
-            wraps: vec![],
-            max_isometric_force: 500.0,
-            optimal_fiber_length: 0.1,
-            tendon_slack_length: 0.05,
-            pennation,
-            tau: (0.014, 0.05),
-            pee_slack: 1.0,
-            vmax: 10.0,
-            model: ContractionModel::Das3,
-        }
-    }
+    use crate::biomech::shoulder::muscles::test_element as element;
 
     #[test]
     fn das3_isometric_is_a_root_and_matches_the_closed_form_at_full_activation() {

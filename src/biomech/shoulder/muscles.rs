@@ -37,25 +37,31 @@ impl Element {
     }
 }
 
+/// A pathless DAS3 element for the contraction models' unit tests.
+#[cfg(test)]
+pub(crate) fn test_element(pennation: f64) -> Element {
+    Element {
+        name: "m".into(),
+        group: "g".into(),
+        path: vec![],
+        wraps: vec![],
+        max_isometric_force: 500.0,
+        optimal_fiber_length: 0.1,
+        tendon_slack_length: 0.05,
+        pennation,
+        tau: (0.014, 0.05),
+        pee_slack: 1.0,
+        vmax: 10.0,
+        model: ContractionModel::Das3,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn element(pennation: f64) -> Element {
-        Element {
-            name: "m".into(),
-            group: "g".into(),
-            path: vec![],
-            wraps: vec![],
-            max_isometric_force: 500.0,
-            optimal_fiber_length: 0.1,
-            tendon_slack_length: 0.05,
-            pennation,
-            tau: (0.014, 0.05),
-            pee_slack: 1.0,
-            vmax: 10.0,
-            model: ContractionModel::Das3,
-        }
+        test_element(pennation)
     }
 
     #[test]
