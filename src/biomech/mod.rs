@@ -721,10 +721,7 @@ fn resolve_bodies(
                         format!("axis must be 1 or -1, got {}", j.axis),
                     ));
                 }
-                Joint::Revolute {
-                    coordinate: c,
-                    axis: [0.0, 0.0, j.axis],
-                }
+                Joint::revolute(c, [0.0, 0.0, j.axis])
             }
         };
         bodies.push(Body {

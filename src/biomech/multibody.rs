@@ -19,18 +19,78 @@
 use crate::biomech::vec3::{self, M3, V3};
 use num_dual::DualNum;
 
+/// How a joint's angle or displacement follows its coordinate: f(q).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Motion {
+    /// f(q) = q.
+    Identity,
+    /// f(q) = scale · q + offset (OpenSim's `LinearFunction`).
+    Linear {
+        /// Slope.
+        scale: f64,
+        /// Value at q = 0.
+        offset: f64,
+    },
+}
+
+impl Motion {
+    /// f(q).
+    pub fn at<D: DualNum<Primitive = f64> + Copy>(&self, q: D) -> D {
+        match *self {
+            Motion::Identity => q,
+            Motion::Linear { scale, offset } => q * scale + offset,
+        }
+    }
+
+    /// f'(q) (constant for the motions there are; f'' = 0).
+    pub fn slope(&self) -> f64 {
+        match *self {
+            Motion::Identity => 1.0,
+            Motion::Linear { scale, .. } => scale,
+        }
+    }
+}
+
 /// How a body hangs on its parent.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Joint {
-    /// Rotation by `q[coordinate]` about `axis` (unit, parent frame).
+    /// Rotation by f(q[coordinate]) about `axis` (unit, parent frame).
     Revolute {
         /// Index of the generalised coordinate.
         coordinate: usize,
         /// Unit axis in the parent frame.
         axis: [f64; 3],
+        /// f.
+        motion: Motion,
+    },
+    /// Translation by f(q[coordinate]) along `axis` (unit, parent frame), after `location`.
+    Prismatic {
+        /// Index of the generalised coordinate.
+        coordinate: usize,
+        /// Unit axis in the parent frame.
+        axis: [f64; 3],
+        /// f.
+        motion: Motion,
+    },
+    /// Rigidly attached, its frame rotated by a constant rotation (parent frame; an OpenSim
+    /// offset frame's orientation).
+    Fixed {
+        /// Child → parent rotation.
+        rotation: [[f64; 3]; 3],
     },
     /// Rigidly attached.
     Weld,
+}
+
+impl Joint {
+    /// A revolute joint with f(q) = q.
+    pub fn revolute(coordinate: usize, axis: [f64; 3]) -> Joint {
+        Joint::Revolute {
+            coordinate,
+            axis,
+            motion: Motion::Identity,
+        }
+    }
 }
 
 /// A rigid body.
@@ -100,6 +160,8 @@ pub trait Algebra<D: DualNum<Primitive = f64> + Copy>: Copy + std::fmt::Debug {
     fn rotate(r: &Self::R, p: [f64; 3]) -> Self::V;
     /// R · Rot(axis, q).
     fn turn(r: &Self::R, axis: [f64; 3], q: D) -> Self::R;
+    /// R · C for a constant rotation C.
+    fn fixed(r: &Self::R, c: &[[f64; 3]; 3]) -> Self::R;
     /// R axis, as an angular vector.
     fn axis(r: &Self::R, axis: [f64; 3]) -> Self::W;
     /// ω × v.
@@ -175,6 +237,10 @@ impl<D: DualNum<Primitive = f64> + Copy> Algebra<D> for Spatial {
     fn turn(r: &M3<D>, axis: [f64; 3], q: D) -> M3<D> {
         vec3::matmul(r, &vec3::axis_angle(axis, q))
     }
+    fn fixed(r: &M3<D>, c: &[[f64; 3]; 3]) -> M3<D> {
+        [0, 1, 2]
+            .map(|i| [0, 1, 2].map(|j| r[i][0] * c[0][j] + r[i][1] * c[1][j] + r[i][2] * c[2][j]))
+    }
     fn axis(r: &M3<D>, axis: [f64; 3]) -> V3<D> {
         vec3::mul_const(r, axis)
     }
@@ -242,6 +308,11 @@ impl<D: DualNum<Primitive = f64> + Copy> Algebra<D> for Planar {
         let (sin, cos) = angle.sin_cos();
         PlaneRotation { angle, cos, sin }
     }
+    fn fixed(r: &PlaneRotation<D>, c: &[[f64; 3]; 3]) -> PlaneRotation<D> {
+        let angle = r.angle + c[1][0].atan2(c[0][0]);
+        let (sin, cos) = angle.sin_cos();
+        PlaneRotation { angle, cos, sin }
+    }
     fn axis(_: &PlaneRotation<D>, axis: [f64; 3]) -> D {
         D::from(axis[2])
     }
@@ -297,6 +368,10 @@ impl Multibody {
                     && b.com[2] == 0.0
                     && match b.joint {
                         Joint::Revolute { axis, .. } => axis[0] == 0.0 && axis[1] == 0.0,
+                        Joint::Prismatic { axis, .. } => axis[2] == 0.0,
+                        Joint::Fixed { rotation: c } => {
+                            c[2] == [0.0, 0.0, 1.0] && c[0][2] == 0.0 && c[1][2] == 0.0
+                        }
                         Joint::Weld => true,
                     }
             })
@@ -321,18 +396,41 @@ impl Multibody {
                 Some(p) => (k.rot[p], k.origin[p], k.omega[p], k.velocity[p]),
                 None => (A::identity(), A::v([0.0; 3]), A::w0(), A::v([0.0; 3])),
             };
-            let r = A::rotate(&pr, b.location);
+            let mut r = A::rotate(&pr, b.location);
+            let mut v = A::add(pv, A::w_cross_v(pw, r));
             let (rot, w) = match b.joint {
-                Joint::Revolute { coordinate, axis } => (
-                    A::turn(&pr, axis, q[coordinate]),
-                    A::wadd(pw, A::wscale(A::axis(&pr, axis), u[coordinate])),
-                ),
+                Joint::Revolute {
+                    coordinate,
+                    axis,
+                    motion,
+                } => {
+                    let rate = speed(motion, u[coordinate]);
+                    (
+                        A::turn(&pr, axis, motion.at(q[coordinate])),
+                        A::wadd(pw, A::wscale(A::axis(&pr, axis), rate)),
+                    )
+                }
+                Joint::Prismatic {
+                    coordinate,
+                    axis,
+                    motion,
+                } => {
+                    let ax = A::rotate(&pr, axis);
+                    let d = A::scale(ax, motion.at(q[coordinate]));
+                    r = A::add(r, d);
+                    v = A::add(
+                        A::add(v, A::w_cross_v(pw, d)),
+                        A::scale(ax, speed(motion, u[coordinate])),
+                    );
+                    (pr, pw)
+                }
+                Joint::Fixed { rotation } => (A::fixed(&pr, &rotation), pw),
                 Joint::Weld => (pr, pw),
             };
             k.rot.push(rot);
             k.origin.push(A::add(po, r));
             k.omega.push(w);
-            k.velocity.push(A::add(pv, A::w_cross_v(pw, r)));
+            k.velocity.push(v);
         }
         k
     }
@@ -381,9 +479,26 @@ impl Multibody {
         let mut b = body;
         while let Some(i) = b {
             let parent = self.bodies[i].parent;
-            if let Joint::Revolute { coordinate, axis } = self.bodies[i].joint {
-                let pr = parent.map_or_else(A::identity, |p| k.rot[p]);
-                out[coordinate] = A::w_cross_v(A::axis(&pr, axis), A::sub(pos, k.origin[i]));
+            match self.bodies[i].joint {
+                Joint::Revolute {
+                    coordinate,
+                    axis,
+                    motion,
+                } => {
+                    let pr = parent.map_or_else(A::identity, |p| k.rot[p]);
+                    let d = A::w_cross_v(A::axis(&pr, axis), A::sub(pos, k.origin[i]));
+                    out[coordinate] = A::add(out[coordinate], scaled::<D, A>(motion, d));
+                }
+                Joint::Prismatic {
+                    coordinate,
+                    axis,
+                    motion,
+                } => {
+                    let pr = parent.map_or_else(A::identity, |p| k.rot[p]);
+                    let d = A::rotate(&pr, axis);
+                    out[coordinate] = A::add(out[coordinate], scaled::<D, A>(motion, d));
+                }
+                Joint::Fixed { .. } | Joint::Weld => {}
             }
             b = parent;
         }
@@ -416,19 +531,39 @@ impl Multibody {
                 Some(p) => (out.alpha[p], out.acc[p], k.omega[p], k.rot[p]),
                 None => (A::w0(), g, A::w0(), A::identity()),
             };
-            let r = A::rotate(&pr, b.location);
-            let a_o = A::add(A::add(pacc, A::w_cross_v(pal, r)), A::centripetal(pw, r));
-            let al = match b.joint {
-                Joint::Revolute { coordinate, axis } => {
+            let origin_acc =
+                |r: A::V| A::add(A::add(pacc, A::w_cross_v(pal, r)), A::centripetal(pw, r));
+            let (a_o, al) = match b.joint {
+                Joint::Revolute {
+                    coordinate,
+                    axis,
+                    motion,
+                } => {
                     let ax = A::axis(&pr, axis);
-                    let al = A::wadd(pal, A::wscale(ax, udot[coordinate]));
-                    if A::SPATIAL {
-                        A::wadd(al, A::w_cross_w(pw, A::wscale(ax, u[coordinate])))
+                    let al = A::wadd(pal, A::wscale(ax, speed(motion, udot[coordinate])));
+                    let al = if A::SPATIAL {
+                        let rel = A::wscale(ax, speed(motion, u[coordinate]));
+                        A::wadd(al, A::w_cross_w(pw, rel))
                     } else {
                         al
-                    }
+                    };
+                    (origin_acc(A::rotate(&pr, b.location)), al)
                 }
-                Joint::Weld => pal,
+                Joint::Prismatic {
+                    coordinate,
+                    axis,
+                    motion,
+                } => {
+                    // the offset from the parent's origin includes the slide; relative
+                    // velocity v_rel along the axis adds its rate and Coriolis 2 ω × v_rel
+                    let po = b.parent.map_or_else(|| A::v([0.0; 3]), |p| k.origin[p]);
+                    let ax = A::rotate(&pr, axis);
+                    let rel = A::scale(ax, speed(motion, u[coordinate]));
+                    let coriolis = A::w_cross_v(pw, A::add(rel, rel));
+                    let slide = A::add(A::scale(ax, speed(motion, udot[coordinate])), coriolis);
+                    (A::add(origin_acc(A::sub(k.origin[i], po)), slide), pal)
+                }
+                Joint::Fixed { .. } | Joint::Weld => (origin_acc(A::rotate(&pr, b.location)), pal),
             };
             let d = A::rotate(&k.rot[i], b.com);
             let w = k.omega[i];
@@ -477,9 +612,24 @@ impl Multibody {
                 m = A::wadd(m, A::w_cross_w(w, A::inertia(&k.rot[i], &b.inertia, w)));
             }
             m = A::wadd(m, A::v_cross_v(ba.com[i], ma));
-            if let Joint::Revolute { coordinate, axis } = b.joint {
-                let pr = b.parent.map_or_else(A::identity, |p| k.rot[p]);
-                tau[coordinate] += A::wdot(m, A::axis(&pr, axis));
+            match b.joint {
+                Joint::Revolute {
+                    coordinate,
+                    axis,
+                    motion,
+                } => {
+                    let pr = b.parent.map_or_else(A::identity, |p| k.rot[p]);
+                    tau[coordinate] += speed(motion, A::wdot(m, A::axis(&pr, axis)));
+                }
+                Joint::Prismatic {
+                    coordinate,
+                    axis,
+                    motion,
+                } => {
+                    let pr = b.parent.map_or_else(A::identity, |p| k.rot[p]);
+                    tau[coordinate] += speed(motion, A::dot(f, A::rotate(&pr, axis)));
+                }
+                Joint::Fixed { .. } | Joint::Weld => {}
             }
             if let Some(p) = b.parent {
                 let lever = A::sub(k.origin[i], k.origin[p]);
@@ -622,6 +772,23 @@ impl Multibody {
     }
 }
 
+/// f'(q) · x (a rate, or a force projected on the joint axis), without a product for the
+/// identity.
+fn speed<D: DualNum<Primitive = f64> + Copy>(motion: Motion, rate: D) -> D {
+    match motion {
+        Motion::Identity => rate,
+        Motion::Linear { scale, .. } => rate * scale,
+    }
+}
+
+/// f'(q) · v for a vector, without a product for the identity.
+fn scaled<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(motion: Motion, v: A::V) -> A::V {
+    match motion {
+        Motion::Identity => v,
+        Motion::Linear { scale, .. } => A::scale(v, D::from(scale)),
+    }
+}
+
 /// A planar body's inertia: `izz` about the centre of mass, about z.
 pub fn planar_inertia(izz: f64) -> [[f64; 3]; 3] {
     [[0.0; 3], [0.0; 3], [0.0, 0.0, izz]]
@@ -671,9 +838,16 @@ mod tests {
     use super::*;
     use num_dual::Dual64;
 
-    /// A 3-link planar chain with a weld, hanging from a ground joint.
-    fn chain() -> Multibody {
-        let body = |name: &str, parent, joint, location: [f64; 3], mass, com: [f64; 3], i| Body {
+    fn body(
+        name: &str,
+        parent: Option<usize>,
+        joint: Joint,
+        location: [f64; 3],
+        mass: f64,
+        com: [f64; 3],
+        inertia: [[f64; 3]; 3],
+    ) -> Body {
+        Body {
             name: name.into(),
             parent,
             joint,
@@ -681,11 +855,25 @@ mod tests {
             location,
             mass,
             com,
-            inertia: planar_inertia(i),
-        };
-        let rz = |c, s: f64| Joint::Revolute {
-            coordinate: c,
-            axis: [0.0, 0.0, s],
+            inertia,
+        }
+    }
+
+    /// z-rotation by `a` as a constant matrix.
+    fn rot_z(a: f64) -> [[f64; 3]; 3] {
+        let (s, c) = a.sin_cos();
+        [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+    }
+
+    /// A planar chain hanging from a ground joint: revolutes (one with a linear motion), a
+    /// weld, a fixed rotation and a slider in the plane that shares a coordinate with a
+    /// revolute (a coupled joint, as OpenSim's knees).
+    fn chain() -> Multibody {
+        let rz = |c, s: f64| Joint::revolute(c, [0.0, 0.0, s]);
+        let i = planar_inertia;
+        let lin = Motion::Linear {
+            scale: -0.5,
+            offset: 0.2,
         };
         Multibody {
             bodies: vec![
@@ -696,7 +884,7 @@ mod tests {
                     [0.1, 0.2, 0.0],
                     3.0,
                     [0.0, -0.3, 0.0],
-                    0.2,
+                    i(0.2),
                 ),
                 body(
                     "b",
@@ -705,7 +893,7 @@ mod tests {
                     [0.0, -0.6, 0.0],
                     2.0,
                     [0.1, -0.2, 0.0],
-                    0.1,
+                    i(0.1),
                 ),
                 body(
                     "c",
@@ -714,7 +902,7 @@ mod tests {
                     [0.0, -0.5, 0.0],
                     0.5,
                     [0.05, 0.0, 0.0],
-                    0.01,
+                    i(0.01),
                 ),
                 body(
                     "d",
@@ -723,7 +911,126 @@ mod tests {
                     [0.2, 0.0, 0.0],
                     1.0,
                     [0.0, 0.1, 0.0],
-                    0.05,
+                    i(0.05),
+                ),
+                body(
+                    "e",
+                    Some(3),
+                    Joint::Fixed {
+                        rotation: rot_z(0.4),
+                    },
+                    [0.1, 0.1, 0.0],
+                    0.7,
+                    [0.02, 0.03, 0.0],
+                    i(0.02),
+                ),
+                body(
+                    "f",
+                    Some(4),
+                    Joint::Prismatic {
+                        coordinate: 1,
+                        axis: [0.6, 0.8, 0.0],
+                        motion: lin,
+                    },
+                    [0.0, 0.05, 0.0],
+                    0.4,
+                    [0.01, 0.0, 0.0],
+                    i(0.01),
+                ),
+                body(
+                    "g",
+                    Some(5),
+                    Joint::Revolute {
+                        coordinate: 0,
+                        axis: [0.0, 0.0, 1.0],
+                        motion: lin,
+                    },
+                    [0.1, 0.0, 0.0],
+                    0.3,
+                    [0.0, 0.05, 0.0],
+                    i(0.005),
+                ),
+            ],
+            ndof: 3,
+            gravity: [0.0, -9.81, 0.0],
+        }
+    }
+
+    /// A spatial chain: oblique revolutes (one with a linear motion), a fixed rotation, an
+    /// oblique slider sharing its coordinate with a revolute, full inertia tensors.
+    fn spatial_chain() -> Multibody {
+        let n = |v: [f64; 3]| {
+            let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            v.map(|x| x / l)
+        };
+        let inertia = |d: f64| {
+            [
+                [0.02 * d, 0.001, -0.002],
+                [0.001, 0.03 * d, 0.0015],
+                [-0.002, 0.0015, 0.025 * d],
+            ]
+        };
+        let fixed = vec3::matmul(
+            &vec3::axis_angle([1.0, 0.0, 0.0], 0.3),
+            &vec3::axis_angle([0.0, 1.0, 0.0], -0.7),
+        );
+        Multibody {
+            bodies: vec![
+                body(
+                    "a",
+                    None,
+                    Joint::revolute(0, n([0.2, 1.0, 0.1])),
+                    [0.0, 0.1, 0.0],
+                    2.0,
+                    [0.1, -0.2, 0.05],
+                    inertia(1.0),
+                ),
+                body(
+                    "b",
+                    Some(0),
+                    Joint::Revolute {
+                        coordinate: 1,
+                        axis: n([1.0, 0.0, 0.3]),
+                        motion: Motion::Linear {
+                            scale: 1.5,
+                            offset: -0.1,
+                        },
+                    },
+                    [0.0, -0.4, 0.1],
+                    1.5,
+                    [0.0, -0.15, 0.02],
+                    inertia(0.8),
+                ),
+                body(
+                    "c",
+                    Some(1),
+                    Joint::Fixed { rotation: fixed },
+                    [0.05, -0.3, 0.0],
+                    0.0,
+                    [0.0; 3],
+                    [[0.0; 3]; 3],
+                ),
+                body(
+                    "d",
+                    Some(2),
+                    Joint::Prismatic {
+                        coordinate: 2,
+                        axis: n([0.3, -1.0, 0.2]),
+                        motion: Motion::Identity,
+                    },
+                    [0.0, 0.0, 0.05],
+                    0.8,
+                    [0.02, -0.1, 0.0],
+                    inertia(0.5),
+                ),
+                body(
+                    "e",
+                    Some(3),
+                    Joint::revolute(2, n([0.0, 0.4, 1.0])),
+                    [0.0, -0.2, 0.0],
+                    0.5,
+                    [0.03, 0.0, -0.02],
+                    inertia(0.3),
                 ),
             ],
             ndof: 3,
@@ -741,8 +1048,8 @@ mod tests {
         let (mut tp, mut ts) = ([0.0; 3], [0.0; 3]);
         let kp = mb.kinematics::<f64, Planar>(&q, &u);
         let ks = mb.kinematics::<f64, Spatial>(&q, &u);
-        let ext_p = [(3, [0.4, 0.1], [2.0, -1.0])];
-        let ext_s = [(3, [0.4, 0.1, 0.0], [2.0, -1.0, 0.0])];
+        let ext_p = [(6, [0.4, 0.1], [2.0, -1.0])];
+        let ext_s = [(6, [0.4, 0.1, 0.0], [2.0, -1.0, 0.0])];
         let fp = mb.rnea(&kp, &u, &ud, true, &ext_p, &mut tp);
         let fs = mb.rnea(&ks, &u, &ud, true, &ext_s, &mut ts);
         for j in 0..3 {
@@ -766,49 +1073,65 @@ mod tests {
         }
     }
 
+    /// dE/dt along (u, u̇) by one forward dual in time.
+    fn energy_rate<A: Algebra<Dual64>>(mb: &Multibody, q: &[f64], u: &[f64], ud: &[f64]) -> f64 {
+        let qd: Vec<Dual64> = (0..q.len()).map(|i| Dual64::new(q[i], u[i])).collect();
+        let uu: Vec<Dual64> = (0..q.len()).map(|i| Dual64::new(u[i], ud[i])).collect();
+        mb.energy::<Dual64, A>(&qd, &uu).eps
+    }
+
     #[test]
     fn forward_dynamics_conserves_energy_rate() {
         // dE/dt = u · Q for the forward dynamics under generalised forces Q (no damping):
-        // checks M, h and the energy against each other on both algebras.
-        let mb = chain();
+        // checks M, h (Newton–Euler, every joint kind) against the energy, which comes from
+        // the point velocities and angular velocities alone
         let q = [0.3, -0.7, 1.1];
         let u = [0.5, 1.5, -2.0];
         let gf = [0.7, -0.2, 0.3];
-        for spatial in [false, true] {
-            let mut ud = [0.0; 3];
-            if spatial {
-                mb.forward_dynamics::<f64, Spatial>(&q, &u, &gf, &mut ud);
-            } else {
-                mb.forward_dynamics::<f64, Planar>(&q, &u, &gf, &mut ud);
-            }
-            // dE/dt along (u, u̇) by one forward dual in time
-            let qd: Vec<Dual64> = (0..3).map(|i| Dual64::new(q[i], u[i])).collect();
-            let uu: Vec<Dual64> = (0..3).map(|i| Dual64::new(u[i], ud[i])).collect();
-            let de = if spatial {
-                mb.energy::<Dual64, Spatial>(&qd, &uu).eps
-            } else {
-                mb.energy::<Dual64, Planar>(&qd, &uu).eps
-            };
-            let power: f64 = (0..3).map(|i| u[i] * gf[i]).sum();
-            assert!((de - power).abs() < 1e-10, "{de} vs {power}");
+        let power: f64 = (0..3).map(|i| u[i] * gf[i]).sum();
+        let check =
+            |de: f64, what: &str| assert!((de - power).abs() < 1e-10, "{what}: {de} vs {power}");
+        let (planar, spatial) = (chain(), spatial_chain());
+        let mut ud = [0.0; 3];
+        planar.forward_dynamics::<f64, Planar>(&q, &u, &gf, &mut ud);
+        check(
+            energy_rate::<Planar>(&planar, &q, &u, &ud),
+            "planar chain, planar algebra",
+        );
+        planar.forward_dynamics::<f64, Spatial>(&q, &u, &gf, &mut ud);
+        check(
+            energy_rate::<Spatial>(&planar, &q, &u, &ud),
+            "planar chain, spatial algebra",
+        );
+        spatial.forward_dynamics::<f64, Spatial>(&q, &u, &gf, &mut ud);
+        check(
+            energy_rate::<Spatial>(&spatial, &q, &u, &ud),
+            "spatial chain",
+        );
+        // and inverse dynamics gives back the forces
+        let mut tau = [0.0; 3];
+        spatial.inverse_dynamics::<f64, Spatial>(&q, &u, &ud, &[], &mut tau);
+        for j in 0..3 {
+            assert!((tau[j] - gf[j]).abs() < 1e-10, "{tau:?}");
         }
     }
 
     #[test]
     fn point_jacobian_matches_the_derivative_of_the_position() {
-        let mb = chain();
+        // on the spatial chain: coordinate 2 drives a slider and a revolute (contributions add)
+        let mb = spatial_chain();
         let q = [0.3, -0.7, 1.1];
         let k = mb.kinematics::<f64, Spatial>(&q, &[0.0; 3]);
         let p = [0.1, 0.2, 0.0];
-        let pos = mb.position(&k, Some(3), p);
+        let pos = mb.position(&k, Some(4), p);
         let mut jac = vec![[0.0; 3]; 3];
-        mb.point_jacobian(&k, Some(3), pos, &mut jac);
+        mb.point_jacobian(&k, Some(4), pos, &mut jac);
         for j in 0..3 {
             let qd: Vec<Dual64> = (0..3)
                 .map(|i| Dual64::new(q[i], if i == j { 1.0 } else { 0.0 }))
                 .collect();
             let kd = mb.kinematics::<Dual64, Spatial>(&qd, &[Dual64::from(0.0); 3]);
-            let pd = mb.position(&kd, Some(3), p);
+            let pd = mb.position(&kd, Some(4), p);
             for c in 0..3 {
                 assert!((pd[c].eps - jac[j][c]).abs() < 1e-12);
             }

@@ -223,10 +223,7 @@ fn joint(
             if !(n > 0.5 && n < 1.5) {
                 return Err(joints.err(r.0, format!("axis {a:?} is not a unit vector")));
             }
-            Joint::Revolute {
-                coordinate,
-                axis: [a[0] / n, a[1] / n, a[2] / n],
-            }
+            Joint::revolute(coordinate, [a[0] / n, a[1] / n, a[2] / n])
         }
         other => return Err(joints.err(r.0, format!("unknown joint type '{other}'"))),
     })
