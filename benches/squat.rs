@@ -1,12 +1,14 @@
 //! Cost of the squat (`problems/squat.yaml`, 2 phases × 20 intervals × 3 flipped-LGR points,
 //! 2-DOF 5-muscle model): one full derivative evaluation of its NLP (what one Ipopt iteration
 //! asks for), the Hessian and the Jacobian alone, the model kernels alone on `f64` and on the
-//! dual numbers the transcription uses, and the whole solve end to end.
+//! dual numbers the transcription uses (and the skeleton's inverse dynamics on the planar and
+//! on the spatial algebra of the one multibody), and the whole solve end to end.
 //!
 //! Run with `cargo bench --bench squat`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use num_dual::{Dual2SVec64, DualNum, DualSVec64};
+use ocp::biomech::multibody::{Planar, Spatial};
 use ocp::biomech::{self, Model};
 use ocp::driver::{self, Overrides};
 use ocp::nlp::Nlp;
@@ -196,6 +198,25 @@ fn model_kernels(c: &mut Criterion) {
             })
         });
     }
+
+    // the skeleton's inverse dynamics on the planar algebra (what the squat runs on) and on
+    // the spatial one (the same tree in 3-D): the planar fast path's worth
+    let (q, u, _) = inputs::<Dual2SVec64<5>>(5, |v, k| Dual2SVec64::<5>::from_re(v).derivative(k));
+    let udot = vec![Dual2SVec64::<5>::from_re(1.0); model.ndof()];
+    let mut tau = vec![Dual2SVec64::<5>::from_re(0.0); model.ndof()];
+    let mb = &model.multibody;
+    group.bench_function("inverse_dynamics/dual2_svec5/planar", |bench| {
+        bench.iter(|| {
+            mb.inverse_dynamics::<_, Planar>(black_box(&q), black_box(&u), &udot, &[], &mut tau);
+            black_box(&tau);
+        })
+    });
+    group.bench_function("inverse_dynamics/dual2_svec5/spatial", |bench| {
+        bench.iter(|| {
+            mb.inverse_dynamics::<_, Spatial>(black_box(&q), black_box(&u), &udot, &[], &mut tau);
+            black_box(&tau);
+        })
+    });
     group.finish();
 }
 
