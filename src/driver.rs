@@ -7,6 +7,7 @@ use crate::solution::{MeshIteration, Solution};
 use crate::spec::{self, SchemeSpec, SpecError, SpecFile};
 use crate::transcription::initial_meshes;
 use crate::transcription::refine::{interpolate, interval_errors, refine_mesh, split_mesh};
+use crate::transcription::scheme::Mesh;
 use crate::transcription::{Transcription, TranscriptionError};
 use std::path::Path;
 use std::time::Instant;
@@ -316,7 +317,7 @@ pub fn solve(
             let sol = done(&mut tr, &res, history);
             return Ok((tr, sol));
         }
-        let new: Vec<Option<crate::transcription::scheme::Mesh>> = meshes
+        let new: Vec<Option<Mesh>> = meshes
             .iter()
             .zip(&errors)
             .map(|(m, e)| refine_mesh(m, e, settings))
@@ -369,11 +370,11 @@ pub fn solve(
 /// (where there is one), transcribed, and started from the solution `x` of `from`.
 fn refined(
     problem: &Problem,
-    base: &[crate::transcription::scheme::Mesh],
-    new: Vec<Option<crate::transcription::scheme::Mesh>>,
+    base: &[Mesh],
+    new: Vec<Option<Mesh>>,
     from: &Transcription,
     x: &[f64],
-) -> Result<(Vec<crate::transcription::scheme::Mesh>, Transcription), Error> {
+) -> Result<(Vec<Mesh>, Transcription), Error> {
     let meshes: Vec<_> = base
         .iter()
         .cloned()
@@ -393,7 +394,7 @@ const MAX_FALLBACKS: usize = 2;
 struct GoodMesh {
     tr: Transcription,
     x: Vec<f64>,
-    meshes: Vec<crate::transcription::scheme::Mesh>,
+    meshes: Vec<Mesh>,
     errors: Vec<Vec<f64>>,
     max_error: f64,
     iteration: usize,

@@ -207,7 +207,11 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
         let mut udot = vec![0.0; nd];
         m.forward_dynamics(&q, &u, &gf, &mut udot);
         let forces: Vec<f64> = ms.iter().map(|s| s.force).collect();
-        for (b, r) in m.joint_reactions_at(&k, &udot, &forces).iter().enumerate() {
+        for (b, r) in m
+            .joint_reactions_at(&k, &u, &udot, &forces)
+            .iter()
+            .enumerate()
+        {
             out[base_j + 3 * b].1[p] = r[0];
             out[base_j + 3 * b + 1].1[p] = r[1];
             out[base_j + 3 * b + 2].1[p] = r[0].hypot(r[1]);

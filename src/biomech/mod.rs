@@ -116,7 +116,7 @@ pub struct MuscleSpec {
     /// Maximum contraction velocity (m/s).
     pub max_contraction_velocity: f64,
     /// Whether the passive fibre force acts (default true).
-    #[serde(default = "yes")]
+    #[serde(default = "crate::spec::yes")]
     pub passive_fiber_force: bool,
     /// Origin, via points, insertion.
     pub path: Vec<PathPointSpec>,
@@ -205,10 +205,6 @@ pub struct ModelSettings {
     /// per muscle.
     #[serde(default)]
     pub passive_muscle_forces: Option<bool>,
-}
-
-fn yes() -> bool {
-    true
 }
 
 impl Model {
@@ -427,20 +423,20 @@ impl Model {
         self.forward_dynamics(q, u, &gf, &mut udot);
         let k = self.kinematics(q, u);
         let f: Vec<D> = states.iter().map(|s| s.force).collect();
-        self.joint_reactions_at(&k, &udot, &f)
+        self.joint_reactions_at(&k, u, &udot, &f)
     }
 
-    /// Joint reaction forces from kinematics, accelerations and muscle forces already at hand
-    /// (see [`Model::joint_reactions`]).
+    /// Joint reaction forces from kinematics (of speeds `u`), accelerations and muscle forces
+    /// already at hand (see [`Model::joint_reactions`]).
     pub fn joint_reactions_at<D: DualNum<Primitive = f64> + Copy>(
         &self,
         k: &PlanarKinematics<D>,
+        u: &[D],
         udot: &[D],
         forces: &[D],
     ) -> Vec<[D; 2]> {
         let ext = self.muscle_point_forces(k, forces);
-        self.multibody
-            .joint_reactions(k, &vec![D::zero(); self.ndof()], udot, &ext)
+        self.multibody.joint_reactions(k, u, udot, &ext)
     }
 
     /// Body weight (N): total mass times |g|.

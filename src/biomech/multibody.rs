@@ -41,14 +41,6 @@ impl Motion {
             Motion::Linear { scale, offset } => q * scale + offset,
         }
     }
-
-    /// f'(q) (constant for the motions there are; f'' = 0).
-    pub fn slope(&self) -> f64 {
-        match *self {
-            Motion::Identity => 1.0,
-            Motion::Linear { scale, .. } => scale,
-        }
-    }
 }
 
 /// How a body hangs on its parent.
@@ -772,8 +764,8 @@ impl Multibody {
     }
 }
 
-/// f'(q) · x (a rate, or a force projected on the joint axis), without a product for the
-/// identity.
+/// f'(q) · x (a rate, or a force projected on the joint axis; f' is constant for the motions
+/// there are, f'' = 0), without a product for the identity.
 fn speed<D: DualNum<Primitive = f64> + Copy>(motion: Motion, rate: D) -> D {
     match motion {
         Motion::Identity => rate,

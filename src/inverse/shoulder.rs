@@ -63,9 +63,6 @@ fn d81() -> f64 {
 fn d75() -> f64 {
     75.0
 }
-fn yes() -> bool {
-    true
-}
 fn d_step() -> f64 {
     0.02
 }
@@ -94,10 +91,10 @@ pub struct ShoulderInverseSpec {
     #[serde(default = "stress")]
     pub criterion: Criterion,
     /// Enforce glenohumeral stability.
-    #[serde(default = "yes")]
+    #[serde(default = "crate::spec::yes")]
     pub gh_stability: bool,
     /// IFDO (activation bounds from activation dynamics) instead of 0 ≤ a ≤ 1.
-    #[serde(default = "yes")]
+    #[serde(default = "crate::spec::yes")]
     pub ifdo: bool,
     /// Frame step (s).
     #[serde(default = "d_step")]
@@ -143,8 +140,8 @@ impl ShoulderInverseSpec {
             hand_load_kg: 0.0,
             body_mass_kg: d75(),
             criterion: stress(),
-            gh_stability: yes(),
-            ifdo: yes(),
+            gh_stability: crate::spec::yes(),
+            ifdo: crate::spec::yes(),
             step_s: d_step(),
             residual_weight: d_res(),
             smoothing_hz: d_smooth(),

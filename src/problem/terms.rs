@@ -493,9 +493,9 @@ impl ModelTerm {
         let ModelTerm::ChainMuscles { model, q, u, a } = self else {
             return None;
         };
-        let j = model.muscle_jacobian(&s[q.clone()], &s[u.clone()], &s[a.clone()])?;
+        let mut j = model.muscle_jacobian(&s[q.clone()], &s[u.clone()], &s[a.clone()])?;
         let (q, u, a) = (q.clone(), u.clone(), a.clone());
-        let value = j.value.clone();
+        let value = std::mem::take(&mut j.value);
         Some(SlotJacobian {
             value,
             d: Box::new(move |k, s| {

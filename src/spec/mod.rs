@@ -543,7 +543,8 @@ pub struct LinkageSpec {
 fn all_states() -> Vec<String> {
     vec!["*".into()]
 }
-fn yes() -> bool {
+/// `true`, for serde defaults.
+pub(crate) fn yes() -> bool {
     true
 }
 

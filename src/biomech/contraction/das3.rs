@@ -152,10 +152,6 @@ impl Element {
 }
 
 impl Contraction for Das3 {
-    fn has_state(&self) -> bool {
-        true
-    }
-
     fn line_force<D: DualNum<Primitive = f64> + Copy>(
         &self,
         e: &Element,

@@ -26,10 +26,6 @@ impl Element {
 }
 
 impl Contraction for DeGroote {
-    fn has_state(&self) -> bool {
-        false
-    }
-
     fn line_force<D: DualNum<Primitive = f64> + Copy>(
         &self,
         e: &Element,

@@ -18,10 +18,6 @@ use serde::{Deserialize, Serialize};
 
 /// What a contraction model computes for one muscle element.
 pub trait Contraction {
-    /// Whether the model has a contraction state of its own (with its implicit contraction
-    /// dynamics, such as DAS3's projected CE length); rigid-tendon models have none.
-    fn has_state(&self) -> bool;
-
     /// Rigid-tendon force along the path (N) of element `e` at activation `a`, path length
     /// `length` (m) and lengthening velocity `velocity` (m/s).
     fn line_force<D: DualNum<Primitive = f64> + Copy>(
@@ -60,12 +56,6 @@ macro_rules! contraction_models {
         }
 
         impl Contraction for ContractionModel {
-            fn has_state(&self) -> bool {
-                match self {
-                    $(ContractionModel::$variant => $module::$variant.has_state(),)*
-                }
-            }
-
             fn line_force<D: DualNum<Primitive = f64> + Copy>(
                 &self,
                 e: &Element,
