@@ -12,7 +12,9 @@
 
 mod checks;
 pub mod contraction;
+pub mod function;
 pub mod multibody;
+pub mod osim;
 pub mod muscle;
 pub mod shoulder;
 pub mod vec3;

@@ -16,11 +16,13 @@
 //! x-y part, angular quantities their z part, orientations an angle. It computes exactly what
 //! [`Spatial`] computes on such a tree (tested), at the cost of a planar code.
 
+use crate::biomech::function::Function;
 use crate::biomech::vec3::{self, M3, V3};
 use num_dual::DualNum;
+use std::sync::Arc;
 
 /// How a joint's angle or displacement follows its coordinate: f(q).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Motion {
     /// f(q) = q.
     Identity,
@@ -31,20 +33,36 @@ pub enum Motion {
         /// Value at q = 0.
         offset: f64,
     },
+    /// Any function of the coordinate (OpenSim's splines, polynomials, a coupler substituted
+    /// into a joint's function): its f′ and f″ enter the velocities and accelerations.
+    Function(Arc<Function>),
 }
 
 impl Motion {
     /// f(q).
     pub fn at<D: DualNum<Primitive = f64> + Copy>(&self, q: D) -> D {
-        match *self {
+        match self {
             Motion::Identity => q,
-            Motion::Linear { scale, offset } => q * scale + offset,
+            Motion::Linear { scale, offset } => q * *scale + *offset,
+            Motion::Function(f) => f.value(q),
+        }
+    }
+
+    /// f as a [`Function`].
+    pub fn function(&self) -> Function {
+        match self {
+            Motion::Identity => Function::identity(),
+            Motion::Linear { scale, offset } => Function::Linear {
+                slope: *scale,
+                intercept: *offset,
+            },
+            Motion::Function(f) => (**f).clone(),
         }
     }
 }
 
 /// How a body hangs on its parent.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Joint {
     /// Rotation by f(q[coordinate]) about `axis` (unit, parent frame).
     Revolute {
@@ -337,6 +355,9 @@ pub struct Kinematics<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>> {
     pub omega: Vec<A::W>,
     /// Origin velocities (world).
     pub velocity: Vec<A::V>,
+    /// f′(q) and f″(q) of every body's joint motion ([`Motion::Function`] joints only; unused
+    /// elsewhere).
+    pub slope: Vec<[D; 2]>,
 }
 
 /// Accelerations of every body (forward pass of Newton–Euler).
@@ -382,6 +403,7 @@ impl Multibody {
             origin: Vec::with_capacity(n),
             omega: Vec::with_capacity(n),
             velocity: Vec::with_capacity(n),
+            slope: Vec::with_capacity(n),
         };
         for b in &self.bodies {
             let (pr, po, pw, pv) = match b.parent {
@@ -390,16 +412,19 @@ impl Multibody {
             };
             let mut r = A::rotate(&pr, b.location);
             let mut v = A::add(pv, A::w_cross_v(pw, r));
-            let (rot, w) = match b.joint {
+            let mut slope = [D::one(), D::zero()];
+            let (rot, w) = match &b.joint {
                 Joint::Revolute {
                     coordinate,
                     axis,
                     motion,
                 } => {
-                    let rate = speed(motion, u[coordinate]);
+                    let (angle, s) = motion_at(motion, q[*coordinate]);
+                    slope = s;
+                    let rate = speed(motion, slope, u[*coordinate]);
                     (
-                        A::turn(&pr, axis, motion.at(q[coordinate])),
-                        A::wadd(pw, A::wscale(A::axis(&pr, axis), rate)),
+                        A::turn(&pr, *axis, angle),
+                        A::wadd(pw, A::wscale(A::axis(&pr, *axis), rate)),
                     )
                 }
                 Joint::Prismatic {
@@ -407,18 +432,21 @@ impl Multibody {
                     axis,
                     motion,
                 } => {
-                    let ax = A::rotate(&pr, axis);
-                    let d = A::scale(ax, motion.at(q[coordinate]));
+                    let (slide, s) = motion_at(motion, q[*coordinate]);
+                    slope = s;
+                    let ax = A::rotate(&pr, *axis);
+                    let d = A::scale(ax, slide);
                     r = A::add(r, d);
                     v = A::add(
                         A::add(v, A::w_cross_v(pw, d)),
-                        A::scale(ax, speed(motion, u[coordinate])),
+                        A::scale(ax, speed(motion, slope, u[*coordinate])),
                     );
                     (pr, pw)
                 }
-                Joint::Fixed { rotation } => (A::fixed(&pr, &rotation), pw),
+                Joint::Fixed { rotation } => (A::fixed(&pr, rotation), pw),
                 Joint::Weld => (pr, pw),
             };
+            k.slope.push(slope);
             k.rot.push(rot);
             k.origin.push(A::add(po, r));
             k.omega.push(w);
@@ -471,15 +499,16 @@ impl Multibody {
         let mut b = body;
         while let Some(i) = b {
             let parent = self.bodies[i].parent;
-            match self.bodies[i].joint {
+            match &self.bodies[i].joint {
                 Joint::Revolute {
                     coordinate,
                     axis,
                     motion,
                 } => {
                     let pr = parent.map_or_else(A::identity, |p| k.rot[p]);
-                    let d = A::w_cross_v(A::axis(&pr, axis), A::sub(pos, k.origin[i]));
-                    out[coordinate] = A::add(out[coordinate], scaled::<D, A>(motion, d));
+                    let d = A::w_cross_v(A::axis(&pr, *axis), A::sub(pos, k.origin[i]));
+                    let c = *coordinate;
+                    out[c] = A::add(out[c], scaled::<D, A>(motion, k.slope[i], d));
                 }
                 Joint::Prismatic {
                     coordinate,
@@ -487,8 +516,9 @@ impl Multibody {
                     motion,
                 } => {
                     let pr = parent.map_or_else(A::identity, |p| k.rot[p]);
-                    let d = A::rotate(&pr, axis);
-                    out[coordinate] = A::add(out[coordinate], scaled::<D, A>(motion, d));
+                    let d = A::rotate(&pr, *axis);
+                    let c = *coordinate;
+                    out[c] = A::add(out[c], scaled::<D, A>(motion, k.slope[i], d));
                 }
                 Joint::Fixed { .. } | Joint::Weld => {}
             }
@@ -525,16 +555,18 @@ impl Multibody {
             };
             let origin_acc =
                 |r: A::V| A::add(A::add(pacc, A::w_cross_v(pal, r)), A::centripetal(pw, r));
-            let (a_o, al) = match b.joint {
+            let (a_o, al) = match &b.joint {
                 Joint::Revolute {
                     coordinate,
                     axis,
                     motion,
                 } => {
-                    let ax = A::axis(&pr, axis);
-                    let al = A::wadd(pal, A::wscale(ax, speed(motion, udot[coordinate])));
+                    let c = *coordinate;
+                    let ax = A::axis(&pr, *axis);
+                    let acc = acceleration(motion, k.slope[i], u[c], udot[c]);
+                    let al = A::wadd(pal, A::wscale(ax, acc));
                     let al = if A::SPATIAL {
-                        let rel = A::wscale(ax, speed(motion, u[coordinate]));
+                        let rel = A::wscale(ax, speed(motion, k.slope[i], u[c]));
                         A::wadd(al, A::w_cross_w(pw, rel))
                     } else {
                         al
@@ -548,11 +580,13 @@ impl Multibody {
                 } => {
                     // the offset from the parent's origin includes the slide; relative
                     // velocity v_rel along the axis adds its rate and Coriolis 2 ω × v_rel
+                    let c = *coordinate;
                     let po = b.parent.map_or_else(|| A::v([0.0; 3]), |p| k.origin[p]);
-                    let ax = A::rotate(&pr, axis);
-                    let rel = A::scale(ax, speed(motion, u[coordinate]));
+                    let ax = A::rotate(&pr, *axis);
+                    let rel = A::scale(ax, speed(motion, k.slope[i], u[c]));
                     let coriolis = A::w_cross_v(pw, A::add(rel, rel));
-                    let slide = A::add(A::scale(ax, speed(motion, udot[coordinate])), coriolis);
+                    let acc = acceleration(motion, k.slope[i], u[c], udot[c]);
+                    let slide = A::add(A::scale(ax, acc), coriolis);
                     (A::add(origin_acc(A::sub(k.origin[i], po)), slide), pal)
                 }
                 Joint::Fixed { .. } | Joint::Weld => (origin_acc(A::rotate(&pr, b.location)), pal),
@@ -604,14 +638,15 @@ impl Multibody {
                 m = A::wadd(m, A::w_cross_w(w, A::inertia(&k.rot[i], &b.inertia, w)));
             }
             m = A::wadd(m, A::v_cross_v(ba.com[i], ma));
-            match b.joint {
+            match &b.joint {
                 Joint::Revolute {
                     coordinate,
                     axis,
                     motion,
                 } => {
                     let pr = b.parent.map_or_else(A::identity, |p| k.rot[p]);
-                    tau[coordinate] += speed(motion, A::wdot(m, A::axis(&pr, axis)));
+                    let m_axis = A::wdot(m, A::axis(&pr, *axis));
+                    tau[*coordinate] += speed(motion, k.slope[i], m_axis);
                 }
                 Joint::Prismatic {
                     coordinate,
@@ -619,7 +654,8 @@ impl Multibody {
                     motion,
                 } => {
                     let pr = b.parent.map_or_else(A::identity, |p| k.rot[p]);
-                    tau[coordinate] += speed(motion, A::dot(f, A::rotate(&pr, axis)));
+                    let f_axis = A::dot(f, A::rotate(&pr, *axis));
+                    tau[*coordinate] += speed(motion, k.slope[i], f_axis);
                 }
                 Joint::Fixed { .. } | Joint::Weld => {}
             }
@@ -764,20 +800,51 @@ impl Multibody {
     }
 }
 
-/// f'(q) · x (a rate, or a force projected on the joint axis; f' is constant for the motions
-/// there are, f'' = 0), without a product for the identity.
-fn speed<D: DualNum<Primitive = f64> + Copy>(motion: Motion, rate: D) -> D {
+/// f(q) and (f′(q), f″(q)); the slopes only for [`Motion::Function`] (the other motions
+/// have constant slopes, used without a product).
+fn motion_at<D: DualNum<Primitive = f64> + Copy>(motion: &Motion, q: D) -> (D, [D; 2]) {
     match motion {
-        Motion::Identity => rate,
-        Motion::Linear { scale, .. } => rate * scale,
+        Motion::Function(f) => {
+            let [v, d1, d2] = f.eval(q);
+            (v, [d1, d2])
+        }
+        _ => (motion.at(q), [D::one(), D::zero()]),
     }
 }
 
-/// f'(q) · v for a vector, without a product for the identity.
-fn scaled<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(motion: Motion, v: A::V) -> A::V {
+/// f′(q) · x (a rate, or a force projected on the joint axis), without a product for the
+/// identity; `slope` = (f′, f″) from the kinematics.
+fn speed<D: DualNum<Primitive = f64> + Copy>(motion: &Motion, slope: [D; 2], x: D) -> D {
+    match motion {
+        Motion::Identity => x,
+        Motion::Linear { scale, .. } => x * *scale,
+        Motion::Function(_) => x * slope[0],
+    }
+}
+
+/// The joint's acceleration f′(q) u̇ + f″(q) u².
+fn acceleration<D: DualNum<Primitive = f64> + Copy>(
+    motion: &Motion,
+    slope: [D; 2],
+    u: D,
+    udot: D,
+) -> D {
+    match motion {
+        Motion::Function(_) => udot * slope[0] + u * u * slope[1],
+        _ => speed(motion, slope, udot),
+    }
+}
+
+/// f′(q) · v for a vector, without a product for the identity.
+fn scaled<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+    motion: &Motion,
+    slope: [D; 2],
+    v: A::V,
+) -> A::V {
     match motion {
         Motion::Identity => v,
-        Motion::Linear { scale, .. } => A::scale(v, D::from(scale)),
+        Motion::Linear { scale, .. } => A::scale(v, D::from(*scale)),
+        Motion::Function(_) => A::scale(v, slope[0]),
     }
 }
 
@@ -922,7 +989,7 @@ mod tests {
                     Joint::Prismatic {
                         coordinate: 1,
                         axis: [0.6, 0.8, 0.0],
-                        motion: lin,
+                        motion: lin.clone(),
                     },
                     [0.0, 0.05, 0.0],
                     0.4,
@@ -935,7 +1002,7 @@ mod tests {
                     Joint::Revolute {
                         coordinate: 0,
                         axis: [0.0, 0.0, 1.0],
-                        motion: lin,
+                        motion: lin.clone(),
                     },
                     [0.1, 0.0, 0.0],
                     0.3,
