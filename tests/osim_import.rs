@@ -70,7 +70,12 @@ fn coordinates_are_read_in_opensims_order() {
         let (m, r) = load(name);
         let map = coordinate_map(&m, &r);
         assert_eq!(map, (0..map.len()).collect::<Vec<_>>(), "{name}");
-        for (c, rc) in m.skeleton.coordinates.iter().zip(r["coordinates"].as_array().unwrap()) {
+        for (c, rc) in m
+            .skeleton
+            .coordinates
+            .iter()
+            .zip(r["coordinates"].as_array().unwrap())
+        {
             let range = floats(&rc["range"]);
             assert_eq!(c.range.to_vec(), range, "{name} {}", c.name);
             let mt = rc["motion_type"].as_str().unwrap();
@@ -89,7 +94,10 @@ fn body_poses_match_opensim() {
             let [q, u, _] = state_vectors(&m, &r, s);
             let k = mb.kinematics::<f64, Spatial>(&q, &u);
             for (body, pose) in s["body_origin_in_ground_and_R"].as_object().unwrap() {
-                let b = m.skeleton.body(body).unwrap_or_else(|| panic!("{name}: {body}"));
+                let b = m
+                    .skeleton
+                    .body(body)
+                    .unwrap_or_else(|| panic!("{name}: {body}"));
                 let o = floats(&pose["origin"]);
                 for i in 0..3 {
                     worst = worst.max((k.origin[b][i] - o[i]).abs());
@@ -122,7 +130,11 @@ fn mass_matrix_in_mobility_order(m: &OsimModel, mb: &Multibody, q: &[f64], r: &V
         .iter()
         .map(|c| {
             let c = c.as_str().unwrap();
-            m.skeleton.coordinates.iter().position(|k| k.name == c).unwrap()
+            m.skeleton
+                .coordinates
+                .iter()
+                .position(|k| k.name == c)
+                .unwrap()
         })
         .collect();
     let mut out = vec![0.0; n * n];
@@ -132,6 +144,131 @@ fn mass_matrix_in_mobility_order(m: &OsimModel, mb: &Multibody, q: &[f64], r: &V
         }
     }
     out
+}
+
+/// Simbody's function-based mobilizer (OpenSim's CustomJoint) differentiates its angular
+/// velocity Σ W_i θ̇_i as if rotation i moved with mobility i alone (`buildHdot` in
+/// Simbody's MobilizedBodyImpl.h: Ẇ's columns from V1 = H·(u₀, 0, …), V2 = H·(u₀, u₁, 0)).
+/// On a joint whose three rotations all follow one coordinate (the walker knee of
+/// LaiUhlrich2022/Rajagopal) that adds a spurious angular acceleration Δα = θ̇₂θ̇₃ (W₃ × W₂) of
+/// the joint's child about its origin. The generalised force of the child subtree's inertial
+/// wrench under Δα: what OpenSim's inverse dynamics adds to the exact one.
+fn simbody_hdot_term(mb: &Multibody, q: &[f64], u: &[f64]) -> Vec<f64> {
+    use ocp::biomech::multibody::Joint;
+    let k = mb.kinematics::<f64, Spatial>(q, u);
+    let world = |b: usize, a: [f64; 3]| -> [f64; 3] {
+        let r = mb.bodies[b].parent.map(|p| k.rot[p]).unwrap();
+        [0, 1, 2].map(|i| r[i][0] * a[0] + r[i][1] * a[1] + r[i][2] * a[2])
+    };
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let mut external = Vec::new();
+    let names: Vec<&str> = mb.bodies.iter().map(|b| b.joint_name.as_str()).collect();
+    for joint in names
+        .iter()
+        .copied()
+        .collect::<std::collections::BTreeSet<_>>()
+    {
+        let turns: Vec<usize> = (0..mb.bodies.len())
+            .filter(|&b| names[b] == joint && matches!(mb.bodies[b].joint, Joint::Revolute { .. }))
+            .collect();
+        if turns.len() != 3 {
+            continue;
+        }
+        let rate = |b: usize| match &mb.bodies[b].joint {
+            Joint::Revolute {
+                coordinate, axis, ..
+            } => {
+                let w = world(b, *axis);
+                (w, k.slope[b][0] * u[*coordinate], *coordinate)
+            }
+            _ => unreachable!(),
+        };
+        let (w1, _, c1) = rate(turns[0]);
+        let (w2, t2, c2) = rate(turns[1]);
+        let (w3, t3, c3) = rate(turns[2]);
+        let _ = w1;
+        if !(c1 == c2 && c2 == c3) {
+            continue; // one mobility per rotation: Simbody's derivative is exact
+        }
+        let x = cross(w3, w2);
+        let dalpha = x.map(|v| v * t2 * t3);
+        let o = k.origin[turns[2]];
+        let inside = mb.subtree(turns[2]);
+        for (b, body) in mb.bodies.iter().enumerate() {
+            if !inside[b] || body.mass == 0.0 {
+                continue;
+            }
+            let r = k.rot[b];
+            let c = mb.position(&k, Some(b), body.com);
+            let d = [c[0] - o[0], c[1] - o[1], c[2] - o[2]];
+            let acc = cross(dalpha, d);
+            // minus the inertial wrench, as external forces: m a at c, and the couple I Δα
+            let f = acc.map(|v| -v * body.mass);
+            external.push((b, c, f));
+            let rt_a =
+                [0, 1, 2].map(|i| r[0][i] * dalpha[0] + r[1][i] * dalpha[1] + r[2][i] * dalpha[2]);
+            let ib = [0, 1, 2].map(|i| (0..3).map(|j| body.inertia[i][j] * rt_a[j]).sum::<f64>());
+            let moment = [0, 1, 2].map(|i| -(r[i][0] * ib[0] + r[i][1] * ib[1] + r[i][2] * ib[2]));
+            for e in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
+                // Σ_k e_k × (M × e_k) / 2 = M: a couple per axis
+                let fk = cross(moment, e).map(|v| v / 2.0);
+                external.push((b, [c[0] + e[0], c[1] + e[1], c[2] + e[2]], fk));
+                external.push((b, c, fk.map(|v| -v)));
+            }
+        }
+    }
+    let z = vec![0.0; q.len()];
+    let (mut with, mut without) = (vec![0.0; mb.ndof], vec![0.0; mb.ndof]);
+    mb.inverse_dynamics::<f64, Spatial>(q, u, &z, &external, &mut with);
+    mb.inverse_dynamics::<f64, Spatial>(q, u, &z, &[], &mut without);
+    with.iter().zip(&without).map(|(a, b)| a - b).collect()
+}
+
+#[test]
+fn walker_knee_opensim_adds_simbodys_approximate_hdot() {
+    // Our dynamics is the exact one: dE/dt = u·τ along (u, u̇) to rounding, where OpenSim's τ
+    // misses it. With Simbody's term added, ours equals OpenSim's to 1e-8.
+    use num_dual::Dual64;
+    let (m, r) = load("LaiUhlrich2022_scaled");
+    let mb = &m.skeleton.multibody;
+    let (mut plain, mut with_term, mut energy, mut energy_osim) =
+        (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+    for s in r["states"].as_array().unwrap() {
+        let [q, u, ud] = state_vectors(&m, &r, s);
+        let theirs = floats(&s["inverse_dynamics"]);
+        let mut tau = vec![0.0; mb.ndof];
+        mb.inverse_dynamics::<f64, Spatial>(&q, &u, &ud, &[], &mut tau);
+        plain = plain.max(relative(&tau, &theirs));
+        let extra = simbody_hdot_term(mb, &q, &u);
+        let sum: Vec<f64> = tau.iter().zip(&extra).map(|(a, b)| a + b).collect();
+        with_term = with_term.max(relative(&sum, &theirs));
+        let qd: Vec<Dual64> = q.iter().zip(&u).map(|(a, b)| Dual64::new(*a, *b)).collect();
+        let uu: Vec<Dual64> = u
+            .iter()
+            .zip(&ud)
+            .map(|(a, b)| Dual64::new(*a, *b))
+            .collect();
+        let rate = mb.energy::<Dual64, Spatial>(&qd, &uu).eps;
+        let power = |t: &[f64]| t.iter().zip(&u).map(|(a, b)| a * b).sum::<f64>();
+        energy = energy.max((rate - power(&tau)).abs() / rate.abs().max(1.0));
+        energy_osim = energy_osim.max((rate - power(&theirs)).abs() / rate.abs().max(1.0));
+    }
+    assert!(
+        with_term < 1e-8,
+        "with Simbody's term: off by {with_term:e}"
+    );
+    assert!(plain > 1e-6, "the term matters: {plain:e}");
+    assert!(energy < 1e-12, "ours: dE/dt − u·τ = {energy:e}");
+    assert!(
+        energy_osim > 1e-7,
+        "OpenSim's: dE/dt − u·τ = {energy_osim:e}"
+    );
 }
 
 #[test]
@@ -152,24 +289,40 @@ fn mass_matrix_and_inverse_dynamics_match_opensim() {
             em = em.max(relative(&mm, &theirs));
             let mut tau = vec![0.0; mb.ndof];
             mb.inverse_dynamics::<f64, Spatial>(&q, &u, &ud, &[], &mut tau);
+            // OpenSim's approximation on the walker knee (see above) added, where it exists
+            let extra = simbody_hdot_term(mb, &q, &u);
+            tau.iter_mut().zip(&extra).for_each(|(t, e)| *t += e);
             eid = eid.max(relative(&tau, &floats(&s["inverse_dynamics"])));
         }
         assert!(em < 1e-8, "{name}: mass matrix off by {em:e} (relative)");
-        assert!(eid < 1e-8, "{name}: inverse dynamics off by {eid:e} (relative)");
+        assert!(
+            eid < 1e-8,
+            "{name}: inverse dynamics off by {eid:e} (relative)"
+        );
     }
 }
 
 #[test]
 fn coupled_coordinates_substituted_give_the_reduced_dynamics() {
     // τ_i + Σ_d (∂q_d/∂q_i) τ_d on the independent coordinates (the reference's README)
-    for name in ["leg6dof9musc", "squatToStand_3dof9musc", "LaiUhlrich2022_scaled"] {
+    for name in [
+        "leg6dof9musc",
+        "squatToStand_3dof9musc",
+        "LaiUhlrich2022_scaled",
+    ] {
         let (m, r) = load(name);
         assert!(!m.skeleton.couplers.is_empty(), "{name} has couplers");
         let (mb, kept) = m.skeleton.independent_multibody();
         let mut worst: f64 = 0.0;
         for s in r["states"].as_array().unwrap() {
             let [q, u, ud] = state_vectors(&m, &r, s);
-            let tau_full = floats(&s["inverse_dynamics"]);
+            // OpenSim's walker-knee approximation taken out (see above)
+            let extra = simbody_hdot_term(&m.skeleton.multibody, &q, &u);
+            let tau_full: Vec<f64> = floats(&s["inverse_dynamics"])
+                .iter()
+                .zip(&extra)
+                .map(|(t, e)| t - e)
+                .collect();
             let mut reduced: Vec<f64> = kept.iter().map(|&c| tau_full[c]).collect();
             for k in &m.skeleton.couplers {
                 let i = kept.iter().position(|&c| c == k.independent).unwrap();
@@ -181,7 +334,10 @@ fn coupled_coordinates_substituted_give_the_reduced_dynamics() {
             mb.inverse_dynamics::<f64, Spatial>(&pick(&q), &pick(&u), &pick(&ud), &[], &mut tau);
             worst = worst.max(relative(&tau, &reduced));
         }
-        assert!(worst < 1e-8, "{name}: reduced inverse dynamics off by {worst:e}");
+        assert!(
+            worst < 1e-8,
+            "{name}: reduced inverse dynamics off by {worst:e}"
+        );
     }
 }
 
@@ -211,7 +367,12 @@ fn unwrapped_path_lengths_and_points_match_opensim() {
                 }
                 let pts = m.path_points(&k, &q, i);
                 let theirs = &s["path_points_in_ground"][&mu.name]["xyz"];
-                assert_eq!(pts.len(), theirs.as_array().unwrap().len(), "{name} {}", mu.name);
+                assert_eq!(
+                    pts.len(),
+                    theirs.as_array().unwrap().len(),
+                    "{name} {}",
+                    mu.name
+                );
                 for (p, t) in pts.iter().zip(theirs.as_array().unwrap()) {
                     let t = floats(t);
                     for j in 0..3 {
@@ -222,7 +383,10 @@ fn unwrapped_path_lengths_and_points_match_opensim() {
                 compared += 1;
             }
         }
-        assert!(worst < 1e-9, "{name}: path points or lengths off by {worst:e} m");
+        assert!(
+            worst < 1e-9,
+            "{name}: path points or lengths off by {worst:e} m"
+        );
     }
     assert!(compared > 500, "only {compared} lengths compared");
 }

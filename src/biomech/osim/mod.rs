@@ -13,8 +13,8 @@ mod xml;
 use crate::biomech::function::Function;
 use crate::biomech::multibody::{Body, Joint, Kinematics, Motion, Multibody, Spatial};
 use crate::biomech::vec3::{self, V3};
-use num_dual::DualNum;
 use crate::spec::SpecError;
+use num_dual::DualNum;
 pub use paths::{OsimMuscle, PathPoint, PathWrap, PointKind, WrapObject, WrapShape};
 pub use skeleton::{Coordinate, Coupler, FrameRef, MotionType, Skeleton, Transform};
 use std::path::Path;
@@ -51,7 +51,10 @@ pub fn load_osim_str(src: &str, file: &Path) -> Result<OsimModel, SpecError> {
     let x = Xml::parse(src, file)?;
     let root = x.doc.root_element();
     if root.tag_name().name() != "OpenSimDocument" {
-        return Err(x.err(root, "not an OpenSim model: the root element is not <OpenSimDocument>"));
+        return Err(x.err(
+            root,
+            "not an OpenSim model: the root element is not <OpenSimDocument>",
+        ));
     }
     let version: u32 = root
         .attribute("Version")

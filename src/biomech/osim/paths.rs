@@ -223,8 +223,12 @@ fn read_muscle(
     for p in set_objects(path, "PathPointSet") {
         let frame_name = child_text(p, "socket_parent_frame")
             .ok_or_else(|| x.err(p, "a path point without <socket_parent_frame>"))?;
-        let frame = super::skeleton::lookup(&sk.frames, frame_name, None)
-            .ok_or_else(|| x.err(p, format!("socket_parent_frame `{frame_name}` names no frame")))?;
+        let frame = super::skeleton::lookup(&sk.frames, frame_name, None).ok_or_else(|| {
+            x.err(
+                p,
+                format!("socket_parent_frame `{frame_name}` names no frame"),
+            )
+        })?;
         let kind = match p.tag_name().name() {
             "PathPoint" => PointKind::Fixed,
             "ConditionalPathPoint" => PointKind::Conditional {
@@ -300,7 +304,11 @@ impl PathPoint {
     }
 
     /// Location in its frame at model coordinates `q` (each clamped to `ranges`).
-    pub fn local<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D], ranges: &[[f64; 2]]) -> [D; 3] {
+    pub fn local<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        ranges: &[[f64; 2]],
+    ) -> [D; 3] {
         let mut p = self.location.map(D::from);
         if let PointKind::Moving(comps) = &self.kind {
             for (k, c) in comps.iter().enumerate() {
@@ -332,9 +340,8 @@ impl PathPoint {
         let l = self.local(q, ranges);
         let t = self.frame.pose;
         // the point in the body frame: p_frame + R_frame l
-        let lb: [D; 3] = [0, 1, 2].map(|i| {
-            l[0] * t.r[i][0] + l[1] * t.r[i][1] + l[2] * t.r[i][2] + t.p[i]
-        });
+        let lb: [D; 3] =
+            [0, 1, 2].map(|i| l[0] * t.r[i][0] + l[1] * t.r[i][1] + l[2] * t.r[i][2] + t.p[i]);
         match self.frame.body {
             None => lb,
             Some(b) => {

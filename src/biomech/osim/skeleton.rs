@@ -292,7 +292,10 @@ fn read_frames(
         if rest.len() == left.len() {
             let f = rest[0];
             let p = child_text(f, "socket_parent").unwrap_or("");
-            return Err(x.err(f, format!("socket_parent `{p}` names no frame of the model")));
+            return Err(x.err(
+                f,
+                format!("socket_parent `{p}` names no frame of the model"),
+            ));
         }
         left = rest;
     }
@@ -361,7 +364,11 @@ fn read_joint<'a>(
     if let Some(cs) = child(j, "coordinates") {
         for c in elements(cs).filter(|c| c.tag_name().name() == "Coordinate") {
             let cname = name(c).to_string();
-            if coordinates.iter().chain(read.iter().map(|r| &r.1)).any(|o| o.name == cname) {
+            if coordinates
+                .iter()
+                .chain(read.iter().map(|r| &r.1))
+                .any(|o| o.name == cname)
+            {
                 return Err(x.err(c, format!("a second coordinate named {cname}")));
             }
             let pi = std::f64::consts::PI;
@@ -382,14 +389,23 @@ fn read_joint<'a>(
     if j.tag_name().name() == "CustomJoint" {
         let order = transform_axes(x, j)?
             .iter()
-            .flat_map(|a| child_text(*a, "coordinates").unwrap_or("").split_whitespace())
+            .flat_map(|a| {
+                child_text(*a, "coordinates")
+                    .unwrap_or("")
+                    .split_whitespace()
+            })
             .fold(Vec::<&str>::new(), |mut v, n| {
                 if !v.contains(&n) {
                     v.push(n);
                 }
                 v
             });
-        let rank = |c: &Coordinate| order.iter().position(|n| *n == c.name).unwrap_or(usize::MAX);
+        let rank = |c: &Coordinate| {
+            order
+                .iter()
+                .position(|n| *n == c.name)
+                .unwrap_or(usize::MAX)
+        };
         read.sort_by_key(|(_, c)| rank(c));
     }
     let mut local: HashMap<String, usize> = HashMap::new();
@@ -402,7 +418,11 @@ fn read_joint<'a>(
         if n_local != axes.len() {
             return Err(x.err(
                 j,
-                format!("a {} has {} coordinates, not {n_local}", j.tag_name().name(), axes.len()),
+                format!(
+                    "a {} has {} coordinates, not {n_local}",
+                    j.tag_name().name(),
+                    axes.len()
+                ),
             ));
         }
         Ok(axes
@@ -495,7 +515,10 @@ fn custom_steps(
             }
             ([c], None) => {
                 let k = *local.get(*c).ok_or_else(|| {
-                    x.err(a, format!("coordinate `{c}` is not one of joint {}'s", name(j)))
+                    x.err(
+                        a,
+                        format!("coordinate `{c}` is not one of joint {}'s", name(j)),
+                    )
                 })?;
                 let m = motion(f);
                 if turn {
@@ -539,7 +562,13 @@ fn transform_axes<'a>(x: &Xml<'a>, j: El<'a>) -> Result<Vec<El<'a>>, SpecError> 
     let mut axes = Vec::new();
     for a in elements(st).filter(|a| a.tag_name().name() == "TransformAxis") {
         let slot = SLOTS.iter().position(|s| *s == name(a)).ok_or_else(|| {
-            x.err(a, format!("a TransformAxis named `{}` (rotation1..3, translation1..3)", name(a)))
+            x.err(
+                a,
+                format!(
+                    "a TransformAxis named `{}` (rotation1..3, translation1..3)",
+                    name(a)
+                ),
+            )
         })?;
         axes.push((slot, a));
     }
@@ -612,14 +641,18 @@ fn grow_tree(
     let mut placed: Vec<Option<usize>> = vec![None; body_els.len()];
     let mut used = vec![false; joints.len()];
     let mut out: Vec<Body> = Vec::new();
-    let is_placed = |placed: &[Option<usize>], b: Option<usize>| b.is_none_or(|i| placed[i].is_some());
+    let is_placed =
+        |placed: &[Option<usize>], b: Option<usize>| b.is_none_or(|i| placed[i].is_some());
     loop {
         let mut progress = false;
         for (ji, j) in joints.iter().enumerate() {
             if used[ji] {
                 continue;
             }
-            let (pp, cp) = (is_placed(&placed, j.parent.body), is_placed(&placed, j.child.body));
+            let (pp, cp) = (
+                is_placed(&placed, j.parent.body),
+                is_placed(&placed, j.child.body),
+            );
             let (from, to, steps) = match (pp, cp) {
                 (true, false) => (j.parent, j.child, j.steps.clone()),
                 (false, true) => (j.child, j.parent, reversed(&j.steps)),
@@ -670,7 +703,10 @@ fn grow_tree(
     if let Some(b) = placed.iter().position(|p| p.is_none()) {
         return Err(x.err(
             body_els[b],
-            format!("body {} is not connected to the ground by joints", name(body_els[b])),
+            format!(
+                "body {} is not connected to the ground by joints",
+                name(body_els[b])
+            ),
         ));
     }
     let bodies = body_els
@@ -751,7 +787,9 @@ fn emit(
     let joint = if pending.r == Transform::IDENTITY.r {
         Joint::Weld
     } else {
-        Joint::Fixed { rotation: pending.r }
+        Joint::Fixed {
+            rotation: pending.r,
+        }
     };
     let mut b = last(pending.p, joint);
     b.parent = parent;
@@ -769,7 +807,10 @@ fn read_couplers(
         let nm = child_text(e, tag).ok_or_else(|| x.err(e, format!("missing <{tag}>")))?;
         let names: Vec<&str> = nm.split_whitespace().collect();
         if names.len() != 1 {
-            return Err(x.err(e, format!("{tag}: couplers of one independent coordinate only")));
+            return Err(x.err(
+                e,
+                format!("{tag}: couplers of one independent coordinate only"),
+            ));
         }
         coordinates
             .iter()
