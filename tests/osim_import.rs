@@ -102,8 +102,8 @@ fn body_poses_match_opensim() {
                 for i in 0..3 {
                     worst = worst.max((k.origin[b][i] - o[i]).abs());
                     let row = floats(&pose["R"][i]);
-                    for j in 0..3 {
-                        worst = worst.max((k.rot[b][i][j] - row[j]).abs());
+                    for (ours, theirs) in k.rot[b][i].iter().zip(&row) {
+                        worst = worst.max((ours - theirs).abs());
                     }
                 }
             }

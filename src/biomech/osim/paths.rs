@@ -31,7 +31,7 @@ pub enum PointKind {
         range: [f64; 2],
     },
     /// Each location component a function of a coordinate (None: the `location` value).
-    Moving([Option<(usize, Function)>; 3]),
+    Moving(Box<[Option<(usize, Function)>; 3]>),
 }
 
 /// A path point.
@@ -247,7 +247,7 @@ fn read_muscle(
                         }
                     }
                 }
-                PointKind::Moving(comps)
+                PointKind::Moving(Box::new(comps))
             }
             other => {
                 return Err(x.err(p, format!("path point class {other} is not supported")));
