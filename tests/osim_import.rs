@@ -390,3 +390,132 @@ fn unwrapped_path_lengths_and_points_match_opensim() {
     }
     assert!(compared > 500, "only {compared} lengths compared");
 }
+
+#[test]
+fn unwrapped_moment_arms_are_the_derivatives_of_opensims_lengths() {
+    // −∂l/∂q_j by dual numbers against the central differences of OpenSim's lengths
+    // (`dl_dq_partial_fd`, every other coordinate held, couplers ignored)
+    use num_dual::Dual64;
+    let mut compared = 0;
+    for name in MODELS {
+        let (m, r) = load(name);
+        let mb = &m.skeleton.multibody;
+        let unlocked: Vec<usize> = r["unlocked_coordinates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| {
+                let c = c.as_str().unwrap();
+                m.skeleton
+                    .coordinates
+                    .iter()
+                    .position(|k| k.name == c)
+                    .unwrap()
+            })
+            .collect();
+        let mut worst: f64 = 0.0;
+        for s in r["states"].as_array().unwrap().iter().take(4) {
+            let [q, _, _] = state_vectors(&m, &r, s);
+            for (j, &c) in unlocked.iter().enumerate() {
+                let qd: Vec<Dual64> = q
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &v)| {
+                        if i == c {
+                            Dual64::from(v).derivative()
+                        } else {
+                            Dual64::from(v)
+                        }
+                    })
+                    .collect();
+                let zero = vec![Dual64::from(0.0); q.len()];
+                let k = mb.kinematics::<Dual64, Spatial>(&qd, &zero);
+                for (i, mu) in m.muscles.iter().enumerate() {
+                    if !mu.wraps.is_empty() {
+                        continue;
+                    }
+                    let fd = s["dl_dq_partial_fd"][i][j].as_f64().unwrap();
+                    let ours = m.straight_length(&k, &qd, i).eps;
+                    worst = worst.max((ours - fd).abs());
+                    compared += 1;
+                }
+            }
+        }
+        assert!(worst < 1e-7, "{name}: dl/dq off by {worst:e} m");
+    }
+    assert!(compared > 1000, "only {compared} compared");
+}
+
+/// A one-body model around `joint` (the XML of a joint in the JointSet) and `body` (extra
+/// body elements).
+fn tiny(joint: &str, body: &str) -> String {
+    format!(
+        r#"<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000">
+  <Model name="tiny">
+    <BodySet>
+      <objects>
+        <Body name="b">
+          <mass>1</mass>
+          {body}
+        </Body>
+      </objects>
+    </BodySet>
+    <JointSet>
+      <objects>
+{joint}
+      </objects>
+    </JointSet>
+  </Model>
+</OpenSimDocument>
+"#
+    )
+}
+
+const PIN: &str = r#"        <PinJoint name="pin">
+          <socket_parent_frame>/ground</socket_parent_frame>
+          <socket_child_frame>/bodyset/b</socket_child_frame>
+          <coordinates><Coordinate name="q"><range>-1 1</range></Coordinate></coordinates>
+        </PinJoint>"#;
+
+fn error_of(src: &str) -> String {
+    match ocp::biomech::osim::load_osim_str(src, Path::new("m.osim")) {
+        Ok(_) => panic!("accepted:\n{src}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn bad_osim_files_get_located_errors() {
+    // the reference: a pin joint model loads and swings about z
+    let m = ocp::biomech::osim::load_osim_str(
+        &tiny(PIN, "<mass_center>0 -1 0</mass_center>"),
+        Path::new("m.osim"),
+    )
+    .unwrap();
+    let mut tau = [0.0];
+    m.skeleton
+        .multibody
+        .inverse_dynamics::<f64, Spatial>(&[0.5], &[0.0], &[0.0], &[], &mut tau);
+    // gravity default −9.80665 y: τ = m g l sin q
+    assert!(
+        (tau[0] - 9.80665 * 0.5_f64.sin()).abs() < 1e-12,
+        "{}",
+        tau[0]
+    );
+
+    let cases: Vec<(String, &str)> = vec![
+        (tiny(PIN, "<mass_center>0 x 0</mass_center>"), "m.osim:8:11: Model[tiny]/BodySet/Body[b]/mass_center: `x` is not a finite number"),
+        (tiny(PIN, "<inertia>1 2 3</inertia>"), "m.osim:8:11: Model[tiny]/BodySet/Body[b]/inertia: expected 6 numbers, found 3"),
+        (tiny(&PIN.replace("/bodyset/b", "/bodyset/c"), ""), "m.osim:14:9: Model[tiny]/JointSet/PinJoint[pin]: socket_child_frame `/bodyset/c` names no frame of the model"),
+        (tiny(&PIN.replace("PinJoint", "BallJoint"), ""), "joint class BallJoint is not supported yet"),
+        (tiny("", ""), "m.osim:6:9: Model[tiny]/BodySet/Body[b]: body b is not connected to the ground by joints"),
+        (tiny(PIN, "").replace("40000", "30000"), "m.osim:2:1: document version 30000: OpenSim 4 models"),
+        (tiny(PIN, "").replace("</Model>", ""), "m.osim:22:1: not well-formed XML: expected 'Model' tag"),
+        ("name: a yaml file".to_string(), "m.osim:1:1: not well-formed XML"),
+    ];
+    for (src, want) in cases {
+        let e = error_of(&src);
+        assert!(e.contains(want), "wanted `{want}`, got `{e}`");
+    }
+}

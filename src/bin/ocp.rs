@@ -652,7 +652,9 @@ enum ModelCommand {
         /// The model file.
         file: PathBuf,
         /// Posture: CSV with rows `coordinate,angle_deg` (default: the DAS3 passive
-        /// equilibrium for the shoulder, zeros for a planar model).
+        /// equilibrium for the shoulder, zeros for a planar model); for an OpenSim model
+        /// (`.osim`) rows `coordinate,value` (degrees, metres for translations; default: the
+        /// coordinates' default values).
         #[arg(long)]
         posture: Option<PathBuf>,
         /// Also write moment_arms.csv and landmarks.csv into this directory.
@@ -666,6 +668,25 @@ fn model_show(
     posture: Option<&std::path::Path>,
     output: Option<&std::path::Path>,
 ) -> Result<ExitCode, Failure> {
+    if file
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("osim"))
+    {
+        let m = ocp::biomech::osim::load_osim(file).map_err(|e| Failure::Input(e.into()))?;
+        let q = match posture {
+            Some(p) => m.read_posture(p).map_err(|e| Failure::Input(e.into()))?,
+            None => m.default_posture(),
+        };
+        for w in &m.warnings {
+            eprintln!("warning: {}: {w}", file.display());
+        }
+        let json = m
+            .show(&q, output)
+            .with_context(|| "writing the tables")
+            .map_err(Failure::Internal)?;
+        println!("{}", serde_json::to_string_pretty(&json).expect("json"));
+        return Ok(ExitCode::SUCCESS);
+    }
     let m = ocp::biomech::load(file, &Default::default()).map_err(|e| Failure::Input(e.into()))?;
     let json = match m {
         ocp::biomech::AnyModel::Shoulder(s) => {

@@ -233,14 +233,14 @@ pub fn das3_equilibrium() -> Vec<f64> {
 }
 
 /// A CSV table with the line of every row.
-struct Csv {
+pub(crate) struct Csv {
     file: PathBuf,
     header: Vec<String>,
-    rows: Vec<(usize, Vec<String>)>,
+    pub(crate) rows: Vec<(usize, Vec<String>)>,
 }
 
 impl Csv {
-    fn read(path: &Path) -> Result<Csv, SpecError> {
+    pub(crate) fn read(path: &Path) -> Result<Csv, SpecError> {
         let err = |line: usize, m: String| SpecError {
             file: path.to_path_buf(),
             line,
@@ -276,7 +276,7 @@ impl Csv {
         })
     }
 
-    fn err(&self, line: usize, m: impl Into<String>) -> SpecError {
+    pub(crate) fn err(&self, line: usize, m: impl Into<String>) -> SpecError {
         SpecError {
             file: self.file.clone(),
             line,
@@ -286,7 +286,7 @@ impl Csv {
         }
     }
 
-    fn col(&self, name: &str) -> Result<usize, SpecError> {
+    pub(crate) fn col(&self, name: &str) -> Result<usize, SpecError> {
         self.header
             .iter()
             .position(|h| h == name)
@@ -326,7 +326,7 @@ impl Csv {
         ])
     }
 
-    fn check_widths(&self) -> Result<(), SpecError> {
+    pub(crate) fn check_widths(&self) -> Result<(), SpecError> {
         for r in &self.rows {
             if r.1.len() != self.header.len() {
                 return Err(self.err(
