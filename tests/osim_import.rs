@@ -519,3 +519,65 @@ fn bad_osim_files_get_located_errors() {
         assert!(e.contains(want), "wanted `{want}`, got `{e}`");
     }
 }
+
+#[test]
+fn model_show_prints_opensims_lengths_at_a_posture() {
+    // leg6dof9musc has no wrap objects: its lengths at a reference state, from the command
+    let (m, r) = load("leg6dof9musc");
+    let s = &r["states"][3];
+    let dir = std::env::temp_dir().join(format!("ocp-osim-show-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut csv = String::from("coordinate,value\n");
+    for (c, v) in m.skeleton.coordinates.iter().zip(floats(&s["q"])) {
+        let v = match c.motion_type {
+            ocp::biomech::osim::MotionType::Translational => v,
+            _ => v.to_degrees(),
+        };
+        csv.push_str(&format!("{},{v:.17e}\n", c.name));
+    }
+    let posture = dir.join("posture.csv");
+    std::fs::write(&posture, csv).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ocp"))
+        .args(["model", "show"])
+        .arg(root.join("models/osim/leg6dof9musc.osim"))
+        .arg("--posture")
+        .arg(&posture)
+        .arg("-o")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let lengths = floats(&s["muscle_length"]);
+    for (i, mu) in v["muscles"].as_array().unwrap().iter().enumerate() {
+        let l = mu["length_m"].as_f64().unwrap();
+        assert!(
+            (l - lengths[i]).abs() < 1e-9,
+            "{}: {l} vs {}",
+            mu["muscle"],
+            lengths[i]
+        );
+        // the total moment arm about the knee (the patella follows): OpenSim's own
+        let knee = r["unlocked_coordinates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|c| c == "knee_angle_r")
+            .unwrap();
+        let theirs = s["moment_arm"][i][knee].as_f64().unwrap();
+        let ours = mu["moment_arms_m"]["knee_angle_r"].as_f64().unwrap_or(0.0);
+        assert!(
+            (ours - theirs).abs() < 1e-7,
+            "{}: knee arm {ours} vs {theirs}",
+            mu["muscle"]
+        );
+    }
+    let table = std::fs::read_to_string(dir.join("moment_arms.csv")).unwrap();
+    assert_eq!(table.lines().count(), 1 + m.muscles.len());
+    std::fs::remove_dir_all(&dir).ok();
+}
