@@ -581,3 +581,117 @@ fn model_show_prints_opensims_lengths_at_a_posture() {
     assert_eq!(table.lines().count(), 1 + m.muscles.len());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_sagittal_model_with_locked_coordinates_moves_as_the_full_one_does() {
+    use ocp::biomech::osim::reduce::{matches, Reduction};
+    assert!(matches("vas*_r", "vasint_r") && matches("*", "x") && !matches("vas*_r", "vasint_l"));
+    let (m, r) = load("LaiUhlrich2022_scaled");
+    let red = m
+        .reduced(&Reduction {
+            lock: vec![("lumbar_extension".into(), 0.1)],
+            sagittal: true,
+            muscles: Some(vec!["*_r".into()]),
+        })
+        .unwrap();
+    let kept: Vec<&str> = red
+        .skeleton
+        .coordinates
+        .iter()
+        .map(|c| c.name.as_str())
+        .collect();
+    for c in [
+        "pelvis_tilt",
+        "pelvis_tx",
+        "pelvis_ty",
+        "hip_flexion_r",
+        "knee_angle_r",
+        "ankle_angle_r",
+        "knee_angle_r_beta",
+    ] {
+        assert!(kept.contains(&c), "{c} kept: {kept:?}");
+    }
+    for c in [
+        "pelvis_list",
+        "pelvis_tz",
+        "hip_adduction_r",
+        "hip_rotation_r",
+        "subtalar_angle_r",
+        "lumbar_extension",
+        "lumbar_bend",
+    ] {
+        assert!(!kept.contains(&c), "{c} locked: {kept:?}");
+    }
+    assert_eq!(red.muscles.len(), 40);
+    // at a state of the reduced model, the full model with the locked values and zero
+    // speeds and accelerations gives the same inverse dynamics and path lengths
+    let s = &r["states"][2];
+    let [q, u, ud] = state_vectors(&m, &r, s);
+    let idx: Vec<usize> = kept
+        .iter()
+        .map(|c| {
+            m.skeleton
+                .coordinates
+                .iter()
+                .position(|k| k.name == *c)
+                .unwrap()
+        })
+        .collect();
+    let mut full_q = m.default_posture();
+    full_q[m
+        .skeleton
+        .coordinates
+        .iter()
+        .position(|k| k.name == "lumbar_extension")
+        .unwrap()] = 0.1;
+    let (mut fu, mut fud) = (vec![0.0; q.len()], vec![0.0; q.len()]);
+    for &c in &idx {
+        full_q[c] = q[c];
+        fu[c] = u[c];
+        fud[c] = ud[c];
+    }
+    let pick = |v: &[f64]| idx.iter().map(|&c| v[c]).collect::<Vec<f64>>();
+    let (mut tf, mut tr) = (vec![0.0; q.len()], vec![0.0; idx.len()]);
+    m.skeleton
+        .multibody
+        .inverse_dynamics::<f64, Spatial>(&full_q, &fu, &fud, &[], &mut tf);
+    red.skeleton.multibody.inverse_dynamics::<f64, Spatial>(
+        &pick(&full_q),
+        &pick(&fu),
+        &pick(&fud),
+        &[],
+        &mut tr,
+    );
+    assert!(
+        relative(&tr, &pick(&tf)) < 1e-12,
+        "{:e}",
+        relative(&tr, &pick(&tf))
+    );
+    let kf = m
+        .skeleton
+        .multibody
+        .kinematics::<f64, Spatial>(&full_q, &fu);
+    let kr = red
+        .skeleton
+        .multibody
+        .kinematics::<f64, Spatial>(&pick(&full_q), &pick(&fu));
+    for (i, mu) in red.muscles.iter().enumerate() {
+        let j = m.muscles.iter().position(|x| x.name == mu.name).unwrap();
+        let (a, b) = (
+            red.straight_length(&kr, &pick(&full_q), i),
+            m.straight_length(&kf, &full_q, j),
+        );
+        assert!((a - b).abs() < 1e-12, "{}: {a} vs {b}", mu.name);
+    }
+    // errors name what is wrong
+    let e = m.reduced(&Reduction {
+        lock: vec![("knee_angle_r_beta".into(), 0.0)],
+        ..Default::default()
+    });
+    assert!(e.unwrap_err().contains("follows knee_angle_r"));
+    let e = m.reduced(&Reduction {
+        muscles: Some(vec!["nothing*".into()]),
+        ..Default::default()
+    });
+    assert!(e.unwrap_err().contains("matches no muscle"));
+}

@@ -7,6 +7,7 @@
 //! that could matter to a user are listed in [`OsimModel::warnings`].
 
 pub mod paths;
+pub mod reduce;
 mod show;
 pub mod skeleton;
 mod xml;
