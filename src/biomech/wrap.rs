@@ -1,58 +1,71 @@
 //! Muscle wrapping over spheres, cylinders and ellipsoids with OpenSim's semantics: the
-//! length of a path segment P → S around the object and what the object did to it, generic
-//! over dual numbers.
+//! length of a path segment P → S around the object, its tangent points, and what the
+//! object did to it, generic over dual numbers. [`path`] applies a path's wrap objects in
+//! turn as OpenSim's `GeometryPath` does.
 //!
 //! Points are given in the wrap object's frame (centre at the origin; a cylinder's axis is +z,
-//! an ellipsoid's radii are along x, y and z). The semantics follow OpenSim's `wrapLine` of
-//! `OpenSim/Simulation/Wrap/WrapSphere.cpp`, `WrapCylinder.cpp` (the classic algorithm, before
-//! the screw-wrap rewrite) and `WrapEllipsoid.cpp`; the lengths are the exact shortest paths
-//! in closed form (sphere, cylinder) or from a small Newton solve (ellipsoid) instead of
-//! OpenSim's iterated or planar approximations of them.
+//! an ellipsoid's radii are along x, y and z). The semantics follow OpenSim 4.6's `wrapLine`
+//! of `OpenSim/Simulation/Wrap/WrapSphere.cpp`, `WrapCylinder.cpp` and `WrapEllipsoid.cpp`,
+//! checked against OpenSim's own numbers for its six test models (tests/osim_wrap.rs):
+//!
+//! * the sphere: tangent points and great circle in the plane of P, S and the centre (the
+//!   shortest path, as OpenSim's);
+//! * the cylinder ([`cylinder_wrap`]): OpenSim's tangent points, which are not the shortest
+//!   helix's when P and S are at different heights along the axis (OpenSim moves the
+//!   tangent candidates at P's and S's heights onto the plane through P, S and an "apex"
+//!   point; on a path with several wrap objects it then slides them along the axis until the
+//!   tangents meet the helix within 0.1°), and the helix between them;
+//! * the ellipsoid: OpenSim's path in a wrapping plane ([`ellipsoid_plane_wrap`], see
+//!   [`plane`]), or the shortest path over it ([`ellipsoid`], [`ellipsoid_wrap`]: exact
+//!   lengths from a small Newton solve instead of OpenSim's planar approximation).
 //!
 //! # When a segment wraps ([`WrapAction`])
 //!
 //! * An end point inside the object (radial distance below the radius, ellipsoid function
 //!   below 0): no wrap, the segment stays straight ([`WrapAction::Inside`]).
 //! * Without a quadrant (`all`), and for every sphere and ellipsoid: the segment wraps when
-//!   the straight segment crosses the object ([`WrapAction::Mandatory`]), the short way round
-//!   unless a quadrant says otherwise (below).
+//!   the straight segment crosses the object, the short way round unless a quadrant says
+//!   otherwise (below). OpenSim calls that mandatory ([`WrapAction::Mandatory`]) for
+//!   cylinders and ellipsoids, but for a sphere only with a quadrant and an end point on its
+//!   active side: otherwise a sphere's wrap is [`WrapAction::Forced`], and on a path of
+//!   several segments the crossing segment whose length grows least gets it (not the first).
 //! * A cylinder with a quadrant (`-x`, `y`, ...; "active" is the side where that coordinate
 //!   has the quadrant's sign, 0 counting as +):
 //!   * P or S active: mandatory when the segment crosses the cylinder; when it misses, forced
-//!     ([`WrapAction::Forced`]) if P and S are on different sides and the line's closest
-//!     point to the axis is on the inactive side, else straight;
+//!     if P and S are on different sides and the line's closest point to the axis is on the
+//!     inactive side, else straight;
 //!   * both inactive: always forced, crossing or not.
 //!
 //!   The direction round the axis comes from OpenSim's four tangent-point candidates (each
 //!   point's counter-clockwise and clockwise one): if exactly one of P's is active the path
 //!   leaves from it; otherwise, if S's clockwise-path arrival point is active the path goes
 //!   clockwise, else (P's both active, or S's other point active) counter-clockwise, and with
-//!   none of the four active the direction whose tangent points are further apart. The arc
-//!   runs from P's tangent point to S's in that direction, [0, 2π): when that direction's
-//!   tangents cross (the line passes that side without touching) it winds one turn further,
-//!   as OpenSim's "long wrap" does.
+//!   none of the four active the direction whose tangent points are further apart. The helix
+//!   then turns by the signed angle from r1 to r2 in (−π, π], or by 2π minus that for
+//!   OpenSim's "long wrap" (the tangent directions (r1 − P) + (r2 − S) pointing away from
+//!   the tangent points' side), as OpenSim computes it.
 //! * A finite cylinder: no wrap when both tangent points lie beyond its ends (|z| > length/2).
-//!   We take the tangent points' heights on the exact helix; OpenSim tests its first estimate
-//!   of them, so the cut-off can sit slightly elsewhere.
 //! * A sphere with a quadrant: only a segment that crosses the sphere wraps (OpenSim tests the
-//!   crossing before the quadrant), so nothing is forced. With both ends active it wraps the
-//!   short way; otherwise it goes the far way round the great circle of P, S and the centre
-//!   when the far side's tangent directions (r₁ − P) + (r₂ − S) point to the active side, as
-//!   OpenSim's test does. OpenSim then stores that arc with a negative sign
-//!   (`angle = -(2π - angle)`, a bug); we return the geometric length.
-//! * An ellipsoid with a quadrant: a wrap whose middle lies on the inactive side is not
-//!   applied (OpenSim flips its wrapping plane onto the active side instead; not modelled,
-//!   DAS3 has no such ellipsoid). The wrap method (`hybrid`, `midpoint`, `axial`) only chooses
-//!   OpenSim's wrapping plane and has no counterpart in the shortest path.
+//!   crossing before the quadrant). With both ends active it wraps the short way; otherwise
+//!   it goes the far way round the great circle of P, S and the centre when the far side's
+//!   tangent directions (r₁ − P) + (r₂ − S) point to the active side, as OpenSim's test does.
+//!   OpenSim's arc length there can come out negative (`angle = -(2π - angle)`); we return
+//!   the geometric one. None of the six OpenSim models has a sphere with a quadrant.
+//! * An ellipsoid with a quadrant: OpenSim mirrors its wrapping plane's point onto the active
+//!   side ([`plane`]). The shortest path ([`ellipsoid_wrap`]) is instead not applied when its
+//!   middle lies on the inactive side.
 //! * A path of several segments: OpenSim wraps one segment per wrap object, the first that
-//!   wraps mandatorily, else the forced one that lengthens its segment least (applied by
+//!   wraps mandatorily, else the forced one that lengthens its segment least ([`path`], and
 //!   `Shoulder::segment_length`).
 //!
 //! # Smoothness
 //!
-//! The wrapped length is the shortest path: a tangent from P, a geodesic on the surface (a
-//! great circle, a helix, a geodesic of the ellipsoid) and a tangent to S. Where a mandatory
-//! wrap starts (the straight segment first touches the object) the wrapped length equals |P−S|
+//! Over a sphere, and with [`ellipsoid_wrap`], the wrapped length is the shortest path: a
+//! tangent from P, a geodesic on the surface (a great circle, a geodesic of the ellipsoid)
+//! and a tangent to S. Over a cylinder it is OpenSim's path, a helix between OpenSim's
+//! tangent points (the shortest path when P and S are at one height along the axis, and
+//! slightly longer otherwise); over an ellipsoid with [`ellipsoid_plane_wrap`] OpenSim's
+//! plane path. Where a mandatory wrap starts (the straight segment first touches the object) the wrapped length equals |P−S|
 //! with the same first derivative: the length is C¹ there, and smooth inside each case. It is
 //! discontinuous where OpenSim's own semantics are: where a forced wrap starts or stops (the
 //! path jumps between the straight line and a wrap round the active side), where the quadrant
@@ -89,6 +102,12 @@
 //! touching, the solved arc shrinks to a point and the length to |P − S| with the same
 //! first derivative (C¹).
 
+pub mod path;
+pub mod plane;
+
+pub use plane::{ellipsoid_plane_wrap, PlaneMethod};
+
+use super::vec3;
 use num_dual::DualNum;
 use std::f64::consts::PI;
 
@@ -175,84 +194,128 @@ fn distance<D: DualNum<Primitive = f64> + Copy>(p: &[D; 3], s: &[D; 3]) -> D {
     norm(&[s[0] - p[0], s[1] - p[1], s[2] - p[2]])
 }
 
-/// Tangent–arc–tangent over a circle through the centre of the plane of P, S and the centre:
-/// (tangent lengths, angle θ ∈ [0, π] between P and S, the tangent angles acos(R/|P|) +
-/// acos(R/|S|)). The short arc is θ − the tangent angles; it is ≤ 0 when the line misses.
-fn planar<D: DualNum<Primitive = f64> + Copy>(p: &[D], s: &[D], r: f64) -> (D, D, D) {
-    let (np, ns) = (norm(p), norm(s));
-    let dot = p.iter().zip(s).fold(D::zero(), |a, (x, y)| a + *x * *y);
-    let cos = (dot / (np * ns)).re().clamp(-1.0, 1.0);
-    // θ from atan2 of |p × s| and p·s (accurate near 0 and π)
-    let cross2 = (np * ns) * (np * ns) - dot * dot;
-    let sin = if cross2.re() > 0.0 {
-        cross2.sqrt()
-    } else {
-        D::zero()
-    };
-    let theta = if cos.abs() < 1.0 {
-        sin.atan2(dot)
-    } else {
-        D::from(cos.acos())
-    };
-    let alphas = (D::from(r) / np).acos() + (D::from(r) / ns).acos();
-    let t = (np * np - r * r).sqrt() + (ns * ns - r * r).sqrt();
-    (t, theta, alphas)
+/// A wrapped segment in the wrap object's frame: the tangent points where the path meets and
+/// leaves the surface (OpenSim's `r1`, `r2`) and the length on the surface between them
+/// (OpenSim's `wrap_path_length`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tangents<D> {
+    /// Where the path from P meets the surface.
+    pub r1: [D; 3],
+    /// Where the path leaves the surface towards S.
+    pub r2: [D; 3],
+    /// The length on the surface from r1 to r2.
+    pub surface: D,
 }
 
-/// Length of the path P → S over a sphere of radius `r` at the origin, and what the sphere did.
+impl<D: DualNum<Primitive = f64> + Copy> Tangents<D> {
+    /// The wrapped segment's length: |P − r1| + surface + |r2 − S|.
+    pub fn length(&self, p: &[D; 3], s: &[D; 3]) -> D {
+        distance(p, &self.r1) + self.surface + distance(&self.r2, s)
+    }
+}
+
+/// A segment's length and action from what a wrap function returned.
+fn length_of<D: DualNum<Primitive = f64> + Copy>(
+    p: &[D; 3],
+    s: &[D; 3],
+    w: (WrapAction, Option<Tangents<D>>),
+) -> (D, WrapAction) {
+    match w.1 {
+        Some(t) => (t.length(p, s), w.0),
+        None => (distance(p, s), w.0),
+    }
+}
+
+/// Length of the path P → S over a sphere of radius `r` at the origin, and what the sphere did
+/// ([`sphere_wrap`]).
 pub fn sphere<D: DualNum<Primitive = f64> + Copy>(
     p: [D; 3],
     s: [D; 3],
     r: f64,
     q: Quadrant,
 ) -> (D, WrapAction) {
-    let straight = || distance(&p, &s);
+    length_of(&p, &s, sphere_wrap(p, s, r, q))
+}
+
+/// The path P → S over a sphere of radius `r` at the origin: what the sphere did and, when it
+/// wraps, the tangent points and the great-circle arc between them in the plane of P, S and
+/// the centre (OpenSim's construction, which is the shortest path).
+pub fn sphere_wrap<D: DualNum<Primitive = f64> + Copy>(
+    p: [D; 3],
+    s: [D; 3],
+    r: f64,
+    q: Quadrant,
+) -> (WrapAction, Option<Tangents<D>>) {
     let (pr, sr) = (re3(&p), re3(&s));
-    if dot(&pr, &pr).sqrt() < r || dot(&sr, &sr).sqrt() < r {
-        return (straight(), WrapAction::Inside);
-    }
-    let (t, theta, alphas) = planar(&p, &s, r);
-    let phi = theta - alphas;
-    if phi.re() <= 0.0 {
-        return (straight(), WrapAction::NoWrap); // the segment misses: OpenSim tests this first
-    }
-    let short = t + phi * r;
-    if q.active(&pr) && q.active(&sr) {
-        return (short, WrapAction::Mandatory);
-    }
-    // OpenSim's constrained choice: the far side's tangent points (in the plane of P, S and
-    // the centre, away from the other point), kept if their tangent directions
-    // (r1 − P) + (r2 − S) point to the active side
     let (np, ns) = (dot(&pr, &pr).sqrt(), dot(&sr, &sr).sqrt());
-    let e1 = pr.map(|x| x / np);
-    let w = [0, 1, 2].map(|i| sr[i] - dot(&sr, &e1) * e1[i]);
-    let nw = dot(&w, &w).sqrt();
-    if nw < 1e-12 * ns {
-        return (short, WrapAction::Mandatory); // P, centre, S in line: no plane to choose in
+    if np < r || ns < r {
+        return (WrapAction::Inside, None);
     }
+    // OpenSim tests the crossing first: both intersections of the line inside the segment
+    let ri = [0, 1, 2].map(|i| pr[i] - sr[i]);
+    let (a, b, c) = (dot(&ri, &ri), 2.0 * dot(&sr, &ri), ns * ns - r * r);
+    let disc = b * b - 4.0 * a * c;
+    if disc < 0.0 {
+        return (WrapAction::NoWrap, None);
+    }
+    let (l1, l2) = (
+        (-b + disc.sqrt()) / (2.0 * a),
+        (-b - disc.sqrt()) / (2.0 * a),
+    );
+    if !(0.0 < l1 && l1 < 1.0 && 0.0 < l2 && l2 < 1.0) {
+        return (WrapAction::NoWrap, None);
+    }
+    // the plane of P, S and the centre: e1 along P, e2 towards S
+    let npd = vec3::norm(p);
+    let e1 = p.map(|x| x / npd);
+    let along = vec3::dot(s, e1);
+    let mut w = [0, 1, 2].map(|i| s[i] - e1[i] * along);
+    if vec3::norm(w).re() < 1e-12 * ns {
+        // P, centre and S in line (OpenSim reuses the previous wrap's plane): any plane
+        let k = if pr[0].abs() < 0.6 * np { 0 } else { 1 };
+        w = [0, 1, 2].map(|i| D::from(if i == k { 1.0 } else { 0.0 }) - e1[i] * e1[k]);
+    }
+    let nw = vec3::norm(w);
     let e2 = w.map(|x| x / nw);
-    let (th, a1, a2) = (theta.re(), (r / np).acos(), (r / ns).acos());
-    let at = |ang: f64| [0, 1, 2].map(|i| r * (ang.cos() * e1[i] + ang.sin() * e2[i]));
-    let (r1, r2) = (at(-a1), at(th + a2));
-    let sum = [0, 1, 2].map(|i| (r1[i] - pr[i]) + (r2[i] - sr[i]));
-    let far = match q {
+    let theta = vec3::dot(s, e2).atan2(vec3::dot(s, e1));
+    let (al, be) = (
+        (D::from(r) / npd).acos(),
+        (D::from(r) / vec3::norm(s)).acos(),
+    );
+    let at = |ang: D| [0, 1, 2].map(|i| (e1[i] * ang.cos() + e2[i] * ang.sin()) * r);
+    let near = Tangents {
+        r1: at(al),
+        r2: at(theta - be),
+        surface: (theta - al - be) * r,
+    };
+    // OpenSim calls a sphere's wrap mandatory only with a quadrant and an end point on its
+    // active side: without a quadrant every crossing segment of a path is a candidate and
+    // the one whose length grows least is wrapped
+    let action = match q {
+        Quadrant::Side { .. } if q.active(&pr) || q.active(&sr) => WrapAction::Mandatory,
+        _ => WrapAction::Forced,
+    };
+    if q.active(&pr) && q.active(&sr) {
+        return (action, Some(near));
+    }
+    // OpenSim's constrained choice: the far side's tangent points (away from the other
+    // point), kept if their tangent directions (r1 − P) + (r2 − S) point to the active side
+    let far = Tangents {
+        r1: at(-al),
+        r2: at(theta + be),
+        surface: (D::from(2.0 * PI) - theta - al - be) * r,
+    };
+    let sum = [0, 1, 2].map(|i| (far.r1[i] - p[i] + far.r2[i] - s[i]).re());
+    let use_far = match q {
         Quadrant::All => false,
         Quadrant::Side { axis, sign } => sum[axis] * sign >= 0.0,
     };
-    if far {
-        // the other way round the same great circle: 2π − θ − the tangent angles
-        (
-            short + (D::from(2.0 * PI) - theta * 2.0) * r,
-            WrapAction::Mandatory,
-        )
-    } else {
-        (short, WrapAction::Mandatory)
-    }
+    (action, Some(if use_far { far } else { near }))
 }
 
 /// Length of the path P → S over a cylinder of radius `r` and length `length` (centred, axis
-/// z; `f64::INFINITY` for an infinite one), and what the cylinder did. The wrapped path is a
-/// helix unrolled: √(L_planar² + Δz²).
+/// z; `f64::INFINITY` for an infinite one), and what the cylinder did, with OpenSim's tangent
+/// points for a path with this one wrap object ([`cylinder_wrap`]).
 pub fn cylinder<D: DualNum<Primitive = f64> + Copy>(
     p: [D; 3],
     s: [D; 3],
@@ -260,17 +323,106 @@ pub fn cylinder<D: DualNum<Primitive = f64> + Copy>(
     length: f64,
     q: Quadrant,
 ) -> (D, WrapAction) {
-    let straight = || distance(&p, &s);
+    length_of(
+        &p,
+        &s,
+        cylinder_wrap(
+            p,
+            s,
+            r,
+            length,
+            q,
+            CylinderTangents::OpenSim { single: true },
+        ),
+    )
+}
+
+/// Which of OpenSim's tangent-point candidates a cylinder wrap uses (`a` counter-clockwise,
+/// `b` clockwise of the point) and its flags.
+struct CylinderChoice {
+    /// r1 is P's counter-clockwise candidate (and then r2 is S's clockwise one) or not.
+    ccw: bool,
+    /// OpenSim's `far_side_wrap`: the apex is taken on the far side of the axis.
+    far_side: bool,
+    /// OpenSim's `long_wrap`: the arc is 2π minus the angle from r1 to r2.
+    long: bool,
+}
+
+/// OpenSim's choice among the four candidates with a quadrant (`WrapCylinder::wrapLine`).
+fn cylinder_choice(q: Quadrant, pr: &[f64; 3], sr: &[f64; 3], r: f64) -> CylinderChoice {
+    let (dp, ds) = (pr[0].hypot(pr[1]), sr[0].hypot(sr[1]));
+    let (a1, a2) = (pr[1].atan2(pr[0]), sr[1].atan2(sr[0]));
+    let (al1, al2) = ((r / dp).acos(), (r / ds).acos());
+    let tp = |ang: f64, z: f64| [r * ang.cos(), r * ang.sin(), z];
+    let (r1a, r1b) = (tp(a1 + al1, pr[2]), tp(a1 - al1, pr[2]));
+    let (r2a, r2b) = (tp(a2 + al2, sr[2]), tp(a2 - al2, sr[2]));
+    let angle = |u: &[f64; 3], v: &[f64; 3]| {
+        ((u[0] * v[0] + u[1] * v[1]) / (r * r))
+            .clamp(-1.0, 1.0)
+            .acos()
+    };
+    let (alpha, beta) = (angle(&r1a, &r2b), angle(&r1b, &r2a));
+    let act = |v: &[f64; 3]| q.active(v);
+    // (r1 = r1a and r2 = r2b, far side)
+    let (ccw, far_side) = match (act(&r1a), act(&r1b)) {
+        (true, true) if act(&r2a) => (false, alpha <= beta),
+        (true, true) | (true, false) => (true, alpha > beta),
+        (false, true) => (false, alpha <= beta),
+        (false, false) if act(&r2a) => (false, alpha <= beta),
+        (false, false) if act(&r2b) => (true, alpha > beta),
+        (false, false) => (alpha > beta, true),
+    };
+    let (r1, r2) = if ccw { (r1a, r2b) } else { (r1b, r2a) };
+    // a long wrap when the tangent directions point away from the tangent points' side
+    let musc = [0, 1, 2].map(|i| (r1[i] - pr[i]) + (r2[i] - sr[i]));
+    let rad = [r1[0] + r2[0], r1[1] + r2[1]];
+    let long = rad[0] * musc[0] + rad[1] * musc[1] < 0.0;
+    CylinderChoice {
+        ccw,
+        far_side,
+        long,
+    }
+}
+
+/// How the tangent points of a cylinder wrap are found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CylinderTangents {
+    /// OpenSim's construction (`WrapCylinder::wrapLine`): the candidates at P's and S's
+    /// heights, moved along the axis onto the plane through P, S and an apex point on the
+    /// surface. With `single` (the path has no other wrap object) that is all, as in
+    /// OpenSim; otherwise OpenSim slides them along the axis until the tangents meet the
+    /// helix within 0.1° (`_adjust_tangent_point`), done here too.
+    OpenSim {
+        /// Whether the path has no other wrap object.
+        single: bool,
+    },
+    /// The shortest path for OpenSim's direction and turn: the tangent points at the heights
+    /// where the unrolled straight line from P to S meets them.
+    Shortest,
+}
+
+/// The path P → S over a cylinder of radius `r` and length `length` (centred, axis z): what
+/// the cylinder did and, when it wraps, the tangent points (found as `tangents` says) and the
+/// helix between them. The side, the direction and the turn are OpenSim's (see the module
+/// documentation).
+pub fn cylinder_wrap<D: DualNum<Primitive = f64> + Copy>(
+    p: [D; 3],
+    s: [D; 3],
+    r: f64,
+    length: f64,
+    q: Quadrant,
+    tangents: CylinderTangents,
+) -> (WrapAction, Option<Tangents<D>>) {
     let (pr, sr) = (re3(&p), re3(&s));
     let (dp, ds) = (pr[0].hypot(pr[1]), sr[0].hypot(sr[1]));
     if dp < r || ds < r {
-        return (straight(), WrapAction::Inside);
+        return (WrapAction::Inside, None);
     }
     // the muscle line's closest point to the axis
     let d = [sr[0] - pr[0], sr[1] - pr[1]];
     let dd = d[0] * d[0] + d[1] * d[1];
     if dd == 0.0 {
-        return (straight(), WrapAction::NoWrap); // parallel to the axis
+        return (WrapAction::NoWrap, None); // parallel to the axis
     }
     let t = -(pr[0] * d[0] + pr[1] * d[1]) / dd;
     let near = [
@@ -279,78 +431,238 @@ pub fn cylinder<D: DualNum<Primitive = f64> + Copy>(
         pr[2] + t * (sr[2] - pr[2]),
     ];
     let crosses = near[0] * near[0] + near[1] * near[1] < r * r && t > 0.0 && t < 1.0;
-    let (a1, a2) = (pr[1].atan2(pr[0]), sr[1].atan2(sr[0]));
-    let (al1, al2) = ((r / dp).acos(), (r / ds).acos());
-    // direction round the axis: +1 counter-clockwise (tangent points at a1 + al1, a2 − al2)
-    let (dir, action) = match q {
+    let choice = match q {
         Quadrant::All => {
             if !crosses {
-                return (straight(), WrapAction::NoWrap);
+                return (WrapAction::NoWrap, None);
             }
-            let ccw = (a2 - a1).rem_euclid(2.0 * PI) <= PI;
-            (if ccw { 1.0 } else { -1.0 }, WrapAction::Mandatory)
+            // the candidates closest in angle: the short way round
+            let (a1, a2) = (pr[1].atan2(pr[0]), sr[1].atan2(sr[0]));
+            CylinderChoice {
+                ccw: (a2 - a1).rem_euclid(2.0 * PI) <= PI,
+                far_side: false,
+                long: false,
+            }
         }
         Quadrant::Side { .. } => {
-            let action = if q.active(&pr) || q.active(&sr) {
-                if crosses {
-                    WrapAction::Mandatory
-                } else if q.active(&pr) != q.active(&sr) && !q.active(&near) {
-                    WrapAction::Forced
-                } else {
-                    return (straight(), WrapAction::NoWrap);
-                }
-            } else {
-                WrapAction::Forced // both on the inactive side
-            };
-            // OpenSim's candidate tangent points: a counter-clockwise, b clockwise of the point
-            let tp = |ang: f64, z: f64| [r * ang.cos(), r * ang.sin(), z];
-            let (r1a, r1b) = (tp(a1 + al1, pr[2]), tp(a1 - al1, pr[2]));
-            let (r2a, r2b) = (tp(a2 + al2, sr[2]), tp(a2 - al2, sr[2]));
-            let angle = |u: &[f64; 3], v: &[f64; 3]| {
-                ((u[0] * v[0] + u[1] * v[1]) / (r * r))
-                    .clamp(-1.0, 1.0)
-                    .acos()
-            };
-            let ccw = match (q.active(&r1a), q.active(&r1b)) {
-                (true, true) => !q.active(&r2a),
-                (true, false) => true,
-                (false, true) => false,
-                (false, false) => {
-                    if q.active(&r2a) {
-                        false
-                    } else if q.active(&r2b) {
-                        true
-                    } else {
-                        angle(&r1a, &r2b) > angle(&r1b, &r2a)
-                    }
-                }
-            };
-            (if ccw { 1.0 } else { -1.0 }, action)
+            if (q.active(&pr) || q.active(&sr))
+                && !crosses
+                && (q.active(&pr) == q.active(&sr) || q.active(&near))
+            {
+                return (WrapAction::NoWrap, None);
+            }
+            cylinder_choice(q, &pr, &sr, r)
         }
     };
-    // the arc from P's tangent point to S's in that direction, in [0, 2π)
-    let raw = dir * (a2 - a1) - al1 - al2;
-    let arc_re = raw.rem_euclid(2.0 * PI);
-    if action == WrapAction::Mandatory && raw <= 0.0 && raw > -1e-9 {
-        return (straight(), WrapAction::NoWrap); // touching: rounding at first contact
-    }
-    let turns = ((arc_re - raw) / (2.0 * PI)).round() * 2.0 * PI;
-    let ang = |v: &[D; 3]| v[1].atan2(v[0]);
-    let (np, ns) = (norm(&p[..2]), norm(&s[..2]));
-    let arc =
-        (ang(&s) - ang(&p)) * dir - (D::from(r) / np).acos() - (D::from(r) / ns).acos() + turns;
-    let (tp, ts) = ((np * np - r * r).sqrt(), (ns * ns - r * r).sqrt());
-    let l2 = tp + ts + arc * r;
-    let dz = s[2] - p[2];
-    // heights of the tangent points on the unrolled helix
-    let (l2r, dzr) = (l2.re(), dz.re());
-    let z1 = pr[2] + dzr * tp.re() / l2r;
-    let z2 = pr[2] + dzr * (tp.re() + r * arc_re) / l2r;
+    // with a quadrant and both points inactive OpenSim never calls it mandatory
+    let action = if crosses && (q == Quadrant::All || q.active(&pr) || q.active(&sr)) {
+        WrapAction::Mandatory
+    } else {
+        WrapAction::Forced
+    };
+    let (c1, c2) = cylinder_candidates(&p, &s, r, choice.ccw);
+    let single = match tangents {
+        CylinderTangents::OpenSim { single } => single,
+        CylinderTangents::Shortest => {
+            return match shortest_helix(&p, &s, r, length, c1, c2, choice.long) {
+                Some(t) => (action, Some(t)),
+                None => (WrapAction::NoWrap, None),
+            }
+        }
+    };
+    let (mut r1, mut r2) = slide_to_apex_plane(&p, &s, r, &choice, c1, c2);
+    // both tangent points beyond the cylinder's ends: no wrap
     let h = 0.5 * length;
-    if z1.abs() > h && z2.abs() > h {
-        return (straight(), WrapAction::NoWrap);
+    if r1[2].re().abs() > h && r2[2].re().abs() > h {
+        return (WrapAction::NoWrap, None);
     }
-    ((l2 * l2 + dz * dz).sqrt(), action)
+    let mut surface = helix(&r1, &r2, r, choice.long);
+    if !single {
+        for _ in 0..100 {
+            let n = (surface.re() / 0.002) as usize;
+            if n < 2 {
+                break;
+            }
+            let f = 1.0 / n as f64;
+            let sense = if choice.long { -1.0 } else { 1.0 };
+            let turn = helix_turn(&r1, &r2, choice.long) * sense;
+            let rise = r2[2] - r1[2];
+            let w1 = helix_point(&r1, turn * f, rise * f);
+            let m1 = adjust_tangent(&p, &mut r1, &w1);
+            // OpenSim turns the (already moved) r1 for S's end, with the old angle and rise
+            let w2 = helix_point(&r1, turn * (1.0 - f), rise * (1.0 - f));
+            let m2 = adjust_tangent(&s, &mut r2, &w2);
+            if !(m1 || m2) {
+                break;
+            }
+            surface = helix(&r1, &r2, r, choice.long);
+        }
+    }
+    (action, Some(Tangents { r1, r2, surface }))
+}
+
+/// The signed angle from r1 to r2 about +z, in (−π, π], or 2π minus it for a long wrap
+/// (OpenSim's `_make_spiral_path`).
+fn helix_turn<D: DualNum<Primitive = f64> + Copy>(r1: &[D; 3], r2: &[D; 3], long: bool) -> D {
+    let theta = (r1[0] * r2[1] - r1[1] * r2[0]).atan2(r1[0] * r2[0] + r1[1] * r2[1]);
+    if long {
+        D::from(2.0 * PI) - theta
+    } else {
+        theta
+    }
+}
+
+/// The helix's length from r1 to r2: √((r θ)² + Δz²).
+fn helix<D: DualNum<Primitive = f64> + Copy>(r1: &[D; 3], r2: &[D; 3], r: f64, long: bool) -> D {
+    let x = helix_turn(r1, r2, long) * r;
+    let y = r2[2] - r1[2];
+    (x * x + y * y).sqrt()
+}
+
+/// r1 turned by `angle` about +z and raised by `rise`.
+fn helix_point<D: DualNum<Primitive = f64> + Copy>(r1: &[D; 3], angle: D, rise: D) -> [D; 3] {
+    let (c, s) = (angle.cos(), angle.sin());
+    [r1[0] * c - r1[1] * s, r1[0] * s + r1[1] * c, r1[2] + rise]
+}
+
+/// OpenSim's `_adjust_tangent_point`: if the tangent P → r1 and the helix's first piece
+/// r1 → w1 make angles with the axis that differ by more than 0.1°, move r1 along the axis
+/// 1.5 times towards where the line P → w1 meets r1's axial line. Returns whether it moved.
+fn adjust_tangent<D: DualNum<Primitive = f64> + Copy>(
+    p: &[D; 3],
+    r1: &mut [D; 3],
+    w1: &[D; 3],
+) -> bool {
+    let axis_angle = |a: &[D; 3], b: &[D; 3]| {
+        let v = vec3::sub(*b, *a);
+        (v[2] / vec3::norm(v)).re().clamp(-1.0, 1.0).acos()
+    };
+    if (axis_angle(p, r1) - axis_angle(r1, w1)).abs() <= 0.1 * PI / 180.0 {
+        return false;
+    }
+    // the line P → w1 in the vertical plane through r1's axial line: where it crosses that
+    // line, by the horizontal distances of P and w1 from it (the closest points of the two
+    // lines, as OpenSim's IntersectLines gives them)
+    let hd = |a: &[D; 3]| {
+        let (x, y) = (a[0] - r1[0], a[1] - r1[1]);
+        (x, y)
+    };
+    let ((px, py), (wx, wy)) = (hd(p), hd(w1));
+    let (ux, uy, uz) = (wx - px, wy - py, w1[2] - p[2]);
+    let den = ux * ux + uy * uy;
+    if den.re() == 0.0 {
+        return false;
+    }
+    let t = -(px * ux + py * uy) / den;
+    let z = p[2] + uz * t;
+    r1[2] += (z - r1[2]) * 1.5;
+    true
+}
+
+/// OpenSim's tangent-point candidates in the chosen direction, at P's and S's heights: P's
+/// counter-clockwise one and S's clockwise one for `ccw`, else the other two.
+fn cylinder_candidates<D: DualNum<Primitive = f64> + Copy>(
+    p: &[D; 3],
+    s: &[D; 3],
+    r: f64,
+    ccw: bool,
+) -> ([D; 3], [D; 3]) {
+    let sign = if ccw { 1.0 } else { -1.0 };
+    let cand = |x: &[D; 3], sgn: f64| {
+        let ang = x[1].atan2(x[0]) + (D::from(r) / norm(&x[..2])).acos() * sgn;
+        [ang.cos() * r, ang.sin() * r, x[2]]
+    };
+    (cand(p, sign), cand(s, -sign))
+}
+
+/// The shortest path over the cylinder with the candidates' angles and the turn from r1 to r2
+/// ([`helix_turn`]): tangent points at the heights where the unrolled straight line from P
+/// to S meets them; `None` when both lie beyond the ends.
+fn shortest_helix<D: DualNum<Primitive = f64> + Copy>(
+    p: &[D; 3],
+    s: &[D; 3],
+    r: f64,
+    length: f64,
+    mut r1: [D; 3],
+    mut r2: [D; 3],
+    long: bool,
+) -> Option<Tangents<D>> {
+    let arc = helix_turn(&r1, &r2, long).abs() * r;
+    let tangent = |x: &[D; 3]| {
+        let d = norm(&x[..2]);
+        (d * d - r * r).sqrt()
+    };
+    let (tp, ts) = (tangent(p), tangent(s));
+    let unrolled = tp + ts + arc;
+    let dz = s[2] - p[2];
+    r1[2] = p[2] + dz * tp / unrolled;
+    r2[2] = p[2] + dz * (tp + arc) / unrolled;
+    let h = 0.5 * length;
+    if r1[2].re().abs() > h && r2[2].re().abs() > h {
+        return None;
+    }
+    let rise = r2[2] - r1[2];
+    Some(Tangents {
+        r1,
+        r2,
+        surface: (arc * arc + rise * rise).sqrt(),
+    })
+}
+
+/// OpenSim's first tangent points: the candidates c1, c2 (at P's and S's heights), each moved
+/// along the axis onto the plane through P, S and the apex (where the line from the muscle
+/// line's point at the ratio of the radial distances meets the surface), if that keeps it
+/// between the two heights.
+fn slide_to_apex_plane<D: DualNum<Primitive = f64> + Copy>(
+    p: &[D; 3],
+    s: &[D; 3],
+    r: f64,
+    c: &CylinderChoice,
+    c1: [D; 3],
+    c2: [D; 3],
+) -> ([D; 3], [D; 3]) {
+    let (dp, ds) = (norm(&p[..2]), norm(&s[..2]));
+    let (mut r1, mut r2) = (c1, c2);
+    // the apex: on the surface, in the plane through the axis perpendicular to the plane of
+    // P, S and the axis point at the height of the muscle line's point at t = dp / (dp + ds)
+    let t = dp / (dp + ds);
+    let mpt = [0, 1, 2].map(|i| p[i] + (s[i] - p[i]) * t);
+    let axispt = [D::zero(), D::zero(), mpt[2]];
+    let unit = |v: [D; 3]| {
+        let n = vec3::norm(v);
+        v.map(|x| x / n)
+    };
+    let l1 = unit(vec3::sub(*p, axispt));
+    let l2 = unit(vec3::sub(*s, axispt));
+    let n = unit(vec3::cross(l1, l2));
+    let vert = unit([-n[1], n[0], D::zero()]); // z × n
+    let apex1 = [vert[0] * r, vert[1] * r, axispt[2]];
+    let apex2 = [-vert[0] * r, -vert[1] * r, axispt[2]];
+    let d1 = vec3::norm(vec3::sub(mpt, apex1)).re();
+    let d2 = vec3::norm(vec3::sub(mpt, apex2)).re();
+    let apex = if (d1 < d2) != c.far_side {
+        apex1
+    } else {
+        apex2
+    };
+    let u = unit(vec3::sub(*p, apex));
+    let v = unit(vec3::sub(*s, apex));
+    let pn = unit(vec3::cross(u, v));
+    let dpl = -vec3::dot(*p, pn);
+    let (zp, zs) = (p[2].re(), s[2].re());
+    let slide = |rt: &mut [D; 3], own: f64, other: f64| {
+        // the vertical line through the candidate, within ±10 of it, meets the plane
+        if pn[2].re().abs() * 20.0 < 1e-5 {
+            return;
+        }
+        let z = -(dpl + pn[0] * rt[0] + pn[1] * rt[1]) / pn[2];
+        if (z.re() - rt[2].re()).abs() <= 10.0 && (z.re() - other).abs() < (own - other).abs() {
+            rt[2] = z;
+        }
+    };
+    slide(&mut r1, zp, zs);
+    slide(&mut r2, zs, zp);
+    (r1, r2)
 }
 
 /// Path points on the ellipsoid, both tangent points included.
@@ -920,41 +1232,56 @@ fn block_solve(ch: &BlockChol, b: &[[f64; 2]; NP]) -> [[f64; 2]; NP] {
 }
 
 /// Length of the path P → S over an ellipsoid with radii `radii` at the origin (axes along
-/// x, y, z), and what the ellipsoid did. First derivatives with respect to P and S are exact
-/// (envelope theorem, see the module documentation); second derivatives are approximate.
+/// x, y, z), and what the ellipsoid did ([`ellipsoid_wrap`]).
 pub fn ellipsoid<D: DualNum<Primitive = f64> + Copy>(
     p: [D; 3],
     s: [D; 3],
     radii: [f64; 3],
     q: Quadrant,
 ) -> (D, WrapAction) {
-    let straight = || distance(&p, &s);
+    length_of(&p, &s, ellipsoid_wrap(p, s, radii, q))
+}
+
+/// The shortest path P → S over an ellipsoid with radii `radii` at the origin (axes along
+/// x, y, z): what the ellipsoid did and, when it wraps, the tangent points and the surface
+/// length ([`ellipsoid_path`]). The first derivatives of the length with respect to P and S
+/// are exact (envelope theorem, see the module documentation: the tangency constraints'
+/// terms ride on `surface`); second derivatives are approximate.
+pub fn ellipsoid_wrap<D: DualNum<Primitive = f64> + Copy>(
+    p: [D; 3],
+    s: [D; 3],
+    radii: [f64; 3],
+    q: Quadrant,
+) -> (WrapAction, Option<Tangents<D>>) {
     let (pr, sr) = (re3(&p), re3(&s));
     let f = |v: &[f64; 3]| (0..3).map(|i| (v[i] / radii[i]).powi(2)).sum::<f64>() - 1.0;
     if f(&pr) <= 0.0 || f(&sr) <= 0.0 {
-        return (straight(), WrapAction::Inside);
+        return (WrapAction::Inside, None);
     }
     let path = match ellipsoid_path(pr, sr, radii) {
         Some(x) => x,
-        None => return (straight(), WrapAction::NoWrap),
+        None => return (WrapAction::NoWrap, None),
     };
     let mid = path.points[NP / 2];
     if !q.active(&mid) {
-        return (straight(), WrapAction::NoWrap);
+        return (WrapAction::NoWrap, None);
     }
     let (x1, xn) = (path.points[0], path.points[NP - 1]);
-    let tangent = |pt: &[D; 3], x: &[f64; 3], lam: f64| {
-        let d = norm(&[pt[0] - x[0], pt[1] - x[1], pt[2] - x[2]]);
-        // λ (ptᵀ A x − 1), whose value is zero on the solution
-        let c = (0..3).fold(D::zero(), |acc, k| {
+    // λ (ptᵀ A x − 1), whose value is zero on the solution
+    let constraint = |pt: &[D; 3], x: &[f64; 3], lam: f64| {
+        (0..3).fold(D::zero(), |acc, k| {
             acc + (pt[k] - pt[k].re()) * (x[k] / (radii[k] * radii[k]))
-        });
-        d + c * lam
+        }) * lam
     };
+    let surface = D::from(path.surface_length)
+        + constraint(&p, &x1, path.multipliers[0])
+        + constraint(&s, &xn, path.multipliers[1]);
     (
-        tangent(&p, &x1, path.multipliers[0])
-            + tangent(&s, &xn, path.multipliers[1])
-            + path.surface_length,
         WrapAction::Mandatory,
+        Some(Tangents {
+            r1: x1.map(D::from),
+            r2: xn.map(D::from),
+            surface,
+        }),
     )
 }

@@ -1,0 +1,329 @@
+//! Muscle wrapping against OpenSim 4.6's own numbers (issue 22): every (model, state, muscle)
+//! with wrap objects in tests/osim_reference/wrap_cases.json (scripts/osim_wrap_cases.py,
+//! from OpenSim's current paths and lengths; 1570 cases of arm26, squatToStand, Lai–Uhlrich
+//! and DAS3, the other two models have no wrap objects) rebuilt with
+//! `ocp::biomech::wrap::path`, which applies the path's wrap objects to its fixed points as
+//! OpenSim's GeometryPath does.
+//!
+//! * [`wrap_path_as_opensim`] (OpenSim's stale tangent-point cache included) must give
+//!   OpenSim's path (which wrap objects wrap, between which points), its total length and its
+//!   tangent points within 0.1 mm; ellipsoid tangent points within 0.5 mm, because OpenSim
+//!   stops their iteration early (see `ocp::biomech::wrap::plane`).
+//! * [`wrap_path`] (the path of its final pass) must be the same wherever the path has one
+//!   wrap object; with several, the difference is OpenSim's stale cache, reported.
+//! * The shortest path over an ellipsoid must be no longer than OpenSim's plane path.
+
+use ocp::biomech::wrap::path::{
+    wrap_path, wrap_path_as_opensim, CylinderWrap, Element, EllipsoidWrap, PathWrap, Shape,
+    WrappedPath,
+};
+use ocp::biomech::wrap::{PlaneMethod, Quadrant};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+
+const TOL: f64 = 1e-4;
+
+#[derive(Deserialize)]
+struct Cases {
+    cases: Vec<Case>,
+}
+
+#[derive(Deserialize)]
+struct Case {
+    model: String,
+    state: usize,
+    muscle: String,
+    points: Vec<[f64; 3]>,
+    wraps: Vec<Wrap>,
+    opensim: OpenSim,
+}
+
+#[derive(Deserialize)]
+struct Wrap {
+    name: String,
+    shape: String,
+    active: bool,
+    quadrant: String,
+    method: String,
+    range_in_points: Option<(usize, usize)>,
+    origin: [f64; 3],
+    rotation: [[f64; 3]; 3],
+    radius: Option<f64>,
+    length: Option<f64>,
+    dimensions: Option<[f64; 3]>,
+}
+
+#[derive(Deserialize)]
+struct OpenSim {
+    length: f64,
+    sequence: Vec<serde_json::Value>,
+    tangent: BTreeMap<String, [[f64; 3]; 2]>,
+}
+
+fn cases() -> Vec<Case> {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/osim_reference/wrap_cases.json"
+    );
+    let text = std::fs::read_to_string(path).expect("wrap_cases.json");
+    serde_json::from_str::<Cases>(&text)
+        .expect("wrap_cases.json")
+        .cases
+}
+
+fn path_wrap(w: &Wrap, shortest: bool) -> PathWrap<f64> {
+    let shape = match w.shape.as_str() {
+        "sphere" => Shape::Sphere {
+            radius: w.radius.unwrap(),
+        },
+        "cylinder" => Shape::Cylinder {
+            radius: w.radius.unwrap(),
+            length: w.length.unwrap(),
+            wrap: if shortest {
+                CylinderWrap::Shortest
+            } else {
+                CylinderWrap::OpenSim
+            },
+        },
+        "ellipsoid" => Shape::Ellipsoid {
+            radii: w.dimensions.unwrap(),
+            wrap: if shortest {
+                EllipsoidWrap::Shortest
+            } else {
+                EllipsoidWrap::Plane(PlaneMethod::parse(&w.method).unwrap())
+            },
+        },
+        s => panic!("shape {s}"),
+    };
+    PathWrap {
+        shape,
+        quadrant: Quadrant::parse(&w.quadrant).unwrap_or_else(|| panic!("{}", w.quadrant)),
+        active: w.active,
+        origin: w.origin,
+        rotation: w.rotation,
+        range: w.range_in_points,
+    }
+}
+
+/// OpenSim's path as elements.
+fn opensim_elements(c: &Case) -> Vec<Element> {
+    c.opensim
+        .sequence
+        .iter()
+        .map(|v| match v {
+            serde_json::Value::Number(n) => Element::Point(n.as_u64().unwrap() as usize),
+            serde_json::Value::String(s) => Element::Wrap(s[1..].parse().unwrap()),
+            _ => panic!("sequence entry {v}"),
+        })
+        .collect()
+}
+
+fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>()).sqrt()
+}
+
+/// One case compared with OpenSim.
+struct Compared {
+    /// |length − OpenSim's|.
+    length: f64,
+    /// The worst tangent-point distance, of cylinders and spheres and of ellipsoids.
+    tangent: f64,
+    tangent_ellipsoid: f64,
+    /// Whether the path's elements are OpenSim's.
+    same_path: bool,
+}
+
+fn compare(c: &Case, ours: &WrappedPath<f64>) -> Compared {
+    let mut out = Compared {
+        length: (ours.length - c.opensim.length).abs(),
+        tangent: 0.0,
+        tangent_ellipsoid: 0.0,
+        same_path: ours.elements == opensim_elements(c),
+    };
+    for (k, [r1, r2]) in &c.opensim.tangent {
+        let k: usize = k.parse().unwrap();
+        let d = match &ours.tangents[k] {
+            Some(t) => dist(&t.r1, r1).max(dist(&t.r2, r2)),
+            None => f64::INFINITY,
+        };
+        if c.wraps[k].shape == "ellipsoid" {
+            out.tangent_ellipsoid = out.tangent_ellipsoid.max(d);
+        } else {
+            out.tangent = out.tangent.max(d);
+        }
+    }
+    out
+}
+
+fn wraps_of(c: &Case, shortest: bool) -> Vec<PathWrap<f64>> {
+    c.wraps.iter().map(|w| path_wrap(w, shortest)).collect()
+}
+
+fn label(c: &Case) -> String {
+    let names: Vec<&str> = c.wraps.iter().map(|w| w.name.as_str()).collect();
+    format!("{} state {} {} {:?}", c.model, c.state, c.muscle, names)
+}
+
+fn max(v: impl Iterator<Item = f64>) -> f64 {
+    v.fold(0.0, f64::max)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    if v.is_empty() {
+        0.0
+    } else {
+        v[v.len() / 2]
+    }
+}
+
+/// OpenSim's paths, lengths and tangent points, reproduced.
+#[test]
+fn wrapped_paths_reproduce_opensim() {
+    let cases = cases();
+    assert!(cases.len() > 1500, "{} cases", cases.len());
+    let mut per_model: BTreeMap<&str, Vec<Compared>> = BTreeMap::new();
+    let mut failures = Vec::new();
+    for c in &cases {
+        let ours = wrap_path_as_opensim(&c.points, &wraps_of(c, false));
+        let cmp = compare(c, &ours);
+        if cmp.length > TOL
+            || cmp.tangent > TOL
+            || cmp.tangent_ellipsoid > 5.0 * TOL
+            || !cmp.same_path
+        {
+            failures.push(format!(
+                "{}: length {:.6} vs OpenSim {:.6}, tangent points {:.2e} (ellipsoids {:.2e}), \
+                 path {:?} vs OpenSim {:?}",
+                label(c),
+                ours.length,
+                c.opensim.length,
+                cmp.tangent,
+                cmp.tangent_ellipsoid,
+                ours.elements,
+                opensim_elements(c),
+            ));
+        }
+        per_model.entry(&c.model).or_default().push(cmp);
+    }
+    for (m, v) in &per_model {
+        println!(
+            "{m}: {} cases, length error max {:.1e} median {:.1e} m, tangent points max {:.1e} m \
+             (ellipsoids {:.1e} m, {} over 0.1 mm), {} with OpenSim's path",
+            v.len(),
+            max(v.iter().map(|x| x.length)),
+            median(v.iter().map(|x| x.length).collect()),
+            max(v.iter().map(|x| x.tangent)),
+            max(v.iter().map(|x| x.tangent_ellipsoid)),
+            v.iter().filter(|x| x.tangent_ellipsoid > TOL).count(),
+            v.iter().filter(|x| x.same_path).count(),
+        );
+    }
+    for f in &failures {
+        println!("{f}");
+    }
+    assert!(
+        failures.is_empty(),
+        "{} of {} cases disagree",
+        failures.len(),
+        cases.len()
+    );
+}
+
+/// The path of the final pass: OpenSim's wherever one wrap object is on the path; with
+/// several, OpenSim's stale cache makes its length that of no path (reported).
+#[test]
+fn final_pass_paths_and_opensims_stale_cache() {
+    let cases = cases();
+    let mut multi: Vec<(f64, String)> = Vec::new();
+    for c in &cases {
+        let wraps = wraps_of(c, false);
+        let ours = wrap_path(&c.points, &wraps);
+        // the length is the sum of the path's pieces
+        let mut pieces = 0.0;
+        let mut prev: Option<[f64; 3]> = None;
+        for e in &ours.elements {
+            let (first, last, surface) = match *e {
+                Element::Point(i) => (c.points[i], c.points[i], 0.0),
+                Element::Wrap(k) => {
+                    let t = ours.tangents[k].unwrap();
+                    (t.r1, t.r2, t.surface)
+                }
+            };
+            pieces += prev.map_or(0.0, |p| dist(&p, &first)) + surface;
+            prev = Some(last);
+        }
+        assert!((pieces - ours.length).abs() < 1e-12, "{}", label(c));
+        if wraps.len() == 1 {
+            let cmp = compare(c, &ours);
+            assert!(
+                cmp.length <= TOL && cmp.tangent <= TOL && cmp.same_path,
+                "{}: {:.6} vs OpenSim {:.6}",
+                label(c),
+                ours.length,
+                c.opensim.length
+            );
+        } else {
+            let d = ours.length - c.opensim.length;
+            multi.push((d, label(c)));
+        }
+    }
+    multi.sort_by(|a, b| b.0.abs().partial_cmp(&a.0.abs()).unwrap());
+    let over = multi.iter().filter(|x| x.0.abs() > TOL).count();
+    println!(
+        "paths with several wrap objects: {} cases, {over} differ from OpenSim by more than \
+         0.1 mm (OpenSim's stale tangent points), largest:",
+        multi.len()
+    );
+    for (d, l) in multi.iter().take(8) {
+        println!("  {d:+.5} m  {l}");
+    }
+    assert!(multi.len() > 50);
+}
+
+/// The shortest paths over cylinders and ellipsoids against OpenSim's (its cylinder tangent
+/// points, its ellipsoid plane path), on paths with one wrap object: never longer where both
+/// wrap the same segment (both run over the surface from P to S), and how much shorter.
+#[test]
+fn shortest_paths_are_no_longer_than_opensims() {
+    let cases = cases();
+    let mut diffs: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for c in cases
+        .iter()
+        .filter(|c| c.wraps.len() == 1 && c.wraps[0].shape != "sphere")
+    {
+        let ours = wrap_path(&c.points, &wraps_of(c, false));
+        let shortest = wrap_path(&c.points, &wraps_of(c, true));
+        if ours.elements != shortest.elements {
+            // a finite cylinder's end cut at other tangent points, or another segment
+            println!(
+                "{}: {:?} vs shortest {:?}",
+                label(c),
+                ours.elements,
+                shortest.elements
+            );
+            continue;
+        }
+        let d = ours.length - shortest.length;
+        assert!(
+            d > -3e-6,
+            "{}: shortest {} vs OpenSim's {}",
+            label(c),
+            shortest.length,
+            ours.length
+        );
+        if ours.tangents[0].is_some() {
+            let key = format!("{} {} {}", c.model, c.wraps[0].shape, c.wraps[0].name);
+            diffs.entry(key).or_default().push(d);
+        }
+    }
+    assert!(diffs.len() > 10);
+    for (k, v) in &diffs {
+        println!(
+            "{k}: {} wrapped, OpenSim's path longer by median {:.1e}, max {:.1e} m",
+            v.len(),
+            median(v.clone()),
+            max(v.iter().copied())
+        );
+    }
+}
