@@ -20,6 +20,7 @@ use ocp::biomech::wrap::path::{
 use ocp::biomech::wrap::{PlaneMethod, Quadrant};
 use serde::Deserialize;
 use std::collections::BTreeMap;
+use std::f64::consts::PI;
 
 const TOL: f64 = 1e-4;
 
@@ -230,12 +231,14 @@ fn wrapped_paths_reproduce_opensim() {
     );
 }
 
-/// The path of the final pass: OpenSim's wherever one wrap object is on the path; with
-/// several, OpenSim's stale cache makes its length that of no path (reported).
+/// The path of the final pass: OpenSim's wherever one wrap object is on the path, but for
+/// OpenSim's long-wrap turn of more than a full turn round a cylinder (checked to be exactly
+/// that); with several, OpenSim's stale cache makes its length that of no path (reported).
 #[test]
 fn final_pass_paths_and_opensims_stale_cache() {
     let cases = cases();
     let mut multi: Vec<(f64, String)> = Vec::new();
+    let mut long_turns = 0;
     for c in &cases {
         let wraps = wraps_of(c, false);
         let ours = wrap_path(&c.points, &wraps);
@@ -256,6 +259,32 @@ fn final_pass_paths_and_opensims_stale_cache() {
         assert!((pieces - ours.length).abs() < 1e-12, "{}", label(c));
         if wraps.len() == 1 {
             let cmp = compare(c, &ours);
+            if cmp.length > TOL && cmp.tangent <= TOL && cmp.same_path {
+                // OpenSim's long-wrap turn 2π − θ for a negative signed angle θ from r1 to r2,
+                // against our 2π − |θ|: the helix's length with both turns
+                let w = &c.wraps[0];
+                let t = ours.tangents[0].expect("a wrap");
+                let local = |x: &[f64; 3]| {
+                    let d = [0, 1, 2].map(|i| x[i] - w.origin[i]);
+                    [0, 1, 2].map(|j| (0..3).map(|i| w.rotation[i][j] * d[i]).sum::<f64>())
+                };
+                let (a, b) = (local(&t.r1), local(&t.r2));
+                let theta = (a[0] * b[1] - a[1] * b[0]).atan2(a[0] * b[0] + a[1] * b[1]);
+                let r = w.radius.unwrap();
+                let helix = |turn: f64| (r * turn).hypot(b[2] - a[2]);
+                let artefact = helix(2.0 * PI - theta) - helix(2.0 * PI + theta);
+                let d = c.opensim.length - ours.length;
+                assert!(
+                    w.shape == "cylinder" && theta < 0.0 && (d - artefact).abs() < 1e-9,
+                    "{}: {:.6} vs OpenSim {:.6}",
+                    label(c),
+                    ours.length,
+                    c.opensim.length
+                );
+                println!("{}: OpenSim's long-wrap turn adds {d:.5} m", label(c));
+                long_turns += 1;
+                continue;
+            }
             assert!(
                 cmp.length <= TOL && cmp.tangent <= TOL && cmp.same_path,
                 "{}: {:.6} vs OpenSim {:.6}",
@@ -279,6 +308,7 @@ fn final_pass_paths_and_opensims_stale_cache() {
         println!("  {d:+.5} m  {l}");
     }
     assert!(multi.len() > 50);
+    assert!(long_turns <= 1, "{long_turns} long-wrap turns");
 }
 
 /// The shortest paths over cylinders and ellipsoids against OpenSim's (its cylinder tangent

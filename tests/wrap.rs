@@ -10,7 +10,10 @@ use common::shoulder;
 use num_dual::Dual64;
 use ocp::biomech::shoulder::das3_equilibrium;
 use ocp::biomech::vec3;
-use ocp::biomech::wrap::{cylinder, ellipsoid, ellipsoid_path, sphere, Quadrant, WrapAction};
+use ocp::biomech::wrap::CylinderTangents::{OpenSim, Shortest};
+use ocp::biomech::wrap::{
+    cylinder, cylinder_wrap, ellipsoid, ellipsoid_path, sphere, Quadrant, WrapAction,
+};
 use std::f64::consts::PI;
 
 const INF: f64 = f64::INFINITY;
@@ -69,9 +72,19 @@ fn cylinder_quadrants_choose_the_side_with_known_lengths() {
         assert_eq!(a, action, "{q}");
         close(l.re, want, 1e-12, q);
     }
-    // a rise of 0.7 along the axis: the helix unrolled
-    let (l, _) = cylinder(d(p), d([2.0, 0.2, 0.7]), 1.0, INF, quadrant("-y"));
-    close(l.re, (long * long + 0.49).sqrt(), 1e-12, "forced helix");
+    // a rise of 0.7 along the axis: the shortest path is the helix unrolled; OpenSim's
+    // tangent points (on the plane through P, S and its apex point) make it a little longer
+    let s7 = [2.0, 0.2, 0.7];
+    let shortest = cylinder_wrap(d(p), d(s7), 1.0, INF, quadrant("-y"), Shortest);
+    let t = shortest.1.unwrap();
+    let shortest = t.length(&d(p), &d(s7)).re;
+    close(shortest, (long * long + 0.49).sqrt(), 1e-12, "forced helix");
+    let (l, _) = cylinder(d(p), d(s7), 1.0, INF, quadrant("-y"));
+    assert!(
+        l.re > shortest && l.re < shortest + 1e-3,
+        "{} vs {shortest}",
+        l.re
+    );
 
     // mandatory, but round the active side although it is the longer way (as OpenSim does for
     // DAS3's pron_quad and supinator cylinders): quadrant y, P active, S not; P's clockwise
@@ -119,6 +132,21 @@ fn cylinder_quadrants_choose_the_side_with_known_lengths() {
     assert!(raw < 0.0);
     let want = (dp * dp - 1.0).sqrt() + (ds * ds - 1.0).sqrt() + raw + 2.0 * PI;
     close(l.re, want, 1e-12, "a full turn");
+    // OpenSim's own turn there is 2π − θ with θ = raw the signed angle from r1 to r2 (here
+    // negative): more than a full turn, 2|θ| longer
+    let as_opensim = OpenSim {
+        single: true,
+        long_turn_as_opensim: true,
+    };
+    let (_, t) = cylinder_wrap(d(p), d(s), 1.0, INF, quadrant("x"), as_opensim);
+    let theta = raw;
+    assert!(theta < 0.0 && theta > -PI);
+    close(
+        t.unwrap().length(&d(p), &d(s)).re,
+        want - 2.0 * theta,
+        1e-12,
+        "OpenSim's turn",
+    );
     // both on the active side and missing: straight
     let (_, a) = cylinder(
         d([1.5, -2.0, 0.0]),
@@ -150,19 +178,39 @@ fn finite_cylinders_wrap_only_between_their_ends() {
         "{z1} {z2}"
     );
     let helix = (l2 * l2 + 0.16).sqrt();
+    let shortest = |length: f64| cylinder_wrap(d(p), d(s), 1.0, length, Quadrant::All, Shortest);
     for (length, wraps) in [
         (2.0 * z1 - 1e-6, false),
         (2.0 * z1 + 1e-6, true),
         (INF, true),
     ] {
-        let (l, a) = cylinder(d(p), d(s), 1.0, length, Quadrant::All);
-        assert_eq!(a.wraps(), wraps, "length {length}");
-        close(
-            l.re,
-            if wraps { helix } else { dist(p, s) },
-            1e-12,
-            "length",
-        );
+        let (a, t) = shortest(length);
+        assert_eq!(a.wraps() && t.is_some(), wraps, "length {length}");
+        let l = t.map_or(dist(p, s), |t| t.length(&d(p), &d(s)).re);
+        close(l, if wraps { helix } else { dist(p, s) }, 1e-12, "length");
+    }
+    // OpenSim's tangent points are elsewhere (both between P's and S's heights here), and
+    // its cut-off is at the lower of them
+    let opensim = cylinder_wrap(
+        d(p),
+        d(s),
+        1.0,
+        INF,
+        Quadrant::All,
+        OpenSim {
+            single: true,
+            long_turn_as_opensim: false,
+        },
+    );
+    let t = opensim.1.unwrap();
+    let (o1, o2) = (t.r1[2].re, t.r2[2].re);
+    assert!(
+        1.0 < o1 && o1 < o2 && o2 < 1.4 && (o1 - z1).abs() > 1e-4,
+        "{o1} {o2}"
+    );
+    for (length, wraps) in [(2.0 * o1 - 1e-6, false), (2.0 * o1 + 1e-6, true)] {
+        let (_, a) = cylinder(d(p), d(s), 1.0, length, Quadrant::All);
+        assert_eq!(a.wraps(), wraps, "OpenSim, length {length}");
     }
     // the same below the lower end, and with a forced wrap (round −y, with other heights)
     let low = |v: [f64; 3]| [v[0], v[1], -v[2]];
@@ -174,7 +222,8 @@ fn finite_cylinders_wrap_only_between_their_ends() {
 
 /// Spheres: OpenSim wraps only segments that cross the sphere, whatever the quadrant. With
 /// both ends on the inactive side it goes the far way round the great circle of P, S and
-/// the centre: 2√3.04 + 2π − θ − 2α, θ = π − 2 atan(0.1).
+/// the centre: 2√3.04 + 2π − θ − 2α, θ = π − 2 atan(0.1). OpenSim calls that wrap forced
+/// (`wrapped`): a sphere's wrap is mandatory only with an end point on the active side.
 #[test]
 fn sphere_quadrants_with_known_lengths() {
     let (p, s) = ([-2.0, -0.2, 0.0], [2.0, -0.2, 0.0]);
@@ -182,7 +231,7 @@ fn sphere_quadrants_with_known_lengths() {
     let theta = PI - 2.0 * 0.1f64.atan();
     let tangents = 2.0 * 3.04f64.sqrt();
     let (l, a) = sphere(d(p), d(s), 1.0, quadrant("y"));
-    assert_eq!(a, WrapAction::Mandatory);
+    assert_eq!(a, WrapAction::Forced);
     close(
         l.re,
         tangents + 2.0 * PI - theta - 2.0 * alpha,
@@ -203,6 +252,10 @@ fn sphere_quadrants_with_known_lengths() {
         1e-12,
         "the closed form",
     );
+    // without a quadrant the same length, and forced
+    let (l, a) = sphere(d(p), d(s), 1.0, Quadrant::All);
+    assert_eq!(a, WrapAction::Forced);
+    close(l.re, tangents + theta - 2.0 * alpha, 1e-12, "all: short");
     // a miss stays straight even with both ends on the inactive side (no forcing)
     let (l, a) = sphere(
         d([-2.0, -1.5, 0.0]),

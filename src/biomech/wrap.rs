@@ -41,9 +41,11 @@
 //!   leaves from it; otherwise, if S's clockwise-path arrival point is active the path goes
 //!   clockwise, else (P's both active, or S's other point active) counter-clockwise, and with
 //!   none of the four active the direction whose tangent points are further apart. The helix
-//!   then turns by the signed angle from r1 to r2 in (−π, π], or by 2π minus that for
-//!   OpenSim's "long wrap" (the tangent directions (r1 − P) + (r2 − S) pointing away from
-//!   the tangent points' side), as OpenSim computes it.
+//!   then turns by the angle from r1 to r2 in [0, π], or the long way round, 2π minus that,
+//!   for OpenSim's "long wrap" (the tangent directions (r1 − P) + (r2 − S) pointing away
+//!   from the tangent points' side). OpenSim's own long turn is 2π − θ with θ the signed
+//!   angle, more than a full turn when θ < 0; that is kept only on request
+//!   ([`CylinderTangents::OpenSim`]).
 //! * A finite cylinder: no wrap when both tangent points lie beyond its ends (|z| > length/2).
 //! * A sphere with a quadrant: only a segment that crosses the sphere wraps (OpenSim tests the
 //!   crossing before the quadrant). With both ends active it wraps the short way; otherwise
@@ -332,7 +334,10 @@ pub fn cylinder<D: DualNum<Primitive = f64> + Copy>(
             r,
             length,
             q,
-            CylinderTangents::OpenSim { single: true },
+            CylinderTangents::OpenSim {
+                single: true,
+                long_turn_as_opensim: false,
+            },
         ),
     )
 }
@@ -395,9 +400,15 @@ pub enum CylinderTangents {
     OpenSim {
         /// Whether the path has no other wrap object.
         single: bool,
+        /// OpenSim's turn for a long wrap: 2π − θ with θ the signed angle from r1 to r2 in
+        /// (−π, π], which is more than a full turn when θ < 0 (OpenSim's path then winds
+        /// round the cylinder past r2 and on to it again). False: the long way from r1 to r2,
+        /// 2π − |θ|. Only for reproducing OpenSim's numbers (das3 `pron_quad_3` is 43.7 mm
+        /// longer for it in one of the reference states).
+        long_turn_as_opensim: bool,
     },
-    /// The shortest path for OpenSim's direction and turn: the tangent points at the heights
-    /// where the unrolled straight line from P to S meets them.
+    /// The shortest path for OpenSim's side and turn (the long way 2π − |θ|): the tangent
+    /// points at the heights where the unrolled straight line from P to S meets them.
     Shortest,
 }
 
@@ -461,8 +472,11 @@ pub fn cylinder_wrap<D: DualNum<Primitive = f64> + Copy>(
         WrapAction::Forced
     };
     let (c1, c2) = cylinder_candidates(&p, &s, r, choice.ccw);
-    let single = match tangents {
-        CylinderTangents::OpenSim { single } => single,
+    let (single, as_opensim) = match tangents {
+        CylinderTangents::OpenSim {
+            single,
+            long_turn_as_opensim,
+        } => (single, long_turn_as_opensim),
         CylinderTangents::Shortest => {
             return match shortest_helix(&p, &s, r, length, c1, c2, choice.long) {
                 Some(t) => (action, Some(t)),
@@ -476,7 +490,13 @@ pub fn cylinder_wrap<D: DualNum<Primitive = f64> + Copy>(
     if r1[2].re().abs() > h && r2[2].re().abs() > h {
         return (WrapAction::NoWrap, None);
     }
-    let mut surface = helix(&r1, &r2, r, choice.long);
+    let turn = |r1: &[D; 3], r2: &[D; 3]| helix_turn(r1, r2, choice.long, as_opensim);
+    let helix = |r1: &[D; 3], r2: &[D; 3]| {
+        let x = turn(r1, r2) * r;
+        let y = r2[2] - r1[2];
+        (x * x + y * y).sqrt()
+    };
+    let mut surface = helix(&r1, &r2);
     if !single {
         for _ in 0..100 {
             let n = (surface.re() / 0.002) as usize;
@@ -484,39 +504,38 @@ pub fn cylinder_wrap<D: DualNum<Primitive = f64> + Copy>(
                 break;
             }
             let f = 1.0 / n as f64;
-            let sense = if choice.long { -1.0 } else { 1.0 };
-            let turn = helix_turn(&r1, &r2, choice.long) * sense;
-            let rise = r2[2] - r1[2];
-            let w1 = helix_point(&r1, turn * f, rise * f);
+            let (angle, rise) = (turn(&r1, &r2), r2[2] - r1[2]);
+            let w1 = helix_point(&r1, angle * f, rise * f);
             let m1 = adjust_tangent(&p, &mut r1, &w1);
             // OpenSim turns the (already moved) r1 for S's end, with the old angle and rise
-            let w2 = helix_point(&r1, turn * (1.0 - f), rise * (1.0 - f));
+            let w2 = helix_point(&r1, angle * (1.0 - f), rise * (1.0 - f));
             let m2 = adjust_tangent(&s, &mut r2, &w2);
             if !(m1 || m2) {
                 break;
             }
-            surface = helix(&r1, &r2, r, choice.long);
+            surface = helix(&r1, &r2);
         }
     }
     (action, Some(Tangents { r1, r2, surface }))
 }
 
-/// The signed angle from r1 to r2 about +z, in (−π, π], or 2π minus it for a long wrap
-/// (OpenSim's `_make_spiral_path`).
-fn helix_turn<D: DualNum<Primitive = f64> + Copy>(r1: &[D; 3], r2: &[D; 3], long: bool) -> D {
+/// The helix's signed turn from r1 to r2 about +z (OpenSim's `_make_spiral_path`): the
+/// signed angle θ ∈ (−π, π] from r1 to r2, or for a long wrap the other way round,
+/// −(2π − θ) for θ ≥ 0 and 2π + θ for θ < 0; with `as_opensim` −(2π − θ) always (more than
+/// a full turn for θ < 0, see [`CylinderTangents::OpenSim`]).
+fn helix_turn<D: DualNum<Primitive = f64> + Copy>(
+    r1: &[D; 3],
+    r2: &[D; 3],
+    long: bool,
+    as_opensim: bool,
+) -> D {
     let theta = (r1[0] * r2[1] - r1[1] * r2[0]).atan2(r1[0] * r2[0] + r1[1] * r2[1]);
-    if long {
-        D::from(2.0 * PI) - theta
-    } else {
-        theta
+    let full = D::from(2.0 * PI);
+    match (long, as_opensim || theta.re() >= 0.0) {
+        (false, _) => theta,
+        (true, true) => theta - full,
+        (true, false) => theta + full,
     }
-}
-
-/// The helix's length from r1 to r2: √((r θ)² + Δz²).
-fn helix<D: DualNum<Primitive = f64> + Copy>(r1: &[D; 3], r2: &[D; 3], r: f64, long: bool) -> D {
-    let x = helix_turn(r1, r2, long) * r;
-    let y = r2[2] - r1[2];
-    (x * x + y * y).sqrt()
 }
 
 /// r1 turned by `angle` about +z and raised by `rise`.
@@ -587,7 +606,7 @@ fn shortest_helix<D: DualNum<Primitive = f64> + Copy>(
     mut r2: [D; 3],
     long: bool,
 ) -> Option<Tangents<D>> {
-    let arc = helix_turn(&r1, &r2, long).abs() * r;
+    let arc = helix_turn(&r1, &r2, long, false).abs() * r;
     let tangent = |x: &[D; 3]| {
         let d = norm(&x[..2]);
         (d * d - r * r).sqrt()

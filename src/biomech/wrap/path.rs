@@ -156,6 +156,7 @@ fn wrap_segment<D: DualNum<Primitive = f64> + Copy>(
     a: V3<D>,
     b: V3<D>,
     single: bool,
+    as_opensim: bool,
 ) -> (WrapAction, Option<Tangents<D>>) {
     let local = |x: V3<D>| vec3::mul_t(&w.rotation, vec3::sub(x, w.origin));
     let (pa, pb) = (local(a), local(b));
@@ -167,7 +168,10 @@ fn wrap_segment<D: DualNum<Primitive = f64> + Copy>(
             wrap,
         } => {
             let how = match wrap {
-                CylinderWrap::OpenSim => CylinderTangents::OpenSim { single },
+                CylinderWrap::OpenSim => CylinderTangents::OpenSim {
+                    single,
+                    long_turn_as_opensim: as_opensim,
+                },
                 CylinderWrap::Shortest => CylinderTangents::Shortest,
             };
             cylinder_wrap(pa, pb, radius, length, w.quadrant, how)
@@ -263,7 +267,7 @@ impl<D: DualNum<Primitive = f64> + Copy> Current<'_, D> {
                 continue;
             }
             let (a, b) = (self.position(n1), self.position(n2));
-            let (action, t) = wrap_segment(w, a, b, single);
+            let (action, t) = wrap_segment(w, a, b, single, self.stale.is_some());
             result = action;
             match (action, t) {
                 (WrapAction::Mandatory, Some(t)) => {
@@ -303,14 +307,14 @@ pub fn wrap_path<D: DualNum<Primitive = f64> + Copy>(
     run(points, wraps, false)
 }
 
-/// [`wrap_path`] as OpenSim 4.6 computes and reports it, stale cache included: on a path with
+/// [`wrap_path`] as OpenSim 4.6 computes and reports it, artefacts included. A cylinder's
+/// long wrap turns by OpenSim's 2π − θ ([`CylinderTangents::OpenSim`]). On a path with
 /// two or more wrap objects OpenSim's length adds the surface lengths of the final pass to
 /// straight pieces whose wrap-object ends are where those tangent points were when first
 /// located in ground (usually the first pass; `Point::getLocationInGround` caches them and
 /// `PathWrapPoint::setLocation` does not clear that cache), and `getCurrentPath` reports
 /// those first tangent points. The same stale positions enter OpenSim's test for the end of
-/// the passes and its comparison of forced wraps. With one wrap object this is
-/// [`wrap_path`]. For comparing with OpenSim's numbers; the length is not that of a path.
+/// the passes and its comparison of forced wraps. For comparing with OpenSim's numbers; the length is not that of a path.
 pub fn wrap_path_as_opensim<D: DualNum<Primitive = f64> + Copy>(
     points: &[V3<D>],
     wraps: &[PathWrap<D>],
