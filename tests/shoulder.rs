@@ -404,7 +404,9 @@ fn model_show_prints_and_writes_the_posture_report() {
 
 mod wrapping {
     use num_dual::Dual64;
-    use ocp::biomech::wrap::{cylinder, sphere, Quadrant, WrapAction};
+    use ocp::biomech::wrap::{
+        cylinder, cylinder_wrap, sphere, CylinderTangents, Quadrant, WrapAction,
+    };
     const INF: f64 = f64::INFINITY;
 
     fn d(v: [f64; 3]) -> [Dual64; 3] {
@@ -430,17 +432,17 @@ mod wrapping {
         );
         let (l3, _) = sphere(d([-2.0, 0.1, 0.0]), d([2.0, -0.1, 0.0]), 1.0, Quadrant::All);
         assert!((l2.re - l3.re).abs() < 1e-12);
-        // a helix: the same planar path with a rise of h, unrolled
+        // a helix: the same planar path with a rise of h, unrolled, as the shortest path;
+        // OpenSim's tangent points (kept at P's and S's heights here, where the line meets
+        // the axis) make it longer
         let h = 0.7;
-        let (lc, w) = cylinder(
-            d([-2.0, 0.0, 0.0]),
-            d([2.0, 0.0, h]),
-            1.0,
-            INF,
-            Quadrant::All,
-        );
+        let (p, s) = (d([-2.0, 0.0, 0.0]), d([2.0, 0.0, h]));
+        let (w, t) = cylinder_wrap(p, s, 1.0, INF, Quadrant::All, CylinderTangents::Shortest);
         assert!(w.wraps());
+        let lc = t.unwrap().length(&p, &s);
         assert!((lc.re - (want * want + h * h).sqrt()).abs() < 1e-12);
+        let (lo, w) = cylinder(p, s, 1.0, INF, Quadrant::All);
+        assert!(w.wraps() && lo.re > lc.re, "{} vs {}", lo.re, lc.re);
         // a segment that misses stays straight
         let (ls, w) = sphere(d([-2.0, 1.5, 0.0]), d([2.0, 1.5, 0.0]), 1.0, Quadrant::All);
         assert!(!w.wraps() && (ls.re - 4.0).abs() < 1e-12);
