@@ -132,6 +132,8 @@ struct Compared {
     tangent_ellipsoid: f64,
     /// Whether the path's elements are OpenSim's.
     same_path: bool,
+    /// Whether OpenSim wraps anything here.
+    wrapped: bool,
 }
 
 fn compare(c: &Case, ours: &WrappedPath<f64>) -> Compared {
@@ -140,6 +142,7 @@ fn compare(c: &Case, ours: &WrappedPath<f64>) -> Compared {
         tangent: 0.0,
         tangent_ellipsoid: 0.0,
         same_path: ours.elements == opensim_elements(c),
+        wrapped: !c.opensim.tangent.is_empty(),
     };
     for (k, [r1, r2]) in &c.opensim.tangent {
         let k: usize = k.parse().unwrap();
@@ -208,12 +211,15 @@ fn wrapped_paths_reproduce_opensim() {
         per_model.entry(&c.model).or_default().push(cmp);
     }
     for (m, v) in &per_model {
+        let wrapped: Vec<f64> = v.iter().filter(|x| x.wrapped).map(|x| x.length).collect();
         println!(
-            "{m}: {} cases, length error max {:.1e} median {:.1e} m, tangent points max {:.1e} m \
-             (ellipsoids {:.1e} m, {} over 0.1 mm), {} with OpenSim's path",
+            "{m}: {} cases ({} wrapped), length error max {:.1e} m, median over the wrapped \
+             {:.1e} m, tangent points max {:.1e} m (ellipsoids {:.1e} m, {} over 0.1 mm), \
+             {} with OpenSim's path",
             v.len(),
+            wrapped.len(),
             max(v.iter().map(|x| x.length)),
-            median(v.iter().map(|x| x.length).collect()),
+            median(wrapped),
             max(v.iter().map(|x| x.tangent)),
             max(v.iter().map(|x| x.tangent_ellipsoid)),
             v.iter().filter(|x| x.tangent_ellipsoid > TOL).count(),
@@ -356,4 +362,169 @@ fn shortest_paths_are_no_longer_than_opensims() {
             max(v.iter().copied())
         );
     }
+}
+
+mod common;
+
+/// The DAS3 tables model (models/shoulder_das3.yaml, `biomech::shoulder`, its own path
+/// assembly in `Shoulder::segment_length`) against OpenSim's das3.osim lengths at the ten
+/// reference states of tests/osim_reference/das3.json: within 0.1 mm but for three
+/// elements whose differences are explained (OpenSim's long-wrap turn for pron_quad_3, the
+/// two wrap objects of bic_l, the exact geodesic over the thorax for serr_ant12).
+#[test]
+fn das3_tables_model_lengths_against_opensim() {
+    #[derive(Deserialize)]
+    struct Reference {
+        coordinates: Vec<Named>,
+        muscles: Vec<Named>,
+        states: Vec<State>,
+    }
+    #[derive(Deserialize)]
+    struct Named {
+        name: String,
+    }
+    #[derive(Deserialize)]
+    struct State {
+        q: Vec<f64>,
+        muscle_length: Vec<f64>,
+    }
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/osim_reference/das3.json"
+    );
+    let r: Reference = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let s = common::shoulder();
+    let index: Vec<usize> = s
+        .coordinates
+        .iter()
+        .map(|c| r.coordinates.iter().position(|x| x.name == c.name).unwrap())
+        .collect();
+    let mut worst: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    for (k, st) in r.states.iter().enumerate() {
+        let q: Vec<f64> = index.iter().map(|&i| st.q[i]).collect();
+        let (lengths, _) = s.lengths_and_moment_arms(&q);
+        for (e, l) in s.elements.iter().zip(&lengths) {
+            let m = r.muscles.iter().position(|x| x.name == e.name).unwrap();
+            let d = l - st.muscle_length[m];
+            let w = worst.entry(e.name.clone()).or_insert((0.0, k));
+            if d.abs() > w.0.abs() {
+                *w = (d, k);
+            }
+        }
+    }
+    let mut off: Vec<_> = worst.iter().filter(|(_, w)| w.0.abs() > TOL).collect();
+    off.sort_by(|a, b| b.1 .0.abs().partial_cmp(&a.1 .0.abs()).unwrap());
+    for (e, (d, k)) in &off {
+        println!("{e}: tables model − OpenSim {d:+.5} m at state {k}");
+        match e.as_str() {
+            // OpenSim's long-wrap turn (a turn too many; see final_pass_paths_...)
+            "pron_quad_3" => assert!((d + 0.04374).abs() < 1e-5 && *k == 4),
+            // a path over a sphere and a cylinder: the tables model applies each once, OpenSim
+            // iterates (with its stale tangent points)
+            "bic_l" => assert!(d.abs() < 5e-4),
+            // the shortest path over the thorax ellipsoid, shorter than OpenSim's plane path
+            e if e.starts_with("serr_ant") => assert!(*d < 0.0 && *d > -2e-4),
+            _ => panic!("{e}"),
+        }
+    }
+    println!(
+        "{} of {} elements within 0.1 mm at all ten states",
+        worst.len() - off.len(),
+        worst.len()
+    );
+}
+
+/// The tables model's paths rebuilt with `wrap::path` at 400 random postures (uniform in the
+/// coordinate ranges): for elements with one wrap object the same length as the tables
+/// model's own `element_length`; and where OpenSim's reported length differs from the path's
+/// (`wrap_path_as_opensim`), OpenSim's long-wrap turn is why (reported per element: this is
+/// where das3.osim and the tables model disagree by centimetres).
+#[test]
+fn das3_tables_paths_and_opensims_long_turns() {
+    use ocp::biomech::vec3;
+    let s = common::shoulder();
+    let mut seed: u64 = 20260122;
+    let mut uniform = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut same = 0;
+    let mut turns: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    for posture in 0..400 {
+        let q: Vec<f64> = s
+            .coordinates
+            .iter()
+            .map(|c| c.range.0 + (c.range.1 - c.range.0) * uniform())
+            .collect();
+        let k = s.kinematics(&q);
+        for (i, e) in s.elements.iter().enumerate() {
+            if e.wraps.is_empty() {
+                continue;
+            }
+            let points: Vec<[f64; 3]> = e
+                .path
+                .iter()
+                .map(|(b, p)| s.tree.position(&k, *b, *p))
+                .collect();
+            let wraps: Vec<PathWrap<f64>> = e
+                .wraps
+                .iter()
+                .map(|&w| {
+                    let o = &s.wraps[w];
+                    let rot = &k.rot[o.body];
+                    let shape = match o.shape.as_str() {
+                        "sphere" => Shape::Sphere { radius: o.radii[0] },
+                        "cylinder" => Shape::Cylinder {
+                            radius: o.radii[0],
+                            length: o.length.unwrap_or(f64::INFINITY),
+                            wrap: CylinderWrap::OpenSim,
+                        },
+                        _ => Shape::Ellipsoid {
+                            radii: o.radii,
+                            wrap: EllipsoidWrap::Shortest,
+                        },
+                    };
+                    PathWrap {
+                        shape,
+                        quadrant: Quadrant::parse(&o.quadrant).unwrap(),
+                        active: true,
+                        origin: vec3::add(k.origin[o.body], vec3::mul(rot, o.centre.map(|x| x))),
+                        rotation: vec3::matmul(rot, &o.frame),
+                        range: Some((0, points.len() - 1)),
+                    }
+                })
+                .collect();
+            let ours = wrap_path(&points, &wraps);
+            if wraps.len() == 1 {
+                let tables = s.element_length(&k, i);
+                assert!(
+                    (tables - ours.length).abs() < 1e-12,
+                    "{} at posture {posture}: tables {tables} vs path {}",
+                    e.name,
+                    ours.length
+                );
+                same += 1;
+                let reported = wrap_path_as_opensim(&points, &wraps);
+                let d = reported.length - ours.length;
+                if d.abs() > TOL {
+                    // only a cylinder's long turn differs on a one-object path
+                    assert!(
+                        matches!(wraps[0].shape, Shape::Cylinder { .. }),
+                        "{}",
+                        e.name
+                    );
+                    let t = turns.entry(e.name.clone()).or_insert((0.0, 0));
+                    t.0 = t.0.max(d);
+                    t.1 += 1;
+                }
+            }
+        }
+    }
+    println!("{same} one-object paths equal to the tables model's");
+    for (e, (d, n)) in &turns {
+        println!("{e}: OpenSim's long-wrap turn at {n} of 400 postures, up to {d:.4} m longer");
+    }
+    assert!(same > 1000);
 }

@@ -128,7 +128,7 @@ pub enum Quadrant {
 }
 
 impl Quadrant {
-    /// Parses `all`, `x`, `-x`, `+y`, ...
+    /// Parses `all`, `x`, `-x`, `+y`, ... (OpenSim also writes the axes in capitals).
     pub fn parse(s: &str) -> Option<Quadrant> {
         let s = s.trim();
         if s.eq_ignore_ascii_case("all") {
@@ -139,9 +139,9 @@ impl Quadrant {
             None => (1.0, s.strip_prefix('+').unwrap_or(s)),
         };
         let axis = match axis {
-            "x" => 0,
-            "y" => 1,
-            "z" => 2,
+            "x" | "X" => 0,
+            "y" | "Y" => 1,
+            "z" | "Z" => 2,
             _ => return None,
         };
         Some(Quadrant::Side { axis, sign })
