@@ -528,3 +528,73 @@ fn das3_tables_paths_and_opensims_long_turns() {
     }
     assert!(same > 1000);
 }
+
+/// Derivatives of the wrapped length with respect to the first path point, by dual numbers
+/// through [`wrap_path`] (OpenSim's cylinder tangent points and ellipsoid plane path, whose
+/// closest-point iterations run in the dual type) against central differences, on every
+/// wrapped case.
+#[test]
+fn wrapped_length_derivatives_match_central_differences() {
+    use num_dual::Dual64;
+    let cases = cases();
+    let mut worst: BTreeMap<String, f64> = BTreeMap::new();
+    let mut checked = 0;
+    for c in cases.iter().filter(|c| !c.opensim.tangent.is_empty()) {
+        let wraps = wraps_of(c, false);
+        let dual_wraps: Vec<PathWrap<Dual64>> = wraps
+            .iter()
+            .map(|w| PathWrap {
+                shape: w.shape,
+                quadrant: w.quadrant,
+                active: w.active,
+                origin: w.origin.map(Dual64::from),
+                rotation: w.rotation.map(|r| r.map(Dual64::from)),
+                range: w.range,
+            })
+            .collect();
+        let length = |p: &[[f64; 3]]| wrap_path(p, &wraps).length;
+        for axis in 0..3 {
+            let mut pd: Vec<[Dual64; 3]> = c.points.iter().map(|p| p.map(Dual64::from)).collect();
+            pd[0][axis] = Dual64::new(c.points[0][axis], 1.0);
+            let l = wrap_path(&pd, &dual_wraps).length;
+            let h = 1e-6;
+            let (mut plus, mut minus) = (c.points.clone(), c.points.clone());
+            plus[0][axis] += h;
+            minus[0][axis] -= h;
+            let (lp, lm) = (length(&plus), length(&minus));
+            if (lp - l.re).abs() > 1e-5 || (l.re - lm).abs() > 1e-5 {
+                continue; // a choice switches inside the step (which segment or side)
+            }
+            // central, forward and backward differences: OpenSim's discrete steps (a
+            // polygon's piece count, a cylinder's tangent refinement stopping at 0.1°) make
+            // the length jump by up to ~1e-9 m, which spoils a difference that straddles one
+            let fd = [(lp - lm) / (2.0 * h), (lp - l.re) / h, (l.re - lm) / h];
+            let e = fd
+                .iter()
+                .map(|f| (l.eps - f).abs())
+                .fold(f64::INFINITY, f64::min);
+            let key = format!(
+                "{} {}",
+                c.model,
+                c.wraps
+                    .iter()
+                    .map(|w| w.shape.as_str())
+                    .collect::<Vec<_>>()
+                    .join("+")
+            );
+            let w = worst.entry(key).or_insert(0.0);
+            *w = w.max(e);
+            checked += 1;
+            assert!(
+                e < 2e-3,
+                "{} axis {axis}: dual {} vs differences {fd:?}",
+                label(c),
+                l.eps
+            );
+        }
+    }
+    for (k, e) in &worst {
+        println!("{k}: worst |dual − finite difference| {e:.1e}");
+    }
+    assert!(checked > 1500, "{checked}");
+}
