@@ -24,9 +24,31 @@
 //! [`EllipsoidWrap::Shortest`]) with OpenSim's choices otherwise.
 //!
 //! [`wrap_path`] gives the path of the final pass. [`wrap_path_as_opensim`] reproduces what
-//! OpenSim 4.6 reports, which differs on paths with several wrap objects: OpenSim keeps the
-//! tangent points' ground positions from their first pass (a stale cache) and uses them for
-//! the straight pieces, for its test of convergence and in the report of the path.
+//! OpenSim 4.6 reports (to 1e-6 m on the 1570 cases of tests/osim_wrap.rs), which differs in
+//! two ways: on paths with several wrap objects OpenSim keeps the tangent points' ground
+//! positions from their first pass (a stale cache) and uses them for the straight pieces, for
+//! its test of convergence and in the report of the path (up to 8 mm for the Lai–Uhlrich
+//! gastrocnemii); and a cylinder's long wrap can turn once too often (up to 44 mm for the
+//! DAS3 pronator quadratus).
+//!
+//! Example: a path from (−2, 0.2, 0) to (2, 0.2, 0) over a unit sphere at the origin.
+//!
+//! ```
+//! use ocp::biomech::wrap::path::{wrap_path, Element, PathWrap, Shape};
+//! use ocp::biomech::wrap::Quadrant;
+//! let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+//! let sphere = PathWrap {
+//!     shape: Shape::Sphere { radius: 1.0 },
+//!     quadrant: Quadrant::All,
+//!     active: true,
+//!     origin: [0.0; 3],
+//!     rotation: identity,
+//!     range: Some((0, 1)),
+//! };
+//! let path = wrap_path(&[[-2.0, 0.2, 0.0], [2.0, 0.2, 0.0]], &[sphere]);
+//! assert_eq!(path.elements, [Element::Point(0), Element::Wrap(0), Element::Point(1)]);
+//! assert!(path.length > 4.0);
+//! ```
 
 use super::{
     cylinder_wrap, ellipsoid_plane_wrap, ellipsoid_wrap, sphere_wrap, CylinderTangents,
