@@ -477,7 +477,10 @@ impl Shoulder {
     /// objects (spheres, finite cylinders, the thorax ellipsoid) that wraps it with OpenSim's
     /// semantics, quadrants included (see [`super::wrap`]). On a path of several segments a
     /// wrap object wraps one of them only, as OpenSim's `GeometryPath::applyWrapObjects` does:
-    /// the first that crosses it, else the forced wrap that lengthens its segment least.
+    /// the first it wraps mandatorily, else the forced wrap that lengthens its segment least
+    /// (a sphere without a quadrant only ever forces). Each wrap object is applied once, with
+    /// a single wrap's tangent points; OpenSim iterates over paths with several (DAS3's bic_l:
+    /// 0.3 mm apart at one of the reference states, tests/osim_wrap.rs).
     fn segment_length<D: DualNum<Primitive = f64> + Copy>(
         &self,
         k: &Kinematics<D>,
