@@ -392,9 +392,10 @@ fn unwrapped_path_lengths_and_points_match_opensim() {
 }
 
 #[test]
-fn unwrapped_moment_arms_are_the_derivatives_of_opensims_lengths() {
+fn moment_arms_are_the_derivatives_of_opensims_lengths() {
     // −∂l/∂q_j by dual numbers against the central differences of OpenSim's lengths
-    // (`dl_dq_partial_fd`, every other coordinate held, couplers ignored)
+    // (`dl_dq_partial_fd`, every other coordinate held, couplers ignored), muscles without
+    // wrap objects and over one
     use num_dual::Dual64;
     let mut compared = 0;
     for name in MODELS {
@@ -413,7 +414,7 @@ fn unwrapped_moment_arms_are_the_derivatives_of_opensims_lengths() {
                     .unwrap()
             })
             .collect();
-        let mut worst: f64 = 0.0;
+        let (mut worst, mut worst_wrapped) = (0.0_f64, 0.0_f64);
         for s in r["states"].as_array().unwrap().iter().take(4) {
             let [q, _, _] = state_vectors(&m, &r, s);
             for (j, &c) in unlocked.iter().enumerate() {
@@ -431,17 +432,30 @@ fn unwrapped_moment_arms_are_the_derivatives_of_opensims_lengths() {
                 let zero = vec![Dual64::from(0.0); q.len()];
                 let k = mb.kinematics::<Dual64, Spatial>(&qd, &zero);
                 for (i, mu) in m.muscles.iter().enumerate() {
-                    if !mu.wraps.is_empty() {
-                        continue;
-                    }
+                    // paths over two or more wrap objects have lengths too jumpy in OpenSim
+                    // (its 0.1° tangent refinement) for central differences
+                    let ours = match mu.wraps.len() {
+                        0 => m.straight_length(&k, &qd, i).eps,
+                        1 => m.wrapped_path(&k, &qd, i, true).length.eps,
+                        _ => continue,
+                    };
                     let fd = s["dl_dq_partial_fd"][i][j].as_f64().unwrap();
-                    let ours = m.straight_length(&k, &qd, i).eps;
-                    worst = worst.max((ours - fd).abs());
+                    if mu.wraps.is_empty() {
+                        worst = worst.max((ours - fd).abs());
+                    } else {
+                        // OpenSim's ellipsoid iteration stops at a residual of 1e-8: its
+                        // lengths are smooth to about 1e-6 m per 1e-6 step
+                        worst_wrapped = worst_wrapped.max((ours - fd).abs());
+                    }
                     compared += 1;
                 }
             }
         }
         assert!(worst < 1e-7, "{name}: dl/dq off by {worst:e} m");
+        assert!(
+            worst_wrapped < 1e-5,
+            "{name}: wrapped dl/dq off by {worst_wrapped:e} m"
+        );
     }
     assert!(compared > 1000, "only {compared} compared");
 }
@@ -694,4 +708,38 @@ fn a_sagittal_model_with_locked_coordinates_moves_as_the_full_one_does() {
         ..Default::default()
     });
     assert!(e.unwrap_err().contains("matches no muscle"));
+}
+
+#[test]
+fn every_muscle_length_matches_opensim_with_the_wrap_objects() {
+    // wrap_path_as_opensim reproduces OpenSim 4.6 (its multi-wrap cache and long-wrap turn
+    // included); wrap_path leaves those two artefacts out (ocp's own lengths)
+    let mut report = Vec::new();
+    for name in MODELS {
+        let (m, r) = load(name);
+        let mb = &m.skeleton.multibody;
+        let (mut worst, mut beyond, mut n) = (0.0_f64, 0, 0);
+        for s in r["states"].as_array().unwrap() {
+            let [q, u, _] = state_vectors(&m, &r, s);
+            let k = mb.kinematics::<f64, Spatial>(&q, &u);
+            let lengths = floats(&s["muscle_length"]);
+            for (i, mu) in m.muscles.iter().enumerate() {
+                let as_opensim = if mu.wraps.is_empty() {
+                    m.straight_length(&k, &q, i)
+                } else {
+                    m.wrapped_path(&k, &q, i, true).length
+                };
+                worst = worst.max((as_opensim - lengths[i]).abs());
+                if (m.muscle_length(&k, &q, i) - lengths[i]).abs() > 1e-4 {
+                    beyond += 1;
+                }
+                n += 1;
+            }
+        }
+        assert!(worst < 2e-6, "{name}: lengths off by {worst:e} m");
+        report.push(format!(
+            "{name}: {beyond} of {n} ocp lengths differ from OpenSim's by > 0.1 mm"
+        ));
+    }
+    println!("{}", report.join("\n"));
 }

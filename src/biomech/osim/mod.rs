@@ -15,6 +15,7 @@ mod xml;
 use crate::biomech::function::Function;
 use crate::biomech::multibody::{Body, Joint, Kinematics, Motion, Multibody, Spatial};
 use crate::biomech::vec3::{self, V3};
+use crate::biomech::wrap::path::{self as wpath, WrappedPath};
 use crate::spec::SpecError;
 use num_dual::DualNum;
 pub use paths::{OsimMuscle, PathPoint, PathWrap, PointKind, WrapObject, WrapShape};
@@ -199,6 +200,89 @@ impl OsimModel {
             .filter(|p| p.active(&qr))
             .map(|p| p.world(&self.skeleton.multibody, k, q, &ranges))
             .collect()
+    }
+
+    /// Muscle `i`'s path over its wrap objects (with OpenSim's semantics, without its
+    /// artefacts when `as_opensim` is false: see [`crate::biomech::wrap::path`]), in the
+    /// world, from kinematics `k` at model coordinates `q`.
+    pub fn wrapped_path<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D, Spatial>,
+        q: &[D],
+        i: usize,
+        as_opensim: bool,
+    ) -> WrappedPath<D> {
+        let m = &self.muscles[i];
+        let qr: Vec<f64> = q.iter().map(|v| v.re()).collect();
+        let active: Vec<bool> = m.points.iter().map(|p| p.active(&qr)).collect();
+        let points = self.path_points(k, q, i);
+        let wraps: Vec<wpath::PathWrap<D>> = m
+            .wraps
+            .iter()
+            .map(|w| {
+                let o = &self.wrap_objects[w.object];
+                let (origin, rotation) = self.posed(k, &o.frame);
+                let shape = match o.shape {
+                    WrapShape::Cylinder { radius, length } => wpath::Shape::Cylinder {
+                        radius,
+                        length,
+                        wrap: wpath::CylinderWrap::OpenSim,
+                    },
+                    WrapShape::Sphere { radius } => wpath::Shape::Sphere { radius },
+                    WrapShape::Ellipsoid { dimensions } => wpath::Shape::Ellipsoid {
+                        radii: dimensions,
+                        wrap: wpath::EllipsoidWrap::Plane(w.method),
+                    },
+                };
+                wpath::PathWrap {
+                    shape,
+                    quadrant: o.quadrant,
+                    active: o.active,
+                    origin,
+                    rotation,
+                    range: wpath::active_range(w.range, &active),
+                }
+            })
+            .collect();
+        if as_opensim {
+            wpath::wrap_path_as_opensim(&points, &wraps)
+        } else {
+            wpath::wrap_path(&points, &wraps)
+        }
+    }
+
+    /// Muscle `i`'s length over its wrap objects (see [`OsimModel::wrapped_path`]).
+    pub fn muscle_length<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D, Spatial>,
+        q: &[D],
+        i: usize,
+    ) -> D {
+        if self.muscles[i].wraps.is_empty() {
+            self.straight_length(k, q, i)
+        } else {
+            self.wrapped_path(k, q, i, false).length
+        }
+    }
+
+    /// A frame's origin and rotation (columns: its axes) in the world.
+    fn posed<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D, Spatial>,
+        f: &FrameRef,
+    ) -> (V3<D>, vec3::M3<D>) {
+        let (p, r) = (f.pose.p, f.pose.r);
+        match f.body {
+            None => (vec3::constant(p), r.map(|row| row.map(D::from))),
+            Some(b) => {
+                let rb = &k.rot[b];
+                let o = self.skeleton.multibody.position(k, Some(b), p);
+                let rot = [0, 1, 2].map(|i| {
+                    [0, 1, 2].map(|j| rb[i][0] * r[0][j] + rb[i][1] * r[1][j] + rb[i][2] * r[2][j])
+                });
+                (o, rot)
+            }
+        }
     }
 
     /// Length of muscle `i`'s path through its active points (straight segments; wrap objects

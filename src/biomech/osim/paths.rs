@@ -15,6 +15,7 @@ use super::xml::{child, child_text, elements, name, set_objects, El, Xml};
 use crate::biomech::function::Function;
 use crate::biomech::multibody::{Kinematics, Multibody, Spatial};
 use crate::biomech::vec3::V3;
+use crate::biomech::wrap::{PlaneMethod, Quadrant};
 use crate::spec::SpecError;
 use num_dual::DualNum;
 
@@ -78,8 +79,8 @@ pub struct WrapObject {
     pub frame: FrameRef,
     /// Shape.
     pub shape: WrapShape,
-    /// `quadrant` as written (`all`, `x`, `-y`, …).
-    pub quadrant: String,
+    /// `quadrant` (`all`, `x`, `-y`, …).
+    pub quadrant: Quadrant,
     /// Whether it is active.
     pub active: bool,
 }
@@ -91,8 +92,8 @@ pub struct PathWrap {
     pub object: usize,
     /// Path point range (1-based, inclusive; [-1, -1] = whole path).
     pub range: [i32; 2],
-    /// `method` (hybrid, midpoint, axial).
-    pub method: String,
+    /// `method` (hybrid, midpoint, axial): how OpenSim finds an ellipsoid's wrapping plane.
+    pub method: PlaneMethod,
 }
 
 /// A muscle.
@@ -193,7 +194,12 @@ fn read_wrap_objects(
                 name: name(w).to_string(),
                 frame: FrameRef { body, pose },
                 shape,
-                quadrant: child_text(w, "quadrant").unwrap_or("all").to_string(),
+                quadrant: {
+                    let t = child_text(w, "quadrant").unwrap_or("all");
+                    Quadrant::parse(t).ok_or_else(|| {
+                        x.err(w, format!("quadrant `{t}` (all, x, -x, y, -y, z or -z)"))
+                    })?
+                },
                 active: x.flag(w, "active", true)?,
             });
         }
@@ -274,7 +280,11 @@ fn read_muscle(
         pw.push(PathWrap {
             object,
             range: [r[0] as i32, r[1] as i32],
-            method: child_text(w, "method").unwrap_or("hybrid").to_string(),
+            method: {
+                let t = child_text(w, "method").unwrap_or("hybrid");
+                PlaneMethod::parse(t)
+                    .ok_or_else(|| x.err(w, format!("method `{t}` (hybrid, midpoint or axial)")))?
+            },
         });
     }
     let l0 = x.number(f, "optimal_fiber_length", None)?;

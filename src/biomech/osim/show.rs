@@ -58,7 +58,7 @@ impl OsimModel {
         Ok(q)
     }
 
-    /// Lengths (straight segments through the active points) and moment arms −dl/dq about
+    /// Lengths (over the wrap objects) and moment arms −dl/dq about
     /// every independent coordinate, the coupled ones following (OpenSim's convention).
     pub fn lengths_and_moment_arms(&self, q: &[f64]) -> (Vec<f64>, Vec<Vec<f64>>) {
         let n = q.len();
@@ -69,7 +69,7 @@ impl OsimModel {
         let zero = vec![0.0; n];
         let k = mb.kinematics::<f64, Spatial>(q, &zero);
         let lengths = (0..self.muscles.len())
-            .map(|i| self.straight_length(&k, q, i))
+            .map(|i| self.muscle_length(&k, q, i))
             .collect();
         let mut arms = vec![vec![0.0; n]; self.muscles.len()];
         for j in (0..n).filter(|&j| !dependent[j]) {
@@ -79,7 +79,7 @@ impl OsimModel {
             let zd = vec![Dual64::from(0.0); n];
             let kd = mb.kinematics::<Dual64, Spatial>(&qd, &zd);
             for (i, a) in arms.iter_mut().enumerate() {
-                a[j] = -self.straight_length(&kd, &qd, i).eps;
+                a[j] = -self.muscle_length(&kd, &qd, i).eps;
             }
         }
         (lengths, arms)
@@ -135,17 +135,11 @@ impl OsimModel {
                 "muscle": m.name,
                 "class": m.class,
                 "length_m": lengths[i],
-                "wrap_objects_applied": m.wraps.is_empty(),
                 "moment_arms_m": coords.iter().zip(&arms[i]).filter(|(_, a)| a.abs() > 1e-12)
                     .map(|(c, a)| (c.name.clone(), *a))
                     .collect::<std::collections::BTreeMap<_, _>>(),
             })).collect::<Vec<_>>(),
-            "note": if wrapped > 0 {
-                format!("{wrapped} muscles pass wrap objects, which are not applied yet: their \
-                         lengths and moment arms are those of the straight path")
-            } else {
-                String::new()
-            },
+            "wrapped_muscles": wrapped,
             "warnings": self.warnings,
         }))
     }
