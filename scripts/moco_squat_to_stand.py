@@ -353,6 +353,5 @@ def main():
         write_result(base, model, runs, first, first_log, settings, bounds)
 
 
-
 if __name__ == "__main__":
     main()
