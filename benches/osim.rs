@@ -13,9 +13,10 @@ use std::path::Path;
 
 fn bench(c: &mut Criterion) {
     let f = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/osim/LaiUhlrich2022_scaled.osim");
-    c.bench_function("osim: load LaiUhlrich2022 (80 muscles, 44 wrap cylinders)", |b| {
-        b.iter(|| black_box(load_osim(black_box(&f)).expect("load")))
-    });
+    c.bench_function(
+        "osim: load LaiUhlrich2022 (80 muscles, 44 wrap cylinders)",
+        |b| b.iter(|| black_box(load_osim(black_box(&f)).expect("load"))),
+    );
     let m = load_osim(&f).expect("load");
     let q = m.default_posture();
     let mb = &m.skeleton.multibody;

@@ -121,10 +121,9 @@ fn relative(a: &[f64], b: &[f64]) -> f64 {
         / scale
 }
 
-fn mass_matrix_in_mobility_order(m: &OsimModel, mb: &Multibody, q: &[f64], r: &Value) -> Vec<f64> {
-    let ours = mb.mass_matrix::<f64, Spatial>(q);
-    let n = mb.ndof;
-    let mob: Vec<usize> = r["mobility_to_coordinate"]
+/// Our indices of the coordinates named in the reference's list `key`.
+fn indices(m: &OsimModel, r: &Value, key: &str) -> Vec<usize> {
+    r[key]
         .as_array()
         .unwrap()
         .iter()
@@ -136,7 +135,13 @@ fn mass_matrix_in_mobility_order(m: &OsimModel, mb: &Multibody, q: &[f64], r: &V
                 .position(|k| k.name == c)
                 .unwrap()
         })
-        .collect();
+        .collect()
+}
+
+fn mass_matrix_in_mobility_order(m: &OsimModel, mb: &Multibody, q: &[f64], r: &Value) -> Vec<f64> {
+    let ours = mb.mass_matrix::<f64, Spatial>(q);
+    let n = mb.ndof;
+    let mob = indices(m, r, "mobility_to_coordinate");
     let mut out = vec![0.0; n * n];
     for i in 0..n {
         for j in 0..n {
@@ -401,19 +406,7 @@ fn moment_arms_are_the_derivatives_of_opensims_lengths() {
     for name in MODELS {
         let (m, r) = load(name);
         let mb = &m.skeleton.multibody;
-        let unlocked: Vec<usize> = r["unlocked_coordinates"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|c| {
-                let c = c.as_str().unwrap();
-                m.skeleton
-                    .coordinates
-                    .iter()
-                    .position(|k| k.name == c)
-                    .unwrap()
-            })
-            .collect();
+        let unlocked = indices(&m, &r, "unlocked_coordinates");
         let (mut worst, mut worst_wrapped) = (0.0_f64, 0.0_f64);
         for s in r["states"].as_array().unwrap().iter().take(4) {
             let [q, _, _] = state_vectors(&m, &r, s);

@@ -286,6 +286,35 @@ impl Csv {
         }
     }
 
+    /// The rows `coordinate,<value>` of a posture table: the index of the coordinate in `names`
+    /// and the finite value, each error naming its line.
+    pub(crate) fn named_values(
+        &self,
+        names: &[&str],
+        value: &str,
+    ) -> Result<Vec<(usize, f64)>, SpecError> {
+        self.check_widths()?;
+        let (cn, cv) = (self.col("coordinate")?, self.col(value)?);
+        self.rows
+            .iter()
+            .map(|r| {
+                let name = &r.1[cn];
+                let j = names
+                    .iter()
+                    .position(|c| c == name)
+                    .ok_or_else(|| self.err(r.0, format!("unknown coordinate '{name}'")))?;
+                let v: f64 = r.1[cv]
+                    .parse()
+                    .ok()
+                    .filter(|v: &f64| v.is_finite())
+                    .ok_or_else(|| {
+                        self.err(r.0, format!("'{}' is not a finite number", r.1[cv]))
+                    })?;
+                Ok((j, v))
+            })
+            .collect()
+    }
+
     pub(crate) fn col(&self, name: &str) -> Result<usize, SpecError> {
         self.header
             .iter()
@@ -825,22 +854,9 @@ impl Shoulder {
     /// Reads a posture: a CSV file with rows `coordinate,angle_deg` (header row first); the
     /// coordinates not listed keep the DAS3 equilibrium angle.
     pub fn read_posture(&self, file: &Path) -> Result<Vec<f64>, SpecError> {
-        let t = Csv::read(file)?;
-        t.check_widths()?;
         let mut q = das3_equilibrium();
-        let (cn, cv) = (t.col("coordinate")?, t.col("angle_deg")?);
-        for r in &t.rows {
-            let name = &r.1[cn];
-            let j = self
-                .coordinates
-                .iter()
-                .position(|c| &c.name == name)
-                .ok_or_else(|| t.err(r.0, format!("unknown coordinate '{name}'")))?;
-            let v: f64 = r.1[cv]
-                .parse()
-                .ok()
-                .filter(|v: &f64| v.is_finite())
-                .ok_or_else(|| t.err(r.0, format!("'{}' is not a finite angle", r.1[cv])))?;
+        let names: Vec<&str> = self.coordinates.iter().map(|c| c.name.as_str()).collect();
+        for (j, v) in Csv::read(file)?.named_values(&names, "angle_deg")? {
             q[j] = v.to_radians();
         }
         Ok(q)

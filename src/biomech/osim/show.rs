@@ -32,24 +32,11 @@ impl OsimModel {
     /// A posture from a CSV with rows `coordinate,value` (degrees for angles, metres for
     /// translations); coordinates not listed keep their default values.
     pub fn read_posture(&self, file: &Path) -> Result<Vec<f64>, SpecError> {
-        let t = Csv::read(file)?;
-        t.check_widths()?;
-        let (cn, cv) = (t.col("coordinate")?, t.col("value")?);
         let mut q = self.default_posture();
-        for r in &t.rows {
-            let name = &r.1[cn];
-            let j = self
-                .skeleton
-                .coordinates
-                .iter()
-                .position(|c| &c.name == name)
-                .ok_or_else(|| t.err(r.0, format!("unknown coordinate '{name}'")))?;
-            let v: f64 = r.1[cv]
-                .parse()
-                .ok()
-                .filter(|v: &f64| v.is_finite())
-                .ok_or_else(|| t.err(r.0, format!("'{}' is not a finite number", r.1[cv])))?;
-            q[j] = match self.skeleton.coordinates[j].motion_type {
+        let coords = &self.skeleton.coordinates;
+        let names: Vec<&str> = coords.iter().map(|c| c.name.as_str()).collect();
+        for (j, v) in Csv::read(file)?.named_values(&names, "value")? {
+            q[j] = match coords[j].motion_type {
                 MotionType::Translational => v,
                 _ => v.to_radians(),
             };
