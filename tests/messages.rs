@@ -170,3 +170,39 @@ fn a_nan_time_in_the_problems_guess_file_names_that_file_and_the_field() {
          number; every cell of a table must be one"
     );
 }
+
+#[test]
+fn a_problem_on_an_opensim_model_says_what_works_today() {
+    let dir = scratch("osim_model");
+    let osim = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/osim/arm26.osim");
+    std::fs::copy(&osim, dir.join("arm26.osim")).expect("copy");
+    let text = format!("model: {{file: arm26.osim}}\n{}", problem(""));
+    std::fs::write(dir.join("p.yaml"), text).expect("write");
+    let (code, stderr) = run(&dir, &["check", "p.yaml"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert_eq!(
+        stderr,
+        "error: p.yaml:1:15: model.file: 'arm26' is an OpenSim model (2 coordinates, 6 \
+         muscles): `ocp model show` reads it, but problems cannot use OpenSim models yet; use \
+         a model in our format (models/*.yaml)"
+    );
+    // a broken .osim gets its own located error
+    std::fs::write(
+        dir.join("arm26.osim"),
+        "<OpenSimDocument Version=\"40000\">",
+    )
+    .expect("write");
+    let (code, stderr) = run(&dir, &["check", "p.yaml"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("arm26.osim:1:"), "{stderr}");
+    assert!(stderr.contains("not well-formed XML"), "{stderr}");
+    // a missing one names the path tried
+    std::fs::remove_file(dir.join("arm26.osim")).expect("rm");
+    let (code, stderr) = run(&dir, &["check", "p.yaml"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.starts_with("error: p.yaml:1:15: model.file: cannot read the model file ")
+            && stderr.contains("arm26.osim: No such file"),
+        "{stderr}"
+    );
+}

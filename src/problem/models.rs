@@ -169,6 +169,30 @@ pub(super) fn load_models(
             e
         }
     };
+    if model_path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("osim"))
+    {
+        // read it, so that a broken file gets its own located error first
+        let o = crate::biomech::osim::load_osim(&model_path).map_err(|e| {
+            if e.message.starts_with("cannot read") {
+                located(e)
+            } else {
+                e
+            }
+        })?;
+        return Err(file.error_at(
+            "model.file",
+            format!(
+                "'{}' is an OpenSim model ({} coordinates, {} muscles): `ocp model show` reads \
+                 it, but problems cannot use OpenSim models yet; use a model in our format \
+                 (models/*.yaml)",
+                o.name,
+                o.skeleton.coordinates.len(),
+                o.muscles.len()
+            ),
+        ));
+    }
     match crate::biomech::load(&model_path, &settings).map_err(located)? {
         crate::biomech::AnyModel::Planar(p) => {
             reject_fields(

@@ -44,7 +44,7 @@ pub const MAX_OSIM_SIZE: u64 = 64 << 20;
 
 /// Reads an `.osim` file.
 pub fn load_osim(file: &Path) -> Result<OsimModel, SpecError> {
-    let bytes = crate::spec::read_limited(file, MAX_OSIM_SIZE, "OpenSim model")
+    let bytes = crate::spec::read_limited(file, MAX_OSIM_SIZE, "model file")
         .map_err(|m| SpecError::whole_file(file, m))?;
     load_osim_str(crate::spec::utf8(&bytes, file)?, file)
 }
