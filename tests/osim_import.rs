@@ -736,3 +736,44 @@ fn every_muscle_length_matches_opensim_with_the_wrap_objects() {
     }
     println!("{}", report.join("\n"));
 }
+
+#[test]
+fn truncated_or_mangled_osim_files_give_errors_not_panics() {
+    // every cut of a real model and byte changes at many places: an error or a model, never
+    // a panic
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(root.join("models/osim/leg6dof9musc.osim")).unwrap();
+    let bytes = src.as_bytes();
+    let mut errors = 0;
+    for k in 0..400 {
+        let cut = (k * 7919) % bytes.len();
+        let cut = (cut..bytes.len())
+            .find(|&i| src.is_char_boundary(i))
+            .unwrap();
+        if ocp::biomech::osim::load_osim_str(&src[..cut], Path::new("t.osim")).is_err() {
+            errors += 1;
+        }
+        // digits and tags mangled
+        let mut m = bytes.to_vec();
+        for j in 0..8 {
+            let i = (k * 104729 + j * 7727) % m.len();
+            m[i] = match m[i] {
+                b'0'..=b'9' => b'-',
+                b'<' => b' ',
+                b'/' => b'x',
+                c => c,
+            };
+        }
+        if let Ok(t) = std::str::from_utf8(&m) {
+            let _ = ocp::biomech::osim::load_osim_str(t, Path::new("t.osim"));
+        }
+    }
+    assert!(errors > 390, "truncated files accepted: {}", 400 - errors);
+    // a coupler on a coupled coordinate is refused with its line
+    let chained = src.replace(
+        "<independent_coordinate_names>knee_angle_r</independent_coordinate_names>",
+        "<independent_coordinate_names>knee_angle_pat_r</independent_coordinate_names>",
+    );
+    let e = ocp::biomech::osim::load_osim_str(&chained, Path::new("t.osim")).unwrap_err();
+    assert!(e.to_string().contains("only one level of couplers"), "{e}");
+}

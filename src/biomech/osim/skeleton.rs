@@ -824,10 +824,26 @@ fn read_couplers(
         }
         let f = x.function(x.need(c, "coupled_coordinates_function")?)?;
         let scale = x.number(c, "scale_factor", Some(1.0))?;
+        let dependent = index(c, "dependent_coordinate_name")?;
+        let independent = index(c, "independent_coordinate_names")?;
+        let chained = out.iter().any(|k: &Coupler| {
+            k.dependent == dependent || k.dependent == independent || k.independent == dependent
+        });
+        if dependent == independent || chained {
+            return Err(x.err(
+                c,
+                format!(
+                    "coupler {}: {} would follow a coordinate that is itself coupled (or \
+                     itself); only one level of couplers is supported",
+                    name(c),
+                    coordinates[dependent].name
+                ),
+            ));
+        }
         out.push(Coupler {
             name: name(c).to_string(),
-            dependent: index(c, "dependent_coordinate_name")?,
-            independent: index(c, "independent_coordinate_names")?,
+            dependent,
+            independent,
             function: if scale == 1.0 {
                 f
             } else {
