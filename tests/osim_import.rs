@@ -777,3 +777,32 @@ fn truncated_or_mangled_osim_files_give_errors_not_panics() {
     let e = ocp::biomech::osim::load_osim_str(&chained, Path::new("t.osim")).unwrap_err();
     assert!(e.to_string().contains("only one level of couplers"), "{e}");
 }
+
+#[test]
+fn de_groote_parameters_are_mocos() {
+    // Moco's ModOpReplaceMusclesWithDeGrooteFregly2016 after ModOpScaleMaxIsometricForce(2)
+    // on squatToStand (docs/peers/moco_squat_to_stand.json, from Moco 4.6 itself)
+    let (m, _) = load("squatToStand_3dof9musc");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("docs/peers/moco_squat_to_stand.json")).unwrap();
+    let moco: Value = serde_json::from_str(&text).unwrap();
+    let muscles = moco["muscles"].as_object().unwrap();
+    assert_eq!(muscles.len(), m.muscles.len());
+    for mu in &m.muscles {
+        let theirs = &muscles[&mu.name];
+        let p = mu.de_groote();
+        let f = |k: &str| theirs[k].as_f64().unwrap();
+        assert!((2.0 * p.max_isometric_force - f("max_isometric_force")).abs() < 1e-9);
+        assert_eq!(
+            p.optimal_fiber_length,
+            f("optimal_fiber_length"),
+            "{}",
+            mu.name
+        );
+        assert!((p.tendon_slack_length - f("tendon_slack_length")).abs() < 1e-12);
+        assert_eq!(p.pennation_angle, f("pennation_angle_at_optimal"));
+        let vmax = f("max_contraction_velocity") * f("optimal_fiber_length");
+        assert!((p.max_contraction_velocity - vmax).abs() < 1e-12);
+        assert_eq!(mu.minimum_activation, f("min_control"), "{}", mu.name);
+    }
+}

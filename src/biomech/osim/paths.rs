@@ -14,6 +14,7 @@ use super::skeleton::{FrameRef, Skeleton, Transform};
 use super::xml::{child, child_text, elements, name, set_objects, El, Xml};
 use crate::biomech::function::Function;
 use crate::biomech::multibody::{Kinematics, Multibody, Spatial};
+use crate::biomech::muscle::MuscleParams;
 use crate::biomech::vec3::V3;
 use crate::biomech::wrap::{PlaneMethod, Quadrant};
 use crate::spec::SpecError;
@@ -113,6 +114,9 @@ pub struct OsimMuscle {
     pub pennation_angle: f64,
     /// v_max (l0/s).
     pub max_contraction_velocity: f64,
+    /// The lowest activation the class allows (Millard2012Equilibrium: `minimum_activation`,
+    /// default 0.01; the others 0). Moco keeps it as the control's lower bound.
+    pub minimum_activation: f64,
     /// Path points.
     pub points: Vec<PathPoint>,
     /// Wraps, in path order.
@@ -296,9 +300,29 @@ fn read_muscle(
         tendon_slack_length: x.number(f, "tendon_slack_length", None)?,
         pennation_angle: x.number(f, "pennation_angle_at_optimal", Some(0.0))?,
         max_contraction_velocity: x.number(f, "max_contraction_velocity", Some(10.0))?,
+        minimum_activation: match f.tag_name().name() {
+            "Millard2012EquilibriumMuscle" => x.number(f, "minimum_activation", Some(0.01))?,
+            _ => x.number(f, "minimum_activation", Some(0.0))?,
+        },
         points,
         wraps: pw,
     })
+}
+
+impl OsimMuscle {
+    /// The muscle as our De Groote 2016 muscle with a rigid tendon (what Moco's
+    /// `ModOpReplaceMusclesWithDeGrooteFregly2016` keeps of a Millard or Thelen muscle: F0,
+    /// l0, tendon slack length, pennation at l0, and v_max, converted from l0/s to m/s).
+    pub fn de_groote(&self) -> MuscleParams {
+        MuscleParams {
+            max_isometric_force: self.max_isometric_force,
+            optimal_fiber_length: self.optimal_fiber_length,
+            tendon_slack_length: self.tendon_slack_length,
+            pennation_angle: self.pennation_angle,
+            max_contraction_velocity: self.max_contraction_velocity * self.optimal_fiber_length,
+            passive_fiber_force: true,
+        }
+    }
 }
 
 impl PathPoint {
