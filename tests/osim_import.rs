@@ -806,3 +806,49 @@ fn de_groote_parameters_are_mocos() {
         assert_eq!(mu.minimum_activation, f("min_control"), "{}", mu.name);
     }
 }
+
+#[test]
+fn model_show_makes_a_small_model_on_request() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let lai = root.join("models/osim/LaiUhlrich2022_scaled.osim");
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_ocp"))
+            .args(["model", "show"])
+            .arg(&lai)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = run(&[
+        "--sagittal",
+        "--lock",
+        "lumbar_extension=10",
+        "--muscles",
+        "*_r",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let names: Vec<&str> = v["coordinates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert!(
+        names.contains(&"knee_angle_r") && !names.contains(&"pelvis_list"),
+        "{names:?}"
+    );
+    assert!(!names.contains(&"lumbar_extension"), "{names:?}");
+    assert_eq!(v["muscles"].as_array().unwrap().len(), 40);
+    let out = run(&["--lock", "knee=3"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--lock knee=3: the model has no coordinate knee"),
+        "{err}"
+    );
+}

@@ -474,7 +474,8 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             file,
             posture,
             output,
-        }) => model_show(file, posture.as_deref(), output.as_deref()),
+            reduce,
+        }) => model_show(file, posture.as_deref(), output.as_deref(), reduce),
         Command::Report { dir } if dir.join(ocp::sweep::SWEEP_FILE).exists() => {
             // a sweep directory: rebuild its summary and report from the points
             ocp::sweep::merge(std::slice::from_ref(dir), dir).map_err(|e| {
@@ -660,19 +661,84 @@ enum ModelCommand {
         /// Also write moment_arms.csv and landmarks.csv into this directory.
         #[arg(short, long)]
         output: Option<PathBuf>,
+        /// OpenSim models: a smaller model first.
+        #[command(flatten)]
+        reduce: ReduceArgs,
     },
+}
+
+/// How `ocp model show` makes a small model of an OpenSim one.
+#[derive(clap::Args, Debug, Default)]
+struct ReduceArgs {
+    /// Lock the coordinates whose joint axes leave the sagittal plane (at their defaults).
+    #[arg(long)]
+    sagittal: bool,
+    /// Lock a coordinate: NAME=VALUE (degrees; metres for translations). Repeatable.
+    #[arg(long, value_name = "NAME=VALUE")]
+    lock: Vec<String>,
+    /// Keep only the muscles matching this name (`*` wildcards). Repeatable.
+    #[arg(long, value_name = "PATTERN")]
+    muscles: Vec<String>,
+}
+
+impl ReduceArgs {
+    fn any(&self) -> bool {
+        self.sagittal || !self.lock.is_empty() || !self.muscles.is_empty()
+    }
+
+    /// The reduction, with lock values in the model's units.
+    fn reduction(
+        &self,
+        m: &ocp::biomech::osim::OsimModel,
+    ) -> Result<ocp::biomech::osim::reduce::Reduction, String> {
+        let mut lock = Vec::new();
+        for l in &self.lock {
+            let (name, value) = l
+                .split_once('=')
+                .ok_or_else(|| format!("--lock {l}: write NAME=VALUE"))?;
+            let v: f64 = value
+                .trim()
+                .parse()
+                .ok()
+                .filter(|v: &f64| v.is_finite())
+                .ok_or_else(|| format!("--lock {l}: `{value}` is not a finite number"))?;
+            let c = m
+                .skeleton
+                .coordinates
+                .iter()
+                .find(|c| c.name == name.trim())
+                .ok_or_else(|| format!("--lock {l}: the model has no coordinate {name}"))?;
+            let v = match c.motion_type {
+                ocp::biomech::osim::MotionType::Translational => v,
+                _ => v.to_radians(),
+            };
+            lock.push((c.name.clone(), v));
+        }
+        Ok(ocp::biomech::osim::reduce::Reduction {
+            lock,
+            sagittal: self.sagittal,
+            muscles: (!self.muscles.is_empty()).then(|| self.muscles.clone()),
+        })
+    }
 }
 
 fn model_show(
     file: &std::path::Path,
     posture: Option<&std::path::Path>,
     output: Option<&std::path::Path>,
+    reduce: &ReduceArgs,
 ) -> Result<ExitCode, Failure> {
+    let input = |e: String| Failure::Input(anyhow::anyhow!(e));
     if file
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("osim"))
     {
-        let m = ocp::biomech::osim::load_osim(file).map_err(|e| Failure::Input(e.into()))?;
+        let mut m = ocp::biomech::osim::load_osim(file).map_err(|e| Failure::Input(e.into()))?;
+        if reduce.any() {
+            m = m
+                .reduced(&reduce.reduction(&m).map_err(input)?)
+                .map_err(input)?;
+        }
         let q = match posture {
             Some(p) => m.read_posture(p).map_err(|e| Failure::Input(e.into()))?,
             None => m.default_posture(),
@@ -686,6 +752,11 @@ fn model_show(
             .map_err(Failure::Internal)?;
         println!("{}", serde_json::to_string_pretty(&json).expect("json"));
         return Ok(ExitCode::SUCCESS);
+    }
+    if reduce.any() {
+        return Err(input(
+            "--sagittal, --lock and --muscles are for OpenSim models (.osim)".to_string(),
+        ));
     }
     let m = ocp::biomech::load(file, &Default::default()).map_err(|e| Failure::Input(e.into()))?;
     let json = match m {
