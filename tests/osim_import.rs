@@ -194,10 +194,9 @@ fn simbody_hdot_term(mb: &Multibody, q: &[f64], u: &[f64]) -> Vec<f64> {
             }
             _ => unreachable!(),
         };
-        let (w1, _, c1) = rate(turns[0]);
+        let (_, _, c1) = rate(turns[0]);
         let (w2, t2, c2) = rate(turns[1]);
         let (w3, t3, c3) = rate(turns[2]);
-        let _ = w1;
         if !(c1 == c2 && c2 == c3) {
             continue; // one mobility per rotation: Simbody's derivative is exact
         }

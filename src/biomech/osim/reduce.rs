@@ -3,9 +3,10 @@
 //! x-y plane, and the muscles kept by name (`*` wildcards).
 
 use super::paths::PointKind;
-use super::skeleton::{axis_angle, Coordinate, Coupler};
+use super::skeleton::{Coordinate, Coupler};
 use super::OsimModel;
 use crate::biomech::multibody::{Joint, Motion, Spatial};
+use crate::biomech::vec3;
 
 /// What to keep of a model.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -136,7 +137,7 @@ impl OsimModel {
                     motion,
                 } => match value[*coordinate] {
                     Some(v) => Joint::Fixed {
-                        rotation: axis_angle(*axis, motion.at(v)),
+                        rotation: vec3::axis_angle(*axis, motion.at(v)),
                     },
                     None => Joint::Revolute {
                         coordinate: index[*coordinate],

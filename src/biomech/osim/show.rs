@@ -109,13 +109,12 @@ impl OsimModel {
         let wrapped = self.muscles.iter().filter(|m| !m.wraps.is_empty()).count();
         Ok(serde_json::json!({
             "model": self.name,
-            "coordinates": coords.iter().zip(q).map(|(c, v)| serde_json::json!({
+            "coordinates": coords.iter().zip(q).enumerate().map(|(i, (c, v))| serde_json::json!({
                 "name": c.name,
                 "motion_type": c.motion_type.name(),
                 "value": v,
                 "range": c.range,
-                "coupled": self.skeleton.couplers.iter().any(|k| k.dependent
-                    == coords.iter().position(|o| o.name == c.name).unwrap_or(usize::MAX)),
+                "coupled": self.skeleton.couplers.iter().any(|k| k.dependent == i),
             })).collect::<Vec<_>>(),
             "bodies": self.skeleton.bodies.len(),
             "muscles": self.muscles.iter().enumerate().map(|(i, m)| serde_json::json!({

@@ -19,6 +19,7 @@
 use super::xml::{child, child_text, elements, name, set_objects, El, Xml};
 use crate::biomech::function::Function;
 use crate::biomech::multibody::{Body, Joint, Motion, Multibody};
+use crate::biomech::vec3;
 use crate::spec::SpecError;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -41,15 +42,19 @@ impl Transform {
 
     /// OpenSim's offset: `translation`, and `orientation` as body-fixed X-Y-Z angles.
     pub fn from_xyz(p: [f64; 3], xyz: [f64; 3]) -> Transform {
-        let r = mul(&mul(&rot(0, xyz[0]), &rot(1, xyz[1])), &rot(2, xyz[2]));
+        let [x, y, z] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let r = vec3::matmul(
+            &vec3::matmul(&vec3::axis_angle(x, xyz[0]), &vec3::axis_angle(y, xyz[1])),
+            &vec3::axis_angle(z, xyz[2]),
+        );
         Transform { r, p }
     }
 
     /// self ∘ other.
     pub fn then(&self, o: &Transform) -> Transform {
-        let rp = apply(&self.r, o.p);
+        let rp = vec3::mul(&self.r, o.p);
         Transform {
-            r: mul(&self.r, &o.r),
+            r: vec3::matmul(&self.r, &o.r),
             p: [self.p[0] + rp[0], self.p[1] + rp[1], self.p[2] + rp[2]],
         }
     }
@@ -57,7 +62,7 @@ impl Transform {
     /// The inverse.
     pub fn inverse(&self) -> Transform {
         let rt = transpose(&self.r);
-        let p = apply(&rt, self.p);
+        let p = vec3::mul(&rt, self.p);
         Transform {
             r: rt,
             p: [-p[0], -p[1], -p[2]],
@@ -66,45 +71,13 @@ impl Transform {
 
     /// A point of the child frame in the parent frame.
     pub fn point(&self, x: [f64; 3]) -> [f64; 3] {
-        let v = apply(&self.r, x);
+        let v = vec3::mul(&self.r, x);
         [v[0] + self.p[0], v[1] + self.p[1], v[2] + self.p[2]]
     }
 }
 
-fn rot(axis: usize, a: f64) -> [[f64; 3]; 3] {
-    let (s, c) = a.sin_cos();
-    let (i, j) = ((axis + 1) % 3, (axis + 2) % 3);
-    let mut r = [[0.0; 3]; 3];
-    r[axis][axis] = 1.0;
-    r[i][i] = c;
-    r[j][j] = c;
-    r[i][j] = -s;
-    r[j][i] = s;
-    r
-}
-
-fn mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let mut m = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            m[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
-        }
-    }
-    m
-}
-
 fn transpose(a: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let mut m = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            m[i][j] = a[j][i];
-        }
-    }
-    m
-}
-
-fn apply(a: &[[f64; 3]; 3], x: [f64; 3]) -> [f64; 3] {
-    [0, 1, 2].map(|i| a[i][0] * x[0] + a[i][1] * x[1] + a[i][2] * x[2])
+    [0, 1, 2].map(|i| [0, 1, 2].map(|j| a[j][i]))
 }
 
 /// A coordinate of the model.
@@ -503,7 +476,7 @@ fn custom_steps(
                 }
                 if turn {
                     Step::Offset(Transform {
-                        r: axis_angle(axis, c),
+                        r: vec3::axis_angle(axis, c),
                         p: [0.0; 3],
                     })
                 } else {
@@ -616,18 +589,6 @@ pub(super) fn motion(f: Function) -> Motion {
         },
         f => Motion::Function(Arc::new(f)),
     }
-}
-
-/// Rotation by `angle` about unit `a`.
-pub(super) fn axis_angle(a: [f64; 3], angle: f64) -> [[f64; 3]; 3] {
-    let (s, c) = angle.sin_cos();
-    let t = 1.0 - c;
-    let [x, y, z] = a;
-    [
-        [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
-        [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
-        [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
-    ]
 }
 
 /// Places the bodies from the ground outwards, each joint forwards or reversed.
@@ -757,7 +718,7 @@ fn emit(
             Step::Slide(a, c, m) => (a, *c, m, false),
             Step::Turn(a, c, m) => (a, *c, m, true),
         };
-        let axis = apply(&pending.r, *axis);
+        let axis = vec3::mul(&pending.r, *axis);
         let joint = if turn {
             Joint::Revolute {
                 coordinate: c,
