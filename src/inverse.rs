@@ -245,7 +245,7 @@ pub fn muscle_terms(model: &Model, q: &[f64], u: &[f64]) -> (Vec<f64>, Vec<f64>,
     let mut a_coef = vec![0.0; nm];
     let mut p_coef = vec![0.0; nm];
     for i in 0..nm {
-        let path = model.muscle_path(&k, i);
+        let path = model.muscle_path_at(&k, q, u, i);
         let s0 = model.muscles[i]
             .params
             .state(0.0, path.length, path.velocity);

@@ -197,7 +197,7 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
             out[3 * nm + j].1[p] = gf[j];
         }
         let k = m.kinematics(&q, &u);
-        for (i, path) in m.muscle_paths(&k).iter().enumerate() {
+        for (i, path) in (0..nm).map(|i| m.muscle_path_at(&k, &q, &u, i)).enumerate() {
             out[base_p + i].1[p] = -ms[i].force * path.velocity;
             for j in 0..nd {
                 out[base_r + i * nd + j].1[p] = path.moment_arms[j];
@@ -208,13 +208,13 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
         m.forward_dynamics(&q, &u, &gf, &mut udot);
         let forces: Vec<f64> = ms.iter().map(|s| s.force).collect();
         for (b, r) in m
-            .joint_reactions_at(&k, &u, &udot, &forces)
+            .joint_reactions_at(&q, &u, &udot, &forces)
             .iter()
             .enumerate()
         {
             out[base_j + 3 * b].1[p] = r[0];
             out[base_j + 3 * b + 1].1[p] = r[1];
-            out[base_j + 3 * b + 2].1[p] = r[0].hypot(r[1]);
+            out[base_j + 3 * b + 2].1[p] = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
         }
     }
     out

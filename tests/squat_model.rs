@@ -19,10 +19,11 @@
 
 use nalgebra::{Const, U1};
 use num_dual::DualSVec64;
+use ocp::biomech::multibody::Planar;
 use ocp::biomech::muscle::{
     active_force_length, force_velocity, passive_force_length, MuscleParams,
 };
-use ocp::biomech::{in_plane, load_model, Model, ModelSettings};
+use ocp::biomech::{load_model, Model, ModelSettings};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -361,8 +362,7 @@ fn muscle_lengths_and_moment_arms_match_the_closed_forms() {
     for n in 0..100 {
         let q = rng.posture();
         let u = rng.pair(-5.0, 5.0);
-        let k = m.kinematics(&q, &u);
-        let paths = m.muscle_paths(&k);
+        let paths = m.muscle_paths(&q, &u);
         let (l, arms) = lengths_closed_form(q);
         assert_eq!(paths.len(), 5);
         for (i, p) in paths.iter().enumerate() {
@@ -425,8 +425,7 @@ fn muscle_lengths_and_moment_arms_match_the_table() {
     ];
     for row in rows {
         let q = [deg(row.q[0]), deg(row.q[1])];
-        let k = m.kinematics(&q, &[0.0; 2]);
-        let paths = m.muscle_paths(&k);
+        let paths = m.muscle_paths(&q, &[0.0; 2]);
         for (i, p) in paths.iter().enumerate() {
             let at = format!("{} at ({}°, {}°)", MUSCLES[i].0, row.q[0], row.q[1]);
             if let Some(l) = row.length {
@@ -875,7 +874,7 @@ fn joint_reactions_match_the_momentum_balance_of_each_subtree() {
         false
     };
     let momentum = |q: &[f64], u: &[f64], root: usize| -> [f64; 2] {
-        let k = m.kinematics(q, u);
+        let k = m.multibody.kinematics::<f64, Planar>(q, u);
         let mut p = [0.0; 2];
         for j in (0..nb).filter(|&j| in_subtree(root, j)) {
             let (_, v) = mb.point(&k, Some(j), mb.bodies[j].com);
@@ -895,7 +894,7 @@ fn joint_reactions_match_the_momentum_balance_of_each_subtree() {
         let states = m.muscle_forces(&q, &u, &a, &mut gf);
         let mut udot = [0.0; 2];
         m.forward_dynamics(&q, &u, &gf, &mut udot);
-        let k = m.kinematics(&q, &u);
+        let k = m.multibody.kinematics::<f64, Planar>(&q, &u);
         let h = 1e-5;
         for root in 0..nb {
             let qp = [q[0] + h * u[0], q[1] + h * u[1]];
@@ -912,11 +911,12 @@ fn joint_reactions_match_the_momentum_balance_of_each_subtree() {
             for (mu, s) in m.muscles.iter().zip(&states) {
                 for w in mu.path.windows(2) {
                     let inside = |b: Option<usize>| b.is_some_and(|b| in_subtree(root, b));
-                    let (pa, _) = mb.point(&k, w[0].0, in_plane(w[0].1));
-                    let (pb, _) = mb.point(&k, w[1].0, in_plane(w[1].1));
+                    let (ba, bb) = (w[0].frame.body, w[1].frame.body);
+                    let (pa, _) = mb.point(&k, ba, w[0].location);
+                    let (pb, _) = mb.point(&k, bb, w[1].location);
                     let d = [pb[0] - pa[0], pb[1] - pa[1]];
                     let l = d[0].hypot(d[1]);
-                    let sign = match (inside(w[0].0), inside(w[1].0)) {
+                    let sign = match (inside(ba), inside(bb)) {
                         (true, false) => 1.0,
                         (false, true) => -1.0,
                         _ => 0.0,
@@ -943,7 +943,9 @@ fn joint_reactions_match_the_momentum_balance_of_each_subtree() {
     }
     // the skeleton held still (by joint moments, no muscles): each joint carries the weight
     // above it
-    let k = m.kinematics(&[0.4, 0.9], &[0.0, 0.0]);
+    let k = m
+        .multibody
+        .kinematics::<f64, Planar>(&[0.4, 0.9], &[0.0, 0.0]);
     let r = mb.joint_reactions(&k, &[0.0, 0.0], &[0.0, 0.0], &[]);
     let masses: Vec<f64> = mb.bodies.iter().map(|b| b.mass).collect();
     for (j, above) in [masses.iter().sum(), masses[1] + masses[2], masses[2]]

@@ -776,8 +776,7 @@ fn model_show(
                 )));
             }
             let q = vec![0.0; m.ndof()];
-            let k = m.multibody.kinematics(&q, &q);
-            let paths = m.muscle_paths(&k);
+            let paths = m.muscle_paths(&q, &q);
             serde_json::json!({
                 "model": m.name,
                 "muscles": m.muscles.iter().zip(&paths).map(|(mu, p)| serde_json::json!({

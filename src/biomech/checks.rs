@@ -30,12 +30,16 @@ pub(super) fn check_paths(
     e: &dyn Fn(&str, String) -> SpecError,
 ) -> Result<(), SpecError> {
     let zero = vec![0.0; q.len()];
-    let k = model.kinematics(q, &zero);
+    let k = model
+        .multibody
+        .kinematics::<f64, super::multibody::Spatial>(q, &zero);
     for (i, m) in model.muscles.iter().enumerate() {
         for (s, w) in m.path.windows(2).enumerate() {
-            let (pa, _) = model.multibody.point(&k, w[0].0, super::in_plane(w[0].1));
-            let (pb, _) = model.multibody.point(&k, w[1].0, super::in_plane(w[1].1));
-            let len = (pb[0] - pa[0]).hypot(pb[1] - pa[1]);
+            let at = |p: &super::geometry::PathPoint| {
+                let body_point = p.frame.pose.point(p.location);
+                model.multibody.position(&k, p.frame.body, body_point)
+            };
+            let len = super::vec3::norm(super::vec3::sub(at(&w[1]), at(&w[0])));
             if len.is_nan() || len < MIN_SEGMENT {
                 return Err(e(
                     &format!("muscles[{i}].path[{}]", s + 1),

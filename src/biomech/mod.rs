@@ -13,6 +13,8 @@
 mod checks;
 pub mod contraction;
 pub mod function;
+pub mod geometry;
+pub mod model;
 pub mod multibody;
 pub mod muscle;
 pub mod osim;
@@ -21,9 +23,9 @@ pub mod vec3;
 pub mod wrap;
 
 use crate::spec::{nearest, Locator, SpecError};
+pub use model::{Model, ModelKinematics, Muscle, MusclePath};
 use multibody::{Body, Joint, Multibody, Planar};
-use muscle::{Activation, MuscleParams, MuscleState};
-use num_dual::DualNum;
+use muscle::{Activation, MuscleParams};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -148,49 +150,12 @@ pub struct ModelSpec {
     pub muscles: Vec<MuscleSpec>,
 }
 
-/// A muscle after resolution.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Muscle {
-    /// Name.
-    pub name: String,
-    /// Parameters.
-    pub params: MuscleParams,
-    /// Path points: (body, point in body frame); `None` = ground.
-    pub path: Vec<(Option<usize>, [f64; 2])>,
-}
-
-/// Kinematics of a planar model's skeleton.
+/// Kinematics of a planar tree.
 pub type PlanarKinematics<D> = multibody::Kinematics<D, Planar>;
 
 /// A point of the plane as a point of space (z = 0).
 pub fn in_plane(p: [f64; 2]) -> [f64; 3] {
     [p[0], p[1], 0.0]
-}
-
-/// A resolved model.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Model {
-    /// Name.
-    pub name: String,
-    /// The skeleton.
-    pub multibody: Multibody,
-    /// Coordinates (in index order).
-    pub coordinates: Vec<CoordinateSpec>,
-    /// Muscles.
-    pub muscles: Vec<Muscle>,
-    /// Activation dynamics.
-    pub activation: Activation,
-}
-
-/// Geometry of one muscle at one instant.
-#[derive(Debug, Clone)]
-pub struct MusclePath<D> {
-    /// Musculotendon length (m).
-    pub length: D,
-    /// Lengthening velocity (m/s).
-    pub velocity: D,
-    /// ∂l/∂q_j (m/rad).
-    pub moment_arms: Vec<D>,
 }
 
 /// Settings a problem file may change on a model (sweeps, variants).
@@ -207,258 +172,6 @@ pub struct ModelSettings {
     /// per muscle.
     #[serde(default)]
     pub passive_muscle_forces: Option<bool>,
-}
-
-impl Model {
-    /// Number of degrees of freedom.
-    pub fn ndof(&self) -> usize {
-        self.multibody.ndof
-    }
-
-    /// Forward kinematics of the (planar) skeleton.
-    pub fn kinematics<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        u: &[D],
-    ) -> PlanarKinematics<D> {
-        self.multibody.kinematics(q, u)
-    }
-
-    /// Inverse dynamics of the skeleton: τ = M(q) u̇ + h(q, u).
-    pub fn inverse_dynamics<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        u: &[D],
-        udot: &[D],
-        tau: &mut [D],
-    ) {
-        self.multibody
-            .inverse_dynamics::<D, Planar>(q, u, udot, &[], tau);
-    }
-
-    /// Forward dynamics of the skeleton: u̇ = M(q)⁻¹ (Q − h(q, u)).
-    pub fn forward_dynamics<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        u: &[D],
-        gen_force: &[D],
-        udot: &mut [D],
-    ) {
-        self.multibody
-            .forward_dynamics::<D, Planar>(q, u, gen_force, udot);
-    }
-
-    /// Kinetic plus potential energy of the skeleton.
-    pub fn energy<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D], u: &[D]) -> D {
-        self.multibody.energy::<D, Planar>(q, u)
-    }
-
-    /// Mass matrix of the skeleton (row-major).
-    pub fn mass_matrix<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
-        self.multibody.mass_matrix::<D, Planar>(q)
-    }
-
-    /// Path length, lengthening velocity and moment arms of every muscle.
-    pub fn muscle_paths<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        k: &PlanarKinematics<D>,
-    ) -> Vec<MusclePath<D>> {
-        (0..self.muscles.len())
-            .map(|i| self.muscle_path(k, i))
-            .collect()
-    }
-
-    /// Path length, lengthening velocity and moment arms of muscle `i`.
-    pub fn muscle_path<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        k: &PlanarKinematics<D>,
-        i: usize,
-    ) -> MusclePath<D> {
-        let n = self.ndof();
-        let mut ja = vec![[D::zero(); 2]; n];
-        let mut jb = vec![[D::zero(); 2]; n];
-        std::iter::once(&self.muscles[i])
-            .map(|m| {
-                let mut length = D::zero();
-                let mut velocity = D::zero();
-                let mut arms = vec![D::zero(); n];
-                for w in m.path.windows(2) {
-                    let (pa, va) = self.multibody.point(k, w[0].0, in_plane(w[0].1));
-                    let (pb, vb) = self.multibody.point(k, w[1].0, in_plane(w[1].1));
-                    let d: [D; 2] = [pb[0] - pa[0], pb[1] - pa[1]];
-                    let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
-                    let e = [d[0] / len, d[1] / len];
-                    length += len;
-                    velocity += e[0] * (vb[0] - va[0]) + e[1] * (vb[1] - va[1]);
-                    self.multibody.point_jacobian(k, w[0].0, pa, &mut ja);
-                    self.multibody.point_jacobian(k, w[1].0, pb, &mut jb);
-                    for j in 0..n {
-                        arms[j] += e[0] * (jb[j][0] - ja[j][0]) + e[1] * (jb[j][1] - ja[j][1]);
-                    }
-                }
-                MusclePath {
-                    length,
-                    velocity,
-                    moment_arms: arms,
-                }
-            })
-            .next()
-            .expect("one muscle")
-    }
-
-    /// The part of u̇ that does not come from the muscles: −M⁻¹ h(q, u).
-    pub fn bias_accelerations<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        u: &[D],
-        out: &mut [D],
-    ) {
-        let mb = &self.multibody;
-        let k = self.kinematics(q, u);
-        let h = mb.bias_from(&k, u);
-        let mut m = mb.mass_matrix_from(&k);
-        for (o, hi) in out.iter_mut().zip(&h) {
-            *o = -*hi;
-        }
-        multibody::solve_in_place(&mut m, out, mb.ndof);
-    }
-
-    /// The generalised force Q_i = −F_i ∂l_i/∂q of muscle `i` at activation `a`.
-    pub fn muscle_generalized_force<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        u: &[D],
-        a: D,
-        i: usize,
-        out: &mut [D],
-    ) {
-        let k = self.kinematics(q, u);
-        let p = self.muscle_path(&k, i);
-        let f = self.muscles[i].params.state(a, p.length, p.velocity).force;
-        for (o, r) in out.iter_mut().zip(&p.moment_arms) {
-            *o = -(f * *r);
-        }
-    }
-
-    /// The part of u̇ that muscle `i` causes at activation `a`: M⁻¹ Q_i. Summed over the muscles
-    /// and added to [`Model::bias_accelerations`], it gives u̇ (u̇ is affine in the muscle
-    /// forces), so that each piece touches only (q, u, a_i): the Hessian is partially separable.
-    pub fn muscle_accelerations<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        u: &[D],
-        a: D,
-        i: usize,
-        out: &mut [D],
-    ) {
-        self.muscle_generalized_force(q, u, a, i, out);
-        let mb = &self.multibody;
-        let k = self.kinematics(q, u);
-        let mut m = mb.mass_matrix_from(&k);
-        multibody::solve_in_place(&mut m, out, mb.ndof);
-    }
-
-    /// Muscle states and the generalised forces Q_j = −Σ_i F_i ∂l_i/∂q_j they produce.
-    pub fn muscle_forces<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        u: &[D],
-        a: &[D],
-        gen_force: &mut [D],
-    ) -> Vec<MuscleState<D>> {
-        let k = self.kinematics(q, u);
-        let paths = self.muscle_paths(&k);
-        gen_force.iter_mut().for_each(|g| *g = D::zero());
-        self.muscles
-            .iter()
-            .zip(paths.iter())
-            .zip(a)
-            .map(|((m, p), &ai)| {
-                let s = m.params.state(ai, p.length, p.velocity);
-                for (g, r) in gen_force.iter_mut().zip(&p.moment_arms) {
-                    *g -= s.force * *r;
-                }
-                s
-            })
-            .collect()
-    }
-
-    /// Forces that the muscles exert on the bodies: (body, world force) at every path point
-    /// on a body, for muscle forces `forces` (N, tension positive). Each straight segment
-    /// pulls its two end points towards each other.
-    pub fn muscle_point_forces<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        k: &PlanarKinematics<D>,
-        forces: &[D],
-    ) -> Vec<(usize, [D; 2])> {
-        let mut out = Vec::new();
-        for (m, &f) in self.muscles.iter().zip(forces) {
-            for w in m.path.windows(2) {
-                let (pa, _) = self.multibody.point(k, w[0].0, in_plane(w[0].1));
-                let (pb, _) = self.multibody.point(k, w[1].0, in_plane(w[1].1));
-                let d: [D; 2] = [pb[0] - pa[0], pb[1] - pa[1]];
-                let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
-                let e = [d[0] / len * f, d[1] / len * f];
-                if let Some(a) = w[0].0 {
-                    out.push((a, e));
-                }
-                if let Some(b) = w[1].0 {
-                    out.push((b, [-e[0], -e[1]]));
-                }
-            }
-        }
-        out
-    }
-
-    /// Joint reaction forces (world axes, N) at every body's joint, from the forward
-    /// dynamics of (q, u, a): the force the parent exerts on the body, with the muscle forces
-    /// acting on the bodies along their paths (so a muscle that crosses a joint presses it).
-    pub fn joint_reactions<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        u: &[D],
-        a: &[D],
-    ) -> Vec<[D; 2]> {
-        let mut gf = vec![D::zero(); self.ndof()];
-        let states = self.muscle_forces(q, u, a, &mut gf);
-        let mut udot = vec![D::zero(); self.ndof()];
-        self.forward_dynamics(q, u, &gf, &mut udot);
-        let k = self.kinematics(q, u);
-        let f: Vec<D> = states.iter().map(|s| s.force).collect();
-        self.joint_reactions_at(&k, u, &udot, &f)
-    }
-
-    /// Joint reaction forces from kinematics (of speeds `u`), accelerations and muscle forces
-    /// already at hand (see [`Model::joint_reactions`]).
-    pub fn joint_reactions_at<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        k: &PlanarKinematics<D>,
-        u: &[D],
-        udot: &[D],
-        forces: &[D],
-    ) -> Vec<[D; 2]> {
-        let ext = self.muscle_point_forces(k, forces);
-        self.multibody.joint_reactions(k, u, udot, &ext)
-    }
-
-    /// Body weight (N): total mass times |g|.
-    pub fn body_weight(&self) -> f64 {
-        let m: f64 = self.multibody.bodies.iter().map(|b| b.mass).sum();
-        m * self.multibody.gravity[0].hypot(self.multibody.gravity[1])
-    }
-
-    /// u̇ for coordinates q, speeds u and activations a.
-    pub fn accelerations<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        u: &[D],
-        a: &[D],
-        udot: &mut [D],
-    ) {
-        let mut gf = vec![D::zero(); self.ndof()];
-        self.muscle_forces(q, u, a, &mut gf);
-        self.forward_dynamics(q, u, &gf, udot);
-    }
 }
 
 fn err(file: &Path, loc: &Locator, path: &str, msg: impl Into<String>) -> SpecError {
@@ -592,21 +305,23 @@ fn resolve_model(
             ));
         }
     }
-    let model = Model {
-        name: spec.name.clone(),
-        multibody: Multibody {
+    let model = Model::new(
+        spec.name.clone(),
+        Multibody {
             bodies,
             ndof: spec.coordinates.len(),
             gravity: in_plane(spec.gravity),
         },
-        coordinates: spec.coordinates.clone(),
+        spec.coordinates.clone(),
         muscles,
-        activation: Activation {
+        Activation {
             tau_a: act.tau_a,
             tau_d: act.tau_d,
             b: act.b,
         },
-    };
+        Vec::new(),
+        Vec::new(),
+    );
     let q = checks::reference_posture(spec);
     checks::check_paths(&model, &q, &e)?;
     checks::check_inertia(&model, &q, &e)?;
@@ -798,7 +513,7 @@ fn resolve_muscles(
                     format!("unknown body '{}'{hint}", p.body),
                 )
             })?;
-            path.push((body, p.point));
+            path.push(geometry::PathPoint::fixed(body, in_plane(p.point)));
         }
         muscles.push(Muscle {
             name: m.name.clone(),
@@ -811,6 +526,7 @@ fn resolve_muscles(
                 passive_fiber_force: passive.unwrap_or(m.passive_fiber_force),
             },
             path,
+            wraps: Vec::new(),
         });
     }
     Ok(muscles)

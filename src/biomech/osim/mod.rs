@@ -13,6 +13,7 @@ pub mod skeleton;
 mod xml;
 
 use crate::biomech::function::Function;
+use crate::biomech::geometry;
 use crate::biomech::multibody::{Body, Joint, Kinematics, Motion, Multibody, Spatial};
 use crate::biomech::vec3::{self, V3};
 use crate::biomech::wrap::path::{self as wpath, WrappedPath};
@@ -216,34 +217,8 @@ impl OsimModel {
         let qr: Vec<f64> = q.iter().map(|v| v.re()).collect();
         let active: Vec<bool> = m.points.iter().map(|p| p.active(&qr)).collect();
         let points = self.path_points(k, q, i);
-        let wraps: Vec<wpath::PathWrap<D>> = m
-            .wraps
-            .iter()
-            .map(|w| {
-                let o = &self.wrap_objects[w.object];
-                let (origin, rotation) = self.posed(k, &o.frame);
-                let shape = match o.shape {
-                    WrapShape::Cylinder { radius, length } => wpath::Shape::Cylinder {
-                        radius,
-                        length,
-                        wrap: wpath::CylinderWrap::OpenSim,
-                    },
-                    WrapShape::Sphere { radius } => wpath::Shape::Sphere { radius },
-                    WrapShape::Ellipsoid { dimensions } => wpath::Shape::Ellipsoid {
-                        radii: dimensions,
-                        wrap: wpath::EllipsoidWrap::Plane(w.method),
-                    },
-                };
-                wpath::PathWrap {
-                    shape,
-                    quadrant: o.quadrant,
-                    active: o.active,
-                    origin,
-                    rotation,
-                    range: wpath::active_range(w.range, &active),
-                }
-            })
-            .collect();
+        let mb = &self.skeleton.multibody;
+        let wraps = geometry::posed_wraps(mb, k, &self.wrap_objects, &m.wraps, &active, false);
         if as_opensim {
             wpath::wrap_path_as_opensim(&points, &wraps)
         } else {
@@ -262,26 +237,6 @@ impl OsimModel {
             self.straight_length(k, q, i)
         } else {
             self.wrapped_path(k, q, i, false).length
-        }
-    }
-
-    /// A frame's origin and rotation (columns: its axes) in the world.
-    fn posed<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        k: &Kinematics<D, Spatial>,
-        f: &FrameRef,
-    ) -> (V3<D>, vec3::M3<D>) {
-        let (p, r) = (f.pose.p, f.pose.r);
-        match f.body {
-            None => (vec3::constant(p), r.map(|row| row.map(D::from))),
-            Some(b) => {
-                let rb = &k.rot[b];
-                let o = self.skeleton.multibody.position(k, Some(b), p);
-                let rot = [0, 1, 2].map(|i| {
-                    [0, 1, 2].map(|j| rb[i][0] * r[0][j] + rb[i][1] * r[1][j] + rb[i][2] * r[2][j])
-                });
-                (o, rot)
-            }
         }
     }
 

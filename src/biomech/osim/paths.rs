@@ -13,89 +13,10 @@
 use super::skeleton::{FrameRef, Skeleton, Transform};
 use super::xml::{child, child_text, elements, name, set_objects, El, Xml};
 use crate::biomech::function::Function;
-use crate::biomech::multibody::{Kinematics, Multibody, Spatial};
+pub use crate::biomech::geometry::{PathPoint, PathWrap, PointKind, WrapObject, WrapShape};
 use crate::biomech::muscle::MuscleParams;
-use crate::biomech::vec3::V3;
 use crate::biomech::wrap::{PlaneMethod, Quadrant};
 use crate::spec::SpecError;
-use num_dual::DualNum;
-
-/// How a path point sits on its body.
-#[derive(Debug, Clone, PartialEq)]
-pub enum PointKind {
-    /// Fixed.
-    Fixed,
-    /// Active while coordinate `coordinate` is in `range` (± 1e-5).
-    Conditional {
-        /// Model coordinate index.
-        coordinate: usize,
-        /// Range.
-        range: [f64; 2],
-    },
-    /// Each location component a function of a coordinate (None: the `location` value).
-    Moving(Box<[Option<(usize, Function)>; 3]>),
-}
-
-/// A path point.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PathPoint {
-    /// Name.
-    pub name: String,
-    /// Its frame.
-    pub frame: FrameRef,
-    /// Location in its frame.
-    pub location: [f64; 3],
-    /// Fixed, conditional or moving.
-    pub kind: PointKind,
-}
-
-/// Shape of a wrap object (its own frame: a cylinder's axis is z).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum WrapShape {
-    /// Cylinder.
-    Cylinder {
-        /// Radius.
-        radius: f64,
-        /// Length along z.
-        length: f64,
-    },
-    /// Sphere.
-    Sphere {
-        /// Radius.
-        radius: f64,
-    },
-    /// Ellipsoid.
-    Ellipsoid {
-        /// Semi-axes along x, y, z.
-        dimensions: [f64; 3],
-    },
-}
-
-/// A wrap object on a body.
-#[derive(Debug, Clone, PartialEq)]
-pub struct WrapObject {
-    /// Name.
-    pub name: String,
-    /// Body (multibody index; None = ground) and the object's frame in it.
-    pub frame: FrameRef,
-    /// Shape.
-    pub shape: WrapShape,
-    /// `quadrant` (`all`, `x`, `-y`, …).
-    pub quadrant: Quadrant,
-    /// Whether it is active.
-    pub active: bool,
-}
-
-/// A path's use of a wrap object.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PathWrap {
-    /// Index in [`super::OsimModel`]'s wrap objects.
-    pub object: usize,
-    /// Path point range (1-based, inclusive; [-1, -1] = whole path).
-    pub range: [i32; 2],
-    /// `method` (hybrid, midpoint, axial): how OpenSim finds an ellipsoid's wrapping plane.
-    pub method: PlaneMethod,
-}
 
 /// A muscle.
 #[derive(Debug, Clone, PartialEq)]
@@ -321,68 +242,6 @@ impl OsimMuscle {
             pennation_angle: self.pennation_angle,
             max_contraction_velocity: self.max_contraction_velocity * self.optimal_fiber_length,
             passive_fiber_force: true,
-        }
-    }
-}
-
-impl PathPoint {
-    /// Whether the point is on the path at model coordinates `q`.
-    pub fn active(&self, q: &[f64]) -> bool {
-        match &self.kind {
-            PointKind::Conditional { coordinate, range } => {
-                let v = q[*coordinate];
-                v >= range[0] - 1e-5 && v <= range[1] + 1e-5
-            }
-            _ => true,
-        }
-    }
-
-    /// Location in its frame at model coordinates `q` (each clamped to `ranges`).
-    pub fn local<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        q: &[D],
-        ranges: &[[f64; 2]],
-    ) -> [D; 3] {
-        let mut p = self.location.map(D::from);
-        if let PointKind::Moving(comps) = &self.kind {
-            for (k, c) in comps.iter().enumerate() {
-                if let Some((ci, f)) = c {
-                    let [lo, hi] = ranges[*ci];
-                    let v = q[*ci];
-                    let v = if v.re() < lo {
-                        D::from(lo)
-                    } else if v.re() > hi {
-                        D::from(hi)
-                    } else {
-                        v
-                    };
-                    p[k] = f.value(v);
-                }
-            }
-        }
-        p
-    }
-
-    /// World position, from kinematics `k` of `mb` at model coordinates `q`.
-    pub fn world<D: DualNum<Primitive = f64> + Copy>(
-        &self,
-        mb: &Multibody,
-        k: &Kinematics<D, Spatial>,
-        q: &[D],
-        ranges: &[[f64; 2]],
-    ) -> V3<D> {
-        let l = self.local(q, ranges);
-        let t = self.frame.pose;
-        // the point in the body frame: p_frame + R_frame l
-        let lb: [D; 3] =
-            [0, 1, 2].map(|i| l[0] * t.r[i][0] + l[1] * t.r[i][1] + l[2] * t.r[i][2] + t.p[i]);
-        match self.frame.body {
-            None => lb,
-            Some(b) => {
-                let o = mb.position(k, Some(b), [0.0; 3]);
-                let r = &k.rot[b];
-                [0, 1, 2].map(|i| o[i] + r[i][0] * lb[0] + r[i][1] * lb[1] + r[i][2] * lb[2])
-            }
         }
     }
 }

@@ -18,67 +18,12 @@
 
 use super::xml::{child, child_text, elements, name, set_objects, El, Xml};
 use crate::biomech::function::Function;
+pub use crate::biomech::geometry::{FrameRef, Transform};
 use crate::biomech::multibody::{Body, Joint, Motion, Multibody};
 use crate::biomech::vec3;
 use crate::spec::SpecError;
 use std::collections::HashMap;
 use std::sync::Arc;
-
-/// A rotation (body axes → parent axes) and a translation (parent frame).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Transform {
-    /// Rotation.
-    pub r: [[f64; 3]; 3],
-    /// Translation.
-    pub p: [f64; 3],
-}
-
-impl Transform {
-    /// The identity.
-    pub const IDENTITY: Transform = Transform {
-        r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        p: [0.0; 3],
-    };
-
-    /// OpenSim's offset: `translation`, and `orientation` as body-fixed X-Y-Z angles.
-    pub fn from_xyz(p: [f64; 3], xyz: [f64; 3]) -> Transform {
-        let [x, y, z] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-        let r = vec3::matmul(
-            &vec3::matmul(&vec3::axis_angle(x, xyz[0]), &vec3::axis_angle(y, xyz[1])),
-            &vec3::axis_angle(z, xyz[2]),
-        );
-        Transform { r, p }
-    }
-
-    /// self ∘ other.
-    pub fn then(&self, o: &Transform) -> Transform {
-        let rp = vec3::mul(&self.r, o.p);
-        Transform {
-            r: vec3::matmul(&self.r, &o.r),
-            p: [self.p[0] + rp[0], self.p[1] + rp[1], self.p[2] + rp[2]],
-        }
-    }
-
-    /// The inverse.
-    pub fn inverse(&self) -> Transform {
-        let rt = transpose(&self.r);
-        let p = vec3::mul(&rt, self.p);
-        Transform {
-            r: rt,
-            p: [-p[0], -p[1], -p[2]],
-        }
-    }
-
-    /// A point of the child frame in the parent frame.
-    pub fn point(&self, x: [f64; 3]) -> [f64; 3] {
-        let v = vec3::mul(&self.r, x);
-        [v[0] + self.p[0], v[1] + self.p[1], v[2] + self.p[2]]
-    }
-}
-
-fn transpose(a: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    [0, 1, 2].map(|i| [0, 1, 2].map(|j| a[j][i]))
-}
 
 /// A coordinate of the model.
 #[derive(Debug, Clone, PartialEq)]
@@ -133,15 +78,6 @@ pub struct Coupler {
     pub independent: usize,
     /// scale · f.
     pub function: Function,
-}
-
-/// Where a frame sits: a body (None = ground) and the frame's pose in it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FrameRef {
-    /// The body: its index in the multibody (None = ground).
-    pub body: Option<usize>,
-    /// The frame in the body frame.
-    pub pose: Transform,
 }
 
 /// The skeleton read from a model file.

@@ -1,0 +1,473 @@
+//! The musculoskeletal model: a tree ([`Multibody`]), muscles on paths ([`geometry`]) and
+//! activation dynamics, with its algorithms generic over `D: DualNum<Primitive = f64> + Copy`.
+//!
+//! A model whose tree lies in a plane and whose muscles run straight between fixed points of
+//! that plane is computed on the planar algebra ([`Planar`], the squat); any other model on
+//! the spatial one ([`Spatial`]). The choice is made once, when the model is built
+//! ([`Model::new`]); the results are the same, the planar one is cheaper.
+//!
+//! Moment arms are the exact derivatives ∂l/∂q of the path length, computed from the point
+//! Jacobians of the tree (∂P/∂q_j = axis_j × (P − O_j) for every joint j between the ground
+//! and P's body), so they need no second dual layer; over wrap objects, by the envelope
+//! theorem (see [`geometry`]).
+
+use super::geometry::{self, PathCoordinate, PathPoint, PathWrap, SpatialPath, WrapObject};
+use super::multibody::{self, Algebra, Kinematics, Multibody, Planar, Spatial};
+use super::muscle::{Activation, MuscleParams, MuscleState};
+use super::CoordinateSpec;
+use num_dual::DualNum;
+
+/// A muscle after resolution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Muscle {
+    /// Name.
+    pub name: String,
+    /// Parameters.
+    pub params: MuscleParams,
+    /// Path points, origin first.
+    pub path: Vec<PathPoint>,
+    /// The wrap objects (of [`Model::wrap_objects`]) the path may pass, in order.
+    pub wraps: Vec<PathWrap>,
+}
+
+/// A resolved model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    /// Name.
+    pub name: String,
+    /// The skeleton.
+    pub multibody: Multibody,
+    /// Coordinates (in index order).
+    pub coordinates: Vec<CoordinateSpec>,
+    /// Muscles.
+    pub muscles: Vec<Muscle>,
+    /// Activation dynamics.
+    pub activation: Activation,
+    /// Wrap objects.
+    pub wrap_objects: Vec<WrapObject>,
+    /// The coordinates path points see (see [`geometry::PathCoordinate`]); empty: the
+    /// solved coordinates.
+    pub path_coordinates: Vec<PathCoordinate>,
+    planar: bool,
+}
+
+/// Geometry of one muscle at one instant.
+#[derive(Debug, Clone)]
+pub struct MusclePath<D> {
+    /// Musculotendon length (m).
+    pub length: D,
+    /// Lengthening velocity (m/s).
+    pub velocity: D,
+    /// ∂l/∂q_j (m/rad).
+    pub moment_arms: Vec<D>,
+}
+
+/// Kinematics of a model's tree on the algebra the model is computed on.
+#[derive(Debug, Clone)]
+pub enum ModelKinematics<D: DualNum<Primitive = f64> + Copy> {
+    /// Planar.
+    Planar(Kinematics<D, Planar>),
+    /// Spatial.
+    Spatial(Kinematics<D, Spatial>),
+}
+
+impl Model {
+    /// A model from its parts; decides the algebra it is computed on.
+    pub fn new(
+        name: String,
+        multibody: Multibody,
+        coordinates: Vec<CoordinateSpec>,
+        muscles: Vec<Muscle>,
+        activation: Activation,
+        wrap_objects: Vec<WrapObject>,
+        path_coordinates: Vec<PathCoordinate>,
+    ) -> Model {
+        let planar = multibody.is_planar()
+            && path_coordinates.iter().all(|c| c.function.is_none())
+            && muscles.iter().all(|m| {
+                m.wraps.is_empty()
+                    && m.path.iter().all(|p| {
+                        p.kind == geometry::PointKind::Fixed
+                            && p.frame.pose.point(p.location)[2] == 0.0
+                    })
+            });
+        Model {
+            name,
+            multibody,
+            coordinates,
+            muscles,
+            activation,
+            wrap_objects,
+            path_coordinates,
+            planar,
+        }
+    }
+
+    /// Whether the model is computed on the planar algebra.
+    pub fn is_planar(&self) -> bool {
+        self.planar
+    }
+
+    /// Number of degrees of freedom.
+    pub fn ndof(&self) -> usize {
+        self.multibody.ndof
+    }
+
+    /// Forward kinematics of the skeleton.
+    pub fn kinematics<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+    ) -> ModelKinematics<D> {
+        if self.planar {
+            ModelKinematics::Planar(self.multibody.kinematics(q, u))
+        } else {
+            ModelKinematics::Spatial(self.multibody.kinematics(q, u))
+        }
+    }
+
+    /// Inverse dynamics of the skeleton: τ = M(q) u̇ + h(q, u).
+    pub fn inverse_dynamics<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        udot: &[D],
+        tau: &mut [D],
+    ) {
+        let mb = &self.multibody;
+        if self.planar {
+            mb.inverse_dynamics::<D, Planar>(q, u, udot, &[], tau);
+        } else {
+            mb.inverse_dynamics::<D, Spatial>(q, u, udot, &[], tau);
+        }
+    }
+
+    /// Forward dynamics of the skeleton: u̇ = M(q)⁻¹ (Q − h(q, u)).
+    pub fn forward_dynamics<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        gen_force: &[D],
+        udot: &mut [D],
+    ) {
+        let mb = &self.multibody;
+        if self.planar {
+            mb.forward_dynamics::<D, Planar>(q, u, gen_force, udot);
+        } else {
+            mb.forward_dynamics::<D, Spatial>(q, u, gen_force, udot);
+        }
+    }
+
+    /// Kinetic plus potential energy of the skeleton.
+    pub fn energy<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D], u: &[D]) -> D {
+        if self.planar {
+            self.multibody.energy::<D, Planar>(q, u)
+        } else {
+            self.multibody.energy::<D, Spatial>(q, u)
+        }
+    }
+
+    /// Mass matrix of the skeleton (row-major).
+    pub fn mass_matrix<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
+        let zero = vec![D::zero(); q.len()];
+        self.mass_matrix_at(&self.kinematics(q, &zero))
+    }
+
+    fn mass_matrix_at<D: DualNum<Primitive = f64> + Copy>(&self, k: &ModelKinematics<D>) -> Vec<D> {
+        match k {
+            ModelKinematics::Planar(k) => self.multibody.mass_matrix_from(k),
+            ModelKinematics::Spatial(k) => self.multibody.mass_matrix_from(k),
+        }
+    }
+
+    /// Path length, lengthening velocity and moment arms of every muscle at (q, u).
+    pub fn muscle_paths<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+    ) -> Vec<MusclePath<D>> {
+        let k = self.kinematics(q, u);
+        (0..self.muscles.len())
+            .map(|i| self.muscle_path_at(&k, q, u, i))
+            .collect()
+    }
+
+    /// Path length, lengthening velocity and moment arms of muscle `i` at (q, u).
+    pub fn muscle_path<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        i: usize,
+    ) -> MusclePath<D> {
+        self.muscle_path_at(&self.kinematics(q, u), q, u, i)
+    }
+
+    /// Muscle `i`'s path from kinematics `k` of (q, u).
+    pub fn muscle_path_at<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &ModelKinematics<D>,
+        q: &[D],
+        u: &[D],
+        i: usize,
+    ) -> MusclePath<D> {
+        match k {
+            ModelKinematics::Planar(k) => self.straight_path(k, i),
+            ModelKinematics::Spatial(k) => {
+                let p = self.spatial_path(k, q, i);
+                let arms = p.moment_arms(self.ndof());
+                let velocity = arms
+                    .iter()
+                    .zip(u)
+                    .fold(D::zero(), |v, (r, &ui)| v + *r * ui);
+                MusclePath {
+                    length: p.length,
+                    velocity,
+                    moment_arms: arms,
+                }
+            }
+        }
+    }
+
+    /// Muscle `i`'s path nodes on the spatial algebra (any model).
+    pub fn spatial_path<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D, Spatial>,
+        q: &[D],
+        i: usize,
+    ) -> SpatialPath<D> {
+        let m = &self.muscles[i];
+        geometry::spatial_path(
+            &self.multibody,
+            k,
+            &self.path_coordinates,
+            &self.wrap_objects,
+            &m.path,
+            &m.wraps,
+            q,
+        )
+    }
+
+    /// A path of straight segments between fixed points, on any algebra.
+    fn straight_path<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        k: &Kinematics<D, A>,
+        i: usize,
+    ) -> MusclePath<D> {
+        let n = self.ndof();
+        let mb = &self.multibody;
+        let mut ja = vec![A::v([0.0; 3]); n];
+        let mut jb = vec![A::v([0.0; 3]); n];
+        let mut length = D::zero();
+        let mut velocity = D::zero();
+        let mut arms = vec![D::zero(); n];
+        for w in self.muscles[i].path.windows(2) {
+            let (ba, bb) = (w[0].frame.body, w[1].frame.body);
+            let (pa, va) = mb.point(k, ba, w[0].frame.pose.point(w[0].location));
+            let (pb, vb) = mb.point(k, bb, w[1].frame.pose.point(w[1].location));
+            let d = A::sub(pb, pa);
+            let len = A::dot(d, d).sqrt();
+            let e = A::scale(d, len.recip());
+            length += len;
+            velocity += A::dot(e, A::sub(vb, va));
+            mb.point_jacobian(k, ba, pa, &mut ja);
+            mb.point_jacobian(k, bb, pb, &mut jb);
+            for j in 0..n {
+                arms[j] += A::dot(e, A::sub(jb[j], ja[j]));
+            }
+        }
+        MusclePath {
+            length,
+            velocity,
+            moment_arms: arms,
+        }
+    }
+
+    /// The part of u̇ that does not come from the muscles: −M⁻¹ h(q, u).
+    pub fn bias_accelerations<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        out: &mut [D],
+    ) {
+        let k = self.kinematics(q, u);
+        let h = match &k {
+            ModelKinematics::Planar(k) => self.multibody.bias_from(k, u),
+            ModelKinematics::Spatial(k) => self.multibody.bias_from(k, u),
+        };
+        let mut m = self.mass_matrix_at(&k);
+        for (o, hi) in out.iter_mut().zip(&h) {
+            *o = -*hi;
+        }
+        multibody::solve_in_place(&mut m, out, self.ndof());
+    }
+
+    /// The generalised force Q_i = −F_i ∂l_i/∂q of muscle `i` at activation `a`.
+    pub fn muscle_generalized_force<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: D,
+        i: usize,
+        out: &mut [D],
+    ) {
+        let p = self.muscle_path(q, u, i);
+        let f = self.muscles[i].params.state(a, p.length, p.velocity).force;
+        for (o, r) in out.iter_mut().zip(&p.moment_arms) {
+            *o = -(f * *r);
+        }
+    }
+
+    /// The part of u̇ that muscle `i` causes at activation `a`: M⁻¹ Q_i. Summed over the muscles
+    /// and added to [`Model::bias_accelerations`], it gives u̇ (u̇ is affine in the muscle
+    /// forces), so that each piece touches only (q, u, a_i): the Hessian is partially separable.
+    pub fn muscle_accelerations<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: D,
+        i: usize,
+        out: &mut [D],
+    ) {
+        let k = self.kinematics(q, u);
+        let p = self.muscle_path_at(&k, q, u, i);
+        let f = self.muscles[i].params.state(a, p.length, p.velocity).force;
+        for (o, r) in out.iter_mut().zip(&p.moment_arms) {
+            *o = -(f * *r);
+        }
+        let mut m = self.mass_matrix_at(&k);
+        multibody::solve_in_place(&mut m, out, self.ndof());
+    }
+
+    /// Muscle states and the generalised forces Q_j = −Σ_i F_i ∂l_i/∂q_j they produce.
+    pub fn muscle_forces<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: &[D],
+        gen_force: &mut [D],
+    ) -> Vec<MuscleState<D>> {
+        let paths = self.muscle_paths(q, u);
+        gen_force.iter_mut().for_each(|g| *g = D::zero());
+        self.muscles
+            .iter()
+            .zip(paths.iter())
+            .zip(a)
+            .map(|((m, p), &ai)| {
+                let s = m.params.state(ai, p.length, p.velocity);
+                for (g, r) in gen_force.iter_mut().zip(&p.moment_arms) {
+                    *g -= s.force * *r;
+                }
+                s
+            })
+            .collect()
+    }
+
+    /// Forces that the muscles exert on the bodies: (body, world force) at every path node on
+    /// a body, for muscle forces `forces` (N, tension positive). Each straight piece pulls its
+    /// two ends towards each other (a wrap object's body takes the pull at its tangent
+    /// points).
+    pub fn muscle_point_forces<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &ModelKinematics<D>,
+        q: &[D],
+        forces: &[D],
+    ) -> Vec<(usize, [D; 3])> {
+        let mut out = Vec::new();
+        for (i, &f) in forces.iter().enumerate() {
+            let mut push = |a: Option<usize>, b: Option<usize>, e: [D; 3]| {
+                let e = e.map(|c| c * f);
+                if let Some(a) = a {
+                    out.push((a, e));
+                }
+                if let Some(b) = b {
+                    out.push((b, e.map(|c| -c)));
+                }
+            };
+            match k {
+                ModelKinematics::Planar(k) => {
+                    for w in self.muscles[i].path.windows(2) {
+                        let (ba, bb) = (w[0].frame.body, w[1].frame.body);
+                        let pa =
+                            self.multibody
+                                .position(k, ba, w[0].frame.pose.point(w[0].location));
+                        let pb =
+                            self.multibody
+                                .position(k, bb, w[1].frame.pose.point(w[1].location));
+                        let d = [pb[0] - pa[0], pb[1] - pa[1]];
+                        let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                        push(ba, bb, [d[0] / len, d[1] / len, D::zero()]);
+                    }
+                }
+                ModelKinematics::Spatial(k) => {
+                    let p = self.spatial_path(k, q, i);
+                    for (a, b, e) in p.pieces() {
+                        push(a.body, b.body, e);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Joint reaction forces (world axes, N) at every body's joint, from the forward
+    /// dynamics of (q, u, a): the force the parent exerts on the body, with the muscle forces
+    /// acting on the bodies along their paths (so a muscle that crosses a joint presses it).
+    pub fn joint_reactions<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: &[D],
+    ) -> Vec<[D; 3]> {
+        let mut gf = vec![D::zero(); self.ndof()];
+        let states = self.muscle_forces(q, u, a, &mut gf);
+        let mut udot = vec![D::zero(); self.ndof()];
+        self.forward_dynamics(q, u, &gf, &mut udot);
+        let f: Vec<D> = states.iter().map(|s| s.force).collect();
+        self.joint_reactions_at(q, u, &udot, &f)
+    }
+
+    /// Joint reaction forces at (q, u) from accelerations and muscle forces already at hand
+    /// (see [`Model::joint_reactions`]).
+    pub fn joint_reactions_at<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        udot: &[D],
+        forces: &[D],
+    ) -> Vec<[D; 3]> {
+        let k = self.kinematics(q, u);
+        let ext = self.muscle_point_forces(&k, q, forces);
+        let mb = &self.multibody;
+        match &k {
+            ModelKinematics::Planar(k) => {
+                let ext: Vec<(usize, [D; 2])> =
+                    ext.iter().map(|(b, f)| (*b, [f[0], f[1]])).collect();
+                mb.joint_reactions(k, u, udot, &ext)
+                    .into_iter()
+                    .map(|r| [r[0], r[1], D::zero()])
+                    .collect()
+            }
+            ModelKinematics::Spatial(k) => mb.joint_reactions(k, u, udot, &ext),
+        }
+    }
+
+    /// Body weight (N): total mass times |g|.
+    pub fn body_weight(&self) -> f64 {
+        let m: f64 = self.multibody.bodies.iter().map(|b| b.mass).sum();
+        let g = self.multibody.gravity;
+        m * (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()
+    }
+
+    /// u̇ for coordinates q, speeds u and activations a.
+    pub fn accelerations<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: &[D],
+        udot: &mut [D],
+    ) {
+        let mut gf = vec![D::zero(); self.ndof()];
+        self.muscle_forces(q, u, a, &mut gf);
+        self.forward_dynamics(q, u, &gf, udot);
+    }
+}
