@@ -13,6 +13,8 @@ body { font-family: sans-serif; margin: 1.5em; color: #222; max-width: 1100px; }
 h1 { font-size: 1.4em; margin-bottom: 0.2em; }
 .status-ok { color: #1a7f37; font-weight: bold; }
 .status-bad { color: #b42318; font-weight: bold; }
+.warnings { background: #fff8e1; border-left: 4px solid #e6a700; padding: 0.3em 1em; margin: 0.5em 0; }
+.warnings ul { margin: 0.2em 0; padding-left: 1.2em; }
 table { border-collapse: collapse; margin: 0.6em 0 1.2em 0; }
 td, th { border: 1px solid #ddd; padding: 3px 8px; text-align: right; font-size: 0.9em; }
 th { background: #f4f4f4; }
@@ -112,6 +114,7 @@ pub fn render(sol: &Solution) -> String {
         it = sol.iterations,
         viol = sol.max_violation,
     );
+    warnings_block(&mut h, &sol.warnings);
     if let Some(r) = &sol.reference {
         let _ = writeln!(
             h,
@@ -195,6 +198,22 @@ pub fn render(sol: &Solution) -> String {
         .collect();
     plots_and_end(&mut h, &plots);
     h
+}
+
+/// The warnings of a solve (`<div id="warnings">`, one item each), nothing when there are none.
+fn warnings_block(h: &mut String, warnings: &[String]) {
+    if warnings.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        h,
+        "<div id=\"warnings\" class=\"warnings\"><b>Warning{}</b> (the solution may mislead):<ul>",
+        if warnings.len() == 1 { "" } else { "s" }
+    );
+    for w in warnings {
+        let _ = writeln!(h, "<li>{}</li>", esc(w));
+    }
+    h.push_str("</ul></div>\n");
 }
 
 /// Ends a report: the menu of `plots` (name, title, SVG), one hidden section per plot, and

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 pub mod verification;
+pub mod warnings;
 pub use verification::Verification;
 
 /// Output errors.
@@ -369,6 +370,10 @@ pub struct Solution {
     /// Forward re-simulation of the solution with its own controls (`ocp solve --verify`).
     #[serde(default)]
     pub verification: Option<Verification>,
+    /// What would mislead in this solution even when it is `solved` ([`warnings`]): tracked
+    /// variables above their RMS threshold, muscles saturated over a stretch. Empty when none.
+    #[serde(default)]
+    pub warnings: Vec<String>,
 }
 
 /// How close one inequality constraint, or the bounds of one variable, came to its limits.
@@ -477,6 +482,10 @@ pub struct TrackingError {
     pub rms: f64,
     /// Largest |solution − reference| there.
     pub max_abs: f64,
+    /// The RMS above which the solve warns (in `unit`; the term's `warn_rms`, by default
+    /// [`warnings::DEFAULT_TRACKING_RMS_DEG`] for angles; none: never).
+    #[serde(default)]
+    pub warn_rms: Option<f64>,
     /// RMS against the recording before resampling and filtering (`state`, `control`).
     pub rms_measured: Option<f64>,
     /// Number of reference samples compared.
@@ -522,6 +531,13 @@ fn tracking_errors(problem: &Problem, phases: &[PhaseSolution]) -> Vec<TrackingE
             "rad/s" => ("deg/s".to_string(), 180.0 / std::f64::consts::PI),
             u => (u.to_string(), 1.0),
         };
+        let default_warn =
+            (vars[i].unit == "rad").then(|| warnings::DEFAULT_TRACKING_RMS_DEG.to_radians());
+        let warn_rms = tk
+            .warn_rms
+            .or(default_warn)
+            .filter(|w| w.is_finite())
+            .map(|w| f * w);
         let value = |t: f64| {
             if tk.control {
                 lerp(&p.time, &p.controls[i], t)
@@ -563,6 +579,7 @@ fn tracking_errors(problem: &Problem, phases: &[PhaseSolution]) -> Vec<TrackingE
             unit,
             rms: rms_of(&err),
             max_abs: err.iter().fold(0.0, |m: f64, e| m.max(e.abs())),
+            warn_rms,
             rms_measured: (!measured.is_empty()).then(|| rms_of(&measured)),
             samples: err.len(),
             time,
@@ -914,8 +931,10 @@ impl Solution {
             }
         });
         let tracking = tracking_errors(problem, &phases);
+        let warnings = warnings::warnings(problem, &phases, &tracking);
         Solution {
             tracking,
+            warnings,
             margins,
             body_weight: body_weight(problem),
             verification: None,

@@ -606,6 +606,11 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             } else if !cli.quiet {
                 print_solution(&sol, &dir);
             }
+            if !cli.quiet {
+                for w in &sol.warnings {
+                    eprintln!("warning: {w}");
+                }
+            }
             if !sol.status.is_success() {
                 eprintln!(
                     "error: {}: {} ({}); the last iterate was written to {}",

@@ -293,6 +293,9 @@ pub struct Tracked {
     pub kind: TrackKind,
     /// The normalisation s.
     pub scale: f64,
+    /// The RMS error (model units) above which a solve warns; None: the default of the
+    /// variable's unit (5° for `rad`, none for others).
+    pub warn_rms: Option<f64>,
     /// The recording.
     pub file: std::path::PathBuf,
     /// Problem times of the reference samples (the window, uniformly resampled).

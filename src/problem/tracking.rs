@@ -41,6 +41,8 @@ pub(super) struct Var {
     pub column: String,
     pub scale: f64,
     pub control: bool,
+    /// The RMS error above which a solve warns (model units; None: the unit's default).
+    pub warn_rms: Option<f64>,
 }
 
 /// Loads and processes the recordings of every tracking term.
@@ -287,6 +289,35 @@ fn eval_const(
     }
 }
 
+/// A warning threshold: a number, a constant expression, or degrees (`5deg`, `2.5 deg`,
+/// `(1 + 2) deg`), converted to radians; positive (`.inf`: never warn).
+fn eval_threshold(
+    file: &SpecFile,
+    path: &str,
+    e: &NumExpr,
+    consts: &HashMap<&str, f64>,
+) -> Result<f64, SpecError> {
+    let degrees = match e {
+        NumExpr::Expr(src) => src.trim().strip_suffix("deg").and_then(|rest| {
+            let rest = rest.trim_end();
+            rest.ends_with(|c: char| c.is_ascii_digit() || c == '.' || c == ')')
+                .then(|| NumExpr::Expr(rest.to_string()))
+        }),
+        NumExpr::Number(_) => None,
+    };
+    let v = match &degrees {
+        Some(rest) => eval_const(file, path, rest, consts)?.to_radians(),
+        None => eval_const(file, path, e, consts)?,
+    };
+    if !(v > 0.0) {
+        return Err(file.error_at(
+            path,
+            format!("the RMS error that warns must be positive (`.inf`: never), got {v}"),
+        ));
+    }
+    Ok(v)
+}
+
 /// The variables of a tracking term in one phase, checked.
 pub(super) fn variables(
     file: &SpecFile,
@@ -301,6 +332,7 @@ pub(super) fn variables(
     let CostKind::Tracking {
         states: which,
         scale,
+        warn_rms,
         ..
     } = &file.spec.objective.costs[tr.ci].kind
     else {
@@ -309,6 +341,10 @@ pub(super) fn variables(
     let default_scale = match scale {
         Some(e) => eval_const(file, &format!("{cp}.scale"), e, consts)?,
         None => 1.0,
+    };
+    let default_warn = match warn_rms {
+        Some(e) => Some(eval_threshold(file, &format!("{cp}.warn_rms"), e, consts)?),
+        None => None,
     };
     let entries: Vec<(String, String, TrackedVar)> = match which {
         None => tr
@@ -400,6 +436,15 @@ pub(super) fn variables(
                 format!("the normalisation (scale) must be positive and finite, got {s}"),
             ));
         }
+        let warn_rms = match &tv.warn_rms {
+            Some(e) => Some(eval_threshold(
+                file,
+                &format!("{path}.warn_rms"),
+                e,
+                consts,
+            )?),
+            None => default_warn,
+        };
         let column = match tr.kind {
             TrackKind::Speed => format!("{signal}__d"),
             _ => signal.clone(),
@@ -410,6 +455,7 @@ pub(super) fn variables(
             column,
             scale: s,
             control,
+            warn_rms,
         });
     }
     Ok(out)
@@ -467,6 +513,7 @@ pub(super) fn tracked(tr: &Track, phase: usize, cost: &str, vars: Vec<Var>) -> V
                 signal: v.signal,
                 kind: tr.kind,
                 scale: v.scale,
+                warn_rms: v.warn_rms,
                 file: tr.path.clone(),
                 time: tr.signals.time.iter().map(|t| t + shift).collect(),
                 reference,

@@ -104,7 +104,7 @@ fn untagged_enum(name: &str) -> Option<&'static str> {
     Some(match name {
         "GuessSpec" => "a number or a list of numbers",
         "NumExpr" => "a number or a constant expression such as `pi/2`",
-        "TrackedVars" => "a list of names or a map of name to signal",
+        "TrackedVars" => "a list of names or a map of name to `{signal, scale, warn_rms}`",
         "SpacingRepr" => "`uniform`, `{clustered: beta}` or `{fractions: [...]}`",
         _ => return None,
     })

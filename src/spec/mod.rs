@@ -624,6 +624,9 @@ pub struct TrackedVar {
     /// The normalisation s (default: the term's `scale`, else 1).
     #[serde(default)]
     pub scale: Option<NumExpr>,
+    /// The RMS error above which a solve warns (default: the term's `warn_rms`).
+    #[serde(default)]
+    pub warn_rms: Option<NumExpr>,
 }
 
 /// A recording to track: a motion file, which of its columns become which model signals, and

@@ -129,6 +129,12 @@ macro_rules! cost_terms {
                 /// constant expression such as `pi/2`; default 1).
                 #[serde(default)]
                 scale: Option<NumExpr>,
+                /// The RMS error above which a solve warns that the variable is not tracked,
+                /// for every variable without its own: in the variable's units (a number, a
+                /// constant expression, or degrees as `5deg`; `.inf` never warns). Default
+                /// 5° for angles (`rad`), none for other units.
+                #[serde(default)]
+                warn_rms: Option<NumExpr>,
             },
         }
 
