@@ -309,7 +309,7 @@ fn eval_threshold(
         Some(rest) => eval_const(file, path, rest, consts)?.to_radians(),
         None => eval_const(file, path, e, consts)?,
     };
-    if !(v > 0.0) {
+    if v.is_nan() || v <= 0.0 {
         return Err(file.error_at(
             path,
             format!("the RMS error that warns must be positive (`.inf`: never), got {v}"),

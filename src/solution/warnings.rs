@@ -93,7 +93,7 @@ fn saturation_warnings(problem: &Problem, phases: &[PhaseSolution]) -> Vec<Strin
     let mut out = Vec::new();
     for (ph, p) in problem.phases.iter().zip(phases) {
         let duration = p.tf - p.t0;
-        if ph.model.is_none() || !(duration > 0.0) {
+        if ph.model.is_none() || duration.is_nan() || duration <= 0.0 {
             continue;
         }
         let decimals = (-(duration / 100.0).log10()).ceil().clamp(2.0, 6.0) as usize;
