@@ -16,7 +16,7 @@ fn shoulder() -> Shoulder {
     let f = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml");
     match load(&f, &Default::default()).expect("load") {
         AnyModel::Shoulder(s) => *s,
-        AnyModel::Planar(_) => panic!("not the shoulder"),
+        AnyModel::Musculoskeletal(_) => panic!("not the shoulder"),
     }
 }
 

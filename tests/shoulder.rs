@@ -48,7 +48,7 @@ fn the_whole_arm_loads_through_the_common_loader() {
     let squat = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/squat2d.yaml");
     assert!(matches!(
         load(&squat, &Default::default()).unwrap(),
-        AnyModel::Planar(_)
+        AnyModel::Musculoskeletal(_)
     ));
 }
 

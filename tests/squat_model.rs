@@ -253,6 +253,7 @@ fn model_parameters_match_the_specification() {
             pennation_angle: alpha0,
             max_contraction_velocity: vmax,
             passive_fiber_force: true,
+            ..MuscleParams::default()
         };
         assert_eq!(mu.params, expected, "{name}");
     }

@@ -774,7 +774,7 @@ fn model_show(
                 .with_context(|| "writing the tables")
                 .map_err(Failure::Internal)?
         }
-        ocp::biomech::AnyModel::Planar(m) => {
+        ocp::biomech::AnyModel::Musculoskeletal(m) => {
             if posture.is_some() {
                 return Err(Failure::Input(anyhow::anyhow!(
                     "--posture is for the shoulder model; a planar model is shown at q = 0"

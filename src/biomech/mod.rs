@@ -172,6 +172,80 @@ pub struct ModelSettings {
     /// per muscle.
     #[serde(default)]
     pub passive_muscle_forces: Option<bool>,
+    /// Multiplies every muscle's maximum isometric force (Moco's
+    /// `ModOpScaleMaxIsometricForce`). Default 1.
+    #[serde(default)]
+    pub max_isometric_force_scale: Option<f64>,
+    /// Every muscle's active force–length width scale (Moco's
+    /// `ModOpScaleActiveFiberForceCurveWidthDGF`). Default 1.
+    #[serde(default)]
+    pub active_force_width_scale: Option<f64>,
+    /// Every muscle's fibre damping (default: the model's, 0 for our model files).
+    #[serde(default)]
+    pub fiber_damping: Option<f64>,
+}
+
+impl ModelSettings {
+    /// Checks the muscle settings: the name of the first bad one and why.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        for (name, v, zero_ok) in [
+            ("mass_scale", self.mass_scale, false),
+            (
+                "max_isometric_force_scale",
+                self.max_isometric_force_scale,
+                false,
+            ),
+            (
+                "active_force_width_scale",
+                self.active_force_width_scale,
+                false,
+            ),
+            ("fiber_damping", self.fiber_damping, true),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && (v > 0.0 || zero_ok && v == 0.0)) {
+                    let want = if zero_ok { "≥ 0" } else { "> 0" };
+                    return Err((name, format!("{name} must be finite and {want}, got {v}")));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Applies the settings that act on every muscle: passive forces, force scale, width and
+    /// damping.
+    pub fn apply_to_muscles(&self, muscles: &mut [Muscle]) {
+        for m in muscles {
+            let p = &mut m.params;
+            if let Some(on) = self.passive_muscle_forces {
+                p.passive_fiber_force = on;
+            }
+            p.max_isometric_force *= self.max_isometric_force_scale.unwrap_or(1.0);
+            if let Some(w) = self.active_force_width_scale {
+                p.active_force_width_scale = w;
+            }
+            if let Some(d) = self.fiber_damping {
+                p.fiber_damping = d;
+            }
+        }
+    }
+
+    /// Applies every setting to a model built without them (an imported one).
+    pub fn apply(&self, model: &mut Model) {
+        let scale = self.mass_scale.unwrap_or(1.0);
+        for b in &mut model.multibody.bodies {
+            b.mass *= scale;
+            b.inertia = b.inertia.map(|row| row.map(|v| v * scale));
+        }
+        if let Some(a) = self.activation {
+            model.activation = Activation {
+                tau_a: a.tau_a,
+                tau_d: a.tau_d,
+                b: a.b,
+            };
+        }
+        self.apply_to_muscles(&mut model.muscles);
+    }
 }
 
 fn err(file: &Path, loc: &Locator, path: &str, msg: impl Into<String>) -> SpecError {
@@ -188,15 +262,26 @@ fn err(file: &Path, loc: &Locator, path: &str, msg: impl Into<String>) -> SpecEr
 /// A model of any kind, as [`load`] returns it.
 #[derive(Debug, Clone)]
 pub enum AnyModel {
-    /// A planar model (`models/squat2d.yaml`).
-    Planar(Model),
+    /// A tree model with muscles (`models/squat2d.yaml`, an `.osim` file).
+    Musculoskeletal(Model),
     /// A spatial model from tables (`format: das3_tables`, `models/shoulder_das3.yaml`).
     Shoulder(Box<shoulder::Shoulder>),
 }
 
-/// Loads any model file: a table-based spatial model when its top-level `format` says so,
-/// else a planar model (with `settings` applied).
+/// Loads any model file: an OpenSim model (`.osim`), a table-based spatial model when its
+/// top-level `format` says so, else a model in our format (with `settings` applied).
 pub fn load(file: &Path, settings: &ModelSettings) -> Result<AnyModel, SpecError> {
+    if file
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("osim"))
+    {
+        let mut m = osim::load_osim(file)?.to_model(Activation::default());
+        if let Err((_, msg)) = settings.check() {
+            return Err(SpecError::whole_file(file, msg));
+        }
+        settings.apply(&mut m);
+        return Ok(AnyModel::Musculoskeletal(m));
+    }
     let bytes = crate::spec::read_limited(file, crate::spec::MAX_FILE_SIZE as u64, "model file")
         .map_err(|m| SpecError {
             file: file.to_path_buf(),
@@ -213,7 +298,7 @@ pub fn load(file: &Path, settings: &ModelSettings) -> Result<AnyModel, SpecError
     if is_tables {
         shoulder::load(file, src).map(|m| AnyModel::Shoulder(Box::new(m)))
     } else {
-        load_model_str(src, file, settings).map(AnyModel::Planar)
+        load_model_str(src, file, settings).map(AnyModel::Musculoskeletal)
     }
 }
 
@@ -295,7 +380,11 @@ fn resolve_model(
     }
     check_coordinates(spec, &e)?;
     let bodies = resolve_bodies(spec, scale, &e)?;
-    let muscles = resolve_muscles(spec, &bodies, settings.passive_muscle_forces, &e)?;
+    let mut muscles = resolve_muscles(spec, &bodies, settings.passive_muscle_forces, &e)?;
+    if let Err((_, m)) = settings.check() {
+        return Err(e("", m));
+    }
+    settings.apply_to_muscles(&mut muscles);
     let act = settings.activation.unwrap_or(spec.activation);
     for (f, v) in [("tau_a", act.tau_a), ("tau_d", act.tau_d), ("b", act.b)] {
         if !(v.is_finite() && v > 0.0) {
@@ -524,6 +613,7 @@ fn resolve_muscles(
                 pennation_angle: m.pennation_angle,
                 max_contraction_velocity: m.max_contraction_velocity,
                 passive_fiber_force: passive.unwrap_or(m.passive_fiber_force),
+                ..MuscleParams::default()
             },
             path,
             wraps: Vec::new(),

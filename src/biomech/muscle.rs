@@ -64,6 +64,28 @@ pub struct MuscleParams {
     pub max_contraction_velocity: f64,
     /// Whether the passive fibre force acts (off: a common sensitivity of a model's results).
     pub passive_fiber_force: bool,
+    /// Widens the active force–length curve about l̃ = 1 (OpenSim's
+    /// `active_force_width_scale`: f_L((l̃ − 1)/s + 1)); 1 = the published curve.
+    pub active_force_width_scale: f64,
+    /// Fibre damping d: a force F0 · d · ṽ along the fibre (OpenSim's `fiber_damping`); 0 =
+    /// none.
+    pub fiber_damping: f64,
+}
+
+impl Default for MuscleParams {
+    /// A muscle with unit F0, l0 and tendon slack length, no pennation, v_max 10 l0/s.
+    fn default() -> Self {
+        MuscleParams {
+            max_isometric_force: 1.0,
+            optimal_fiber_length: 1.0,
+            tendon_slack_length: 1.0,
+            pennation_angle: 0.0,
+            max_contraction_velocity: 10.0,
+            passive_fiber_force: true,
+            active_force_width_scale: 1.0,
+            fiber_damping: 0.0,
+        }
+    }
 }
 
 /// The muscle's state at one instant.
@@ -77,7 +99,7 @@ pub struct MuscleState<D> {
     pub fiber_velocity: D,
     /// Active fibre force (normalised, before pennation).
     pub active: D,
-    /// Passive fibre force (normalised).
+    /// Passive fibre force (normalised; with the fibre damping, when there is one).
     pub passive: D,
 }
 
@@ -97,12 +119,20 @@ impl MuscleParams {
         let cos_a = x / lm;
         let lmt = lm / l0;
         let vmt = v_mt * cos_a / self.max_contraction_velocity;
-        let active = a * active_force_length(lmt) * force_velocity(vmt);
-        let passive = if self.passive_fiber_force {
+        let fl = if self.active_force_width_scale == 1.0 {
+            active_force_length(lmt)
+        } else {
+            active_force_length((lmt - 1.0) / self.active_force_width_scale + 1.0)
+        };
+        let active = a * fl * force_velocity(vmt);
+        let mut passive = if self.passive_fiber_force {
             passive_force_length(lmt)
         } else {
             D::zero()
         };
+        if self.fiber_damping != 0.0 {
+            passive += vmt * self.fiber_damping;
+        }
         MuscleState {
             force: (active + passive) * cos_a * self.max_isometric_force,
             fiber_length: lmt,

@@ -1209,7 +1209,7 @@ pub fn task_model(
     let model_file = crate::biomech::model_path(dir, &task.shoulder_inverse.model);
     match crate::biomech::load(&model_file, &Default::default())? {
         crate::biomech::AnyModel::Shoulder(s) => Ok(*s),
-        crate::biomech::AnyModel::Planar(_) => Err(crate::spec::SpecError {
+        crate::biomech::AnyModel::Musculoskeletal(_) => Err(crate::spec::SpecError {
             file: file.to_path_buf(),
             line: 1,
             column: 1,

@@ -150,7 +150,13 @@ pub(super) fn load_models(
         mass_scale: m.mass_scale,
         activation: m.activation,
         passive_muscle_forces: m.passive_muscle_forces,
+        max_isometric_force_scale: m.max_isometric_force_scale,
+        active_force_width_scale: m.active_force_width_scale,
+        fiber_damping: m.fiber_damping,
     };
+    if let Err((field, msg)) = settings.check() {
+        return Err(file.error_at(&format!("model.{field}"), msg));
+    }
     let model_path = file.dir.join(&m.file);
     let located = |e: SpecError| {
         if e.line == 1 && e.column == 1 && e.path.is_empty() {
@@ -181,20 +187,22 @@ pub(super) fn load_models(
                 e
             }
         })?;
-        return Err(file.error_at(
-            "model.file",
-            format!(
-                "'{}' is an OpenSim model ({} coordinates, {} muscles): `ocp model show` reads \
-                 it, but problems cannot use OpenSim models yet; use a model in our format \
-                 (models/*.yaml)",
-                o.name,
-                o.skeleton.coordinates.len(),
-                o.muscles.len()
-            ),
-        ));
+        let o = reduce_osim(file, m, &o)?;
+        let mut model = o.to_model(crate::biomech::muscle::Activation::default());
+        settings.apply(&mut model);
+        return Ok((Some(Arc::new(model)), None));
     }
+    reject_fields(
+        file,
+        &[
+            ("lock", m.lock.is_some()),
+            ("sagittal", m.sagittal.is_some()),
+            ("muscles", m.muscles.is_some()),
+        ],
+        "a setting of OpenSim models (.osim)",
+    )?;
     match crate::biomech::load(&model_path, &settings).map_err(located)? {
-        crate::biomech::AnyModel::Planar(p) => {
+        crate::biomech::AnyModel::Musculoskeletal(p) => {
             reject_fields(
                 file,
                 &[
@@ -335,3 +343,29 @@ pub(super) fn shoulder_variables(
 /// The chain-force controls of a shoulder phase: TS and AI contact (compressive ≥ 0), conoid
 /// (tensile ≥ 0), N.
 pub const SHOULDER_CHAIN_FORCES: [&str; 3] = ["F_TS", "F_AI", "F_conoid"];
+
+/// An OpenSim model with the problem's `lock`, `sagittal` and `muscles` applied.
+fn reduce_osim(
+    file: &SpecFile,
+    m: &crate::spec::ModelUseSpec,
+    o: &crate::biomech::osim::OsimModel,
+) -> Result<crate::biomech::osim::OsimModel, SpecError> {
+    let r = crate::biomech::osim::reduce::Reduction {
+        lock: m
+            .lock
+            .iter()
+            .flatten()
+            .map(|(k, v)| (k.clone(), *v))
+            .collect(),
+        sagittal: m.sagittal.unwrap_or(false),
+        muscles: m.muscles.clone(),
+    };
+    o.reduced(&r).map_err(|e| {
+        let field = if e.starts_with("muscles") {
+            "model.muscles"
+        } else {
+            "model.lock"
+        };
+        file.error_at(field, e)
+    })
+}

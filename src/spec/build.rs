@@ -97,6 +97,12 @@ impl ModelUseSpec {
             reserve: None,
             passive_muscle_forces: None,
             body_mass_kg: None,
+            max_isometric_force_scale: None,
+            active_force_width_scale: None,
+            fiber_damping: None,
+            lock: None,
+            sagittal: None,
+            muscles: None,
         }
     }
 }

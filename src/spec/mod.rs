@@ -237,6 +237,27 @@ pub struct ModelUseSpec {
     /// DAS3 models the arm only).
     #[serde(default)]
     pub body_mass_kg: Option<f64>,
+    /// Multiplies every muscle's maximum isometric force (default 1).
+    #[serde(default)]
+    pub max_isometric_force_scale: Option<f64>,
+    /// Every muscle's active force–length curve width scale (default 1: the published curve).
+    #[serde(default)]
+    pub active_force_width_scale: Option<f64>,
+    /// Every muscle's fibre damping: F0 · d · ṽ along the fibre (default: the model's; an
+    /// OpenSim Millard muscle's `fiber_damping`, 0 for our model files).
+    #[serde(default)]
+    pub fiber_damping: Option<f64>,
+    /// OpenSim models: coordinates locked at values (rad, or m for translations); their
+    /// joints become fixed.
+    #[serde(default)]
+    pub lock: Option<std::collections::BTreeMap<String, f64>>,
+    /// OpenSim models: lock every coordinate whose joint axes leave the sagittal (x-y) plane,
+    /// at its default value.
+    #[serde(default)]
+    pub sagittal: Option<bool>,
+    /// OpenSim models: the muscles kept, by name with `*` wildcards (default: all).
+    #[serde(default)]
+    pub muscles: Option<Vec<String>>,
 }
 
 /// See [`ModelUseSpec::dynamics`].

@@ -15,7 +15,7 @@ pub fn shoulder_file() -> PathBuf {
 pub fn shoulder() -> Shoulder {
     match load(&shoulder_file(), &Default::default()).unwrap() {
         AnyModel::Shoulder(s) => *s,
-        AnyModel::Planar(_) => panic!("the shoulder file loads as a spatial model"),
+        AnyModel::Musculoskeletal(_) => panic!("the shoulder file loads as a spatial model"),
     }
 }
 

@@ -21,6 +21,7 @@ impl Element {
             pennation_angle: self.pennation,
             max_contraction_velocity: self.vmax * self.optimal_fiber_length,
             passive_fiber_force: true,
+            ..MuscleParams::default()
         }
     }
 }

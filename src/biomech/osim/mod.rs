@@ -6,6 +6,7 @@
 //! (visual geometry, markers, probes, controllers, contact) is skipped, and the classes skipped
 //! that could matter to a user are listed in [`OsimModel::warnings`].
 
+mod build;
 pub mod paths;
 pub mod reduce;
 mod show;

@@ -38,6 +38,9 @@ pub struct OsimMuscle {
     /// The lowest activation the class allows (Millard2012Equilibrium: `minimum_activation`,
     /// default 0.01; the others 0). Moco keeps it as the control's lower bound.
     pub minimum_activation: f64,
+    /// Fibre damping (Millard2012Equilibrium and DeGrooteFregly2016: `fiber_damping`, default
+    /// 0.1 and 0; the others none), which Moco's replacement by De Groote muscles keeps.
+    pub fiber_damping: f64,
     /// Path points.
     pub points: Vec<PathPoint>,
     /// Wraps, in path order.
@@ -225,6 +228,11 @@ fn read_muscle(
             "Millard2012EquilibriumMuscle" => x.number(f, "minimum_activation", Some(0.01))?,
             _ => x.number(f, "minimum_activation", Some(0.0))?,
         },
+        fiber_damping: match f.tag_name().name() {
+            "Millard2012EquilibriumMuscle" => x.number(f, "fiber_damping", Some(0.1))?,
+            "DeGrooteFregly2016Muscle" => x.number(f, "fiber_damping", Some(0.0))?,
+            _ => 0.0,
+        },
         points,
         wraps: pw,
     })
@@ -233,7 +241,8 @@ fn read_muscle(
 impl OsimMuscle {
     /// The muscle as our De Groote 2016 muscle with a rigid tendon (what Moco's
     /// `ModOpReplaceMusclesWithDeGrooteFregly2016` keeps of a Millard or Thelen muscle: F0,
-    /// l0, tendon slack length, pennation at l0, and v_max, converted from l0/s to m/s).
+    /// l0, tendon slack length, pennation at l0, v_max converted from l0/s to m/s, and the
+    /// fibre damping).
     pub fn de_groote(&self) -> MuscleParams {
         MuscleParams {
             max_isometric_force: self.max_isometric_force,
@@ -242,6 +251,8 @@ impl OsimMuscle {
             pennation_angle: self.pennation_angle,
             max_contraction_velocity: self.max_contraction_velocity * self.optimal_fiber_length,
             passive_fiber_force: true,
+            fiber_damping: self.fiber_damping,
+            ..MuscleParams::default()
         }
     }
 }
