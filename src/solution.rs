@@ -1441,7 +1441,21 @@ impl Solution {
     ) -> Vec<(String, Plot)> {
         let mut out = Vec::new();
         let states = self.names(|p| &p.state_names);
-        let q = prefixed(&states, "q");
+        // the coordinates: the states with a generalised muscle force (`tau_<q>`), else the
+        // states named q…
+        let outputs = self.pair_names(|p| &p.outputs);
+        let mut q: Vec<String> = states
+            .iter()
+            .filter(|n| {
+                outputs
+                    .iter()
+                    .any(|o| o.strip_prefix("tau_") == Some(n.as_str()))
+            })
+            .cloned()
+            .collect();
+        if q.is_empty() {
+            q = prefixed(&states, "q");
+        }
         out.push((
             "joint_angles".into(),
             self.degrees_plot(mk, state, &q, "Joint angles", "angle (deg)"),

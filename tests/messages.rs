@@ -172,20 +172,58 @@ fn a_nan_time_in_the_problems_guess_file_names_that_file_and_the_field() {
 }
 
 #[test]
-fn a_problem_on_an_opensim_model_says_what_works_today() {
+fn a_problem_on_an_opensim_model_gets_located_errors_for_its_settings() {
     let dir = scratch("osim_model");
     let osim = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/osim/arm26.osim");
     std::fs::copy(&osim, dir.join("arm26.osim")).expect("copy");
-    let text = format!("model: {{file: arm26.osim}}\n{}", problem(""));
-    std::fs::write(dir.join("p.yaml"), text).expect("write");
+    let with = |model: &str| {
+        format!(
+            "name: a\nmodel: {model}\nphases:\n  - {{t0: 0, tf: 1}}\nobjective:\n  costs:\n    \
+             - {{name: effort, type: effort}}\nmesh: {{intervals: 4, points: 3}}\n"
+        )
+    };
+    for (model, expected) in [
+        (
+            "{file: arm26.osim, lock: {elbo: 0.5}}",
+            "error: p.yaml:2:33: model.lock: lock: the model has no coordinate elbo",
+        ),
+        (
+            "{file: arm26.osim, muscles: [BIC*, XYZ]}",
+            "error: p.yaml:2:36: model.muscles: muscles: `XYZ` matches no muscle of the model",
+        ),
+        (
+            "{file: arm26.osim, fiber_damping: -1}",
+            "error: p.yaml:2:42: model.fiber_damping: fiber_damping must be finite and ≥ 0, \
+             got -1",
+        ),
+    ] {
+        std::fs::write(dir.join("p.yaml"), with(model)).expect("write");
+        let (code, stderr) = run(&dir, &["check", "p.yaml"]);
+        assert_eq!(code, Some(2), "{stderr}");
+        assert_eq!(stderr, expected);
+    }
+    // the model's own settings work: the elbow alone, with its six muscles
+    std::fs::write(dir.join("p.yaml"), with("{file: arm26.osim}")).expect("write");
+    let (code, stderr) = run(&dir, &["check", "p.yaml"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    // OpenSim settings on a model of ours are refused
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("models/squat2d.yaml"),
+        dir.join("squat2d.yaml"),
+    )
+    .expect("copy");
+    std::fs::write(
+        dir.join("p.yaml"),
+        with("{file: squat2d.yaml, sagittal: true}"),
+    )
+    .expect("write");
     let (code, stderr) = run(&dir, &["check", "p.yaml"]);
     assert_eq!(code, Some(2), "{stderr}");
     assert_eq!(
         stderr,
-        "error: p.yaml:1:15: model.file: 'arm26' is an OpenSim model (2 coordinates, 6 \
-         muscles): `ocp model show` reads it, but problems cannot use OpenSim models yet; use \
-         a model in our format (models/*.yaml)"
+        "error: p.yaml:2:29: model.sagittal: `sagittal` is a setting of OpenSim models (.osim)"
     );
+    std::fs::write(dir.join("p.yaml"), with("{file: arm26.osim}")).expect("write");
     // a broken .osim gets its own located error
     std::fs::write(
         dir.join("arm26.osim"),
@@ -201,7 +239,7 @@ fn a_problem_on_an_opensim_model_says_what_works_today() {
     let (code, stderr) = run(&dir, &["check", "p.yaml"]);
     assert_eq!(code, Some(2), "{stderr}");
     assert!(
-        stderr.starts_with("error: p.yaml:1:15: model.file: cannot read the model file ")
+        stderr.starts_with("error: p.yaml:2:15: model.file: cannot read the model file ")
             && stderr.contains("arm26.osim: No such file"),
         "{stderr}"
     );

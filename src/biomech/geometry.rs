@@ -479,7 +479,7 @@ pub fn spatial_path<D: DualNum<Primitive = f64> + Copy>(
     }
     let pts: Vec<V3<D>> = fixed.iter().map(|p| p.position).collect();
     let posed = posed_wraps(mb, k, objects, wraps, &active, true);
-    let wp = wpath::wrap_path(&pts, &posed);
+    let wp = wpath::wrap_path_converged(&pts, &posed);
     let mut nodes = Vec::with_capacity(wp.elements.len() + 2);
     for e in &wp.elements {
         match *e {

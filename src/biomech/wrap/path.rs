@@ -344,10 +344,31 @@ pub fn wrap_path_as_opensim<D: DualNum<Primitive = f64> + Copy>(
     run(points, wraps, true)
 }
 
+/// [`wrap_path`] with its passes over several wrap objects repeated until the length settles
+/// to round-off (at most 100 passes) instead of OpenSim's 0.5 mm: with exact wraps, the path
+/// is then the shortest one for its tangent points, which moment arms by the envelope theorem
+/// need.
+pub fn wrap_path_converged<D: DualNum<Primitive = f64> + Copy>(
+    points: &[V3<D>],
+    wraps: &[PathWrap<D>],
+) -> WrappedPath<D> {
+    run_passes(points, wraps, false, 100, 1e-13)
+}
+
 fn run<D: DualNum<Primitive = f64> + Copy>(
     points: &[V3<D>],
     wraps: &[PathWrap<D>],
     stale: bool,
+) -> WrappedPath<D> {
+    run_passes(points, wraps, stale, 8, 0.0005)
+}
+
+fn run_passes<D: DualNum<Primitive = f64> + Copy>(
+    points: &[V3<D>],
+    wraps: &[PathWrap<D>],
+    stale: bool,
+    max_passes: usize,
+    tolerance: f64,
 ) -> WrappedPath<D> {
     let mut cur = Current {
         points,
@@ -357,7 +378,7 @@ fn run<D: DualNum<Primitive = f64> + Copy>(
     };
     let single = wraps.len() == 1;
     let mut order: Vec<usize> = (0..wraps.len()).collect();
-    let passes = if wraps.len() < 2 { 1 } else { 8 };
+    let passes = if wraps.len() < 2 { 1 } else { max_passes };
     let mut last = f64::INFINITY;
     'passes: for pass in 0..passes {
         let mut results = vec![WrapAction::NoWrap; wraps.len()];
@@ -369,7 +390,7 @@ fn run<D: DualNum<Primitive = f64> + Copy>(
             }
         }
         let length = cur.length().re();
-        if (length - last).abs() < 0.0005 {
+        if (length - last).abs() < tolerance {
             break;
         }
         last = length;

@@ -1,0 +1,214 @@
+//! The model that problems solve with, built from an OpenSim model (`OsimModel::to_model`):
+//! couplers eliminated, muscles on their OpenSim paths over exact (shortest-path) wraps.
+//! Its lengths against OpenSim 4.6's own (tests/osim_reference), its moment arms and
+//! lengthening speeds against the derivatives of its own lengths, and its skeleton against
+//! the energy it must conserve.
+
+use ocp::biomech::muscle::Activation;
+use ocp::biomech::osim::{load_osim, OsimModel, WrapShape};
+use ocp::biomech::Model;
+use serde_json::Value;
+use std::path::Path;
+
+const MODELS: [&str; 6] = [
+    "arm26",
+    "leg6dof9musc",
+    "gait10dof18musc",
+    "squatToStand_3dof9musc",
+    "LaiUhlrich2022_scaled",
+    "das3",
+];
+
+fn load(name: &str) -> (OsimModel, Model, Value) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let o = load_osim(&root.join(format!("models/osim/{name}.osim")))
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    let m = o.to_model(Activation::default());
+    let text = std::fs::read_to_string(root.join(format!("tests/osim_reference/{name}.json")))
+        .expect("reference file");
+    (o, m, serde_json::from_str(&text).expect("json"))
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+/// The solved coordinates' values of a reference state's `key` (`q` or `u`).
+fn solved(m: &Model, r: &Value, s: &Value, key: &str) -> Vec<f64> {
+    let names: Vec<&str> = r["coordinates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    let v = floats(&s[key]);
+    m.coordinates
+        .iter()
+        .map(|c| v[names.iter().position(|n| *n == c.name).expect("coordinate")])
+        .collect()
+}
+
+#[test]
+fn the_solving_models_lengths_are_opensims() {
+    // exact wraps (shortest paths) instead of OpenSim's tangent-point methods: most lengths
+    // agree within 0.1 mm; the rest are OpenSim's artefacts (tests/osim_wrap.rs) and its
+    // ellipsoid plane method
+    let mut report = Vec::new();
+    for name in MODELS {
+        let (_, m, r) = load(name);
+        let (mut beyond, mut n, mut worst_unwrapped) = (0, 0, 0.0_f64);
+        let mut errors = Vec::new();
+        for s in r["states"].as_array().unwrap() {
+            let (q, u) = (solved(&m, &r, s, "q"), solved(&m, &r, s, "u"));
+            let lengths = floats(&s["muscle_length"]);
+            let names: Vec<&str> = r["muscles"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_str().or_else(|| x["name"].as_str()).unwrap())
+                .collect();
+            for (i, p) in m.muscle_paths(&q, &u).iter().enumerate() {
+                let k = names
+                    .iter()
+                    .position(|x| *x == m.muscles[i].name)
+                    .expect("muscle");
+                let d = (p.length - lengths[k]).abs();
+                if m.muscles[i].wraps.is_empty() {
+                    worst_unwrapped = worst_unwrapped.max(d);
+                }
+                if d > 1e-4 {
+                    beyond += 1;
+                }
+                errors.push(d);
+                n += 1;
+            }
+        }
+        errors.sort_by(f64::total_cmp);
+        assert!(
+            beyond * 10 <= n,
+            "{name}: {beyond} of {n} lengths off by > 0.1 mm"
+        );
+        assert!(
+            worst_unwrapped < 1e-9,
+            "{name}: unwrapped lengths off by {worst_unwrapped:e} m"
+        );
+        report.push(format!(
+            "{name}: {beyond} of {n} lengths differ from OpenSim's by > 0.1 mm (median {:.1e} m, \
+             max {:.1e} m)",
+            errors[n / 2],
+            errors[n - 1]
+        ));
+    }
+    println!("{}", report.join("\n"));
+}
+
+#[test]
+fn moment_arms_and_speeds_are_the_derivatives_of_the_lengths() {
+    // ∂l/∂q from the envelope theorem (tangent points held on their wrap objects) and
+    // l̇ = Σ ∂l/∂q_j u_j, against central differences of the lengths
+    for name in MODELS {
+        let (_, m, r) = load(name);
+        let h = 1e-6;
+        let (mut worst, mut worst_speed, mut n) = (0.0_f64, 0.0_f64, 0);
+        let mut worst_ellipsoid = 0.0_f64;
+        // the geodesic over an ellipsoid is found iteratively (to about a micrometre of
+        // moment arm); the other wraps are closed forms
+        let on_ellipsoid: Vec<bool> = m
+            .muscles
+            .iter()
+            .map(|mu| {
+                mu.wraps
+                    .iter()
+                    .any(|w| matches!(m.wrap_objects[w.object].shape, WrapShape::Ellipsoid { .. }))
+            })
+            .collect();
+        for s in r["states"].as_array().unwrap().iter().take(3) {
+            let (q, u) = (solved(&m, &r, s, "q"), solved(&m, &r, s, "u"));
+            let paths = m.muscle_paths(&q, &u);
+            let at = |dq: &dyn Fn(usize) -> f64| -> Vec<f64> {
+                let qq: Vec<f64> = (0..q.len()).map(|j| q[j] + dq(j)).collect();
+                m.muscle_paths(&qq, &u).iter().map(|p| p.length).collect()
+            };
+            for j in 0..q.len() {
+                let (lp, lm) = (
+                    at(&|c| if c == j { h } else { 0.0 }),
+                    at(&|c| if c == j { -h } else { 0.0 }),
+                );
+                for (i, p) in paths.iter().enumerate() {
+                    let fd = (lp[i] - lm[i]) / (2.0 * h);
+
+                    let e = (p.moment_arms[j] - fd).abs();
+                    if on_ellipsoid[i] {
+                        worst_ellipsoid = worst_ellipsoid.max(e);
+                    } else {
+                        worst = worst.max(e);
+                    }
+                    n += 1;
+                }
+            }
+            let (lp, lm) = (at(&|c| h * u[c]), at(&|c| -h * u[c]));
+            for (i, p) in paths.iter().enumerate() {
+                if !on_ellipsoid[i] {
+                    worst_speed = worst_speed.max((p.velocity - (lp[i] - lm[i]) / (2.0 * h)).abs());
+                }
+            }
+        }
+        println!(
+            "{name}: {n} moment arms, worst {worst:e} m ({worst_ellipsoid:e} m over ellipsoids); \
+             speeds worst {worst_speed:e} m/s"
+        );
+        assert!(worst < 1e-7, "{name}: moment arms off by {worst:e} m");
+        assert!(
+            worst_ellipsoid < 2e-5,
+            "{name}: moment arms over ellipsoids off by {worst_ellipsoid:e} m"
+        );
+        assert!(
+            worst_speed < 1e-7,
+            "{name}: speeds off by {worst_speed:e} m/s"
+        );
+    }
+}
+
+/// `ocp solve problems/squat_to_stand.yaml` on `intervals` mesh intervals: the summary.
+fn solve_squat_to_stand(intervals: usize) -> Value {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out =
+        std::env::temp_dir().join(format!("ocp_osim_model_{}_{intervals}", std::process::id()));
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_ocp"))
+        .args(["solve", "-q", "--intervals", &intervals.to_string(), "-o"])
+        .arg(&out)
+        .arg(root.join("problems/squat_to_stand.yaml"))
+        .status()
+        .expect("runs");
+    assert!(
+        status.success(),
+        "ocp solve failed on {intervals} intervals"
+    );
+    let text = std::fs::read_to_string(out.join("summary.json")).expect("summary");
+    let _ = std::fs::remove_dir_all(&out);
+    serde_json::from_str(&text).expect("json")
+}
+
+#[test]
+fn moco_squat_to_stand_solves_on_the_opensim_model_and_converges_with_the_mesh() {
+    // the OpenSim model in a problem file (wraps, the coupled patella, De Groote muscles):
+    // solved on two meshes, the optimum settles (a transcription of the wrong dynamics, or
+    // derivatives that disagree with the functions, would not)
+    let (coarse, fine) = (solve_squat_to_stand(10), solve_squat_to_stand(20));
+    for s in [&coarse, &fine] {
+        assert_eq!(s["status"], "solved", "{}", s["message"]);
+    }
+    let (jc, jf) = (
+        coarse["objective"].as_f64().unwrap(),
+        fine["objective"].as_f64().unwrap(),
+    );
+    assert!(jf > 0.05 && jf < 1.0, "objective {jf}");
+    assert!(
+        ((jc - jf) / jf).abs() < 5e-3,
+        "objective {jc} on 10 intervals, {jf} on 20"
+    );
+}
