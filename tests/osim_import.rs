@@ -3,35 +3,17 @@
 //! states of each of the six models in models/osim, and the path lengths of muscles without
 //! wrap objects.
 
+mod common;
+
 use ocp::biomech::multibody::{Multibody, Spatial};
-use ocp::biomech::osim::{load_osim, OsimModel};
+use ocp::biomech::osim::OsimModel;
 use serde_json::Value;
 use std::path::Path;
 
-const MODELS: [&str; 6] = [
-    "arm26",
-    "leg6dof9musc",
-    "gait10dof18musc",
-    "squatToStand_3dof9musc",
-    "LaiUhlrich2022_scaled",
-    "das3",
-];
+use common::{floats, OSIM_MODELS as MODELS};
 
 fn load(name: &str) -> (OsimModel, Value) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let m = load_osim(&root.join(format!("models/osim/{name}.osim")))
-        .unwrap_or_else(|e| panic!("{name}: {e}"));
-    let text = std::fs::read_to_string(root.join(format!("tests/osim_reference/{name}.json")))
-        .expect("reference file");
-    (m, serde_json::from_str(&text).expect("json"))
-}
-
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_f64().expect("number"))
-        .collect()
+    common::osim_and_reference(name)
 }
 
 /// Our coordinate index of each of OpenSim's coordinates (by name).

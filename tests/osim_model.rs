@@ -4,37 +4,20 @@
 //! lengthening speeds against the derivatives of its own lengths, and its skeleton against
 //! the energy it must conserve.
 
+mod common;
+
 use ocp::biomech::muscle::Activation;
-use ocp::biomech::osim::{load_osim, OsimModel, WrapShape};
+use ocp::biomech::osim::{OsimModel, WrapShape};
 use ocp::biomech::Model;
 use serde_json::Value;
 use std::path::Path;
 
-const MODELS: [&str; 6] = [
-    "arm26",
-    "leg6dof9musc",
-    "gait10dof18musc",
-    "squatToStand_3dof9musc",
-    "LaiUhlrich2022_scaled",
-    "das3",
-];
+use common::{floats, OSIM_MODELS as MODELS};
 
 fn load(name: &str) -> (OsimModel, Model, Value) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let o = load_osim(&root.join(format!("models/osim/{name}.osim")))
-        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    let (o, r) = common::osim_and_reference(name);
     let m = o.to_model(Activation::default());
-    let text = std::fs::read_to_string(root.join(format!("tests/osim_reference/{name}.json")))
-        .expect("reference file");
-    (o, m, serde_json::from_str(&text).expect("json"))
-}
-
-fn floats(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_f64().expect("number"))
-        .collect()
+    (o, m, r)
 }
 
 /// The solved coordinates' values of a reference state's `key` (`q` or `u`).

@@ -48,3 +48,32 @@ pub fn bisect(mut lo: f64, mut hi: f64, inside: impl Fn(f64) -> bool) -> (f64, f
     }
     (lo, hi)
 }
+
+/// The OpenSim models of models/osim that tests/osim_reference has OpenSim's numbers for.
+pub const OSIM_MODELS: [&str; 6] = [
+    "arm26",
+    "leg6dof9musc",
+    "gait10dof18musc",
+    "squatToStand_3dof9musc",
+    "LaiUhlrich2022_scaled",
+    "das3",
+];
+
+/// `models/osim/NAME.osim` read, and OpenSim's reference numbers for it.
+pub fn osim_and_reference(name: &str) -> (ocp::biomech::osim::OsimModel, serde_json::Value) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let m = ocp::biomech::osim::load_osim(&root.join(format!("models/osim/{name}.osim")))
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    let text = std::fs::read_to_string(root.join(format!("tests/osim_reference/{name}.json")))
+        .expect("reference file");
+    (m, serde_json::from_str(&text).expect("json"))
+}
+
+/// A JSON array of numbers.
+pub fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
