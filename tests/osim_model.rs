@@ -112,6 +112,12 @@ fn moment_arms_and_speeds_are_the_derivatives_of_the_lengths() {
         for s in r["states"].as_array().unwrap().iter().take(3) {
             let (q, u) = (solved(&m, &r, s, "q"), solved(&m, &r, s, "u"));
             let paths = m.muscle_paths(&q, &u);
+            for (i, p) in paths.iter().enumerate() {
+                // one muscle's path alone (its bodies' kinematics only) is the same
+                let alone = m.muscle_path(&q, &u, i);
+                assert_eq!(alone.length, p.length, "{name} muscle {i}");
+                assert_eq!(alone.moment_arms, p.moment_arms, "{name} muscle {i}");
+            }
             let at = |dq: &dyn Fn(usize) -> f64| -> Vec<f64> {
                 let qq: Vec<f64> = (0..q.len()).map(|j| q[j] + dq(j)).collect();
                 m.muscle_paths(&qq, &u).iter().map(|p| p.length).collect()

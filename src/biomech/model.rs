@@ -49,6 +49,9 @@ pub struct Model {
     /// solved coordinates.
     pub path_coordinates: Vec<PathCoordinate>,
     planar: bool,
+    /// Per muscle: the bodies its path needs (its points' and wrap objects' bodies and their
+    /// ancestors).
+    path_bodies: Vec<Vec<bool>>,
 }
 
 /// Geometry of one muscle at one instant.
@@ -91,6 +94,17 @@ impl Model {
                             && p.frame.pose.point(p.location)[2] == 0.0
                     })
             });
+        let path_bodies = muscles
+            .iter()
+            .map(|m| {
+                let points = m.path.iter().filter_map(|p| p.frame.body);
+                let wraps = m
+                    .wraps
+                    .iter()
+                    .filter_map(|w| wrap_objects[w.object].frame.body);
+                multibody.ancestors(points.chain(wraps))
+            })
+            .collect();
         Model {
             name,
             multibody,
@@ -100,6 +114,7 @@ impl Model {
             wrap_objects,
             path_coordinates,
             planar,
+            path_bodies,
         }
     }
 
@@ -199,7 +214,13 @@ impl Model {
         u: &[D],
         i: usize,
     ) -> MusclePath<D> {
-        self.muscle_path_at(&self.kinematics(q, u), q, u, i)
+        let only = Some(self.path_bodies[i].as_slice());
+        let k = if self.planar {
+            ModelKinematics::Planar(self.multibody.kinematics_of(q, u, only))
+        } else {
+            ModelKinematics::Spatial(self.multibody.kinematics_of(q, u, only))
+        };
+        self.muscle_path_at(&k, q, u, i)
     }
 
     /// Muscle `i`'s path from kinematics `k` of (q, u).

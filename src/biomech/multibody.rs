@@ -396,6 +396,18 @@ impl Multibody {
         q: &[D],
         u: &[D],
     ) -> Kinematics<D, A> {
+        self.kinematics_of(q, u, None)
+    }
+
+    /// Forward kinematics of the bodies in `only` (all: None); `only` must hold the parent of
+    /// every body it holds ([`Multibody::ancestors`]). The other bodies get the identity and
+    /// zeros.
+    pub fn kinematics_of<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        q: &[D],
+        u: &[D],
+        only: Option<&[bool]>,
+    ) -> Kinematics<D, A> {
         debug_assert!(A::SPATIAL || self.is_planar());
         let n = self.bodies.len();
         let mut k = Kinematics::<D, A> {
@@ -405,7 +417,15 @@ impl Multibody {
             velocity: Vec::with_capacity(n),
             slope: Vec::with_capacity(n),
         };
-        for b in &self.bodies {
+        for (i, b) in self.bodies.iter().enumerate() {
+            if only.is_some_and(|o| !o[i]) {
+                k.slope.push([D::one(), D::zero()]);
+                k.rot.push(A::identity());
+                k.origin.push(A::v([0.0; 3]));
+                k.omega.push(A::w0());
+                k.velocity.push(A::v([0.0; 3]));
+                continue;
+            }
             let (pr, po, pw, pv) = match b.parent {
                 Some(p) => (k.rot[p], k.origin[p], k.omega[p], k.velocity[p]),
                 None => (A::identity(), A::v([0.0; 3]), A::w0(), A::v([0.0; 3])),
@@ -770,6 +790,22 @@ impl Multibody {
         let mut rhs: Vec<D> = (0..self.ndof).map(|i| gen_force[i] - h[i]).collect();
         solve_in_place(&mut m, &mut rhs, self.ndof);
         udot.copy_from_slice(&rhs);
+    }
+
+    /// Whether each body is one of `bodies` or an ancestor of one.
+    pub fn ancestors(&self, bodies: impl IntoIterator<Item = usize>) -> Vec<bool> {
+        let mut keep = vec![false; self.bodies.len()];
+        for b in bodies {
+            let mut at = Some(b);
+            while let Some(i) = at {
+                if keep[i] {
+                    break;
+                }
+                keep[i] = true;
+                at = self.bodies[i].parent;
+            }
+        }
+        keep
     }
 
     /// Whether each body is `root` or one of its descendants.
