@@ -260,6 +260,8 @@ fn err(file: &Path, loc: &Locator, path: &str, msg: impl Into<String>) -> SpecEr
 }
 
 /// A model of any kind, as [`load`] returns it.
+// loaded once per problem: the size of the variants does not matter
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum AnyModel {
     /// A tree model with muscles (`models/squat2d.yaml`, an `.osim` file).
