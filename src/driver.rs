@@ -2,7 +2,7 @@
 //! Tests call these functions so that they exercise exactly what the CLI runs.
 
 use crate::nlp::{Ipopt, IterInfo, NlpError};
-use crate::problem::{Problem, Sources, Table};
+use crate::problem::{ActivationVar, Problem, Sources, Table};
 use crate::solution::{MeshIteration, Solution};
 use crate::spec::{self, SchemeSpec, SpecError, SpecFile};
 use crate::transcription::initial_meshes;
@@ -464,8 +464,10 @@ pub fn ifdo_paths(
         let q1: Vec<f64> = (0..nd)
             .map(|j| fixed(&ph.states[j].final_).unwrap_or(q0[j]))
             .collect();
+        let pm = ph.model.as_ref().expect("a model phase");
+        // a fixed a(0) (an excitation control has no initial bounds)
         let fixed_a: Vec<Option<f64>> = (0..nm)
-            .map(|i| fixed(&ph.states[2 * nd + i].initial))
+            .map(|i| fixed(&pm.activation(i).column(&ph.states, &ph.controls).initial))
             .collect();
         let a0: Option<Vec<f64>> = if fixed_a.iter().all(|v| v.is_some()) {
             Some(fixed_a.into_iter().map(|v| v.unwrap_or(0.0)).collect())
@@ -491,7 +493,8 @@ pub fn ifdo_paths(
 }
 
 /// Fills the model phases of the starting point from their IFDO paths ([`ifdo_paths`]): q, u
-/// and u̇ from the motion, a from the within-step solution of activation dynamics, e held.
+/// and u̇ from the motion, a from the within-step solution of activation dynamics, e held
+/// (without activation dynamics the excitations take IFDO's activations).
 pub fn ifdo_guess(problem: &Problem, tr: &mut Transcription) -> Result<(), Error> {
     let substeps = crate::inverse::IfdoSettings::default().substeps;
     let paths = ifdo_paths(problem, tr)?;
@@ -501,6 +504,7 @@ pub fn ifdo_guess(problem: &Problem, tr: &mut Transcription) -> Result<(), Error
         };
         let nd = m.ndof();
         let nm = m.muscles.len();
+        let pm = ph.model.as_ref().expect("a model phase");
         let lay = tr.phases[pi].clone();
         let (mut q, mut u, mut ud) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
         for p in 0..lay.num_points() {
@@ -512,7 +516,9 @@ pub fn ifdo_guess(problem: &Problem, tr: &mut Transcription) -> Result<(), Error
                 tr.x0[lay.state_var(p, nd + j)] = u[j];
             }
             for i in 0..nm {
-                tr.x0[lay.state_var(p, 2 * nd + i)] = a[i];
+                if let ActivationVar::State(s) = pm.activation(i) {
+                    tr.x0[lay.state_var(p, s)] = a[i];
+                }
             }
             for (c, ctl) in ph.controls.iter().enumerate() {
                 let Some(v) = lay.control_var(p, c) else {
@@ -523,7 +529,9 @@ pub fn ifdo_guess(problem: &Problem, tr: &mut Transcription) -> Result<(), Error
                     .strip_prefix("e_")
                     .and_then(|n| m.muscles.iter().position(|mu| mu.name == n))
                 {
-                    tr.x0[v] = e[i];
+                    // without activation dynamics the excitation is the activation
+                    let is_a = pm.activation(i) == ActivationVar::Control(c);
+                    tr.x0[v] = if is_a { a[i] } else { e[i] };
                 } else if let Some(j) = ctl
                     .name
                     .strip_prefix("udot_")

@@ -147,7 +147,14 @@ fn prefixed(names: &[String], prefix: &str) -> Vec<String> {
         .collect()
 }
 
-fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String, Vec<f64>)> {
+/// The outputs of a tree model's phase (see [`PhaseSolution::outputs`]) from its states and
+/// the muscles' activations (`activations[i][p]`: states, or the excitations without
+/// activation dynamics).
+fn model_outputs(
+    m: &crate::biomech::Model,
+    states: &[Vec<f64>],
+    activations: &[&[f64]],
+) -> Vec<(String, Vec<f64>)> {
     let nd = m.ndof();
     let nm = m.muscles.len();
     let np = states.first().map(|s| s.len()).unwrap_or(0);
@@ -187,7 +194,7 @@ fn model_outputs(m: &crate::biomech::Model, states: &[Vec<f64>]) -> Vec<(String,
     for p in 0..np {
         let q: Vec<f64> = (0..nd).map(|j| states[j][p]).collect();
         let u: Vec<f64> = (0..nd).map(|j| states[nd + j][p]).collect();
-        let a: Vec<f64> = (0..nm).map(|i| states[2 * nd + i][p]).collect();
+        let a: Vec<f64> = (0..nm).map(|i| activations[i][p]).collect();
         let ms = m.muscle_forces(&q, &u, &a, &mut gf);
         for (i, s) in ms.iter().enumerate() {
             out[i].1[p] = s.force;
@@ -783,7 +790,12 @@ fn phase_solution(ph: &Phase, lay: &PhaseLayout, pt: &Point) -> (PhaseSolution, 
         .collect();
     let (controls, costates) = controls_and_costates(lay, pt);
     let outputs = match &ph.model {
-        Some(PhaseModel::Musculoskeletal(m)) => model_outputs(m, &states),
+        Some(pm @ PhaseModel::Musculoskeletal { model: m, .. }) => {
+            let a: Vec<&[f64]> = (0..m.muscles.len())
+                .map(|i| pm.activation(i).column(&states, &controls).as_slice())
+                .collect();
+            model_outputs(m, &states, &a)
+        }
         Some(PhaseModel::Shoulder(sh)) => {
             shoulder_outputs(sh, &states, &controls, &lay.has_control)
         }

@@ -27,7 +27,7 @@ pub use mesh::{
     MAX_INTERVALS, MAX_POINTS,
 };
 pub use models::SHOULDER_CHAIN_FORCES;
-pub use phase_model::PhaseModel;
+pub use phase_model::{ActivationVar, PhaseModel};
 pub use sources::{FilesOnly, Sources};
 
 use crate::biomech::shoulder::ocp::ShoulderOcp;
@@ -93,7 +93,8 @@ pub struct Phase {
     /// ẋ, one per state.
     pub dynamics: Vec<Dyn>,
     /// The model whose dynamics this phase uses, if any ([`PhaseModel`]). Its states are
-    /// `q` (coordinates), `u` (speeds), then `a_<muscle>`; its controls `e_<muscle>`, first.
+    /// `q` (coordinates), `u` (speeds), then `a_<muscle>` (with activation dynamics); its
+    /// controls `e_<muscle>`, first. Where activations live: [`PhaseModel::activation`].
     pub model: Option<PhaseModel>,
     /// Implicit skeletal dynamics: the tapes `udot_<q>` (one per coordinate) that the u-state
     /// defects use; the transcription adds the inverse-dynamics residual rows.
@@ -161,8 +162,7 @@ impl Phase {
                 }
                 Dyn::ModelActivation(i) => {
                     let m = self.model.as_ref().expect("model phase");
-                    let nd = m.ndof();
-                    m.activation_derivative(*i, slots[nx + i], slots[2 * nd + i])
+                    m.activation_derivative(*i, slots[nx + i], slots[m.activation(*i).slot(nx)])
                 }
             };
         }

@@ -9,6 +9,14 @@ use crate::spec::{
 };
 use std::sync::Arc;
 
+/// Which variables a tree model generates besides q, u and the excitations.
+pub(super) struct ModelVariables {
+    /// Acceleration controls `udot_<q>` (implicit skeletal dynamics).
+    pub implicit: bool,
+    /// Activation states `a_<muscle>`.
+    pub activation_dynamics: bool,
+}
+
 /// The states and controls of a model phase: the model's, with the phase's entries overriding
 /// bounds, boundary values and guesses by name.
 pub(super) fn model_variables(
@@ -16,7 +24,7 @@ pub(super) fn model_variables(
     pp: &str,
     ps: &PhaseSpec,
     m: &Model,
-    implicit: bool,
+    kind: ModelVariables,
 ) -> Result<(Vec<StateSpec>, Vec<ControlSpec>), SpecError> {
     let st = |name: &str,
               lower: Option<f64>,
@@ -44,7 +52,7 @@ pub(super) fn model_variables(
             Some(GuessSpec::Constant(0.0)),
         ));
     }
-    for mu in &m.muscles {
+    for mu in m.muscles.iter().filter(|_| kind.activation_dynamics) {
         states.push(st(
             &format!("a_{}", mu.name),
             Some(0.0),
@@ -64,7 +72,7 @@ pub(super) fn model_variables(
             guess: Some(GuessSpec::Constant(0.1)),
         })
         .collect();
-    if implicit {
+    if kind.implicit {
         for c in &m.coordinates {
             controls.push(ControlSpec {
                 name: format!("udot_{}", c.name),
@@ -157,6 +165,14 @@ pub(super) fn load_models(
     if let Err((field, msg)) = settings.check() {
         return Err(file.error_at(&format!("model.{field}"), msg));
     }
+    if m.activation_dynamics == Some(false) {
+        reject_fields(
+            file,
+            &[("activation", m.activation.is_some())],
+            "the activation time constants; without activation dynamics \
+             (`activation_dynamics: false`) there are none",
+        )?;
+    }
     let model_path = file.dir.join(&m.file);
     let located = |e: SpecError| {
         if e.line == 1 && e.column == 1 && e.path.is_empty() {
@@ -219,6 +235,7 @@ pub(super) fn load_models(
                 &[
                     ("mass_scale", m.mass_scale.is_some()),
                     ("activation", m.activation.is_some()),
+                    ("activation_dynamics", m.activation_dynamics.is_some()),
                 ],
                 &format!("a setting of planar models; '{}' is the shoulder", s.name),
             )?;

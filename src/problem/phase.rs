@@ -3,7 +3,7 @@
 
 use super::check::{check_bounds, check_name, check_profile, compile_at, opt_bounds, phase_index};
 use super::mesh::check_mesh;
-use super::models::{model_variables, shoulder_variables};
+use super::models::{model_variables, shoulder_variables, ModelVariables};
 use super::resolvers::PhaseResolver;
 use super::tracking::{self, Track};
 use super::{Constraint, Dyn, Phase, PhaseModel, Table, Tracked, Variable};
@@ -43,10 +43,22 @@ impl Context<'_> {
     /// The model of every phase of the problem, if any.
     pub fn phase_model(&self) -> Option<PhaseModel> {
         match (&self.model, &self.shoulder) {
-            (Some(m), _) => Some(PhaseModel::Musculoskeletal(m.clone())),
+            (Some(m), _) => Some(PhaseModel::Musculoskeletal {
+                model: m.clone(),
+                activation_dynamics: self.activation_dynamics(),
+            }),
             (None, Some(s)) => Some(PhaseModel::Shoulder(s.clone())),
             (None, None) => None,
         }
+    }
+}
+
+impl Context<'_> {
+    /// Whether a tree model's muscles have activation dynamics (`model.activation_dynamics`,
+    /// default true).
+    pub fn activation_dynamics(&self) -> bool {
+        let m = self.file.spec.model.as_ref();
+        m.and_then(|m| m.activation_dynamics).unwrap_or(true)
     }
 }
 
@@ -207,7 +219,11 @@ fn effective_variables(
             pp,
             ps,
             m,
-            file.spec.model.as_ref().map(|u| u.dynamics) == Some(ModelDynamicsSpec::Implicit),
+            ModelVariables {
+                implicit: file.spec.model.as_ref().map(|u| u.dynamics)
+                    == Some(ModelDynamicsSpec::Implicit),
+                activation_dynamics: ctx.activation_dynamics(),
+            },
         ),
         (None, Some(sh)) => shoulder_variables(file, pp, ps, sh),
         (None, None) => Ok((ps.states.clone(), ps.controls.clone())),
@@ -367,7 +383,7 @@ fn dynamics(
     }
     match (&ctx.shoulder, &ctx.model) {
         (Some(sh), _) => shoulder_dynamics(pp, sh, compile),
-        (None, Some(m)) => model_dynamics(pp, m, compile),
+        (None, Some(m)) => model_dynamics(pp, m, ctx.activation_dynamics(), compile),
         (None, None) => expression_dynamics(ctx.file, pp, ps, eff_states, compile),
     }
 }
@@ -395,8 +411,14 @@ fn shoulder_dynamics(
     Ok(dynamics)
 }
 
-/// A planar model's: q̇ = the speed states, u̇ and ȧ from the model.
-fn model_dynamics(pp: &str, m: &Model, compile: &Compile<'_>) -> Result<Vec<Dyn>, SpecError> {
+/// A tree model's: q̇ = the speed states, u̇ and (with `activation_dynamics`) ȧ from the
+/// model.
+fn model_dynamics(
+    pp: &str,
+    m: &Model,
+    activation_dynamics: bool,
+    compile: &Compile<'_>,
+) -> Result<Vec<Dyn>, SpecError> {
     let mut dynamics = Vec::new();
     for c in &m.coordinates {
         dynamics.push(Dyn::Expr(compile(&format!("{pp}.states"), &c.speed)?));
@@ -404,8 +426,10 @@ fn model_dynamics(pp: &str, m: &Model, compile: &Compile<'_>) -> Result<Vec<Dyn>
     for j in 0..m.ndof() {
         dynamics.push(Dyn::ModelAcceleration(j));
     }
-    for i in 0..m.muscles.len() {
-        dynamics.push(Dyn::ModelActivation(i));
+    if activation_dynamics {
+        for i in 0..m.muscles.len() {
+            dynamics.push(Dyn::ModelActivation(i));
+        }
     }
     Ok(dynamics)
 }

@@ -2,21 +2,57 @@
 //! the simulator, the inverse path, the report) without asking which model it is.
 //!
 //! A model phase's states are the coordinates q, their speeds `u_<q>` (or the model's own
-//! speed names) and one activation `a_<muscle>` per muscle; its controls start with one
-//! excitation `e_<muscle>` per muscle. [`PhaseModel::accelerations`] is the forward dynamics
+//! speed names) and, with activation dynamics, one activation `a_<muscle>` per muscle; its
+//! controls start with one excitation `e_<muscle>` per muscle. Without activation dynamics
+//! (a tree model with `activation_dynamics: false`) the excitations are the activations.
+//! Where muscle i's activation lives is [`PhaseModel::activation`]; every reader of
+//! activations goes through it. [`PhaseModel::accelerations`] is the forward dynamics
 //! u̇(q, u, a, controls) on any dual number, whatever the transcription solved (explicit or
 //! implicit dynamics, open or closed chain).
 
 use crate::biomech::shoulder::ocp::ShoulderOcp;
 use crate::biomech::Model;
 use num_dual::DualNum;
+use std::ops::Range;
 use std::sync::Arc;
+
+/// Where a muscle's activation lives among a model phase's variables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActivationVar {
+    /// The state `a_<muscle>` of this index, with activation dynamics ȧ = f(e, a).
+    State(usize),
+    /// The excitation control `e_<muscle>` of this index: no activation dynamics, a = e.
+    Control(usize),
+}
+
+impl ActivationVar {
+    /// The phase slot (states first, controls from slot `nx`).
+    pub fn slot(self, nx: usize) -> usize {
+        match self {
+            ActivationVar::State(s) => s,
+            ActivationVar::Control(c) => nx + c,
+        }
+    }
+
+    /// Its column among a solution's state and control columns.
+    pub fn column<'v, T>(self, states: &'v [T], controls: &'v [T]) -> &'v T {
+        match self {
+            ActivationVar::State(s) => &states[s],
+            ActivationVar::Control(c) => &controls[c],
+        }
+    }
+}
 
 /// The model a phase's dynamics come from.
 #[derive(Debug, Clone)]
 pub enum PhaseModel {
     /// A tree model with muscles on paths (the planar squat and its kind).
-    Musculoskeletal(Arc<Model>),
+    Musculoskeletal {
+        /// The model.
+        model: Arc<Model>,
+        /// Whether its muscles have activation states (else a = e).
+        activation_dynamics: bool,
+    },
     /// The DAS3 shoulder with its closed scapulothoracic chain, in its OCP settings. Its
     /// controls after the excitations: `udot_<q>`, the chain forces `F_TS`, `F_AI`,
     /// `F_conoid`, then the reserves `r_<q>` (when the reserve moment is positive).
@@ -27,15 +63,16 @@ impl PhaseModel {
     /// Number of coordinates.
     pub fn ndof(&self) -> usize {
         match self {
-            PhaseModel::Musculoskeletal(m) => m.ndof(),
+            PhaseModel::Musculoskeletal { model: m, .. } => m.ndof(),
             PhaseModel::Shoulder(s) => s.ndof(),
         }
     }
 
-    /// Number of muscles (of activation states and excitation controls).
+    /// Number of muscles (of excitation controls, and of activation states when the phase has
+    /// activation dynamics).
     pub fn num_muscles(&self) -> usize {
         match self {
-            PhaseModel::Musculoskeletal(m) => m.muscles.len(),
+            PhaseModel::Musculoskeletal { model: m, .. } => m.muscles.len(),
             PhaseModel::Shoulder(s) => s.model.elements.len(),
         }
     }
@@ -43,7 +80,7 @@ impl PhaseModel {
     /// The coordinate names, in state order.
     pub fn coordinate_names(&self) -> Vec<&str> {
         match self {
-            PhaseModel::Musculoskeletal(m) => {
+            PhaseModel::Musculoskeletal { model: m, .. } => {
                 m.coordinates.iter().map(|c| c.name.as_str()).collect()
             }
             PhaseModel::Shoulder(s) => s
@@ -58,7 +95,9 @@ impl PhaseModel {
     /// The muscle names, in state order.
     pub fn muscle_names(&self) -> Vec<&str> {
         match self {
-            PhaseModel::Musculoskeletal(m) => m.muscles.iter().map(|c| c.name.as_str()).collect(),
+            PhaseModel::Musculoskeletal { model: m, .. } => {
+                m.muscles.iter().map(|c| c.name.as_str()).collect()
+            }
             PhaseModel::Shoulder(s) => s.model.elements.iter().map(|c| c.name.as_str()).collect(),
         }
     }
@@ -66,7 +105,7 @@ impl PhaseModel {
     /// Body weight (N).
     pub fn body_weight(&self) -> f64 {
         match self {
-            PhaseModel::Musculoskeletal(m) => m.body_weight(),
+            PhaseModel::Musculoskeletal { model: m, .. } => m.body_weight(),
             PhaseModel::Shoulder(s) => s.body_mass_kg * crate::biomech::shoulder::ocp::GRAVITY,
         }
     }
@@ -74,7 +113,7 @@ impl PhaseModel {
     /// The tree model, when the phase has one.
     pub fn musculoskeletal(&self) -> Option<&Arc<Model>> {
         match self {
-            PhaseModel::Musculoskeletal(m) => Some(m),
+            PhaseModel::Musculoskeletal { model: m, .. } => Some(m),
             PhaseModel::Shoulder(_) => None,
         }
     }
@@ -83,8 +122,47 @@ impl PhaseModel {
     pub fn shoulder(&self) -> Option<&Arc<ShoulderOcp>> {
         match self {
             PhaseModel::Shoulder(s) => Some(s),
-            PhaseModel::Musculoskeletal(_) => None,
+            PhaseModel::Musculoskeletal { .. } => None,
         }
+    }
+
+    /// Whether the muscles have activation states `a_<muscle>` with their dynamics (the
+    /// shoulder's always do).
+    pub fn has_activation_dynamics(&self) -> bool {
+        match self {
+            PhaseModel::Musculoskeletal {
+                activation_dynamics,
+                ..
+            } => *activation_dynamics,
+            PhaseModel::Shoulder(_) => true,
+        }
+    }
+
+    /// Number of states: q, u, and the activations when they are states.
+    pub fn num_states(&self) -> usize {
+        let activations = if self.has_activation_dynamics() {
+            self.num_muscles()
+        } else {
+            0
+        };
+        2 * self.ndof() + activations
+    }
+
+    /// Where muscle `i`'s activation lives: its state `a_<muscle>` (after q and u), or, without
+    /// activation dynamics, its excitation control `e_<muscle>` (the first controls).
+    pub fn activation(&self, i: usize) -> ActivationVar {
+        if self.has_activation_dynamics() {
+            ActivationVar::State(2 * self.ndof() + i)
+        } else {
+            ActivationVar::Control(i)
+        }
+    }
+
+    /// The phase slots of all activations, in muscle order (contiguous), for a phase whose
+    /// states take `nx` slots.
+    pub fn activation_slots(&self, nx: usize) -> Range<usize> {
+        let first = self.activation(0).slot(nx);
+        first..first + self.num_muscles()
     }
 
     /// Forward dynamics: u̇ (`out`, ndof values) from the phase slots (states, then controls
@@ -97,14 +175,14 @@ impl PhaseModel {
         nx: usize,
         out: &mut [D],
     ) {
-        let (nd, nm) = (self.ndof(), self.num_muscles());
+        let nd = self.ndof();
         let (q, u, a) = (
             &slots[..nd],
             &slots[nd..2 * nd],
-            &slots[2 * nd..2 * nd + nm],
+            &slots[self.activation_slots(nx)],
         );
         match self {
-            PhaseModel::Musculoskeletal(m) => m.accelerations(q, u, a, out),
+            PhaseModel::Musculoskeletal { model: m, .. } => m.accelerations(q, u, a, out),
             PhaseModel::Shoulder(s) => {
                 let (_, _, reserve) = s.control_slots(nx);
                 match s.accelerations(q, u, a, &slots[reserve]) {
@@ -115,7 +193,8 @@ impl PhaseModel {
         }
     }
 
-    /// ȧ of muscle `i` at excitation `e` and activation `a`.
+    /// ȧ of muscle `i` at excitation `e` and activation `a` (for phases with activation
+    /// dynamics).
     pub fn activation_derivative<D: DualNum<Primitive = f64> + Copy>(
         &self,
         i: usize,
@@ -123,7 +202,7 @@ impl PhaseModel {
         a: D,
     ) -> D {
         match self {
-            PhaseModel::Musculoskeletal(m) => m.activation.derivative(e, a),
+            PhaseModel::Musculoskeletal { model: m, .. } => m.activation.derivative(e, a),
             PhaseModel::Shoulder(s) => s.model.elements[i].activation_rate(e, a),
         }
     }

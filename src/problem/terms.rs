@@ -27,7 +27,8 @@ pub enum ModelTerm {
         /// Speed slots.
         u: Range<usize>,
     },
-    /// M⁻¹Q_i: the accelerations muscle `muscle` causes (ndof outputs), from q, u, a_i.
+    /// M⁻¹Q_i: the accelerations muscle `muscle` causes (ndof outputs), from q, u, a_i (a
+    /// state, or the excitation control without activation dynamics).
     AccelMuscle {
         /// The model.
         model: Arc<Model>,
@@ -156,9 +157,9 @@ impl PhaseModel {
             )
         };
         match self {
-            PhaseModel::Musculoskeletal(m) => {
+            PhaseModel::Musculoskeletal { model: m, .. } => {
                 let nm = m.muscles.len();
-                let muscle_terms = (0..nm).map(|muscle| (muscle, 2 * nd + muscle));
+                let muscle_terms = (0..nm).map(|muscle| (muscle, self.activation(muscle).slot(nx)));
                 if implicit {
                     let first_udot = nx + nm;
                     let mut terms = vec![(
@@ -218,7 +219,6 @@ impl PhaseModel {
                 }
             }
             PhaseModel::Shoulder(s) => {
-                let ne = s.model.elements.len();
                 let (udot, lambda, reserve) = s.control_slots(nx);
                 let model = || s.clone();
                 let terms = vec![
@@ -245,7 +245,7 @@ impl PhaseModel {
                             model: model(),
                             q: q.clone(),
                             u,
-                            a: 2 * nd..2 * nd + ne,
+                            a: self.activation_slots(nx),
                         },
                         1.0,
                     ),
@@ -265,7 +265,7 @@ impl PhaseModel {
     /// a phase's first point when it is not collocated.
     pub fn posture_blocks(&self) -> Vec<TermBlock> {
         match self {
-            PhaseModel::Musculoskeletal(_) => Vec::new(),
+            PhaseModel::Musculoskeletal { .. } => Vec::new(),
             PhaseModel::Shoulder(s) => {
                 let labels = ["TS on the thorax", "AI on the thorax", "conoid length"]
                     .iter()
@@ -286,12 +286,14 @@ impl PhaseModel {
         }
     }
 
-    /// The term of muscle `muscle`'s activation dynamics ȧ = f(e, a) in phase slots.
+    /// The term of muscle `muscle`'s activation dynamics ȧ = f(e, a) in phase slots (of a
+    /// phase with activation dynamics).
     pub fn activation_term(&self, muscle: usize, nx: usize) -> ModelTerm {
+        debug_assert!(self.has_activation_dynamics());
         ModelTerm::Activation {
             model: self.clone(),
             muscle,
-            a: 2 * self.ndof() + muscle,
+            a: self.activation(muscle).slot(nx),
             e: nx + muscle,
         }
     }

@@ -72,11 +72,11 @@ impl System for PhaseSystem<'_> {
                 }
                 Dyn::ModelAcceleration(_) => {
                     let m = ph.model.as_ref().expect("model phase");
-                    p.extend((0..2 * m.ndof() + m.num_muscles()).map(|i| (s, i)));
+                    p.extend((0..m.num_states()).map(|i| (s, i)));
                 }
                 Dyn::ModelActivation(i) => {
-                    let nd = ph.model.as_ref().expect("model phase").ndof();
-                    p.push((s, 2 * nd + i));
+                    let m = ph.model.as_ref().expect("model phase");
+                    p.push((s, m.activation(*i).slot(nx)));
                 }
             }
         }
@@ -436,7 +436,7 @@ pub struct Ifdoc {
 }
 
 /// Drives `model` with IFDOC to follow `motion` over [t0, tf] from the state (q0, u0, a0):
-/// any phase model ([`Plant`]), the closed-chain shoulder included.
+/// any phase model ([`Plant`]) with activation dynamics, the closed-chain shoulder included.
 #[allow(clippy::too_many_arguments)]
 pub fn ifdoc(
     model: &PhaseModel,
@@ -447,6 +447,13 @@ pub fn ifdoc(
     s: &IfdocSettings,
     o: &Options,
 ) -> Result<Ifdoc, SimError> {
+    if !model.has_activation_dynamics() {
+        return Err(SimError::Input(
+            "IFDOC (`ocp simulate --follow`) drives the excitations of a model with activation \
+             dynamics; this problem's model has `activation_dynamics: false`"
+                .into(),
+        ));
+    }
     let plant = Plant::new(model, s.criterion, s.substeps);
     let (nd, nm) = plant.dims();
     if x0.len() != 2 * nd + nm {

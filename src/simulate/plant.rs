@@ -58,7 +58,7 @@ impl<'a> Plant<'a> {
     /// The activations reachable over `h` from `a`: (at zero excitation, at full excitation).
     pub fn reachable(&self, a: &[f64], h: f64) -> (Vec<f64>, Vec<f64>) {
         match self.model {
-            PhaseModel::Musculoskeletal(m) => a
+            PhaseModel::Musculoskeletal { model: m, .. } => a
                 .iter()
                 .map(|&v| {
                     (
@@ -83,7 +83,7 @@ impl<'a> Plant<'a> {
     /// The excitations held over `h` that take `a` to `target`.
     pub fn excitations(&self, a: &[f64], target: &[f64], h: f64) -> Vec<f64> {
         match self.model {
-            PhaseModel::Musculoskeletal(m) => (0..a.len())
+            PhaseModel::Musculoskeletal { model: m, .. } => (0..a.len())
                 .map(|i| inverse::invert_activation(m, a[i], target[i], h, self.substeps))
                 .collect(),
             PhaseModel::Shoulder(s) => (0..a.len())
@@ -102,7 +102,7 @@ impl<'a> Plant<'a> {
     ) -> Result<Shared, SimError> {
         let worst = |r: &[f64]| r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         match self.model {
-            PhaseModel::Musculoskeletal(m) => {
+            PhaseModel::Musculoskeletal { model: m, .. } => {
                 let mut moments = vec![0.0; m.ndof()];
                 m.inverse_dynamics(q, u, want, &mut moments);
                 let (b, ac, pc) = inverse::muscle_terms(m, q, u);
@@ -137,7 +137,7 @@ impl<'a> Plant<'a> {
         o: &Options,
     ) -> Result<Trajectory, SimError> {
         match self.model {
-            PhaseModel::Musculoskeletal(m) => {
+            PhaseModel::Musculoskeletal { model: m, .. } => {
                 integrate(&super::model::ModelSystem { model: m, e }, t, x, &[t1], o)
             }
             PhaseModel::Shoulder(s) => integrate(&ShoulderSystem { model: s, e }, t, x, &[t1], o),

@@ -86,21 +86,26 @@ fn significant(v: f64) -> String {
     }
 }
 
-/// The muscles of model phases (states `a_<muscle>`) whose activation stays at or above
-/// [`SATURATION_LEVEL`] of its upper bound for at least [`SATURATION_MIN_FRACTION`] of the
-/// phase.
+/// The muscles of model phases whose activation (state `a_<muscle>`, or the excitation
+/// `e_<muscle>` without activation dynamics) stays at or above [`SATURATION_LEVEL`] of its
+/// upper bound for at least [`SATURATION_MIN_FRACTION`] of the phase.
 fn saturation_warnings(problem: &Problem, phases: &[PhaseSolution]) -> Vec<String> {
     let mut out = Vec::new();
     for (ph, p) in problem.phases.iter().zip(phases) {
         let duration = p.tf - p.t0;
-        if ph.model.is_none() || duration.is_nan() || duration <= 0.0 {
+        let Some(model) = &ph.model else {
+            continue;
+        };
+        if duration.is_nan() || duration <= 0.0 {
             continue;
         }
         let decimals = (-(duration / 100.0).log10()).ceil().clamp(2.0, 6.0) as usize;
-        for (var, values) in ph.states.iter().zip(&p.states) {
-            let Some(muscle) = var.name.strip_prefix("a_") else {
-                continue;
-            };
+        for (i, muscle) in model.muscle_names().into_iter().enumerate() {
+            let at = model.activation(i);
+            let (var, values) = (
+                at.column(&ph.states, &ph.controls),
+                at.column(&p.states, &p.controls),
+            );
             let hi = var.bounds.hi();
             if !(hi.is_finite() && hi > 0.0) {
                 continue;

@@ -94,6 +94,7 @@ impl ModelUseSpec {
             mass_scale: None,
             activation: None,
             dynamics: ModelDynamicsSpec::default(),
+            activation_dynamics: None,
             reserve: None,
             passive_muscle_forces: None,
             body_mass_kg: None,

@@ -223,6 +223,11 @@ pub struct ModelUseSpec {
     /// (u̇ = M⁻¹(Q − h) in the defects).
     #[serde(default)]
     pub dynamics: ModelDynamicsSpec,
+    /// Tree models: whether the muscles have activation dynamics (default true: states
+    /// `a_<muscle>` with ȧ = f(e, a)). `false` is OpenSim Moco's `ModOpIgnoreActivationDynamics`:
+    /// no activation states, the excitation controls `e_<muscle>` are the activations.
+    #[serde(default)]
+    pub activation_dynamics: Option<bool>,
     /// Shoulder models: reserve actuators, the moment (N·m) of a reserve control `r_<q>` at 1
     /// (default: none).
     #[serde(default)]
