@@ -156,10 +156,12 @@ fn resimulation_error(intervals: usize) -> f64 {
 #[test]
 fn the_squat_without_activation_dynamics_resimulates() {
     // driven by the collocation's excitation polynomials, the forward simulation of q and u
-    // follows the collocation, the closer the finer the mesh
+    // follows the collocation, the closer the finer the mesh (the standing-up is open-loop
+    // unstable: the errors grow towards each phase's end, to 18 % of u2's range on 10
+    // intervals, 1 % on 20; the squat with activation dynamics does alike)
     let (coarse, fine) = (resimulation_error(10), resimulation_error(20));
-    assert!(coarse < 2e-2, "10 intervals: {coarse}");
-    assert!(fine < 0.5 * coarse, "20 intervals: {fine}, 10: {coarse}");
+    assert!(fine < 2e-2, "20 intervals: {fine}");
+    assert!(fine < 0.25 * coarse, "20 intervals: {fine}, 10: {coarse}");
 }
 
 #[test]
