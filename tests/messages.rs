@@ -184,12 +184,13 @@ fn a_problem_on_an_opensim_model_gets_located_errors_for_its_settings() {
     };
     for (model, expected) in [
         (
-            "{file: arm26.osim, lock: {elbo: 0.5}}",
-            "error: p.yaml:2:33: model.lock: lock: the model has no coordinate elbo",
+            "{file: arm26.osim, lock: {r_elbow_flx: 0.5}}",
+            "error: p.yaml:2:33: model.lock: the model has no coordinate r_elbow_flx; did you mean \
+             `r_elbow_flex`?",
         ),
         (
             "{file: arm26.osim, muscles: [BIC*, XYZ]}",
-            "error: p.yaml:2:36: model.muscles: muscles: `XYZ` matches no muscle of the model",
+            "error: p.yaml:2:36: model.muscles: `XYZ` matches no muscle of the model",
         ),
         (
             "{file: arm26.osim, fiber_damping: -1}",

@@ -383,6 +383,11 @@ fn reduce_osim(
         } else {
             "model.lock"
         };
+        // the field path names the setting already
+        let e = e
+            .strip_prefix("lock: ")
+            .or_else(|| e.strip_prefix("muscles: "))
+            .unwrap_or(&e);
         file.error_at(field, e)
     })
 }

@@ -92,10 +92,12 @@ impl OsimModel {
         let n = coords.len();
         let mut value: Vec<Option<f64>> = vec![None; n];
         for (name, v) in &r.lock {
-            let c = coords
-                .iter()
-                .position(|c| &c.name == name)
-                .ok_or_else(|| format!("lock: the model has no coordinate {name}"))?;
+            let c = coords.iter().position(|c| &c.name == name).ok_or_else(|| {
+                let hint = crate::spec::nearest(name, coords.iter().map(|c| c.name.as_str()))
+                    .map(|n| format!("; did you mean `{n}`?"))
+                    .unwrap_or_default();
+                format!("lock: the model has no coordinate {name}{hint}")
+            })?;
             value[c] = Some(*v);
         }
         if r.sagittal {
