@@ -6,7 +6,6 @@
 
 mod common;
 
-use ocp::biomech::muscle::Activation;
 use ocp::biomech::osim::{OsimModel, WrapShape};
 use ocp::biomech::Model;
 use serde_json::Value;
@@ -16,7 +15,7 @@ use common::{floats, OSIM_MODELS as MODELS};
 
 fn load(name: &str) -> (OsimModel, Model, Value) {
     let (o, r) = common::osim_and_reference(name);
-    let m = o.to_model(Activation::default());
+    let m = o.to_model(&Default::default());
     (o, m, r)
 }
 

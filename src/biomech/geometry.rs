@@ -245,20 +245,22 @@ impl PathPoint {
         ranges: &[[f64; 2]],
     ) -> ([D; 3], Vec<(usize, V3<D>)>) {
         let t = self.frame.pose;
+        let PointKind::Moving(comps) = &self.kind else {
+            // a fixed point's body-frame location is a constant: no dual arithmetic
+            return (t.point(self.location).map(D::from), Vec::new());
+        };
         let mut l = self.location.map(D::from);
         let mut slopes = Vec::new();
-        if let PointKind::Moving(comps) = &self.kind {
-            for (k, c) in comps.iter().enumerate() {
-                if let Some((ci, f)) = c {
-                    let [lo, hi] = ranges[*ci];
-                    let v = q[*ci];
-                    if v.re() < lo || v.re() > hi {
-                        l[k] = f.value(D::from(v.re().clamp(lo, hi)));
-                    } else {
-                        let [fv, df, _] = f.eval(v);
-                        l[k] = fv;
-                        slopes.push((*ci, [0, 1, 2].map(|i| df * t.r[i][k])));
-                    }
+        for (k, c) in comps.iter().enumerate() {
+            if let Some((ci, f)) = c {
+                let [lo, hi] = ranges[*ci];
+                let v = q[*ci];
+                if v.re() < lo || v.re() > hi {
+                    l[k] = f.value(D::from(v.re().clamp(lo, hi)));
+                } else {
+                    let [fv, df, _] = f.eval(v);
+                    l[k] = fv;
+                    slopes.push((*ci, [0, 1, 2].map(|i| df * t.r[i][k])));
                 }
             }
         }

@@ -277,11 +277,10 @@ pub fn load(file: &Path, settings: &ModelSettings) -> Result<AnyModel, SpecError
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("osim"))
     {
-        let mut m = osim::load_osim(file)?.to_model(Activation::default());
         if let Err((_, msg)) = settings.check() {
             return Err(SpecError::whole_file(file, msg));
         }
-        settings.apply(&mut m);
+        let m = osim::load_osim(file)?.to_model(settings);
         return Ok(AnyModel::Musculoskeletal(m));
     }
     let bytes = crate::spec::read_limited(file, crate::spec::MAX_FILE_SIZE as u64, "model file")

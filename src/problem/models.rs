@@ -204,9 +204,7 @@ pub(super) fn load_models(
             }
         })?;
         let o = reduce_osim(file, m, &o)?;
-        let mut model = o.to_model(crate::biomech::muscle::Activation::default());
-        settings.apply(&mut model);
-        return Ok((Some(Arc::new(model)), None));
+        return Ok((Some(Arc::new(o.to_model(&settings))), None));
     }
     reject_fields(
         file,

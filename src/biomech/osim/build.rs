@@ -8,12 +8,13 @@ use super::{MotionType, OsimModel};
 use crate::biomech::geometry::PathCoordinate;
 use crate::biomech::model::{Model, Muscle};
 use crate::biomech::muscle::Activation;
-use crate::biomech::CoordinateSpec;
+use crate::biomech::{CoordinateSpec, ModelSettings};
 
 impl OsimModel {
-    /// The model to solve with, with activation dynamics `activation`. The speed of
-    /// coordinate `q` is named `u_q`.
-    pub fn to_model(&self, activation: Activation) -> Model {
+    /// The model to solve with, with `settings` applied (checked by the caller,
+    /// [`ModelSettings::check`]; De Groote's activation constants unless they say otherwise).
+    /// The speed of coordinate `q` is named `u_q`.
+    pub fn to_model(&self, settings: &ModelSettings) -> Model {
         let sk = &self.skeleton;
         let (multibody, kept) = sk.independent_multibody();
         let mut solved = vec![usize::MAX; sk.coordinates.len()];
@@ -64,15 +65,17 @@ impl OsimModel {
                 wraps: m.wraps.clone(),
             })
             .collect();
-        Model::new(
+        let mut model = Model::new(
             self.name.clone(),
             multibody,
             coordinates,
             muscles,
-            activation,
+            Activation::default(),
             self.wrap_objects.clone(),
             path_coordinates,
-        )
+        );
+        settings.apply(&mut model);
+        model
     }
 
     /// Whether coordinate `c` is an angle (else a length, m).
