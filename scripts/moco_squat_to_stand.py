@@ -52,7 +52,7 @@ def build_model():
     return model
 
 
-def build_study(fd_scheme, parallel):
+def build_study(fd_scheme, parallel, intervals=25, tolerance=1e-4):
     """MocoStudy with the README's bounds, goal and solver settings.
 
     The study gets its own freshly processed model: MocoProblem.setModel()
@@ -71,9 +71,9 @@ def build_study(fd_scheme, parallel):
     problem.setStateInfoPattern("/jointset/.*/speed", [], 0, 0)
     problem.addGoal(osim.MocoControlGoal("control_effort"))
     solver = study.initCasADiSolver()
-    solver.set_num_mesh_intervals(25)
-    solver.set_optim_convergence_tolerance(1e-4)
-    solver.set_optim_constraint_tolerance(1e-4)
+    solver.set_num_mesh_intervals(intervals)
+    solver.set_optim_convergence_tolerance(tolerance)
+    solver.set_optim_constraint_tolerance(tolerance)
     if fd_scheme is not None:
         solver.set_optim_finite_difference_scheme(fd_scheme)
     if parallel is not None:
@@ -311,6 +311,9 @@ def main():
     ap.add_argument("--parallel", type=int, default=None,
                     help="Moco 'parallel': 0 = 1 thread, 1 = all cores (default)")
     ap.add_argument("--tag", default="", help="suffix for the output names")
+    ap.add_argument("--intervals", type=int, default=25, help="mesh intervals")
+    ap.add_argument("--tolerance", type=float, default=1e-4,
+                    help="optim convergence and constraint tolerance")
     args = ap.parse_args()
 
     os.makedirs(OUT_DIR, exist_ok=True)
@@ -318,7 +321,7 @@ def main():
     model = build_model()  # only read (muscle parameters), never given away
     runs, first, first_log = [], None, None
     for k in range(args.repeats):
-        study, solver = build_study(args.fd_scheme, args.parallel)
+        study, solver = build_study(args.fd_scheme, args.parallel, args.intervals, args.tolerance)
         before = machine()
         solution, wall, log = solve_captured(study)
         after = machine()

@@ -580,6 +580,7 @@ fn a_sagittal_model_with_locked_coordinates_moves_as_the_full_one_does() {
             lock: vec![("lumbar_extension".into(), 0.1)],
             sagittal: true,
             muscles: Some(vec!["*_r".into()]),
+            ..Default::default()
         })
         .unwrap();
     let kept: Vec<&str> = red

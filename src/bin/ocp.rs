@@ -723,6 +723,7 @@ impl ReduceArgs {
             lock,
             sagittal: self.sagittal,
             muscles: (!self.muscles.is_empty()).then(|| self.muscles.clone()),
+            follow: Vec::new(),
         })
     }
 }

@@ -17,6 +17,7 @@ pub mod geometry;
 pub mod model;
 pub mod multibody;
 pub mod muscle;
+pub mod muscle_force;
 pub mod osim;
 pub mod shoulder;
 pub mod vec3;

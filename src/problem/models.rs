@@ -203,6 +203,22 @@ pub(super) fn load_models(
                 e
             }
         })?;
+        let o = match &m.root {
+            None => o,
+            Some(root) => {
+                if !o.skeleton.bodies.iter().any(|(b, _)| b == root) {
+                    let hint = crate::spec::nearest(
+                        root,
+                        o.skeleton.bodies.iter().map(|(b, _)| b.as_str()),
+                    )
+                    .map(|n| format!("; did you mean `{n}`?"))
+                    .unwrap_or_default();
+                    let msg = format!("the model has no body {root}{hint}");
+                    return Err(file.error_at("model.root", msg));
+                }
+                crate::biomech::osim::load_osim_rooted(&model_path, Some(root))?
+            }
+        };
         let o = reduce_osim(file, m, &o)?;
         return Ok((Some(Arc::new(o.to_model(&settings))), None));
     }
@@ -212,6 +228,8 @@ pub(super) fn load_models(
             ("lock", m.lock.is_some()),
             ("sagittal", m.sagittal.is_some()),
             ("muscles", m.muscles.is_some()),
+            ("root", m.root.is_some()),
+            ("follow", m.follow.is_some()),
         ],
         "a setting of OpenSim models (.osim)",
     )?;
@@ -374,10 +392,18 @@ fn reduce_osim(
             .collect(),
         sagittal: m.sagittal.unwrap_or(false),
         muscles: m.muscles.clone(),
+        follow: m
+            .follow
+            .iter()
+            .flatten()
+            .map(|(f, l)| (f.clone(), l.clone()))
+            .collect(),
     };
     o.reduced(&r).map_err(|e| {
         let field = if e.starts_with("muscles") {
             "model.muscles"
+        } else if e.starts_with("follow") {
+            "model.follow"
         } else {
             "model.lock"
         };
@@ -385,6 +411,7 @@ fn reduce_osim(
         let e = e
             .strip_prefix("lock: ")
             .or_else(|| e.strip_prefix("muscles: "))
+            .or_else(|| e.strip_prefix("follow: "))
             .unwrap_or(&e);
         file.error_at(field, e)
     })

@@ -486,12 +486,49 @@ impl ModelTerm {
     /// Whether [`ModelTerm::slot_jacobian`] and [`ModelTerm::slot_hessian`] give closed-form
     /// derivatives (else they return None: use dual numbers).
     pub fn has_closed_form_derivatives(&self) -> bool {
-        matches!(self, ModelTerm::ChainMuscles { .. })
+        match self {
+            ModelTerm::ChainMuscles { .. } => true,
+            ModelTerm::MuscleForce { model, .. } => {
+                model.ndof() <= crate::biomech::muscle_force::MAX_CLOSED_FORM_DOF
+            }
+            _ => false,
+        }
+    }
+
+    /// A muscle-force term's local index (q, u, a: 0..2n+1) of slot `s`.
+    fn muscle_local(q: &Range<usize>, u: &Range<usize>, a: usize, s: usize) -> Option<usize> {
+        let n = q.len();
+        if q.contains(&s) {
+            Some(s - q.start)
+        } else if u.contains(&s) {
+            Some(n + s - u.start)
+        } else {
+            (s == a).then_some(2 * n)
+        }
     }
 
     /// The term's outputs and exact first derivatives in closed form, when it has them
     /// (None: use dual numbers).
     pub fn slot_jacobian(&self, s: &[f64]) -> Option<SlotJacobian> {
+        if let ModelTerm::MuscleForce {
+            model,
+            muscle,
+            q,
+            u,
+            a,
+        } = self
+        {
+            let (value, jac) =
+                model.muscle_force_jacobian(&s[q.clone()], &s[u.clone()], s[*a], *muscle)?;
+            let (q, u, a) = (q.clone(), u.clone(), *a);
+            let m = 2 * q.len() + 1;
+            return Some(SlotJacobian {
+                value,
+                d: Box::new(move |k, s| {
+                    Self::muscle_local(&q, &u, a, s).map_or(0.0, |l| jac[k * m + l])
+                }),
+            });
+        }
         let ModelTerm::ChainMuscles { model, q, u, a } = self else {
             return None;
         };
@@ -517,6 +554,27 @@ impl ModelTerm {
     /// Σ_k ν_k ∂²out_k/∂slot_s1∂slot_s2 as a function of (s1, s2), in closed form when the
     /// term has it (None: use dual numbers).
     pub fn slot_hessian(&self, s: &[f64], nu: &[f64]) -> Option<Box<dyn Fn(usize, usize) -> f64>> {
+        if let ModelTerm::MuscleForce {
+            model,
+            muscle,
+            q,
+            u,
+            a,
+        } = self
+        {
+            let h = model.muscle_force_hessian(&s[q.clone()], &s[u.clone()], s[*a], *muscle, nu)?;
+            let (q, u, a) = (q.clone(), u.clone(), *a);
+            let m = 2 * q.len() + 1;
+            return Some(Box::new(move |s1, s2| {
+                match (
+                    Self::muscle_local(&q, &u, a, s1),
+                    Self::muscle_local(&q, &u, a, s2),
+                ) {
+                    (Some(i), Some(j)) => h[i * m + j],
+                    _ => 0.0,
+                }
+            }));
+        }
         let ModelTerm::ChainMuscles { model, q, u, a } = self else {
             return None;
         };

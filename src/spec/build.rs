@@ -104,6 +104,8 @@ impl ModelUseSpec {
             lock: None,
             sagittal: None,
             muscles: None,
+            root: None,
+            follow: None,
         }
     }
 }

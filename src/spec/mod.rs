@@ -263,6 +263,16 @@ pub struct ModelUseSpec {
     /// OpenSim models: the muscles kept, by name with `*` wildcards (default: all).
     #[serde(default)]
     pub muscles: Option<Vec<String>>,
+    /// OpenSim models: re-root the tree at this body, welded to the ground where the default
+    /// posture puts it (e.g. `calcn_r`: the foot fixed to the floor). The joint that held the
+    /// body's branch to the ground (a free pelvis) goes with its coordinates; the joints on the
+    /// way are reversed.
+    #[serde(default)]
+    pub root: Option<String>,
+    /// OpenSim models: follower → leader coordinates; the follower equals its leader (e.g.
+    /// the left leg follows the right one in a symmetric squat).
+    #[serde(default)]
+    pub follow: Option<IndexMap<String, String>>,
 }
 
 /// See [`ModelUseSpec::dynamics`].

@@ -46,13 +46,29 @@ pub const MAX_OSIM_SIZE: u64 = 64 << 20;
 
 /// Reads an `.osim` file.
 pub fn load_osim(file: &Path) -> Result<OsimModel, SpecError> {
+    load_osim_rooted(file, None)
+}
+
+/// Reads an `.osim` file with its tree re-rooted at body `root` (welded to the ground where
+/// the default posture puts it; the joint that held that branch to the ground is dropped with
+/// its coordinates, the joints on the way reversed).
+pub fn load_osim_rooted(file: &Path, root: Option<&str>) -> Result<OsimModel, SpecError> {
     let bytes = crate::spec::read_limited(file, MAX_OSIM_SIZE, "model file")
         .map_err(|m| SpecError::whole_file(file, m))?;
-    load_osim_str(crate::spec::utf8(&bytes, file)?, file)
+    load_osim_str_rooted(crate::spec::utf8(&bytes, file)?, file, root)
 }
 
 /// Reads `.osim` text; `file` names it in messages.
 pub fn load_osim_str(src: &str, file: &Path) -> Result<OsimModel, SpecError> {
+    load_osim_str_rooted(src, file, None)
+}
+
+/// Reads `.osim` text re-rooted at `root` (see [`load_osim_rooted`]).
+pub fn load_osim_str_rooted(
+    src: &str,
+    file: &Path,
+    new_root: Option<&str>,
+) -> Result<OsimModel, SpecError> {
     let x = Xml::parse(src, file)?;
     let root = x.doc.root_element();
     if root.tag_name().name() != "OpenSimDocument" {
@@ -75,7 +91,7 @@ pub fn load_osim_str(src: &str, file: &Path) -> Result<OsimModel, SpecError> {
         ));
     }
     let model = child(root, "Model").ok_or_else(|| x.err(root, "no <Model> element"))?;
-    let skeleton = skeleton::read(&x, model)?;
+    let skeleton = skeleton::read(&x, model, new_root)?;
     let (muscles, wrap_objects, mut warnings) = paths::read(&x, model, &skeleton)?;
     warnings.splice(0..0, skeleton_warnings(&x, model));
     Ok(OsimModel {

@@ -19,6 +19,9 @@ pub struct Reduction {
     pub sagittal: bool,
     /// Muscles kept, by name with `*` wildcards (None: all).
     pub muscles: Option<Vec<String>>,
+    /// (follower, leader): the follower coordinate equals the leader (a coupler added to the
+    /// model's), e.g. the left leg following the right one in a symmetric squat.
+    pub follow: Vec<(String, String)>,
 }
 
 /// How far (degrees) a joint axis may lean out of the sagittal plane in a `sagittal` model
@@ -86,8 +89,59 @@ impl OsimModel {
         ok
     }
 
+    /// The model with its couplers extended by `follow` (see [`Reduction::follow`]): a
+    /// coupler that led from a follower now leads from the follower's leader.
+    fn followed(&self, follow: &[(String, String)]) -> Result<OsimModel, String> {
+        let mut out = self.clone();
+        let coords = &self.skeleton.coordinates;
+        let find = |name: &str| {
+            coords.iter().position(|c| c.name == name).ok_or_else(|| {
+                let hint = crate::spec::nearest(name, coords.iter().map(|c| c.name.as_str()))
+                    .map(|n| format!("; did you mean `{n}`?"))
+                    .unwrap_or_default();
+                format!("follow: the model has no coordinate {name}{hint}")
+            })
+        };
+        for (f, l) in follow {
+            let (fi, li) = (find(f)?, find(l)?);
+            let couplers = &mut out.skeleton.couplers;
+            if let Some(k) = couplers
+                .iter()
+                .find(|k| k.dependent == fi || k.dependent == li)
+            {
+                return Err(format!(
+                    "follow: {} already follows {} (coupler {}): it cannot follow or lead",
+                    coords[k.dependent].name, coords[k.independent].name, k.name
+                ));
+            }
+            if fi == li || follow.iter().any(|(_, l2)| l2 == f) {
+                return Err(format!(
+                    "follow: {f} leads another coordinate, or itself: only one level of \
+                     following"
+                ));
+            }
+            for k in couplers.iter_mut().filter(|k| k.independent == fi) {
+                k.independent = li;
+            }
+            couplers.push(Coupler {
+                name: format!("follow_{f}"),
+                dependent: fi,
+                independent: li,
+                function: crate::biomech::function::Function::identity(),
+            });
+        }
+        Ok(out)
+    }
+
     /// The model with `r` applied.
     pub fn reduced(&self, r: &Reduction) -> Result<OsimModel, String> {
+        if !r.follow.is_empty() {
+            let without = Reduction {
+                follow: Vec::new(),
+                ..r.clone()
+            };
+            return self.followed(&r.follow)?.reduced(&without);
+        }
         let coords = &self.skeleton.coordinates;
         let n = coords.len();
         let mut value: Vec<Option<f64>> = vec![None; n];

@@ -19,7 +19,7 @@
 use super::xml::{child, child_text, elements, name, set_objects, El, Xml};
 use crate::biomech::function::Function;
 pub use crate::biomech::geometry::{FrameRef, Transform};
-use crate::biomech::multibody::{Body, Joint, Motion, Multibody};
+use crate::biomech::multibody::{Body, Joint, Motion, Multibody, Spatial};
 use crate::biomech::vec3;
 use crate::spec::SpecError;
 use std::collections::HashMap;
@@ -112,8 +112,9 @@ struct JointXml<'a> {
     steps: Vec<Step>,
 }
 
-/// Reads bodies, frames, joints, coordinates and couplers of `model`.
-pub(super) fn read(x: &Xml<'_>, model: El<'_>) -> Result<Skeleton, SpecError> {
+/// Reads bodies, frames, joints, coordinates and couplers of `model`; with `root`, the tree
+/// is re-rooted at that body ([`reroot`]).
+pub(super) fn read(x: &Xml<'_>, model: El<'_>, root: Option<&str>) -> Result<Skeleton, SpecError> {
     let body_els = set_objects(model, "BodySet");
     let mut names: HashMap<String, usize> = HashMap::new();
     for (i, b) in body_els.iter().enumerate() {
@@ -128,7 +129,18 @@ pub(super) fn read(x: &Xml<'_>, model: El<'_>) -> Result<Skeleton, SpecError> {
         joints.push(read_joint(x, j, &frames, &mut coordinates)?);
     }
     let gravity = x.array::<3>(model, "gravity", Some([0.0, -9.80665, 0.0]))?;
-    let (multibody, bodies) = grow_tree(x, &body_els, &joints, coordinates.len(), gravity)?;
+    let (mut multibody, mut bodies) = grow_tree(x, &body_els, &joints, coordinates.len(), gravity)?;
+    if let Some(root) = root {
+        let couplers = read_couplers(x, model, &coordinates)?;
+        let tree = Tree {
+            body_els: &body_els,
+            names: &names,
+            multibody: &multibody,
+            bodies: &bodies,
+            gravity,
+        };
+        (multibody, bodies) = reroot(x, model, root, &tree, joints, &mut coordinates, &couplers)?;
+    }
     let couplers = read_couplers(x, model, &coordinates)?;
     // frames on multibody bodies from now on
     let frames = frames
@@ -619,6 +631,86 @@ fn grow_tree(
         },
         bodies,
     ))
+}
+
+/// A grown tree and what it was grown from.
+struct Tree<'t, 'a> {
+    body_els: &'t [El<'a>],
+    names: &'t HashMap<String, usize>,
+    multibody: &'t Multibody,
+    bodies: &'t [(String, usize)],
+    gravity: [f64; 3],
+}
+
+/// The tree grown again from `root`, welded to the ground where the default posture puts it:
+/// the joint that held root's branch to the ground (a free pelvis) is dropped with its
+/// coordinates, and the joints between root and that branch's old base are reversed (as
+/// Moco's squat-to-stand model is built, the foot welded to the floor). `coordinates` loses
+/// the dropped joint's coordinates.
+fn reroot(
+    x: &Xml<'_>,
+    model: El<'_>,
+    root: &str,
+    tree: &Tree<'_, '_>,
+    mut joints: Vec<JointXml<'_>>,
+    coordinates: &mut Vec<Coordinate>,
+    couplers: &[Coupler],
+) -> Result<(Multibody, Vec<(String, usize)>), SpecError> {
+    let Some(&rb) = tree.names.get(root) else {
+        let hint = crate::spec::nearest(root, tree.names.keys().map(String::as_str))
+            .map(|n| format!("; did you mean `{n}`?"))
+            .unwrap_or_default();
+        return Err(x.err(model, format!("root: the model has no body {root}{hint}")));
+    };
+    let mut q0: Vec<f64> = coordinates.iter().map(|c| c.default_value).collect();
+    for k in couplers {
+        q0[k.dependent] = k.function.value(q0[k.independent]);
+    }
+    let mb = tree.multibody;
+    let k = mb.kinematics::<f64, Spatial>(&q0, &vec![0.0; q0.len()]);
+    let i = tree.bodies[rb].1;
+    let pose = Transform {
+        r: k.rot[i],
+        p: k.origin[i],
+    };
+    let mut top = i;
+    while let Some(p) = mb.bodies[top].parent {
+        top = p;
+    }
+    let dropped = mb.bodies[top].joint_name.clone();
+    let ji = joints
+        .iter()
+        .position(|j| j.name == dropped)
+        .expect("every body hangs on a joint of the file");
+    let old = joints.remove(ji);
+    joints.push(JointXml {
+        el: old.el,
+        name: format!("ground_{root}"),
+        parent: FrameRef { body: None, pose },
+        child: FrameRef {
+            body: Some(rb),
+            pose: Transform::IDENTITY,
+        },
+        steps: Vec::new(),
+    });
+    // the dropped joint's coordinates go; the others close up
+    let mut index = vec![usize::MAX; coordinates.len()];
+    let mut n = 0;
+    for (c, coord) in coordinates.iter().enumerate() {
+        if coord.joint != dropped {
+            index[c] = n;
+            n += 1;
+        }
+    }
+    for j in &mut joints {
+        for s in &mut j.steps {
+            if let Step::Slide(_, c, _) | Step::Turn(_, c, _) = s {
+                *c = index[*c];
+            }
+        }
+    }
+    coordinates.retain(|c| c.joint != dropped);
+    grow_tree(x, tree.body_els, &joints, n, tree.gravity)
 }
 
 /// The steps of X_MF(q) = X_FM(q)⁻¹.

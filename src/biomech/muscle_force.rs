@@ -1,0 +1,206 @@
+//! Exact first and second derivatives of a muscle's generalised force
+//! Q(q, u, a) = −F(a, l(q), v(q, u)) r(q), with v = r(q)·u, from a path computed on duals of
+//! q alone.
+//!
+//! The path geometry (kinematics, wraps, point Jacobians) depends on q only, and it is almost
+//! all of the work. Differentiated with the term's full slot set (q, u, a: 2n + 1 slots), each
+//! of its numbers carries 1 + (2n+1) + (2n+1)² values; on q alone, 1 + n + n². The path's
+//! l, ∇l, ∇²l and r_j, ∇r_j, ∇²r_j then enter the chain rule below in plain f64:
+//!
+//! - ∂v/∂q = Σ_k u_k ∇r_k, ∂v/∂u_k = r_k, ∂²v/∂q∂q = Σ_k u_k ∇²r_k, ∂²v/∂q_i∂u_k = ∂r_k/∂q_i;
+//! - with x = (a, l, v), F_s = Σ_α F_α x_α,s and F_st = Σ_αβ F_αβ x_α,s x_β,t + Σ_α F_α x_α,st
+//!   (F's own derivatives from a three-slot dual);
+//! - Σ_j ν_j Q_j,st = −[ρ F_st + F_s R_t + F_t R_s + F Σ_j ν_j r_j,st], with ρ = Σ_j ν_j r_j
+//!   and R_s = Σ_j ν_j r_j,s (r depends on q only).
+
+use super::model::Model;
+use num_dual::Dual2SVec64;
+
+/// The path of one muscle with its derivatives with respect to q (n coordinates).
+struct PathDerivatives {
+    n: usize,
+    l: f64,
+    /// ∂l/∂q_i.
+    dl: Vec<f64>,
+    /// ∂²l/∂q_i∂q_k, row-major.
+    ddl: Vec<f64>,
+    /// r_j = ∂l/∂q_j.
+    r: Vec<f64>,
+    /// ∂r_j/∂q_i at `j * n + i`.
+    dr: Vec<f64>,
+    /// ∂²r_j/∂q_i∂q_k at `(j * n + i) * n + k`.
+    ddr: Vec<f64>,
+}
+
+/// Largest number of coordinates for which the closed-form path is used (static duals).
+pub const MAX_CLOSED_FORM_DOF: usize = 12;
+
+/// x = (a, l, v) and its derivatives with respect to the term's slots (q, u, a), `m` = 2n + 1.
+struct Inner {
+    /// ∂x_α/∂s, `alpha * m + s`.
+    dx: Vec<f64>,
+}
+
+impl Model {
+    fn path_derivatives_n<const N: usize>(&self, q: &[f64], i: usize) -> PathDerivatives {
+        let qd: Vec<Dual2SVec64<N>> = q
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| Dual2SVec64::<N>::from_re(v).derivative(k))
+            .collect();
+        let zero = vec![Dual2SVec64::<N>::from_re(0.0); N];
+        let p = self.muscle_path(&qd, &zero, i);
+        let grad = |d: &Dual2SVec64<N>| -> Vec<f64> {
+            let g = d.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
+            (0..N).map(|k| g[k]).collect()
+        };
+        let hess = |d: &Dual2SVec64<N>| -> Vec<f64> {
+            let h =
+                d.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>);
+            (0..N * N).map(|k| h[(k / N, k % N)]).collect()
+        };
+        PathDerivatives {
+            n: N,
+            l: p.length.re,
+            dl: grad(&p.length),
+            ddl: hess(&p.length),
+            r: p.moment_arms.iter().map(|r| r.re).collect(),
+            dr: p.moment_arms.iter().flat_map(grad).collect(),
+            ddr: p.moment_arms.iter().flat_map(hess).collect(),
+        }
+    }
+
+    fn path_derivatives(&self, q: &[f64], i: usize) -> Option<PathDerivatives> {
+        macro_rules! dispatch {
+            ($($n:literal),*) => {
+                match q.len() {
+                    $($n => Some(self.path_derivatives_n::<$n>(q, i)),)*
+                    _ => None,
+                }
+            };
+        }
+        dispatch!(1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12)
+    }
+
+    /// F(a, l, v) of muscle `i` with its gradient and Hessian over (a, l, v).
+    fn force_derivatives(&self, i: usize, a: f64, l: f64, v: f64) -> (f64, [f64; 3], [f64; 9]) {
+        let x = [a, l, v].map(Dual2SVec64::<3>::from_re);
+        let [xa, xl, xv] = [x[0].derivative(0), x[1].derivative(1), x[2].derivative(2)];
+        let f = self.muscles[i].params.state(xa, xl, xv).force;
+        let g = f.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<3>);
+        let h =
+            f.v2.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<3>);
+        (
+            f.re,
+            [g[0], g[1], g[2]],
+            std::array::from_fn(|k| h[(k / 3, k % 3)]),
+        )
+    }
+
+    /// ∂x/∂s for x = (a, l, v).
+    fn inner(p: &PathDerivatives, u: &[f64]) -> Inner {
+        let n = p.n;
+        let m = 2 * n + 1;
+        let mut dx = vec![0.0; 3 * m];
+        dx[2 * n] = 1.0;
+        for s in 0..n {
+            dx[m + s] = p.dl[s];
+            dx[2 * m + s] = (0..n).map(|k| u[k] * p.dr[k * n + s]).sum();
+            dx[2 * m + n + s] = p.r[s];
+        }
+        Inner { dx }
+    }
+
+    /// Muscle `i`'s generalised force Q (n values) and ∂Q_j/∂s (`j * (2n+1) + s`, slots q, u,
+    /// a), from a path on duals of q only. None for models of more than
+    /// [`MAX_CLOSED_FORM_DOF`] coordinates.
+    pub fn muscle_force_jacobian(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        a: f64,
+        i: usize,
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        let p = self.path_derivatives(q, i)?;
+        let n = p.n;
+        let m = 2 * n + 1;
+        let v: f64 = p.r.iter().zip(u).map(|(r, u)| r * u).sum();
+        let (f, g, _) = self.force_derivatives(i, a, p.l, v);
+        let x = Self::inner(&p, u);
+        let fs: Vec<f64> = (0..m)
+            .map(|s| (0..3).map(|al| g[al] * x.dx[al * m + s]).sum())
+            .collect();
+        let value = p.r.iter().map(|r| -f * r).collect();
+        let mut jac = vec![0.0; n * m];
+        for j in 0..n {
+            for s in 0..m {
+                let drs = if s < n { p.dr[j * n + s] } else { 0.0 };
+                jac[j * m + s] = -(fs[s] * p.r[j] + f * drs);
+            }
+        }
+        Some((value, jac))
+    }
+
+    /// Σ_j ν_j ∂²Q_j/∂s∂t (row-major, (2n+1)², slots q, u, a) of muscle `i`'s generalised
+    /// force, from a path on duals of q only. None for models of more than
+    /// [`MAX_CLOSED_FORM_DOF`] coordinates.
+    pub fn muscle_force_hessian(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        a: f64,
+        i: usize,
+        nu: &[f64],
+    ) -> Option<Vec<f64>> {
+        let p = self.path_derivatives(q, i)?;
+        let n = p.n;
+        let m = 2 * n + 1;
+        let v: f64 = p.r.iter().zip(u).map(|(r, u)| r * u).sum();
+        let (f, g, h) = self.force_derivatives(i, a, p.l, v);
+        let x = Self::inner(&p, u);
+        let dx = |al: usize, s: usize| x.dx[al * m + s];
+        let fs: Vec<f64> = (0..m)
+            .map(|s| (0..3).map(|al| g[al] * dx(al, s)).sum())
+            .collect();
+        let rho: f64 = nu.iter().zip(&p.r).map(|(n, r)| n * r).sum();
+        // R_s = Σ_j ν_j ∂r_j/∂s (q slots only)
+        let rs: Vec<f64> = (0..m)
+            .map(|s| {
+                if s < n {
+                    (0..n).map(|j| nu[j] * p.dr[j * n + s]).sum()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let mut out = vec![0.0; m * m];
+        for s in 0..m {
+            for t in 0..=s {
+                // F_st: the outer part, then Σ_α F_α x_α,st (l: q-q; v: q-q, q-u)
+                let mut fst = 0.0;
+                for al in 0..3 {
+                    for be in 0..3 {
+                        fst += h[al * 3 + be] * dx(al, s) * dx(be, t);
+                    }
+                }
+                let (sq, tq) = (s < n, t < n);
+                if sq && tq {
+                    fst += g[1] * p.ddl[s * n + t];
+                    let vst: f64 = (0..n).map(|k| u[k] * p.ddr[(k * n + s) * n + t]).sum();
+                    fst += g[2] * vst;
+                } else if tq && s >= n && s < 2 * n {
+                    // ∂²v/∂u_k∂q_t = ∂r_k/∂q_t
+                    fst += g[2] * p.dr[(s - n) * n + t];
+                }
+                let mut val = rho * fst + fs[s] * rs[t] + fs[t] * rs[s];
+                if sq && tq {
+                    let rst: f64 = (0..n).map(|j| nu[j] * p.ddr[(j * n + s) * n + t]).sum();
+                    val += f * rst;
+                }
+                out[s * m + t] = -val;
+                out[t * m + s] = -val;
+            }
+        }
+        Some(out)
+    }
+}
