@@ -14,7 +14,7 @@
 //!   and R_s = Σ_j ν_j r_j,s (r depends on q only).
 
 use super::model::Model;
-use num_dual::Dual2SVec64;
+use num_dual::{Dual2SVec64, DualSVec64};
 
 /// The path of one muscle with its derivatives with respect to q (n coordinates).
 struct PathDerivatives {
@@ -70,11 +70,37 @@ impl Model {
         }
     }
 
-    fn path_derivatives(&self, q: &[f64], i: usize) -> Option<PathDerivatives> {
+    /// The path's first derivatives only (`ddl`, `ddr` empty).
+    fn path_gradients_n<const N: usize>(&self, q: &[f64], i: usize) -> PathDerivatives {
+        let qd: Vec<DualSVec64<N>> = q
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| DualSVec64::<N>::from_re(v).derivative(k))
+            .collect();
+        let zero = vec![DualSVec64::<N>::from_re(0.0); N];
+        let p = self.muscle_path(&qd, &zero, i);
+        let grad = |d: &DualSVec64<N>| -> Vec<f64> {
+            let g = d.eps.unwrap_generic(nalgebra::Const::<N>, nalgebra::U1);
+            (0..N).map(|k| g[k]).collect()
+        };
+        PathDerivatives {
+            n: N,
+            l: p.length.re,
+            dl: grad(&p.length),
+            ddl: Vec::new(),
+            r: p.moment_arms.iter().map(|r| r.re).collect(),
+            dr: p.moment_arms.iter().flat_map(grad).collect(),
+            ddr: Vec::new(),
+        }
+    }
+
+    /// The path and its derivatives to second order (`second`) or first.
+    fn path_derivatives(&self, q: &[f64], i: usize, second: bool) -> Option<PathDerivatives> {
         macro_rules! dispatch {
             ($($n:literal),*) => {
-                match q.len() {
-                    $($n => Some(self.path_derivatives_n::<$n>(q, i)),)*
+                match (q.len(), second) {
+                    $(($n, true) => Some(self.path_derivatives_n::<$n>(q, i)),)*
+                    $(($n, false) => Some(self.path_gradients_n::<$n>(q, i)),)*
                     _ => None,
                 }
             };
@@ -121,7 +147,7 @@ impl Model {
         a: f64,
         i: usize,
     ) -> Option<(Vec<f64>, Vec<f64>)> {
-        let p = self.path_derivatives(q, i)?;
+        let p = self.path_derivatives(q, i, false)?;
         let n = p.n;
         let m = 2 * n + 1;
         let v: f64 = p.r.iter().zip(u).map(|(r, u)| r * u).sum();
@@ -152,7 +178,7 @@ impl Model {
         i: usize,
         nu: &[f64],
     ) -> Option<Vec<f64>> {
-        let p = self.path_derivatives(q, i)?;
+        let p = self.path_derivatives(q, i, true)?;
         let n = p.n;
         let m = 2 * n + 1;
         let v: f64 = p.r.iter().zip(u).map(|(r, u)| r * u).sum();

@@ -693,6 +693,15 @@ impl Ctx<'_> {
         if self.structured_gradients(el, x, grads, values) {
             return;
         }
+        macro_rules! dispatch {
+            ($($n:literal),*) => {
+                match el.vars.len() {
+                    $($n => return self.gradients_static::<$n>(el, x, grads, values),)*
+                    _ => {}
+                }
+            };
+        }
+        dispatch!(1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16);
         let n = el.vars.len();
         let no = el.targets.len();
         grads.clear();
@@ -726,6 +735,33 @@ impl Ctx<'_> {
             if c >= n {
                 break;
             }
+        }
+    }
+
+    /// [`Ctx::gradients`] in one pass of N forward directions (N = the element's variables).
+    fn gradients_static<const N: usize>(
+        &self,
+        el: &Element,
+        x: &[f64],
+        grads: &mut Vec<f64>,
+        values: &mut Vec<f64>,
+    ) {
+        let no = el.targets.len();
+        let z: Vec<DualSVec64<N>> = el
+            .vars
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| DualSVec64::<N>::from_re(x[v]).derivative(k))
+            .collect();
+        let mut out = vec![DualSVec64::<N>::from_re(0.0); no];
+        let (mut sb, mut ws) = (Vec::new(), Vec::new());
+        self.eval(el, &z, &mut sb, &mut ws, &mut out);
+        grads.clear();
+        values.clear();
+        for o in &out {
+            values.push(o.re);
+            let eps = o.eps.unwrap_generic(nalgebra::Const::<N>, nalgebra::U1);
+            grads.extend((0..N).map(|j| eps[j]));
         }
     }
 
