@@ -193,6 +193,16 @@ fn a_problem_on_an_opensim_model_gets_located_errors_for_its_settings() {
             "error: p.yaml:2:36: model.muscles: `XYZ` matches no muscle of the model",
         ),
         (
+            "{file: arm26.osim, root: r_humeros}",
+            "error: p.yaml:2:33: model.root: the model has no body r_humeros; did you mean \
+             `r_humerus`?",
+        ),
+        (
+            "{file: arm26.osim, follow: {r_elbow_flex: r_shoulder}}",
+            "error: p.yaml:2:35: model.follow: the model has no coordinate r_shoulder; did you \
+             mean `r_shoulder_elev`?",
+        ),
+        (
             "{file: arm26.osim, fiber_damping: -1}",
             "error: p.yaml:2:42: model.fiber_damping: fiber_damping must be finite and ≥ 0, \
              got -1",
