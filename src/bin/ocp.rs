@@ -476,6 +476,11 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
             output,
             reduce,
         }) => model_show(file, posture.as_deref(), output.as_deref(), reduce),
+        Command::Model(ModelCommand::Import {
+            file,
+            output,
+            reduce,
+        }) => model_import(file, output, reduce, cli.quiet),
         Command::Report { dir } if dir.join(ocp::sweep::SWEEP_FILE).exists() => {
             // a sweep directory: rebuild its summary and report from the points
             ocp::sweep::merge(std::slice::from_ref(dir), dir).map_err(|e| {
@@ -670,6 +675,18 @@ enum ModelCommand {
         #[command(flatten)]
         reduce: ReduceArgs,
     },
+    /// Write an OpenSim model (`.osim`) as a model file of ours (YAML, the 3-D form), which
+    /// loads back to the same model (`model: {file: X.yaml}`, `ocp model show X.yaml`).
+    Import {
+        /// The OpenSim model.
+        file: PathBuf,
+        /// The model file to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// A smaller model first.
+        #[command(flatten)]
+        reduce: ReduceArgs,
+    },
 }
 
 /// How `ocp model show` makes a small model of an OpenSim one.
@@ -793,6 +810,83 @@ fn model_show(
         }
     };
     println!("{}", serde_json::to_string_pretty(&json).expect("json"));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `ocp model import`: the OpenSim model (reduced as asked) as a model file of ours, checked
+/// to load back to the same model before it is written (atomically).
+fn model_import(
+    file: &std::path::Path,
+    output: &std::path::Path,
+    reduce: &ReduceArgs,
+    quiet: bool,
+) -> Result<ExitCode, Failure> {
+    let input = |e: String| Failure::Input(anyhow::anyhow!(e));
+    if !file
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("osim"))
+    {
+        return Err(input(format!(
+            "{}: `ocp model import` reads OpenSim models (.osim)",
+            file.display()
+        )));
+    }
+    let mut m = ocp::biomech::osim::load_osim(file).map_err(|e| Failure::Input(e.into()))?;
+    let mut header = format!(
+        "ocp model file (3-D form), written by `ocp model import` from {}",
+        file.display()
+    );
+    if reduce.any() {
+        m = m
+            .reduced(&reduce.reduction(&m).map_err(input)?)
+            .map_err(input)?;
+        let mut how = Vec::new();
+        if reduce.sagittal {
+            how.push("--sagittal".to_string());
+        }
+        how.extend(reduce.lock.iter().map(|l| format!("--lock {l}")));
+        how.extend(reduce.muscles.iter().map(|p| format!("--muscles '{p}'")));
+        header.push_str(&format!("\nreduced: {}", how.join(" ")));
+    }
+    header.push_str(&format!(
+        "\nOpenSim model `{}`; muscles as De Groote 2016 muscles with a rigid tendon; \
+         coupled coordinates follow their couplers (path_coordinates)",
+        m.name
+    ));
+    for w in &m.warnings {
+        eprintln!("warning: {}: {w}", file.display());
+        header.push_str(&format!("\nnot imported: {w}"));
+    }
+    let (model, text) = m.model_file(&header).map_err(input)?;
+    let back = ocp::biomech::load_model_str(&text, output, &Default::default())
+        .map_err(|e| Failure::Internal(anyhow::anyhow!("the written model does not load: {e}")))?;
+    if back != model {
+        return Err(Failure::Internal(anyhow::anyhow!(
+            "the written model does not load back to the same model"
+        )));
+    }
+    if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating {}", dir.display()))
+            .map_err(Failure::Input)?;
+    }
+    ocp::io::atomic_write(output, text.as_bytes())
+        .with_context(|| format!("writing {}", output.display()))
+        .map_err(Failure::Input)?;
+    if !quiet {
+        println!(
+            "wrote {}: model `{}` from {}, {} coordinates, {} path coordinates, {} bodies, \
+             {} muscles, {} wrap objects",
+            output.display(),
+            model.name,
+            file.display(),
+            model.coordinates.len(),
+            model.path_coordinates.len(),
+            model.multibody.bodies.len(),
+            model.muscles.len(),
+            model.wrap_objects.len()
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 

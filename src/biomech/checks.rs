@@ -3,7 +3,7 @@
 //! its moment arms are NaN and load sharing fails), and every coordinate moves some mass or
 //! inertia (else the mass matrix is singular and forward dynamics undefined).
 
-use super::{Model, ModelSpec};
+use super::{CoordinateSpec, Model};
 use crate::io::SpecError;
 
 /// Shorter than this (m), a path segment counts as zero length.
@@ -11,8 +11,8 @@ const MIN_SEGMENT: f64 = 1e-9;
 
 /// The reference posture: each coordinate at the middle of its bounds, or at 0 moved into
 /// them.
-pub(super) fn reference_posture(spec: &ModelSpec) -> Vec<f64> {
-    spec.coordinates
+pub(super) fn reference_posture(coordinates: &[CoordinateSpec]) -> Vec<f64> {
+    coordinates
         .iter()
         .map(|c| match (c.lower, c.upper) {
             (Some(lo), Some(hi)) => 0.5 * (lo + hi),

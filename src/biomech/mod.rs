@@ -19,6 +19,7 @@ pub mod multibody;
 pub mod muscle;
 pub mod osim;
 pub mod shoulder;
+pub mod spatial_file;
 pub mod vec3;
 pub mod wrap;
 
@@ -292,11 +293,7 @@ pub fn load(file: &Path, settings: &ModelSettings) -> Result<AnyModel, SpecError
             message: m,
         })?;
     let src = crate::spec::utf8(&bytes, file)?;
-    let is_tables = serde_yaml::from_str::<serde_yaml::Value>(src)
-        .ok()
-        .and_then(|v| v.get("format").cloned())
-        .is_some();
-    if is_tables {
+    if top_level_keys(src).format {
         shoulder::load(file, src).map(|m| AnyModel::Shoulder(Box::new(m)))
     } else {
         load_model_str(src, file, settings).map(AnyModel::Musculoskeletal)
@@ -317,46 +314,73 @@ pub fn load_model(file: &Path, settings: &ModelSettings) -> Result<Model, SpecEr
     load_model_str(crate::spec::utf8(&bytes, file)?, file, settings)
 }
 
-/// Parses model-file text; `file` names it in messages.
+/// Which of the top-level keys that choose a model file's form a YAML text has (none when it
+/// is not a mapping or not YAML: the loader of the planar form reports that).
+#[derive(Debug, Default, serde::Deserialize)]
+struct FormKeys {
+    /// `format`: the DAS3 tables form.
+    #[serde(default, deserialize_with = "present")]
+    format: bool,
+    /// `dimensions`: the 3-D form ([`spatial_file`]).
+    #[serde(default, deserialize_with = "present")]
+    dimensions: bool,
+}
+
+fn present<'de, D: serde::Deserializer<'de>>(d: D) -> Result<bool, D::Error> {
+    serde::de::IgnoredAny::deserialize(d).map(|_| true)
+}
+
+fn top_level_keys(src: &str) -> FormKeys {
+    serde_yaml::from_str(src).unwrap_or_default()
+}
+
+/// Parses model-file text, in the planar form or, with a top-level `dimensions` field, in the
+/// 3-D form ([`spatial_file`]); `file` names it in messages.
 pub fn load_model_str(
     src: &str,
     file: &Path,
     settings: &ModelSettings,
 ) -> Result<Model, SpecError> {
+    if top_level_keys(src).dimensions {
+        return spatial_file::load_str(src, file, settings);
+    }
     let loc = Locator::new(src);
     crate::spec::check_depth(&loc, file)?;
-    let spec: ModelSpec = serde_yaml::from_str(src).map_err(|e| {
-        let (line, column) = e
-            .location()
-            .map(|l| (l.line(), l.column()))
-            .unwrap_or((1, 1));
-        let msg = e.to_string();
-        let msg = match msg.rfind(" at line ") {
-            Some(i) => msg[..i].to_string(),
-            None => msg,
-        };
-        // serde_yaml prefixes the field path ("muscles[3]: missing field ..."): move it to
-        // `path`, where the other errors keep it.
-        let (path, msg) = match msg.split_once(": ") {
-            Some((head, rest))
-                if !head.is_empty()
-                    && head
-                        .chars()
-                        .all(|c| c.is_alphanumeric() || "_.[]".contains(c)) =>
-            {
-                (head.to_string(), rest.to_string())
-            }
-            _ => (String::new(), msg),
-        };
-        SpecError {
-            file: file.to_path_buf(),
-            line,
-            column,
-            path,
-            message: crate::spec::messages::plain_serde_message(&msg),
-        }
-    })?;
+    let spec: ModelSpec = serde_yaml::from_str(src).map_err(|e| yaml_error(e, file))?;
     resolve_model(&spec, file, &loc, settings)
+}
+
+/// A serde_yaml error as a located [`SpecError`], the field path in `path`.
+fn yaml_error(e: serde_yaml::Error, file: &Path) -> SpecError {
+    let (line, column) = e
+        .location()
+        .map(|l| (l.line(), l.column()))
+        .unwrap_or((1, 1));
+    let msg = e.to_string();
+    let msg = match msg.rfind(" at line ") {
+        Some(i) => msg[..i].to_string(),
+        None => msg,
+    };
+    // serde_yaml prefixes the field path ("muscles[3]: missing field ..."): move it to
+    // `path`, where the other errors keep it.
+    let (path, msg) = match msg.split_once(": ") {
+        Some((head, rest))
+            if !head.is_empty()
+                && head
+                    .chars()
+                    .all(|c| c.is_alphanumeric() || "_.[]".contains(c)) =>
+        {
+            (head.to_string(), rest.to_string())
+        }
+        _ => (String::new(), msg),
+    };
+    SpecError {
+        file: file.to_path_buf(),
+        line,
+        column,
+        path,
+        message: crate::spec::messages::plain_serde_message(&msg),
+    }
 }
 
 fn resolve_model(
@@ -379,7 +403,7 @@ fn resolve_model(
     if let Some(g) = spec.gravity.iter().find(|g| !g.is_finite()) {
         return Err(e("gravity", format!("gravity must be finite, got {g}")));
     }
-    check_coordinates(spec, &e)?;
+    check_coordinates(&spec.coordinates, &e)?;
     let bodies = resolve_bodies(spec, scale, &e)?;
     let mut muscles = resolve_muscles(spec, &bodies, settings.passive_muscle_forces, &e)?;
     if let Err((_, m)) = settings.check() {
@@ -412,7 +436,7 @@ fn resolve_model(
         Vec::new(),
         Vec::new(),
     );
-    let q = checks::reference_posture(spec);
+    let q = checks::reference_posture(&spec.coordinates);
     checks::check_paths(&model, &q, &e)?;
     checks::check_inertia(&model, &q, &e)?;
     Ok(model)
@@ -420,10 +444,10 @@ fn resolve_model(
 
 /// Checks the coordinates' bounds (no NaN, lower ≤ upper) and that names are unique.
 fn check_coordinates(
-    spec: &ModelSpec,
+    coordinates: &[CoordinateSpec],
     e: &dyn Fn(&str, String) -> SpecError,
 ) -> Result<(), SpecError> {
-    for (i, c) in spec.coordinates.iter().enumerate() {
+    for (i, c) in coordinates.iter().enumerate() {
         for (lo, hi, what) in [
             (c.lower, c.upper, "lower"),
             (c.speed_lower, c.speed_upper, "speed_lower"),
@@ -443,7 +467,7 @@ fn check_coordinates(
                 }
             }
         }
-        if spec.coordinates[..i]
+        if coordinates[..i]
             .iter()
             .any(|d| d.name == c.name || d.speed == c.speed)
         {

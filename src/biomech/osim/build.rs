@@ -78,6 +78,21 @@ impl OsimModel {
         model
     }
 
+    /// The model to solve with (default settings) and its model file in the 3-D form
+    /// ([`spatial_file`](crate::biomech::spatial_file)), `header` as its leading comment; its
+    /// path coordinates are named after this model's coordinates.
+    pub fn model_file(&self, header: &str) -> Result<(Model, String), String> {
+        let model = self.to_model(&ModelSettings::default());
+        let names: Vec<String> = self
+            .skeleton
+            .coordinates
+            .iter()
+            .map(|c| c.name.clone())
+            .collect();
+        let text = crate::biomech::spatial_file::to_yaml(&model, Some(&names), header)?;
+        Ok((model, text))
+    }
+
     /// Whether coordinate `c` is an angle (else a length, m).
     pub fn is_angle(&self, c: usize) -> bool {
         self.skeleton.coordinates[c].motion_type != MotionType::Translational
