@@ -1,7 +1,8 @@
 //! OpenSim models: loading the 80-muscle LaiUhlrich2022 model (issue 22 target: under 100 ms),
 //! its mass matrix and inverse dynamics at the default posture, and every muscle's length over
 //! its wrap objects with the moment arms about all 35 coordinates (one dual pass per
-//! coordinate, as `ocp model show` does).
+//! coordinate, as `ocp model show` does); the solving model loaded from the `.osim` and from
+//! its model file (`ocp model import`).
 //!
 //! Run with `cargo bench --bench osim`.
 
@@ -18,6 +19,18 @@ fn bench(c: &mut Criterion) {
         |b| b.iter(|| black_box(load_osim(black_box(&f)).expect("load"))),
     );
     let m = load_osim(&f).expect("load");
+    let settings = ocp::biomech::ModelSettings::default();
+    c.bench_function("osim: LaiUhlrich2022 solving model from the .osim", |b| {
+        b.iter(|| black_box(ocp::biomech::load(black_box(&f), &settings).expect("load")))
+    });
+    let (_, text) = m.model_file("bench").expect("model file");
+    let yaml = std::env::temp_dir().join(format!("ocp-bench-lai-{}.yaml", std::process::id()));
+    std::fs::write(&yaml, text).expect("write");
+    c.bench_function(
+        "osim: LaiUhlrich2022 solving model from its model file",
+        |b| b.iter(|| black_box(ocp::biomech::load(black_box(&yaml), &settings).expect("load"))),
+    );
+    std::fs::remove_file(&yaml).ok();
     let q = m.default_posture();
     let mb = &m.skeleton.multibody;
     c.bench_function("osim: LaiUhlrich2022 mass matrix (35 coordinates)", |b| {

@@ -83,7 +83,12 @@ fn every_shared_model_loads_back_from_its_model_file_bit_for_bit() {
         assert_eq!(back.is_planar(), m.is_planar(), "{name}");
         assert!(!m.muscles.is_empty(), "{name}: no muscles");
         // written again, the same text
-        let names: Vec<String> = o.skeleton.coordinates.iter().map(|c| c.name.clone()).collect();
+        let names: Vec<String> = o
+            .skeleton
+            .coordinates
+            .iter()
+            .map(|c| c.name.clone())
+            .collect();
         let header = format!("test import of {name}");
         let again = ocp::biomech::spatial_file::to_yaml(&back, Some(&names), &header).unwrap();
         assert!(again == text, "{name}: written again, the text differs");
@@ -95,10 +100,18 @@ fn every_shared_model_loads_back_from_its_model_file_bit_for_bit() {
                 let mu = &m.muscles[i].name;
                 assert_eq!(a.length.to_bits(), b.length.to_bits(), "{name} {mu} length");
                 assert_eq!(a.velocity.to_bits(), b.velocity.to_bits(), "{name} {mu}");
-                assert_eq!(bits(&a.moment_arms), bits(&b.moment_arms), "{name} {mu} arms");
+                assert_eq!(
+                    bits(&a.moment_arms),
+                    bits(&b.moment_arms),
+                    "{name} {mu} arms"
+                );
                 assert!(a.length.is_finite() && a.length > 0.0, "{name} {mu}");
             }
-            assert_eq!(bits(&m.mass_matrix(&q)), bits(&back.mass_matrix(&q)), "{name}");
+            assert_eq!(
+                bits(&m.mass_matrix(&q)),
+                bits(&back.mass_matrix(&q)),
+                "{name}"
+            );
             let udot: Vec<f64> = u.iter().map(|v| 0.5 * v).collect();
             let (mut ta, mut tb) = (vec![0.0; n], vec![0.0; n]);
             m.inverse_dynamics(&q, &u, &udot, &mut ta);
@@ -154,11 +167,17 @@ fn the_command_line_imports_and_shows_the_model_file() {
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let stdout = String::from_utf8_lossy(&r.stdout);
-    assert!(stdout.contains(&format!("wrote {}", out.display())), "{stdout}");
+    assert!(
+        stdout.contains(&format!("wrote {}", out.display())),
+        "{stdout}"
+    );
     assert!(stdout.contains("6 muscles"), "{stdout}");
     let text = std::fs::read_to_string(&out).unwrap();
     let first = text.lines().next().unwrap();
-    assert!(first.starts_with("# ") && first.contains("arm26.osim"), "{first}");
+    assert!(
+        first.starts_with("# ") && first.contains("arm26.osim"),
+        "{first}"
+    );
     // no temporary file left next to it
     let names: Vec<_> = std::fs::read_dir(out.parent().unwrap()).unwrap().collect();
     assert_eq!(names.len(), 1);
@@ -190,12 +209,21 @@ fn a_reduced_import_is_the_reduced_model_and_a_problem_runs_on_it() {
         .arg(osim_file("LaiUhlrich2022_scaled"))
         .args(["-o"])
         .arg(&out)
-        .args(["--sagittal", "--lock", "lumbar_extension=0", "--muscles", "*_r"])
+        .args([
+            "--sagittal",
+            "--lock",
+            "lumbar_extension=0",
+            "--muscles",
+            "*_r",
+        ])
         .output()
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let text = std::fs::read_to_string(&out).unwrap();
-    assert!(text.lines().nth(1).unwrap().contains("--sagittal"), "{text:.300}");
+    assert!(
+        text.lines().nth(1).unwrap().contains("--sagittal"),
+        "{text:.300}"
+    );
     let o = load_osim(&osim_file("LaiUhlrich2022_scaled")).unwrap();
     let reduction = ocp::biomech::osim::reduce::Reduction {
         lock: vec![("lumbar_extension".into(), 0.0)],
@@ -241,7 +269,9 @@ fn line_of(text: &str, i: usize) -> usize {
 
 /// The arm26 model file with `from` replaced by `to` (once): the error loading it.
 fn malformed(text: &str, from: &str, to: &str) -> (ocp::io::SpecError, usize) {
-    let i = text.find(from).unwrap_or_else(|| panic!("{from} not in the file"));
+    let i = text
+        .find(from)
+        .unwrap_or_else(|| panic!("{from} not in the file"));
     let line = line_of(text, i);
     let bad = text.replacen(from, to, 1);
     let e = load_model_str(&bad, Path::new("bad.yaml"), &ModelSettings::default())
@@ -384,7 +414,10 @@ fn every_kind_of_part_round_trips() {
         x: vec![0.0, 1.0, 2.5],
         y: vec![0.0, 0.9, 2.6],
     };
-    set_motion(&mut mb.bodies[3].joint, Motion::Function(Arc::new(pl.clone())));
+    set_motion(
+        &mut mb.bodies[3].joint,
+        Motion::Function(Arc::new(pl.clone())),
+    );
     let mut coords = m.coordinates.clone();
     coords[1].speed_lower = Some(-5.0);
     coords[0].upper = None;
@@ -434,10 +467,13 @@ fn every_kind_of_part_round_trips() {
         b: 0.2,
     };
     let model = Model::new("every part".into(), mb, coords, muscles, act, wraps, pcs);
-    let text = ocp::biomech::spatial_file::to_yaml(&model, None, "every part\n\nof a model")
-        .unwrap();
+    let text =
+        ocp::biomech::spatial_file::to_yaml(&model, None, "every part\n\nof a model").unwrap();
     assert!(text.starts_with("# every part\n#\n# of a model\ndimensions: 3\n"));
-    assert!(text.contains("path_coordinate_3"), "unnamed path coordinates are numbered");
+    assert!(
+        text.contains("path_coordinate_3"),
+        "unnamed path coordinates are numbered"
+    );
     let back = load_model_str(&text, Path::new("parts.yaml"), &Default::default())
         .unwrap_or_else(|e| panic!("{e}\n{text}"));
     assert!(back == model, "{text}");

@@ -293,7 +293,14 @@ pub fn load(file: &Path, settings: &ModelSettings) -> Result<AnyModel, SpecError
             message: m,
         })?;
     let src = crate::spec::utf8(&bytes, file)?;
-    if top_level_keys(src).format {
+    let tables = form_keys(src).format
+        || match load_model_str(src, file, settings) {
+            Ok(m) => return Ok(AnyModel::Musculoskeletal(m)),
+            // a `format` the line scan cannot see (a flow-style file): ask the YAML reader
+            Err(e) if e.message.contains("unknown field `format`") => top_level_keys(src).format,
+            Err(e) => return Err(e),
+        };
+    if tables {
         shoulder::load(file, src).map(|m| AnyModel::Shoulder(Box::new(m)))
     } else {
         load_model_str(src, file, settings).map(AnyModel::Musculoskeletal)
@@ -334,6 +341,18 @@ fn top_level_keys(src: &str) -> FormKeys {
     serde_yaml::from_str(src).unwrap_or_default()
 }
 
+/// The form keys of a block-style file without parsing it: its top-level keys are the lines
+/// that start in column 0 with a key (nothing else of a block mapping starts there). Files it
+/// misses get [`top_level_keys`] when the planar loader meets the key.
+fn form_keys(src: &str) -> FormKeys {
+    let mut k = FormKeys::default();
+    for line in src.lines() {
+        k.format |= line.starts_with("format:");
+        k.dimensions |= line.starts_with("dimensions:");
+    }
+    k
+}
+
 /// Parses model-file text, in the planar form or, with a top-level `dimensions` field, in the
 /// 3-D form ([`spatial_file`]); `file` names it in messages.
 pub fn load_model_str(
@@ -341,12 +360,21 @@ pub fn load_model_str(
     file: &Path,
     settings: &ModelSettings,
 ) -> Result<Model, SpecError> {
-    if top_level_keys(src).dimensions {
+    if form_keys(src).dimensions {
         return spatial_file::load_str(src, file, settings);
     }
     let loc = Locator::new(src);
     crate::spec::check_depth(&loc, file)?;
-    let spec: ModelSpec = serde_yaml::from_str(src).map_err(|e| yaml_error(e, file))?;
+    let spec: ModelSpec = match serde_yaml::from_str(src) {
+        Ok(s) => s,
+        Err(e) => {
+            let e = yaml_error(e, file);
+            if e.message.contains("unknown field `dimensions`") && top_level_keys(src).dimensions {
+                return spatial_file::load_str(src, file, settings);
+            }
+            return Err(e);
+        }
+    };
     resolve_model(&spec, file, &loc, settings)
 }
 

@@ -125,6 +125,32 @@ impl Locator {
         loc
     }
 
+    /// Where the nesting of `src` first goes deeper than [`MAX_DEPTH`] (see
+    /// [`Locator::too_deep`]), from the parser's events alone: the check for a large file
+    /// whose index is built only when there is an error to place.
+    pub fn nesting_too_deep(src: &str) -> Option<(usize, usize)> {
+        let mut depth = 0usize;
+        for ev in Parser::new_from_str(src) {
+            match ev {
+                Ok((Event::MappingStart(..) | Event::SequenceStart(..), span)) => {
+                    if depth >= MAX_DEPTH {
+                        return Some((span.start.line(), span.start.col() + 1));
+                    }
+                    depth += 1;
+                }
+                Ok((Event::MappingEnd | Event::SequenceEnd, _)) => depth = depth.saturating_sub(1),
+                Ok(_) => {}
+                Err(e) => {
+                    if e.info().contains("recursion limit") {
+                        return Some((e.marker().line(), e.marker().col() + 1));
+                    }
+                    return None;
+                }
+            }
+        }
+        None
+    }
+
     fn advance(stack: &mut [Frame]) {
         match stack.last_mut() {
             Some(Frame::Map { key, .. }) => *key = None,

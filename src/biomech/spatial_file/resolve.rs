@@ -21,11 +21,25 @@ const UNIT_TOLERANCE: f64 = 1e-6;
 /// Parses model-file text in the 3-D form and applies `settings`; `file` names it in
 /// messages.
 pub fn load_str(src: &str, file: &Path, settings: &ModelSettings) -> Result<Model, SpecError> {
-    let loc = Locator::new(src);
-    crate::spec::check_depth(&loc, file)?;
+    if let Some((line, column)) = Locator::nesting_too_deep(src) {
+        return Err(SpecError {
+            file: file.to_path_buf(),
+            line,
+            column,
+            path: String::new(),
+            message: format!(
+                "the YAML is nested too deeply here (at most {} levels)",
+                crate::io::MAX_DEPTH
+            ),
+        });
+    }
     let spec: SpatialModelSpec =
         serde_yaml::from_str(src).map_err(|e| crate::biomech::yaml_error(e, file))?;
-    let cx = Cx { file, loc: &loc };
+    let cx = Cx {
+        file,
+        src,
+        loc: std::cell::OnceCell::new(),
+    };
     let mut model = resolve(&spec, &cx)?;
     if let Err((field, m)) = settings.check() {
         return Err(cx.err(field, m));
@@ -34,15 +48,18 @@ pub fn load_str(src: &str, file: &Path, settings: &ModelSettings) -> Result<Mode
     Ok(model)
 }
 
-/// Where errors go.
+/// Where errors go: the file, and the index of its fields, built for the first error (a
+/// large file loads faster without it).
 struct Cx<'a> {
     file: &'a Path,
-    loc: &'a Locator,
+    src: &'a str,
+    loc: std::cell::OnceCell<Locator>,
 }
 
 impl Cx<'_> {
     fn err(&self, path: &str, msg: impl Into<String>) -> SpecError {
-        crate::biomech::err(self.file, self.loc, path, msg)
+        let loc = self.loc.get_or_init(|| Locator::new(self.src));
+        crate::biomech::err(self.file, loc, path, msg)
     }
 
     /// Every value finite.
