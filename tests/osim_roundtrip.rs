@@ -484,3 +484,20 @@ fn every_kind_of_part_round_trips() {
         assert_eq!(bits(&a.moment_arms), bits(&b.moment_arms));
     }
 }
+
+#[test]
+fn a_model_file_in_the_flow_style_loads_too() {
+    // JSON is YAML whose top-level keys the line scan for `dimensions:` does not see
+    let (_, m, text) = import("leg6dof9musc");
+    let v: serde_json::Value = serde_yaml::from_str(&text).unwrap();
+    let json = serde_json::to_string(&v).unwrap();
+    assert!(!json.contains('\n'));
+    let dir = temp_dir("flow");
+    let file = dir.join("leg.json");
+    std::fs::write(&file, &json).unwrap();
+    match load(&file, &ModelSettings::default()).unwrap() {
+        AnyModel::Musculoskeletal(b) => assert!(b == m),
+        AnyModel::Shoulder(_) => panic!("not a tables model"),
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -369,7 +369,8 @@ pub fn load_model_str(
         Ok(s) => s,
         Err(e) => {
             let e = yaml_error(e, file);
-            if e.message.contains("unknown field `dimensions`") && top_level_keys(src).dimensions {
+            // a `dimensions` the line scan cannot see (a flow-style file)
+            if top_level_keys(src).dimensions {
                 return spatial_file::load_str(src, file, settings);
             }
             return Err(e);
