@@ -701,11 +701,36 @@ struct ReduceArgs {
     /// Keep only the muscles matching this name (`*` wildcards). Repeatable.
     #[arg(long, value_name = "PATTERN")]
     muscles: Vec<String>,
+    /// Re-root the tree at this body, welded to the floor where the default posture puts it.
+    #[arg(long, value_name = "BODY")]
+    root: Option<String>,
+    /// A coordinate equal to another: FOLLOWER=LEADER. Repeatable.
+    #[arg(long, value_name = "FOLLOWER=LEADER")]
+    follow: Vec<String>,
 }
 
 impl ReduceArgs {
     fn any(&self) -> bool {
-        self.sagittal || !self.lock.is_empty() || !self.muscles.is_empty()
+        self.sagittal || !self.lock.is_empty() || !self.muscles.is_empty() || !self.follow.is_empty()
+    }
+
+    /// The OpenSim model, re-rooted when `--root` says so.
+    fn load(&self, file: &std::path::Path) -> Result<ocp::biomech::osim::OsimModel, Failure> {
+        let m = ocp::biomech::osim::load_osim(file).map_err(|e| Failure::Input(e.into()))?;
+        let Some(root) = &self.root else {
+            return Ok(m);
+        };
+        if m.skeleton.body(root).is_none() {
+            let names = m.skeleton.bodies.iter().map(|(b, _)| b.as_str());
+            let hint = ocp::spec::nearest(root, names)
+                .map(|n| format!("; did you mean `{n}`?"))
+                .unwrap_or_default();
+            return Err(Failure::Input(anyhow::anyhow!(
+                "--root {root}: the model has no body {root}{hint}"
+            )));
+        }
+        ocp::biomech::osim::load_osim_rooted(file, Some(root))
+            .map_err(|e| Failure::Input(e.into()))
     }
 
     /// The reduction, with lock values in the model's units.
@@ -740,7 +765,15 @@ impl ReduceArgs {
             lock,
             sagittal: self.sagittal,
             muscles: (!self.muscles.is_empty()).then(|| self.muscles.clone()),
-            follow: Vec::new(),
+            follow: self
+                .follow
+                .iter()
+                .map(|f| {
+                    f.split_once('=')
+                        .map(|(a, b)| (a.trim().to_string(), b.trim().to_string()))
+                        .ok_or_else(|| format!("--follow {f}: write FOLLOWER=LEADER"))
+                })
+                .collect::<Result<_, _>>()?,
         })
     }
 }
@@ -756,7 +789,7 @@ fn model_show(
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("osim"))
     {
-        let mut m = ocp::biomech::osim::load_osim(file).map_err(|e| Failure::Input(e.into()))?;
+        let mut m = reduce.load(file)?;
         if reduce.any() {
             m = m
                 .reduced(&reduce.reduction(&m).map_err(input)?)
@@ -832,11 +865,15 @@ fn model_import(
             file.display()
         )));
     }
-    let mut m = ocp::biomech::osim::load_osim(file).map_err(|e| Failure::Input(e.into()))?;
+    let mut m = reduce.load(file)?;
     let mut header = format!(
         "ocp model file (3-D form), written by `ocp model import` from {}",
         file.display()
     );
+    if let Some(root) = &reduce.root {
+        header.push_str(&format!("
+re-rooted: --root {root}"));
+    }
     if reduce.any() {
         m = m
             .reduced(&reduce.reduction(&m).map_err(input)?)
@@ -847,6 +884,7 @@ fn model_import(
         }
         how.extend(reduce.lock.iter().map(|l| format!("--lock {l}")));
         how.extend(reduce.muscles.iter().map(|p| format!("--muscles '{p}'")));
+        how.extend(reduce.follow.iter().map(|f| format!("--follow {f}")));
         header.push_str(&format!("\nreduced: {}", how.join(" ")));
     }
     header.push_str(&format!(
