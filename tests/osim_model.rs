@@ -200,3 +200,66 @@ fn moco_squat_to_stand_solves_on_the_opensim_model_and_converges_with_the_mesh()
         "objective {jc} on 10 intervals, {jf} on 20"
     );
 }
+
+#[test]
+fn mocos_optimal_squat_to_stand_satisfies_ocps_dynamics() {
+    // Moco 4.6's solution of its squat-to-stand (docs/peers/moco_squat_to_stand.sto, made by
+    // scripts/moco_squat_to_stand.py), put into ocp's model of the same problem: at Moco's
+    // knots (mesh points and midpoints), M u̇ + h − Σ Q_i(e) with u̇ by central differences
+    // of Moco's speeds. A 7 % change of the force-length width alone gives 4-5 %.
+    use ocp::biomech::osim::load_osim;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let o = load_osim(&root.join("models/osim/squatToStand_3dof9musc.osim")).unwrap();
+    let settings = ocp::biomech::ModelSettings {
+        max_isometric_force_scale: Some(2.0),
+        passive_muscle_forces: Some(false),
+        active_force_width_scale: Some(1.5),
+        ..Default::default()
+    };
+    let m = o.to_model(&settings);
+    let text = std::fs::read_to_string(root.join("docs/peers/moco_squat_to_stand.sto")).unwrap();
+    let mut lines = text.lines().skip_while(|l| *l != "endheader").skip(1);
+    let cols: Vec<&str> = lines.next().unwrap().split('\t').collect();
+    let rows: Vec<Vec<f64>> = lines
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| l.split('\t').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let col = |name: String| cols.iter().position(|c| c.ends_with(&name)).unwrap();
+    let qi: Vec<usize> = m
+        .coordinates
+        .iter()
+        .map(|c| col(format!("/{}/value", c.name)))
+        .collect();
+    let ui: Vec<usize> = m
+        .coordinates
+        .iter()
+        .map(|c| col(format!("/{}/speed", c.name)))
+        .collect();
+    let ei: Vec<usize> = m
+        .muscles
+        .iter()
+        .map(|mu| col(format!("/forceset/{}", mu.name)))
+        .collect();
+    assert!(rows.len() > 40);
+    let (mut residual, mut moment) = (0.0, 0.0);
+    for k in 1..rows.len() - 1 {
+        let r = &rows[k];
+        let dt = rows[k + 1][0] - rows[k - 1][0];
+        let pick = |ix: &[usize]| -> Vec<f64> { ix.iter().map(|&c| r[c]).collect() };
+        let (q, u, e) = (pick(&qi), pick(&ui), pick(&ei));
+        let udot: Vec<f64> = ui
+            .iter()
+            .map(|&c| (rows[k + 1][c] - rows[k - 1][c]) / dt)
+            .collect();
+        let mut tau = vec![0.0; q.len()];
+        m.inverse_dynamics(&q, &u, &udot, &mut tau);
+        let mut gf = vec![0.0; q.len()];
+        m.muscle_forces(&q, &u, &e, &mut gf);
+        for j in 0..q.len() {
+            residual += (tau[j] - gf[j]).powi(2);
+            moment += tau[j].powi(2);
+        }
+    }
+    let rel = (residual / moment).sqrt();
+    assert!(rel < 0.02, "RMS residual / RMS moment = {rel}");
+}

@@ -711,7 +711,10 @@ struct ReduceArgs {
 
 impl ReduceArgs {
     fn any(&self) -> bool {
-        self.sagittal || !self.lock.is_empty() || !self.muscles.is_empty() || !self.follow.is_empty()
+        self.sagittal
+            || !self.lock.is_empty()
+            || !self.muscles.is_empty()
+            || !self.follow.is_empty()
     }
 
     /// The OpenSim model, re-rooted when `--root` says so.
@@ -729,8 +732,7 @@ impl ReduceArgs {
                 "--root {root}: the model has no body {root}{hint}"
             )));
         }
-        ocp::biomech::osim::load_osim_rooted(file, Some(root))
-            .map_err(|e| Failure::Input(e.into()))
+        ocp::biomech::osim::load_osim_rooted(file, Some(root)).map_err(|e| Failure::Input(e.into()))
     }
 
     /// The reduction, with lock values in the model's units.
@@ -871,8 +873,10 @@ fn model_import(
         file.display()
     );
     if let Some(root) = &reduce.root {
-        header.push_str(&format!("
-re-rooted: --root {root}"));
+        header.push_str(&format!(
+            "
+re-rooted: --root {root}"
+        ));
     }
     if reduce.any() {
         m = m
