@@ -229,6 +229,7 @@ fn a_reduced_import_is_the_reduced_model_and_a_problem_runs_on_it() {
         lock: vec![("lumbar_extension".into(), 0.0)],
         sagittal: true,
         muscles: Some(vec!["*_r".into()]),
+        ..Default::default()
     };
     let reduced = o.reduced(&reduction).unwrap().to_model(&Default::default());
     let back = load_model_str(&text, &out, &ModelSettings::default()).unwrap();
