@@ -441,14 +441,7 @@ fn resolve_model(
     }
     settings.apply_to_muscles(&mut muscles);
     let act = settings.activation.unwrap_or(spec.activation);
-    for (f, v) in [("tau_a", act.tau_a), ("tau_d", act.tau_d), ("b", act.b)] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(e(
-                &format!("activation.{f}"),
-                format!("{f} must be positive, got {v}"),
-            ));
-        }
-    }
+    check_activation(&act, &e)?;
     let model = Model::new(
         spec.name.clone(),
         Multibody {
@@ -473,6 +466,23 @@ fn resolve_model(
 }
 
 /// Checks the coordinates' bounds (no NaN, lower ≤ upper) and that names are unique.
+/// The activation constants must be finite and positive; `e` locates the error at
+/// `activation.<field>`.
+fn check_activation(
+    a: &ActivationSpec,
+    e: &dyn Fn(&str, String) -> SpecError,
+) -> Result<(), SpecError> {
+    for (f, v) in [("tau_a", a.tau_a), ("tau_d", a.tau_d), ("b", a.b)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(e(
+                &format!("activation.{f}"),
+                format!("{f} must be positive, got {v}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn check_coordinates(
     coordinates: &[CoordinateSpec],
     e: &dyn Fn(&str, String) -> SpecError,

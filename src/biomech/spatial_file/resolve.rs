@@ -167,14 +167,7 @@ fn resolve(spec: &SpatialModelSpec, cx: &Cx) -> Result<Model, SpecError> {
     let wrap_objects = resolve_wrap_objects(spec, &bodies, cx)?;
     let muscles = resolve_muscles(spec, &bodies, &wrap_objects, cx)?;
     let a = spec.activation;
-    for (f, v) in [("tau_a", a.tau_a), ("tau_d", a.tau_d), ("b", a.b)] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(cx.err(
-                &format!("activation.{f}"),
-                format!("{f} must be positive, got {v}"),
-            ));
-        }
-    }
+    crate::biomech::check_activation(&a, &|p, m| cx.err(p, m))?;
     let model = Model::new(
         spec.name.clone(),
         Multibody {
