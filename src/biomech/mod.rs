@@ -472,10 +472,21 @@ fn check_activation(
     a: &ActivationSpec,
     e: &dyn Fn(&str, String) -> SpecError,
 ) -> Result<(), SpecError> {
-    for (f, v) in [("tau_a", a.tau_a), ("tau_d", a.tau_d), ("b", a.b)] {
+    let fields = [("tau_a", a.tau_a), ("tau_d", a.tau_d), ("b", a.b)];
+    check_positive("activation", &fields, e)
+}
+
+/// Every `(field, value)` must be finite and positive; `e` locates the error at
+/// `<prefix>.<field>`.
+fn check_positive(
+    prefix: &str,
+    fields: &[(&str, f64)],
+    e: &dyn Fn(&str, String) -> SpecError,
+) -> Result<(), SpecError> {
+    for &(f, v) in fields {
         if !(v.is_finite() && v > 0.0) {
             return Err(e(
-                &format!("activation.{f}"),
+                &format!("{prefix}.{f}"),
                 format!("{f} must be positive, got {v}"),
             ));
         }
@@ -631,19 +642,16 @@ fn resolve_muscles(
                 format!("duplicate muscle '{}'", m.name),
             ));
         }
-        for (field, v) in [
-            ("max_isometric_force", m.max_isometric_force),
-            ("optimal_fiber_length", m.optimal_fiber_length),
-            ("tendon_slack_length", m.tendon_slack_length),
-            ("max_contraction_velocity", m.max_contraction_velocity),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(e(
-                    &format!("{mp}.{field}"),
-                    format!("{field} must be positive, got {v}"),
-                ));
-            }
-        }
+        check_positive(
+            &mp,
+            &[
+                ("max_isometric_force", m.max_isometric_force),
+                ("optimal_fiber_length", m.optimal_fiber_length),
+                ("tendon_slack_length", m.tendon_slack_length),
+                ("max_contraction_velocity", m.max_contraction_velocity),
+            ],
+            e,
+        )?;
         if !(0.0..1.5).contains(&m.pennation_angle) {
             return Err(e(
                 &format!("{mp}.pennation_angle"),

@@ -35,12 +35,6 @@ struct PathDerivatives {
 /// Largest number of coordinates for which the closed-form path is used (static duals).
 pub const MAX_CLOSED_FORM_DOF: usize = 12;
 
-/// x = (a, l, v) and its derivatives with respect to the term's slots (q, u, a), `m` = 2n + 1.
-struct Inner {
-    /// ∂x_α/∂s, `alpha * m + s`.
-    dx: Vec<f64>,
-}
-
 impl Model {
     fn path_derivatives_n<const N: usize>(&self, q: &[f64], i: usize) -> PathDerivatives {
         let qd: Vec<Dual2SVec64<N>> = q
@@ -123,8 +117,8 @@ impl Model {
         )
     }
 
-    /// ∂x/∂s for x = (a, l, v).
-    fn inner(p: &PathDerivatives, u: &[f64]) -> Inner {
+    /// ∂x_α/∂s for x = (a, l, v) and the term's slots s (q, u, a), at `alpha * (2n+1) + s`.
+    fn inner(p: &PathDerivatives, u: &[f64]) -> Vec<f64> {
         let n = p.n;
         let m = 2 * n + 1;
         let mut dx = vec![0.0; 3 * m];
@@ -134,7 +128,7 @@ impl Model {
             dx[2 * m + s] = (0..n).map(|k| u[k] * p.dr[k * n + s]).sum();
             dx[2 * m + n + s] = p.r[s];
         }
-        Inner { dx }
+        dx
     }
 
     /// Muscle `i`'s generalised force Q (n values) and ∂Q_j/∂s (`j * (2n+1) + s`, slots q, u,
@@ -152,9 +146,9 @@ impl Model {
         let m = 2 * n + 1;
         let v: f64 = p.r.iter().zip(u).map(|(r, u)| r * u).sum();
         let (f, g, _) = self.force_derivatives(i, a, p.l, v);
-        let x = Self::inner(&p, u);
+        let dx = Self::inner(&p, u);
         let fs: Vec<f64> = (0..m)
-            .map(|s| (0..3).map(|al| g[al] * x.dx[al * m + s]).sum())
+            .map(|s| (0..3).map(|al| g[al] * dx[al * m + s]).sum())
             .collect();
         let value = p.r.iter().map(|r| -f * r).collect();
         let mut jac = vec![0.0; n * m];
@@ -184,7 +178,7 @@ impl Model {
         let v: f64 = p.r.iter().zip(u).map(|(r, u)| r * u).sum();
         let (f, g, h) = self.force_derivatives(i, a, p.l, v);
         let x = Self::inner(&p, u);
-        let dx = |al: usize, s: usize| x.dx[al * m + s];
+        let dx = |al: usize, s: usize| x[al * m + s];
         let fs: Vec<f64> = (0..m)
             .map(|s| (0..3).map(|al| g[al] * dx(al, s)).sum())
             .collect();

@@ -1042,20 +1042,25 @@ pub fn parse_str(src: &str, path: &Path) -> Result<SpecFile, SpecError> {
     })
 }
 
+/// The error of YAML nested deeper than [`crate::io::MAX_DEPTH`] at (line, column).
+pub fn too_deep_error(path: &Path, (line, column): (usize, usize)) -> SpecError {
+    SpecError {
+        file: path.to_path_buf(),
+        line,
+        column,
+        path: String::new(),
+        message: format!(
+            "the YAML is nested too deeply here (at most {} levels)",
+            crate::io::MAX_DEPTH
+        ),
+    }
+}
+
 /// Refuses YAML nested deeper than [`crate::io::MAX_DEPTH`] (see there).
 pub fn check_depth(locator: &Locator, path: &Path) -> Result<(), SpecError> {
     match locator.too_deep() {
         None => Ok(()),
-        Some((line, column)) => Err(SpecError {
-            file: path.to_path_buf(),
-            line,
-            column,
-            path: String::new(),
-            message: format!(
-                "the YAML is nested too deeply here (at most {} levels)",
-                crate::io::MAX_DEPTH
-            ),
-        }),
+        Some(at) => Err(too_deep_error(path, at)),
     }
 }
 

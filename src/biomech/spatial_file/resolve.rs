@@ -21,17 +21,8 @@ const UNIT_TOLERANCE: f64 = 1e-6;
 /// Parses model-file text in the 3-D form and applies `settings`; `file` names it in
 /// messages.
 pub fn load_str(src: &str, file: &Path, settings: &ModelSettings) -> Result<Model, SpecError> {
-    if let Some((line, column)) = Locator::nesting_too_deep(src) {
-        return Err(SpecError {
-            file: file.to_path_buf(),
-            line,
-            column,
-            path: String::new(),
-            message: format!(
-                "the YAML is nested too deeply here (at most {} levels)",
-                crate::io::MAX_DEPTH
-            ),
-        });
+    if let Some(at) = Locator::nesting_too_deep(src) {
+        return Err(crate::spec::too_deep_error(file, at));
     }
     let spec: SpatialModelSpec =
         serde_yaml::from_str(src).map_err(|e| crate::biomech::yaml_error(e, file))?;
@@ -527,20 +518,17 @@ fn resolve_muscles(
                 format!("duplicate muscle '{}'", m.name),
             ));
         }
-        for (field, v) in [
-            ("max_isometric_force", m.max_isometric_force),
-            ("optimal_fiber_length", m.optimal_fiber_length),
-            ("tendon_slack_length", m.tendon_slack_length),
-            ("max_contraction_velocity", m.max_contraction_velocity),
-            ("active_force_width_scale", m.active_force_width_scale),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(cx.err(
-                    &format!("{mp}.{field}"),
-                    format!("{field} must be positive, got {v}"),
-                ));
-            }
-        }
+        crate::biomech::check_positive(
+            &mp,
+            &[
+                ("max_isometric_force", m.max_isometric_force),
+                ("optimal_fiber_length", m.optimal_fiber_length),
+                ("tendon_slack_length", m.tendon_slack_length),
+                ("max_contraction_velocity", m.max_contraction_velocity),
+                ("active_force_width_scale", m.active_force_width_scale),
+            ],
+            &|p, msg| cx.err(p, msg),
+        )?;
         if !(0.0..std::f64::consts::FRAC_PI_2).contains(&m.pennation_angle) {
             return Err(cx.err(
                 &format!("{mp}.pennation_angle"),
