@@ -147,82 +147,30 @@ fn prefixed(names: &[String], prefix: &str) -> Vec<String> {
         .collect()
 }
 
-/// The outputs of a tree model's phase (see [`PhaseSolution::outputs`]) from its states and
-/// the muscles' activations (`activations[i][p]`: states, or the excitations without
-/// activation dynamics).
+/// The outputs of a tree model's phase (see [`PhaseSolution::outputs`]): every output of
+/// [`PhaseModel::outputs`] at every point, from the states and controls.
 fn model_outputs(
-    m: &crate::biomech::Model,
+    pm: &PhaseModel,
     states: &[Vec<f64>],
-    activations: &[&[f64]],
+    controls: &[Vec<f64>],
 ) -> Vec<(String, Vec<f64>)> {
-    let nd = m.ndof();
-    let nm = m.muscles.len();
+    let catalogue = pm.outputs();
+    let kinds: Vec<_> = catalogue.iter().map(|o| o.kind).collect();
     let np = states.first().map(|s| s.len()).unwrap_or(0);
-    let mut out: Vec<(String, Vec<f64>)> = Vec::new();
-    for mu in &m.muscles {
-        out.push((format!("F_{}", mu.name), vec![0.0; np]));
-    }
-    for mu in &m.muscles {
-        out.push((format!("lM_{}", mu.name), vec![0.0; np]));
-    }
-    for mu in &m.muscles {
-        out.push((format!("vM_{}", mu.name), vec![0.0; np]));
-    }
-    for c in &m.coordinates {
-        out.push((format!("tau_{}", c.name), vec![0.0; np]));
-    }
-    // muscle power −F·v_MT (W, positive while the muscle shortens under tension) and moment
-    // arms ∂l/∂q (m)
-    for mu in &m.muscles {
-        out.push((format!("P_{}", mu.name), vec![0.0; np]));
-    }
-    for mu in &m.muscles {
-        for c in &m.coordinates {
-            out.push((format!("r_{}_{}", mu.name, c.name), vec![0.0; np]));
-        }
-    }
-    // joint reaction forces (N, world axes): the force the parent exerts on the body
-    for b in &m.multibody.bodies {
-        out.push((format!("R_{}_x", b.joint_name), vec![0.0; np]));
-        out.push((format!("R_{}_y", b.joint_name), vec![0.0; np]));
-        out.push((format!("R_{}", b.joint_name), vec![0.0; np]));
-    }
-    let base_p = 3 * nm + nd;
-    let base_r = base_p + nm;
-    let base_j = base_r + nm * nd;
-    let mut gf = vec![0.0; nd];
+    let nx = states.len();
+    let mut out: Vec<(String, Vec<f64>)> = catalogue
+        .into_iter()
+        .map(|o| (o.name, vec![0.0; np]))
+        .collect();
+    let mut slots = vec![0.0; nx + controls.len()];
+    let mut values = vec![0.0; kinds.len()];
     for p in 0..np {
-        let q: Vec<f64> = (0..nd).map(|j| states[j][p]).collect();
-        let u: Vec<f64> = (0..nd).map(|j| states[nd + j][p]).collect();
-        let a: Vec<f64> = (0..nm).map(|i| activations[i][p]).collect();
-        let ms = m.muscle_forces(&q, &u, &a, &mut gf);
-        for (i, s) in ms.iter().enumerate() {
-            out[i].1[p] = s.force;
-            out[nm + i].1[p] = s.fiber_length;
-            out[2 * nm + i].1[p] = s.fiber_velocity;
+        for (s, col) in slots.iter_mut().zip(states.iter().chain(controls)) {
+            *s = col[p];
         }
-        for j in 0..nd {
-            out[3 * nm + j].1[p] = gf[j];
-        }
-        let k = m.kinematics(&q, &u);
-        for (i, path) in (0..nm).map(|i| m.muscle_path_at(&k, &q, &u, i)).enumerate() {
-            out[base_p + i].1[p] = -ms[i].force * path.velocity;
-            for j in 0..nd {
-                out[base_r + i * nd + j].1[p] = path.moment_arms[j];
-            }
-        }
-        // the muscle forces and kinematics above, with u̇ from the forward dynamics
-        let mut udot = vec![0.0; nd];
-        m.forward_dynamics(&q, &u, &gf, &mut udot);
-        let forces: Vec<f64> = ms.iter().map(|s| s.force).collect();
-        for (b, r) in m
-            .joint_reactions_at(&q, &u, &udot, &forces)
-            .iter()
-            .enumerate()
-        {
-            out[base_j + 3 * b].1[p] = r[0];
-            out[base_j + 3 * b + 1].1[p] = r[1];
-            out[base_j + 3 * b + 2].1[p] = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+        pm.eval_outputs(&slots, nx, &kinds, &mut values);
+        for (o, v) in out.iter_mut().zip(&values) {
+            o.1[p] = *v;
         }
     }
     out
@@ -790,11 +738,11 @@ fn phase_solution(ph: &Phase, lay: &PhaseLayout, pt: &Point) -> (PhaseSolution, 
         .collect();
     let (controls, costates) = controls_and_costates(lay, pt);
     let outputs = match &ph.model {
-        Some(pm @ PhaseModel::Musculoskeletal { model: m, .. }) => {
-            let a: Vec<&[f64]> = (0..m.muscles.len())
-                .map(|i| pm.activation(i).column(&states, &controls).as_slice())
-                .collect();
-            model_outputs(m, &states, &a)
+        Some(pm @ PhaseModel::Musculoskeletal { .. }) => {
+            let mut v = model_outputs(pm, &states, &controls);
+            // u̇ is a control already with implicit dynamics
+            v.retain(|(n, _)| !ph.controls.iter().any(|c| &c.name == n));
+            v
         }
         Some(PhaseModel::Shoulder(sh)) => {
             shoulder_outputs(sh, &states, &controls, &lay.has_control)

@@ -49,6 +49,7 @@ pub(super) fn events(
             name: e.name.clone().unwrap_or_else(|| format!("event{i}")),
             tape: compile_ep(er, file, &format!("{ep}.expr"), &e.expr)?,
             bounds: b,
+            outputs: None,
         });
     }
     Ok(events)

@@ -12,6 +12,7 @@ mod declarations;
 mod endpoint;
 mod mesh;
 mod models;
+mod outputs;
 mod phase;
 mod phase_model;
 mod resolvers;
@@ -27,6 +28,7 @@ pub use mesh::{
     MAX_INTERVALS, MAX_POINTS,
 };
 pub use models::SHOULDER_CHAIN_FORCES;
+pub use outputs::{ModelExpression, Output, OutputKind};
 pub use phase_model::{ActivationVar, PhaseModel};
 pub use sources::{FilesOnly, Sources};
 
@@ -73,6 +75,28 @@ pub struct Constraint {
     pub tape: Tape,
     /// Bounds.
     pub bounds: Bounds,
+    /// The expression with the model outputs it reads, when it reads any (phase
+    /// constraints and integrals of a model phase).
+    pub outputs: Option<Arc<ModelExpression>>,
+}
+
+impl Constraint {
+    /// Its value at phase slots `slots` (the model outputs it reads computed from them).
+    pub fn eval<D: num_dual::DualNum<Primitive = f64> + Copy>(
+        &self,
+        slots: &[D],
+        ws: &mut Vec<D>,
+    ) -> D {
+        match &self.outputs {
+            Some(m) => m.eval(slots, ws),
+            None => self.tape.eval(slots, ws),
+        }
+    }
+
+    /// [`Constraint::eval`] on f64.
+    pub fn eval_f64(&self, slots: &[f64]) -> f64 {
+        self.eval(slots, &mut Vec::new())
+    }
 }
 
 /// One phase.

@@ -6,7 +6,7 @@ use super::mesh::check_mesh;
 use super::models::{model_variables, shoulder_variables, ModelVariables};
 use super::resolvers::PhaseResolver;
 use super::tracking::{self, Track};
-use super::{Constraint, Dyn, Phase, PhaseModel, Table, Tracked, Variable};
+use super::{Constraint, Dyn, ModelExpression, Phase, PhaseModel, Table, Tracked, Variable};
 use crate::biomech::shoulder::ocp::ShoulderOcp;
 use crate::biomech::Model;
 use crate::expr::{self, Tape};
@@ -112,27 +112,52 @@ pub(super) fn resolve_phase(
         pconsts.insert(k, *v);
     }
     let aux = parse_aux(file, &pp, ps, &names)?;
+    // the model's outputs, as slots after the phase's own (see `outputs`)
+    let base = names.len();
+    let model = ctx.phase_model();
+    let output_names: HashMap<String, usize> = model
+        .iter()
+        .flat_map(|m| m.outputs())
+        .enumerate()
+        .filter(|(_, o)| !names.contains_key(o.name.as_str()))
+        .map(|(k, o)| (o.name, base + k))
+        .collect();
     let resolver = PhaseResolver {
+        names: names.clone(),
+        consts: pconsts.clone(),
+        aux: &aux,
+        tables: &ctx.tables,
+        outputs: None,
+    };
+    let with_outputs = PhaseResolver {
         names,
         consts: pconsts,
         aux: &aux,
         tables: &ctx.tables,
+        outputs: Some(&output_names),
     };
+    // dynamics never read outputs (a model phase's come from the model)
     let compile = |path: &str, src: &str| compile_at(file, &resolver, path, src);
+    let compile_out = |path: &str, src: &str| compile_at(file, &with_outputs, path, src);
     // every aux must compile on its own (reports cycles at the definition)
     for (k, src) in &ps.aux {
-        compile(&format!("{pp}.aux.{k}"), src)?;
+        compile_out(&format!("{pp}.aux.{k}"), src)?;
     }
     let dynamics = dynamics(ctx, &pp, ps, &eff_states, &compile)?;
-    let path = path_constraints(file, &pp, ps, &compile)?;
-    let mut integrals = integrals(file, &pp, ps, &compile)?;
+    let mut path = path_constraints(file, &pp, ps, &compile_out)?;
+    let mut integrals = integrals(file, &pp, ps, &compile_out)?;
     let vars = Vars {
         pi,
         states: &eff_states,
         controls: &eff_controls,
     };
-    cost_integrals(ctx, &vars, &compile, &mut integrals, costs)?;
+    cost_integrals(ctx, &vars, &compile_out, &mut integrals, costs)?;
     tracking_integrals(ctx, &vars, &compile, &mut integrals, costs)?;
+    if let Some(m) = &model {
+        for c in path.iter_mut().chain(integrals.iter_mut()) {
+            c.outputs = ModelExpression::new(&c.tape, m, states.len(), base).map(Arc::new);
+        }
+    }
     let mesh = ps.mesh.clone().unwrap_or_else(|| spec.mesh.clone());
     // point at the mesh the phase uses: its own, or the top-level one
     let mesh_path = match ps.mesh {
@@ -150,7 +175,7 @@ pub(super) fn resolve_phase(
         duration: ps.duration,
         implicit_udot: implicit_udot(ctx, &pp, &compile)?,
         dynamics,
-        model: ctx.phase_model(),
+        model,
         path,
         integrals,
         mesh,
@@ -490,6 +515,7 @@ fn path_constraints(
             name: c.name.clone().unwrap_or_else(|| format!("path{i}")),
             tape: compile(&format!("{cp}.expr"), &c.expr)?,
             bounds: b,
+            outputs: None,
         });
     }
     Ok(path)
@@ -512,6 +538,7 @@ fn integrals(
             name: q.name.clone(),
             tape: compile(&format!("{qp}.integrand"), &q.integrand)?,
             bounds: b,
+            outputs: None,
         });
     }
     Ok(integrals)
@@ -557,6 +584,7 @@ fn cost_integrals(
             } else {
                 Bounds::default()
             },
+            outputs: None,
         });
     }
     Ok(())
@@ -591,6 +619,7 @@ fn tracking_integrals(
                 &tracking::integrand(tr, &vars),
             )?,
             bounds: opt_bounds(Some(0.0), None),
+            outputs: None,
         });
         costs
             .tracking

@@ -18,6 +18,9 @@ pub(super) struct PhaseResolver<'a> {
     pub aux: &'a IndexMap<String, Ast>,
     /// Data tables.
     pub tables: &'a IndexMap<String, Table>,
+    /// The model's outputs by name (their slots follow the phase's own), when the
+    /// expressions may read them.
+    pub outputs: Option<&'a HashMap<String, usize>>,
 }
 
 impl Resolver for PhaseResolver<'_> {
@@ -30,6 +33,9 @@ impl Resolver for PhaseResolver<'_> {
                 name: name.to_string(),
                 ast: a,
             });
+        }
+        if let Some(&i) = self.outputs.and_then(|o| o.get(name)) {
+            return Some(Resolved::Input(i));
         }
         self.consts.get(name).map(|&c| Resolved::Constant(c))
     }

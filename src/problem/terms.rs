@@ -8,6 +8,7 @@
 //! probe), evaluates on any dual number, and may give its exact derivatives in closed form
 //! (the shoulder's muscle term does).
 
+use super::outputs::ModelExpression;
 use super::phase_model::PhaseModel;
 use crate::biomech::shoulder::ocp::ShoulderOcp;
 use crate::biomech::Model;
@@ -117,6 +118,8 @@ pub enum ModelTerm {
         /// Coordinate slots.
         q: Range<usize>,
     },
+    /// A phase expression that reads model outputs (one output).
+    Expression(Arc<ModelExpression>),
 }
 
 /// Where a block's outputs go.
@@ -337,6 +340,7 @@ impl ModelTerm {
             | ModelTerm::ChainForce { q, .. }
             | ModelTerm::ChainMuscles { q, .. } => q.len(),
             ModelTerm::Chain { .. } => 3,
+            ModelTerm::Expression(_) => 1,
         }
     }
 
@@ -347,6 +351,7 @@ impl ModelTerm {
             ModelTerm::ChainMuscles { .. }
                 | ModelTerm::ChainSkeleton { .. }
                 | ModelTerm::ChainForce { .. }
+                | ModelTerm::Expression(_)
         )
     }
 
@@ -379,6 +384,7 @@ impl ModelTerm {
                 q.clone().chain(u.clone()).chain(a.clone()).collect()
             }
             ModelTerm::Chain { q, .. } => q.clone().collect(),
+            ModelTerm::Expression(e) => e.inputs(),
         };
         v.sort_unstable();
         v.dedup();
@@ -435,6 +441,7 @@ impl ModelTerm {
                 v
             }
             ModelTerm::Chain { q, .. } => all_pairs(&q.clone().collect::<Vec<_>>()),
+            ModelTerm::Expression(e) => e.hessian_pairs(),
         }
     }
 
@@ -480,6 +487,7 @@ impl ModelTerm {
                 model.muscle_residual(r(q), r(u), r(a), out)
             }
             ModelTerm::Chain { model, q } => model.chain(r(q), out),
+            ModelTerm::Expression(e) => out[0] = e.eval(s, &mut Vec::new()),
         }
     }
 

@@ -124,12 +124,12 @@ pub fn interval_errors(problem: &Problem, tr: &Transcription, x: &[f64]) -> Vec<
                             cslots[nx + nu..nx + nu + np].copy_from_slice(&params);
                             cslots[nx + nu + np] = lay.time(x, p);
                             for (qi, q) in ph.integrals.iter().enumerate() {
-                                coarse[qi] += alpha * el.weights[i] * q.tape.eval_f64(&cslots);
+                                coarse[qi] += alpha * el.weights[i] * q.eval_f64(&cslots);
                             }
                         }
                         for (qi, q) in ph.integrals.iter().enumerate() {
                             let fine_sum: f64 = (0..m)
-                                .map(|l| alpha * fine.weights[l] * q.tape.eval_f64(&fine_slots[l]))
+                                .map(|l| alpha * fine.weights[l] * q.eval_f64(&fine_slots[l]))
                                 .sum();
                             let total = x[lay.q_offset + qi].abs();
                             let e = (fine_sum - coarse[qi]).abs() / (1.0 + total);

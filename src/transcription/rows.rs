@@ -8,8 +8,8 @@ use super::layout::Builder;
 use super::scaling::defect_scale;
 use super::sparsity::RawElement;
 use super::{Affine, Kernel, PhaseLayout, Target, TimeVar};
-use crate::problem::terms::{BlockRows, TermBlock};
-use crate::problem::{Dyn, EndpointSlot, Phase, Problem};
+use crate::problem::terms::{BlockRows, ModelTerm, TermBlock};
+use crate::problem::{Constraint, Dyn, EndpointSlot, Phase, Problem};
 
 /// The rows and elements of a model block at point `p`: its rows (new equality rows, or the
 /// speed defects `accel_rows` with the interval's time factor `alpha`) and one element per
@@ -168,6 +168,15 @@ impl<'a> PhaseRows<'a> {
         v
     }
 
+    /// What evaluates a phase constraint or integrand: its tape (number `tape`), or, when it
+    /// reads model outputs, the model expression that computes them first.
+    fn kernel(&self, c: &Constraint, tape: usize) -> Kernel {
+        match &c.outputs {
+            Some(e) => Kernel::Model(ModelTerm::Expression(e.clone())),
+            None => Kernel::Expr(tape),
+        }
+    }
+
     /// The rows of every collocation point of every interval.
     fn intervals(&self, b: &mut Builder) -> IntervalRows {
         let (ph, lay) = (self.ph, self.lay);
@@ -193,7 +202,7 @@ impl<'a> PhaseRows<'a> {
                     );
                     path_rows[c].push((p, r));
                     b.raw_elements.push(RawElement {
-                        kernel: Kernel::Expr(self.path_base + c),
+                        kernel: self.kernel(pc, self.path_base + c),
                         targets: vec![Target::Row(r)],
                         weight: 1.0,
                         nslots: self.nslots,
@@ -203,7 +212,7 @@ impl<'a> PhaseRows<'a> {
                 }
                 for (m, integrand) in integrands.iter_mut().enumerate() {
                     integrand.push(RawElement {
-                        kernel: Kernel::Expr(self.int_base + m),
+                        kernel: self.kernel(&ph.integrals[m], self.int_base + m),
                         targets: vec![Target::Objective], // set by `integral_rows`
                         weight: -el.weights[i],
                         nslots: self.nslots,
