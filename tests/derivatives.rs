@@ -551,6 +551,60 @@ fn synthetic_coverage_problem_matches_finite_differences() {
     check_files(&files, None, MeshSize(2, 5));
 }
 
+/// A model phase whose path constraints, integrals and cost terms read the model's outputs
+/// (forces, fibre lengths and velocities, power, moment arms, generalised forces,
+/// accelerations, joint reactions) and every output cost term; `{model}` and `{dynamics}`
+/// are filled in.
+const MODEL_OUTPUTS: &str = r#"
+name: output_coverage
+model: {file: "{model}", dynamics: {dynamics}, fiber_length_limits: [0.3, 1.9], fiber_velocity_limit: 2.0}
+phases:
+  - name: down
+    t0: 0.0
+    tf: 0.5
+    states:
+      - {name: q1, initial: 0.0, final: 0.5}
+      - {name: q2, initial: 0.0, final: 1.0}
+      - {name: u1, initial: 0.0}
+      - {name: u2, initial: 0.0}
+    aux:
+      press: "R_knee_x*R_knee_y/1000"
+    path:
+      - {name: vas, expr: "F_VAS/1000", upper: 5}
+      - {name: mix, expr: "lM_SOL*vM_GAS + P_BFSH/100 + r_GAS_q1*tau_q2 + press", upper: 1.0e6}
+      - {name: acc, expr: "udot_q2^2 + udot_q1*R_hip", upper: 1.0e9}
+    integrals:
+      - {name: W, integrand: "P_VAS^2/1000 + F_TA*lM_TA"}
+objective:
+  minimize: "down.W/1000"
+  costs:
+    - {name: effort, type: effort}
+    - {name: fatigue, type: activation, exponent: 3}
+    - {name: stress, type: stress, muscles: [VAS, G*]}
+    - {name: force, type: muscle_force, weight: 1.0e-4}
+    - {name: work, type: mechanical_work, weight: 1.0e-3}
+    - {name: knee, type: joint_reaction, joints: [knee, hip]}
+    - {name: torque, type: torque}
+    - {name: smooth, type: acceleration, weight: 1.0e-3}
+"#;
+
+#[test]
+fn model_outputs_and_output_costs_match_finite_differences() {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/squat2d.yaml");
+    let mut files = Vec::new();
+    for dynamics in ["implicit", "explicit"] {
+        let path = Path::new(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("derivative_outputs_{dynamics}.yaml"));
+        let src = MODEL_OUTPUTS
+            .replace("{model}", &model.display().to_string())
+            .replace("{dynamics}", dynamics);
+        std::fs::write(&path, src).expect("write the output coverage problem");
+        files.push(path);
+    }
+    check_files(&files, Some(SchemeSpec::FlippedLgr), MeshSize(2, 3));
+    check_files(&files, None, MeshSize(1, 2));
+}
+
 /// The checker itself: a wrapper NLP with a wrong Jacobian value, a Jacobian entry missing
 /// from the pattern and a wrong Hessian value must each be caught.
 mod checker {

@@ -32,7 +32,8 @@ pub enum OutputKind {
     GeneralizedForce(usize),
     /// u̇_j of the forward dynamics.
     Acceleration(usize),
-    /// Joint reaction of body b (world axes, N): component 0 = x, 1 = y, 2 = magnitude.
+    /// Joint reaction of body b (world axes, N): component 0 = x, 1 = y, 2 = z, 3 =
+    /// magnitude.
     Reaction(usize, usize),
 }
 
@@ -80,7 +81,10 @@ impl PhaseModel {
             let j = &body.joint_name;
             push(format!("R_{j}_x"), OutputKind::Reaction(b, 0));
             push(format!("R_{j}_y"), OutputKind::Reaction(b, 1));
-            push(format!("R_{j}"), OutputKind::Reaction(b, 2));
+            push(format!("R_{j}"), OutputKind::Reaction(b, 3));
+            if !model.is_planar() {
+                push(format!("R_{j}_z"), OutputKind::Reaction(b, 2));
+            }
         }
         for (j, c) in coords.iter().enumerate() {
             push(format!("udot_{c}"), OutputKind::Acceleration(j));
@@ -211,7 +215,7 @@ impl PhaseModel {
                 OutputKind::Acceleration(j) => udot[j],
                 OutputKind::Reaction(b, c) => {
                     let r = reactions[b];
-                    if c < 2 {
+                    if c < 3 {
                         r[c]
                     } else {
                         (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt()

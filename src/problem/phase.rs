@@ -6,13 +6,15 @@ use super::mesh::check_mesh;
 use super::models::{model_variables, shoulder_variables, ModelVariables};
 use super::resolvers::PhaseResolver;
 use super::tracking::{self, Track};
-use super::{Constraint, Dyn, ModelExpression, Phase, PhaseModel, Table, Tracked, Variable};
+use super::{
+    ActivationVar, Constraint, Dyn, ModelExpression, Phase, PhaseModel, Table, Tracked, Variable,
+};
 use crate::biomech::shoulder::ocp::ShoulderOcp;
 use crate::biomech::Model;
 use crate::expr::{self, Tape};
 use crate::spec::{
-    costs::TermPhase, nearest, Bounds, ControlSpec, ModelDynamicsSpec, PhaseSpec, SpecError,
-    SpecFile, StateSpec,
+    costs::{TermMuscle, TermPhase},
+    nearest, Bounds, ControlSpec, ModelDynamicsSpec, PhaseSpec, SpecError, SpecFile, StateSpec,
 };
 use indexmap::IndexMap;
 use std::collections::HashMap;
@@ -145,6 +147,7 @@ pub(super) fn resolve_phase(
     }
     let dynamics = dynamics(ctx, &pp, ps, &eff_states, &compile)?;
     let mut path = path_constraints(file, &pp, ps, &compile_out)?;
+    path.extend(fiber_limits(ctx, &compile_out)?);
     let mut integrals = integrals(file, &pp, ps, &compile_out)?;
     let vars = Vars {
         pi,
@@ -521,6 +524,47 @@ fn path_constraints(
     Ok(path)
 }
 
+/// The model's optional fibre-length and fibre-velocity limits as path constraints on
+/// `lM_<muscle>` and `vM_<muscle>`.
+fn fiber_limits(ctx: &Context<'_>, compile: &Compile<'_>) -> Result<Vec<Constraint>, SpecError> {
+    let Some(spec) = &ctx.file.spec.model else {
+        return Ok(Vec::new());
+    };
+    let mut limits: Vec<(&str, &str, f64, f64)> = Vec::new();
+    if let Some([lo, hi]) = spec.fiber_length_limits {
+        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi) {
+            let msg = format!("fibre length limits must be 0 ≤ lower < upper, not [{lo}, {hi}]");
+            return Err(ctx.file.error_at("model.fiber_length_limits", msg));
+        }
+        limits.push(("fiber_length_limits", "lM", lo, hi));
+    }
+    if let Some(v) = spec.fiber_velocity_limit {
+        if !(v.is_finite() && v > 0.0) {
+            let msg = format!("the fibre velocity limit must be a positive number, not {v}");
+            return Err(ctx.file.error_at("model.fiber_velocity_limit", msg));
+        }
+        limits.push(("fiber_velocity_limit", "vM", -v, v));
+    }
+    let mut out = Vec::new();
+    for (field, prefix, lo, hi) in limits {
+        let at = format!("model.{field}");
+        let Some(m) = &ctx.model else {
+            return Err(ctx
+                .file
+                .error_at(&at, "only tree models (not the shoulder) have these limits"));
+        };
+        for mu in &m.muscles {
+            out.push(Constraint {
+                name: format!("{prefix}_{}", mu.name),
+                tape: compile(&at, &format!("{prefix}_{}", mu.name))?,
+                bounds: opt_bounds(Some(lo), Some(hi)),
+                outputs: None,
+            });
+        }
+    }
+    Ok(out)
+}
+
 /// The phase's own integrals.
 fn integrals(
     file: &SpecFile,
@@ -554,12 +598,7 @@ fn cost_integrals(
     costs: &mut CostIntegrals,
 ) -> Result<(), SpecError> {
     let pi = v.pi;
-    let phase = TermPhase {
-        name: &ctx.phase_names[pi],
-        states: v.states,
-        controls: v.controls,
-        model: ctx.model.is_some() || ctx.shoulder.is_some(),
-    };
+    let phase = term_phase(ctx, v);
     for (ci, c) in ctx.file.spec.objective.costs.iter().enumerate() {
         let Some(term) = c.kind.integrand_term() else {
             continue;
@@ -588,6 +627,60 @@ fn cost_integrals(
         });
     }
     Ok(())
+}
+
+/// The phase as the cost terms see it: its variables and its model's muscles, coordinates
+/// and joints.
+fn term_phase<'v>(ctx: &'v Context<'_>, v: &Vars<'v>) -> TermPhase<'v> {
+    let pm = ctx.phase_model();
+    let muscles = pm
+        .iter()
+        .flat_map(|m| {
+            let f0: Vec<f64> = match (&ctx.model, &ctx.shoulder) {
+                (_, Some(s)) => s
+                    .model
+                    .elements
+                    .iter()
+                    .map(|e| e.max_isometric_force)
+                    .collect(),
+                (Some(t), _) => t
+                    .muscles
+                    .iter()
+                    .map(|u| u.params.max_isometric_force)
+                    .collect(),
+                _ => Vec::new(),
+            };
+            m.muscle_names()
+                .into_iter()
+                .zip(f0)
+                .enumerate()
+                .map(|(i, (name, f0))| TermMuscle {
+                    name: name.to_string(),
+                    activation: match m.activation(i) {
+                        ActivationVar::State(_) => format!("a_{name}"),
+                        ActivationVar::Control(_) => format!("e_{name}"),
+                    },
+                    max_isometric_force: f0,
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let names = |f: &dyn Fn(&PhaseModel) -> Vec<String>| pm.as_ref().map(f).unwrap_or_default();
+    TermPhase {
+        name: &ctx.phase_names[v.pi],
+        states: v.states,
+        controls: v.controls,
+        model: pm.is_some(),
+        muscles,
+        coordinates: names(&|m| m.coordinate_names().iter().map(|c| c.to_string()).collect()),
+        joints: ctx
+            .model
+            .iter()
+            .flat_map(|m| m.multibody.bodies.iter().map(|b| b.joint_name.clone()))
+            .collect(),
+        body_weight: pm.as_ref().map_or(0.0, |m| m.body_weight()),
+        planar: ctx.model.as_ref().is_some_and(|m| m.is_planar()),
+    }
 }
 
 /// The tracking terms over this phase become hidden integrals too, over the hidden tables of

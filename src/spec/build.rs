@@ -106,6 +106,8 @@ impl ModelUseSpec {
             muscles: None,
             root: None,
             follow: None,
+            fiber_length_limits: None,
+            fiber_velocity_limit: None,
         }
     }
 }

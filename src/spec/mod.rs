@@ -273,6 +273,14 @@ pub struct ModelUseSpec {
     /// the left leg follows the right one in a symmetric squat).
     #[serde(default)]
     pub follow: Option<IndexMap<String, String>>,
+    /// Tree models: every muscle's normalised fibre length `lM_<muscle>` kept within
+    /// [lower, upper] (e.g. `[0.5, 1.5]`) at every collocation point of the model's phases.
+    #[serde(default)]
+    pub fiber_length_limits: Option<[f64; 2]>,
+    /// Tree models: every muscle's normalised fibre velocity kept within ±this (`1`: the
+    /// maximum contraction velocity) at every collocation point.
+    #[serde(default)]
+    pub fiber_velocity_limit: Option<f64>,
 }
 
 /// See [`ModelUseSpec::dynamics`].

@@ -25,6 +25,120 @@ pub struct TermPhase<'a> {
     /// Whether the phase is a model's (its controls are the muscle excitations `e_*` and the
     /// implicit dynamics' `udot_*`).
     pub model: bool,
+    /// The model's muscles (empty without a model).
+    pub muscles: Vec<TermMuscle>,
+    /// The model's coordinates.
+    pub coordinates: Vec<String>,
+    /// The joints whose reactions `R_<joint>` the model computes.
+    pub joints: Vec<String>,
+    /// The model's body weight (N; 0 without a model).
+    pub body_weight: f64,
+    /// Whether the model is planar (its joint reactions have no `_z` component).
+    pub planar: bool,
+}
+
+/// A muscle as a cost term sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TermMuscle {
+    /// Name (its outputs are `F_<name>`, `lM_<name>`, ...).
+    pub name: String,
+    /// The variable holding its activation (`a_<name>`, or `e_<name>` without activation
+    /// dynamics).
+    pub activation: String,
+    /// Maximum isometric force F0 (N).
+    pub max_isometric_force: f64,
+}
+
+impl TermPhase<'_> {
+    /// The muscles named by `list` (all when `None`; `*` wildcards), or the error at
+    /// `.muscles[k]`.
+    pub fn muscles(&self, list: Option<&[String]>) -> Result<Vec<&TermMuscle>, TermError> {
+        if self.muscles.is_empty() {
+            return Err((
+                String::new(),
+                format!("phase '{}' has no model muscles for this cost", self.name),
+            ));
+        }
+        let Some(list) = list else {
+            return Ok(self.muscles.iter().collect());
+        };
+        let names: Vec<&str> = self.muscles.iter().map(|m| m.name.as_str()).collect();
+        expand_names(list, &names)
+            .iter()
+            .enumerate()
+            .map(|(k, n)| {
+                self.muscles.iter().find(|m| &m.name == n).ok_or_else(|| {
+                    let hint = crate::spec::nearest(n, names.iter().copied())
+                        .map(|s| format!("; did you mean `{s}`?"))
+                        .unwrap_or_default();
+                    (
+                        format!(".muscles[{k}]"),
+                        format!("phase '{}' has no muscle '{n}'{hint}", self.name),
+                    )
+                })
+            })
+            .collect()
+    }
+
+    /// The names among `all` chosen by `list` (all when `None`; `*` wildcards), or the
+    /// error at `.{field}[k]` naming what they are (`what`).
+    pub fn chosen<'n>(
+        &self,
+        list: Option<&[String]>,
+        all: &'n [String],
+        field: &str,
+        what: &str,
+    ) -> Result<Vec<&'n str>, TermError> {
+        if all.is_empty() {
+            return Err((
+                String::new(),
+                format!("phase '{}' has no model {what}s for this cost", self.name),
+            ));
+        }
+        let Some(list) = list else {
+            return Ok(all.iter().map(|s| s.as_str()).collect());
+        };
+        let names: Vec<&str> = all.iter().map(|s| s.as_str()).collect();
+        expand_names(list, &names)
+            .iter()
+            .enumerate()
+            .map(|(k, n)| {
+                all.iter()
+                    .find(|m| *m == n)
+                    .map(|s| s.as_str())
+                    .ok_or_else(|| {
+                        let hint = crate::spec::nearest(n, names.iter().copied())
+                            .map(|s| format!("; did you mean `{s}`?"))
+                            .unwrap_or_default();
+                        (
+                            format!(".{field}[{k}]"),
+                            format!("phase '{}' has no {what} '{n}'{hint}", self.name),
+                        )
+                    })
+            })
+            .collect()
+    }
+}
+
+/// `x^p` written for an expression (`x^2`, or `x^3`, or `x^p` for another exponent).
+pub fn power(x: &str, p: f64) -> String {
+    if p == 1.0 {
+        x.to_string()
+    } else {
+        format!("{x}^{p}")
+    }
+}
+
+/// An exponent must be positive and finite.
+pub fn check_exponent(p: f64) -> Result<f64, TermError> {
+    if p.is_finite() && p > 0.0 {
+        Ok(p)
+    } else {
+        Err((
+            ".exponent".into(),
+            format!("the exponent must be a positive number, not {p}"),
+        ))
+    }
 }
 
 /// What a term integrates over one phase.
@@ -154,4 +268,11 @@ macro_rules! cost_terms {
 cost_terms! {
     Integral => integral,
     Effort => effort,
+    Activation => activation,
+    MuscleForce => muscle_force,
+    Stress => stress,
+    MechanicalWork => mechanical_work,
+    JointReaction => joint_reaction,
+    Torque => torque,
+    Acceleration => acceleration,
 }
