@@ -2,7 +2,8 @@
 
 use super::check::{check_bounds, check_guess, check_inline_columns, check_name, opt_bounds};
 use super::{load_table, Parameter, Table};
-use crate::spec::{SpecError, SpecFile};
+use crate::spec::costs::minmax::Minmax;
+use crate::spec::{CostKind, CostSpec, SpecError, SpecFile};
 use indexmap::IndexMap;
 use std::collections::HashMap;
 
@@ -71,7 +72,30 @@ pub(super) fn parameters(
             guess,
         });
     }
+    // the hidden bounds of the min-max terms, after the file's parameters
+    for (_, c, _) in minmax_terms(file) {
+        parameters.push(Parameter {
+            name: format!("minmax_{}", c.name),
+            bounds: opt_bounds(Some(0.0), Some(1.0)),
+            guess: 1.0,
+        });
+    }
     Ok((parameters, params))
+}
+
+/// The `minmax` cost terms: (index in `objective.costs`, term, its settings), in order; the
+/// k-th one's bound is parameter `file.spec.parameters.len() + k`.
+pub(super) fn minmax_terms(file: &SpecFile) -> Vec<(usize, &CostSpec, &Minmax)> {
+    file.spec
+        .objective
+        .costs
+        .iter()
+        .enumerate()
+        .filter_map(|(ci, c)| match &c.kind {
+            CostKind::Minmax(m) => Some((ci, c, m)),
+            _ => None,
+        })
+        .collect()
 }
 
 /// The phase names (`p<k>` for an unnamed phase k), distinct.

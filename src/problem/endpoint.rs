@@ -184,6 +184,16 @@ impl CostTerms<'_, '_> {
                     .collect();
                 objective.push(term(sum_tape(&slots)));
             }
+            CostKind::Minmax(m) => {
+                if let Some(ph) = &m.phase {
+                    self.phase(&cp, ph)?;
+                }
+                let terms = super::declarations::minmax_terms(file);
+                let k = terms.iter().position(|t| t.0 == ci).expect("a minmax term");
+                let p = file.spec.parameters.len() + k;
+                let slot = self.er.slot(EndpointSlot::Parameter(p));
+                objective.push(term(sum_tape(&[slot])));
+            }
             CostKind::DataFit { .. } => {
                 for tape in self.data_fit(&cp, &c.kind)? {
                     objective.push(term(tape));

@@ -2,6 +2,7 @@
 //! integrals, the hidden integrals of the cost terms over it, and its mesh.
 
 use super::check::{check_bounds, check_name, check_profile, compile_at, opt_bounds, phase_index};
+use super::declarations::minmax_terms;
 use super::mesh::check_mesh;
 use super::models::{model_variables, shoulder_variables, ModelVariables};
 use super::resolvers::PhaseResolver;
@@ -115,7 +116,9 @@ pub(super) fn resolve_phase(
     }
     let aux = parse_aux(file, &pp, ps, &names)?;
     // the model's outputs, as slots after the phase's own (see `outputs`)
-    let base = names.len();
+    // (states, controls, the file's and the hidden parameters, t)
+    let base =
+        states.len() + controls.len() + file.spec.parameters.len() + minmax_terms(file).len() + 1;
     let model = ctx.phase_model();
     let output_names: HashMap<String, usize> = model
         .iter()
@@ -146,14 +149,15 @@ pub(super) fn resolve_phase(
         compile_out(&format!("{pp}.aux.{k}"), src)?;
     }
     let dynamics = dynamics(ctx, &pp, ps, &eff_states, &compile)?;
-    let mut path = path_constraints(file, &pp, ps, &compile_out)?;
-    path.extend(fiber_limits(ctx, &compile_out)?);
-    let mut integrals = integrals(file, &pp, ps, &compile_out)?;
     let vars = Vars {
         pi,
         states: &eff_states,
         controls: &eff_controls,
     };
+    let mut path = path_constraints(file, &pp, ps, &compile_out)?;
+    path.extend(fiber_limits(ctx, &compile_out)?);
+    path.extend(minmax_bounds(ctx, &term_phase(ctx, &vars), base)?);
+    let mut integrals = integrals(file, &pp, ps, &compile_out)?;
     cost_integrals(ctx, &vars, &compile_out, &mut integrals, costs)?;
     tracking_integrals(ctx, &vars, &compile, &mut integrals, costs)?;
     if let Some(m) = &model {
@@ -354,7 +358,7 @@ fn parameter_slots<'s>(
 ) -> Result<(), SpecError> {
     let file = ctx.file;
     let nv = names.len();
-    let np = file.spec.parameters.len();
+    let np = file.spec.parameters.len() + minmax_terms(file).len();
     for (k, p) in file.spec.parameters.iter().enumerate() {
         if names.contains_key(p.name.as_str()) {
             return Err(file.error_at(
@@ -558,6 +562,56 @@ fn fiber_limits(ctx: &Context<'_>, compile: &Compile<'_>) -> Result<Vec<Constrai
                 name: format!("{prefix}_{}", mu.name),
                 tape: compile(&at, &format!("{prefix}_{}", mu.name))?,
                 bounds: opt_bounds(Some(lo), Some(hi)),
+                outputs: None,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// The path constraints a_i − s ≤ 0 of the `minmax` terms over this phase (s: the k-th
+/// term's hidden parameter, after the file's parameters; `base`: the phase's slot count).
+fn minmax_bounds(
+    ctx: &Context<'_>,
+    ph: &TermPhase<'_>,
+    base: usize,
+) -> Result<Vec<Constraint>, SpecError> {
+    let file = ctx.file;
+    let terms = minmax_terms(file);
+    let first_param = base - 1 - file.spec.parameters.len() - terms.len();
+    let mut out = Vec::new();
+    for (k, (ci, c, m)) in terms.iter().enumerate() {
+        let mine = match &m.phase {
+            None => ph.model,
+            Some(name) => {
+                phase_index(&ctx.phase_names, name) == phase_index(&ctx.phase_names, ph.name)
+            }
+        };
+        if !mine {
+            continue;
+        }
+        let at = |field: &str| format!("objective.costs[{ci}]{field}");
+        let muscles = ph
+            .muscles(m.muscles.as_deref())
+            .map_err(|(field, msg)| file.error_at(&at(&field), msg))?;
+        let s = first_param + file.spec.parameters.len() + k;
+        for mu in muscles {
+            let a = ph
+                .states
+                .iter()
+                .position(|x| x.name == mu.activation)
+                .or_else(|| {
+                    let nx = ph.states.len();
+                    ph.controls
+                        .iter()
+                        .position(|x| x.name == mu.activation)
+                        .map(|c| nx + c)
+                })
+                .expect("a muscle's activation is a phase variable");
+            out.push(Constraint {
+                name: format!("minmax_{}_{}", c.name, mu.name),
+                tape: super::resolvers::difference_tape(a, s),
+                bounds: opt_bounds(None, Some(0.0)),
                 outputs: None,
             });
         }

@@ -167,6 +167,21 @@ pub(super) fn sum_tape(slots: &[usize]) -> Tape {
     expr::compile(&ast, &R(slots)).expect("valid")
 }
 
+/// A tape slot_a − slot_b.
+pub(super) fn difference_tape(a: usize, b: usize) -> Tape {
+    struct R(usize, usize);
+    impl Resolver for R {
+        fn ident(&self, name: &str) -> Option<Resolved<'_>> {
+            match name {
+                "a" => Some(Resolved::Input(self.0)),
+                _ => Some(Resolved::Input(self.1)),
+            }
+        }
+    }
+    let ast = expr::parse("a - b").expect("valid");
+    expr::compile(&ast, &R(a, b)).expect("valid")
+}
+
 /// A tape Σ (slot_k − y_k)².
 pub(super) fn squares_tape(terms: &[(usize, f64)]) -> Tape {
     struct R<'a>(&'a [(usize, f64)]);

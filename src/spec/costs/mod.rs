@@ -209,6 +209,8 @@ macro_rules! cost_terms {
                     "::", stringify!($variant), "`].")]
                 $variant($module::$variant),
             )*
+            /// The largest activation, bounded by an auxiliary parameter: [`minmax::Minmax`].
+            Minmax(minmax::Minmax),
             /// Σ_j Σ_s (s(t_j) − y_{s,j})² at measurement times t_j of a data table, with the
             /// state interpolated by the collocation polynomial (fixed-time phases).
             DataFit {
@@ -263,6 +265,8 @@ macro_rules! cost_terms {
         }
     };
 }
+
+pub mod minmax;
 
 // The registered integrand terms, in the order `type:`'s "expected one of" lists them.
 cost_terms! {
