@@ -526,3 +526,66 @@ fn ifdoc_follows_the_shoulder_solution(
         assert!((-1e-9..=1.0 + 1e-9).contains(a), "activation {a}");
     }
 }
+
+/// The shoulder's element forces as expression variables (`F_<element>` in a path constraint
+/// or cost): equal to the solution's element forces (lengths and moment arms computed
+/// separately), with exact derivatives equal to central differences in q, u and a.
+#[test]
+fn element_force_outputs_match_the_model_and_finite_differences() {
+    use num_dual::Dual64;
+    use ocp::problem::{OutputKind, PhaseModel};
+    use std::sync::Arc;
+    let s = ocp_model(false);
+    let (q, u, a) = point(&s);
+    let (n, ne) = (s.ndof(), s.model.elements.len());
+    let pm = PhaseModel::Shoulder(Arc::new(s.clone()));
+    let nx = 2 * n + ne;
+    let slots: Vec<f64> = q.iter().chain(&u).chain(&a).copied().collect();
+    let catalogue = pm.outputs();
+    assert_eq!(catalogue.len(), ne);
+    let kinds: Vec<OutputKind> = catalogue.iter().map(|o| o.kind).collect();
+    let mut f = vec![0.0; ne];
+    pm.eval_outputs(&slots, nx, &kinds, &mut f);
+    let (lengths, arms) = s.model.lengths_and_moment_arms(&q);
+    let mut active = 0;
+    for i in 0..ne {
+        let v = -(0..n).map(|j| arms[i][j] * u[j]).sum::<f64>();
+        let want = s.element_force(i, a[i], lengths[i], v);
+        assert!(
+            (f[i] - want).abs() <= 1e-9 * want.abs().max(1.0),
+            "{}: {} vs {want}",
+            catalogue[i].name,
+            f[i]
+        );
+        active += (want > 1.0) as usize;
+    }
+    assert!(active > ne / 2, "only {active} elements pull");
+    // d F_i / d slot_k for a few slots of each kind
+    for k in [0, 3, 7, n + 1, n + 6, 2 * n + 5, 2 * n + 40] {
+        let dual: Vec<Dual64> = slots
+            .iter()
+            .enumerate()
+            .map(|(j, &x)| if j == k { Dual64::from(x).derivative() } else { Dual64::from(x) })
+            .collect();
+        let mut fd = vec![Dual64::from(0.0); ne];
+        pm.eval_outputs(&dual, nx, &kinds, &mut fd);
+        let h = 1e-6;
+        let at = |d: f64| {
+            let mut x = slots.clone();
+            x[k] += d;
+            let mut o = vec![0.0; ne];
+            pm.eval_outputs(&x, nx, &kinds, &mut o);
+            o
+        };
+        let (p, m) = (at(h), at(-h));
+        for i in 0..ne {
+            let num = (p[i] - m[i]) / (2.0 * h);
+            assert!(
+                (fd[i].eps - num).abs() <= 1e-5 * num.abs().max(1.0),
+                "{} slot {k}: exact {} fd {num}",
+                catalogue[i].name,
+                fd[i].eps
+            );
+        }
+    }
+}
