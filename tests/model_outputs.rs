@@ -345,3 +345,101 @@ fn output_costs_refuse_unknown_names_at_their_field() {
         "{text}"
     );
 }
+
+/// Umberger (2010) for one muscle, as OpenSim's `Umberger2010MuscleMetabolicsProbe` writes it
+/// (its defaults: aerobic factor 1.5, negative work included, total power ≥ 0, heat ≥ 1 W/kg;
+/// a constant slow-twitch ratio), branch by branch: W.
+#[allow(clippy::too_many_arguments)]
+fn umberger_by_hand(
+    e: f64,
+    a: f64,
+    l_norm: f64,
+    v_norm_vmax: f64,
+    f_l: f64,
+    f_active: f64,
+    m: &ocp::spec::costs::TermMuscle,
+    r: f64,
+) -> f64 {
+    let mass = 1059.7 * m.max_isometric_force / 0.25e6 * m.optimal_fiber_length;
+    let vmax_l0 = m.max_contraction_velocity / m.optimal_fiber_length;
+    let v = v_norm_vmax * m.max_contraction_velocity; // m/s
+    let vn = v / m.optimal_fiber_length; // l0/s
+    let big_a = if e > a { e } else { (e + a) / 2.0 };
+    let unscaled_am = 128.0 * (1.0 - r) + 25.0;
+    let am = if l_norm <= 1.0 {
+        1.5 * big_a.powf(0.6) * unscaled_am
+    } else {
+        1.5 * big_a.powf(0.6) * (0.4 * unscaled_am + 0.6 * unscaled_am * f_l)
+    };
+    let (alpha_f, alpha_s) = (153.0 / vmax_l0, 100.0 / (vmax_l0 / 2.5));
+    let mut s = if vn <= 0.0 {
+        let slow = (-alpha_s * vn).min(100.0);
+        let fast = alpha_f * vn * (1.0 - r);
+        1.5 * big_a.powi(2) * (slow * r - fast)
+    } else {
+        1.5 * big_a * 4.0 * alpha_s * vn
+    };
+    if l_norm > 1.0 {
+        s *= f_l;
+    }
+    let w = -f_active * v / mass;
+    if am + s + w < 0.0 {
+        s -= am + s + w;
+    }
+    let heat = (am + s).max(1.0);
+    mass * (heat + w)
+}
+
+#[test]
+fn metabolic_rate_of_one_muscle_matches_umberger_2010_by_hand() {
+    use ocp::expr::{self, Resolved, Resolver};
+    use ocp::spec::costs::metabolic::muscle_rate;
+    use ocp::spec::costs::TermMuscle;
+    // the squat's vasti
+    let m = TermMuscle {
+        name: "VAS".into(),
+        activation: "a_VAS".into(),
+        max_isometric_force: 18900.0,
+        optimal_fiber_length: 0.189,
+        max_contraction_velocity: 1.8899,
+    };
+    struct R;
+    impl Resolver for R {
+        fn ident(&self, name: &str) -> Option<Resolved<'_>> {
+            let k = ["e_VAS", "a_VAS", "lM_VAS", "vM_VAS", "fl_VAS", "Fact_VAS"]
+                .iter()
+                .position(|n| *n == name)?;
+            Some(Resolved::Input(k))
+        }
+    }
+    let r = 0.5;
+    let tape = expr::compile(&expr::parse(&muscle_rate(&m, r)).unwrap(), &R).unwrap();
+    // (e, a, l̃, ṽ (of v_max), f_L, F_active): shortening short fibres with e > a; lengthening
+    // long fibres with e < a; shortening fast (the slow-twitch rate at its 100 W/kg cap);
+    // nearly idle (heat clamped at 1 W/kg); lengthening under a large active force (the
+    // negative work exceeds the heat: total power held at 0)
+    let states = [
+        (0.6, 0.4, 0.9, -0.2, 0.93, 9000.0),
+        (0.3, 0.5, 1.1, 0.15, 0.91, 7000.0),
+        (0.8, 0.8, 0.95, -0.6, 0.98, 4000.0),
+        (1e-4, 1e-4, 0.95, -0.05, 0.98, 1.0),
+        (0.2, 0.2, 1.05, 0.3, 0.97, 15000.0),
+    ];
+    let mut seen = Vec::new();
+    for (e, a, l, v, fl, fa) in states {
+        let want = umberger_by_hand(e, a, l, v, fl, fa, &m, r);
+        let got = tape.eval_f64(&[e, a, l, v, fl, fa]);
+        // the smoothing costs a few per mille at these states, A^0.6's ε the most when idle
+        assert!(
+            (got - want).abs() <= 5e-3 * want.abs().max(1.0),
+            "state {:?}: expression {got} W, by hand {want} W",
+            (e, a, l, v, fl, fa)
+        );
+        seen.push(want);
+    }
+    // the states reach the model's branches: a clamped idle heat (1 W/kg × 15.1 kg, the work
+    // rate negligible) and a zero total
+    let mass = 1059.7 * 18900.0 / 0.25e6 * 0.189;
+    assert!((seen[3] - mass * 1.0).abs() < 0.05 * mass, "idle: {} W", seen[3]);
+    assert!(seen[4].abs() < 1e-9 * mass, "negative work: total held at 0, {} W", seen[4]);
+}

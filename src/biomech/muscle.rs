@@ -97,8 +97,10 @@ pub struct MuscleState<D> {
     pub fiber_length: D,
     /// Normalised fibre velocity (positive = lengthening).
     pub fiber_velocity: D,
-    /// Active fibre force (normalised, before pennation).
+    /// Active fibre force (normalised, before pennation): a · f_L · f_V.
     pub active: D,
+    /// The active force–length multiplier f_L(l̃_M).
+    pub force_length: D,
     /// Passive fibre force (normalised; with the fibre damping, when there is one).
     pub passive: D,
 }
@@ -138,6 +140,7 @@ impl MuscleParams {
             fiber_length: lmt,
             fiber_velocity: vmt,
             active,
+            force_length: fl,
             passive,
         }
     }

@@ -1,6 +1,7 @@
 //! What a phase's model computes, as expression variables: muscle forces `F_<muscle>`, fibre
 //! lengths `lM_<muscle>` and velocities `vM_<muscle>` (normalised), muscle power
-//! `P_<muscle>`, moment arms `r_<muscle>_<q>`, the muscles' generalised forces `tau_<q>`,
+//! `P_<muscle>`, the force–length multiplier `fl_<muscle>` and active fibre force
+//! `Fact_<muscle>`, moment arms `r_<muscle>_<q>`, the muscles' generalised forces `tau_<q>`,
 //! accelerations `udot_<q>` and joint reactions `R_<joint>_x`, `R_<joint>_y`, `R_<joint>` —
 //! the names of solution.csv — and for the shoulder the element forces `F_<element>`.
 //!
@@ -26,6 +27,10 @@ pub enum OutputKind {
     FiberVelocity(usize),
     /// Muscle power −F·v_MT (W, positive while shortening under tension).
     Power(usize),
+    /// The active force–length multiplier f_L(l̃_M) of muscle i.
+    ForceLength(usize),
+    /// Active fibre force F0 · a · f_L · f_V of muscle i (N, along the fibre).
+    ActiveFiberForce(usize),
     /// Moment arm ∂l_i/∂q_j (m or m/m).
     MomentArm(usize, usize),
     /// The muscles' generalised force on coordinate j, −Σ_i F_i ∂l_i/∂q_j.
@@ -89,6 +94,12 @@ impl PhaseModel {
         for (j, c) in coords.iter().enumerate() {
             push(format!("udot_{c}"), OutputKind::Acceleration(j));
         }
+        for (i, m) in muscles.iter().enumerate() {
+            push(format!("fl_{m}"), OutputKind::ForceLength(i));
+        }
+        for (i, m) in muscles.iter().enumerate() {
+            push(format!("Fact_{m}"), OutputKind::ActiveFiberForce(i));
+        }
         v
     }
 
@@ -98,7 +109,9 @@ impl PhaseModel {
         let nd = self.ndof();
         let (q, qu) = (0..nd, 0..2 * nd);
         let mut v: Vec<usize> = match kind {
-            OutputKind::FiberLength(_) | OutputKind::MomentArm(..) => q.collect(),
+            OutputKind::FiberLength(_) | OutputKind::MomentArm(..) | OutputKind::ForceLength(_) => {
+                q.collect()
+            }
             OutputKind::FiberVelocity(_) => qu.collect(),
             OutputKind::Force(i) | OutputKind::Power(i) => qu
                 .chain(std::iter::once(self.activation(i).slot(nx)))
@@ -159,10 +172,12 @@ impl PhaseModel {
                         | OutputKind::FiberLength(i)
                         | OutputKind::FiberVelocity(i)
                         | OutputKind::Power(i)
+                        | OutputKind::ForceLength(i)
+                        | OutputKind::ActiveFiberForce(i)
                         | OutputKind::MomentArm(i, _) => {
                             let p = m.muscle_path(q, u, i);
                             let st = m.muscles[i].params.state(a[i], p.length, p.velocity);
-                            muscle_output(*k, &p, &st)
+                            muscle_output(*k, &p, &st, m.muscles[i].params.max_isometric_force)
                         }
                         _ => unreachable!("whole-model outputs are handled above"),
                     };
@@ -225,7 +240,14 @@ impl PhaseModel {
                 | OutputKind::FiberLength(i)
                 | OutputKind::FiberVelocity(i)
                 | OutputKind::Power(i)
-                | OutputKind::MomentArm(i, _) => muscle_output(*k, &paths[i], &states[i]),
+                | OutputKind::ForceLength(i)
+                | OutputKind::ActiveFiberForce(i)
+                | OutputKind::MomentArm(i, _) => muscle_output(
+                    *k,
+                    &paths[i],
+                    &states[i],
+                    m.muscles[i].params.max_isometric_force,
+                ),
             };
         }
     }
@@ -236,8 +258,11 @@ fn muscle_output<D: DualNum<Primitive = f64> + Copy>(
     kind: OutputKind,
     p: &crate::biomech::MusclePath<D>,
     s: &crate::biomech::muscle::MuscleState<D>,
+    f0: f64,
 ) -> D {
     match kind {
+        OutputKind::ForceLength(_) => s.force_length,
+        OutputKind::ActiveFiberForce(_) => s.active * f0,
         OutputKind::Force(_) => s.force,
         OutputKind::FiberLength(_) => s.fiber_length,
         OutputKind::FiberVelocity(_) => s.fiber_velocity,
