@@ -563,16 +563,20 @@ phases:
     t0: 0.0
     tf: 0.5
     states:
-      - {name: q1, initial: 0.0, final: 0.5}
-      - {name: q2, initial: 0.0, final: 1.0}
-      - {name: u1, initial: 0.0}
-      - {name: u2, initial: 0.0}
+      # moderate postures and speeds: at the model's limits (±20 rad/s, q2 = 2.5) passive
+      # forces and the accelerations' squares reach 1e7, where central differences lose 1e-4
+      # to rounding
+      - {name: q1, initial: 0.0, final: 0.5, lower: -0.1, upper: 0.6}
+      - {name: q2, initial: 0.0, final: 1.0, lower: 0.0, upper: 1.2}
+      - {name: u1, initial: 0.0, lower: -2, upper: 2}
+      - {name: u2, initial: 0.0, lower: -2, upper: 2}
     aux:
       press: "R_knee_x*R_knee_y/1000"
     path:
       - {name: vas, expr: "F_VAS/1000", upper: 5}
       - {name: mix, expr: "lM_SOL*vM_GAS + P_BFSH/100 + r_GAS_q1*tau_q2 + press", upper: 1.0e6}
       - {name: acc, expr: "udot_q2^2 + udot_q1*R_hip", upper: 1.0e9}
+      - {name: active, expr: "fl_VAS*Fact_GAS/1000", upper: 1.0e9}
     integrals:
       - {name: W, integrand: "P_VAS^2/1000 + F_TA*lM_TA"}
 objective:

@@ -113,7 +113,7 @@ impl PhaseModel {
                 q.collect()
             }
             OutputKind::FiberVelocity(_) => qu.collect(),
-            OutputKind::Force(i) | OutputKind::Power(i) => qu
+            OutputKind::Force(i) | OutputKind::Power(i) | OutputKind::ActiveFiberForce(i) => qu
                 .chain(std::iter::once(self.activation(i).slot(nx)))
                 .collect(),
             OutputKind::GeneralizedForce(_)

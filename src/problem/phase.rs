@@ -703,7 +703,11 @@ fn term_phase<'v>(ctx: &'v Context<'_>, v: &Vars<'v>) -> TermPhase<'v> {
                     .iter()
                     .map(|u| {
                         let p = &u.params;
-                        (p.max_isometric_force, p.optimal_fiber_length, p.max_contraction_velocity)
+                        (
+                            p.max_isometric_force,
+                            p.optimal_fiber_length,
+                            p.max_contraction_velocity,
+                        )
                     })
                     .collect(),
                 _ => Vec::new(),

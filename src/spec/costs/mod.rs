@@ -286,5 +286,4 @@ cost_terms! {
     JointReaction => joint_reaction,
     Torque => torque,
     Acceleration => acceleration,
-    Metabolic => metabolic,
 }
