@@ -23,12 +23,7 @@ impl IntegrandTerm for Acceleration {
     }
 
     fn integrand(&self, ph: &TermPhase<'_>) -> Result<Integrand, TermError> {
-        let coords = ph.chosen(
-            self.coordinates.as_deref(),
-            &ph.coordinates,
-            "coordinates",
-            "coordinate",
-        )?;
+        let coords = ph.chosen_coordinates(self.coordinates.as_deref())?;
         let src: Vec<String> = coords.iter().map(|q| format!("udot_{q}^2")).collect();
         Ok(Integrand {
             src: src.join(" + "),

@@ -1,6 +1,6 @@
 //! `type: joint_reaction`: ∫ Σ (|R_j| / s)² over named joints (Moco's joint-reaction goal).
 
-use super::{Integrand, IntegrandTerm, TermError, TermPhase};
+use super::{check_positive, Integrand, IntegrandTerm, TermError, TermPhase};
 use serde::{Deserialize, Serialize};
 
 /// ∫ Σ_j (|R_j| / s)² over the listed joints (default: all) of a model phase (every model
@@ -27,13 +27,7 @@ impl IntegrandTerm for JointReaction {
 
     fn integrand(&self, ph: &TermPhase<'_>) -> Result<Integrand, TermError> {
         let joints = ph.chosen(self.joints.as_deref(), &ph.joints, "joints", "joint")?;
-        let s = self.scale.unwrap_or(ph.body_weight);
-        if !(s.is_finite() && s > 0.0) {
-            return Err((
-                ".scale".into(),
-                format!("the scale must be a positive number (N), not {s}"),
-            ));
-        }
+        let s = check_positive("scale", "the scale (N)", self.scale.unwrap_or(ph.body_weight))?;
         // |R|² from its components (the magnitude's square root would be singular at 0)
         let z = |j: &str| {
             if ph.planar {

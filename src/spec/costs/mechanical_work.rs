@@ -1,6 +1,6 @@
 //! `type: mechanical_work`: ∫ Σ |P_i| over a phase's muscles, |·| smoothed.
 
-use super::{Integrand, IntegrandTerm, TermError, TermPhase};
+use super::{check_positive, Integrand, IntegrandTerm, TermError, TermPhase};
 use serde::{Deserialize, Serialize};
 
 /// ∫ Σ_i smooth_abs(P_i, ε) (W) over the listed muscles (default: all) of a model phase
@@ -26,13 +26,7 @@ impl IntegrandTerm for MechanicalWork {
     }
 
     fn integrand(&self, ph: &TermPhase<'_>) -> Result<Integrand, TermError> {
-        let eps = self.smoothing.unwrap_or(1.0);
-        if !(eps.is_finite() && eps > 0.0) {
-            return Err((
-                ".smoothing".into(),
-                format!("the smoothing must be a positive number (W), not {eps}"),
-            ));
-        }
+        let eps = check_positive("smoothing", "the smoothing (W)", self.smoothing.unwrap_or(1.0))?;
         let src: Vec<String> = ph
             .muscles(self.muscles.as_deref())?
             .iter()

@@ -87,6 +87,11 @@ impl TermPhase<'_> {
             .collect()
     }
 
+    /// The model coordinates chosen by `list` (all when `None`; `*` wildcards).
+    pub fn chosen_coordinates(&self, list: Option<&[String]>) -> Result<Vec<&str>, TermError> {
+        self.chosen(list, &self.coordinates, "coordinates", "coordinate")
+    }
+
     /// The names among `all` chosen by `list` (all when `None`; `*` wildcards), or the
     /// error at `.{field}[k]` naming what they are (`what`).
     pub fn chosen<'n>(
@@ -136,16 +141,22 @@ pub fn power(x: &str, p: f64) -> String {
     }
 }
 
-/// An exponent must be positive and finite.
-pub fn check_exponent(p: f64) -> Result<f64, TermError> {
-    if p.is_finite() && p > 0.0 {
-        Ok(p)
+/// A setting that must be a positive number: `value`, or the error at `.{field}` naming it
+/// (`what`, e.g. "the smoothing (W)").
+pub fn check_positive(field: &str, what: &str, value: f64) -> Result<f64, TermError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
     } else {
         Err((
-            ".exponent".into(),
-            format!("the exponent must be a positive number, not {p}"),
+            format!(".{field}"),
+            format!("{what} must be a positive number, not {value}"),
         ))
     }
+}
+
+/// An exponent must be positive and finite.
+pub fn check_exponent(p: f64) -> Result<f64, TermError> {
+    check_positive("exponent", "the exponent", p)
 }
 
 /// What a term integrates over one phase.

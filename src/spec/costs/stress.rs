@@ -1,6 +1,6 @@
 //! `type: stress`: ∫ Σ (F_i / PCSA_i)^p over a phase's muscles, with PCSA_i = F0_i / σ.
 
-use super::{check_exponent, power, Integrand, IntegrandTerm, TermError, TermPhase};
+use super::{check_positive, check_exponent, power, Integrand, IntegrandTerm, TermError, TermPhase};
 use serde::{Deserialize, Serialize};
 
 /// ∫ Σ_i (F_i / PCSA_i)^p, stress in MPa, over the listed muscles (default: all) of a model
@@ -33,13 +33,11 @@ impl IntegrandTerm for Stress {
 
     fn integrand(&self, ph: &TermPhase<'_>) -> Result<Integrand, TermError> {
         let p = check_exponent(self.exponent.unwrap_or(2.0))?;
-        let sigma = self.specific_tension.unwrap_or(DEFAULT_SPECIFIC_TENSION);
-        if !(sigma.is_finite() && sigma > 0.0) {
-            return Err((
-                ".specific_tension".into(),
-                format!("the specific tension must be a positive number (MPa), not {sigma}"),
-            ));
-        }
+        let sigma = check_positive(
+            "specific_tension",
+            "the specific tension (MPa)",
+            self.specific_tension.unwrap_or(DEFAULT_SPECIFIC_TENSION),
+        )?;
         let src: Vec<String> = ph
             .muscles(self.muscles.as_deref())?
             .iter()

@@ -1,7 +1,7 @@
 //! `type: torque`: ∫ Σ (τ_q / τ_max)² over a phase's coordinates, τ_q the muscles'
 //! generalised force `tau_<q>`.
 
-use super::{Integrand, IntegrandTerm, TermError, TermPhase};
+use super::{check_positive, Integrand, IntegrandTerm, TermError, TermPhase};
 use serde::{Deserialize, Serialize};
 
 /// ∫ Σ_q (τ_q / τ_max)² over the listed coordinates (default: all) of a model phase (every
@@ -26,19 +26,8 @@ impl IntegrandTerm for Torque {
     }
 
     fn integrand(&self, ph: &TermPhase<'_>) -> Result<Integrand, TermError> {
-        let coords = ph.chosen(
-            self.coordinates.as_deref(),
-            &ph.coordinates,
-            "coordinates",
-            "coordinate",
-        )?;
-        let t = self.max_torque.unwrap_or(100.0);
-        if !(t.is_finite() && t > 0.0) {
-            return Err((
-                ".max_torque".into(),
-                format!("the maximum torque must be a positive number, not {t}"),
-            ));
-        }
+        let coords = ph.chosen_coordinates(self.coordinates.as_deref())?;
+        let t = check_positive("max_torque", "the maximum torque", self.max_torque.unwrap_or(100.0))?;
         let src: Vec<String> = coords.iter().map(|q| format!("(tau_{q}/{t:e})^2")).collect();
         Ok(Integrand {
             src: src.join(" + "),
