@@ -595,19 +595,14 @@ fn minmax_bounds(
             .muscles(m.muscles.as_deref())
             .map_err(|(field, msg)| file.error_at(&at(&field), msg))?;
         let s = first_param + file.spec.parameters.len() + k;
+        let pm = ctx.phase_model().expect("a phase with muscles has a model");
         for mu in muscles {
-            let a = ph
-                .states
+            let i = ph
+                .muscles
                 .iter()
-                .position(|x| x.name == mu.activation)
-                .or_else(|| {
-                    let nx = ph.states.len();
-                    ph.controls
-                        .iter()
-                        .position(|x| x.name == mu.activation)
-                        .map(|c| nx + c)
-                })
-                .expect("a muscle's activation is a phase variable");
+                .position(|x| x.name == mu.name)
+                .expect("listed");
+            let a = pm.activation(i).slot(ph.states.len());
             out.push(Constraint {
                 name: format!("minmax_{}_{}", c.name, mu.name),
                 tape: super::resolvers::difference_tape(a, s),
