@@ -3,11 +3,14 @@
 # terms' other candidates are listed with weight 0 so that a sweep can turn any of them on:
 #   ocp sweep problems/squat_criteria.yaml --set objective.costs.knee_load.weight=0,0.01,0.1 \
 #       -o results/squat-criteria
+# or trade effort against metabolic energy (README "What the model computes is usable too"):
+#   ocp sweep problems/squat_criteria.yaml --set objective.costs.knee_load.weight=0 \
+#       --set objective.costs.energy.weight=0,1e-4,1e-3 -o results/squat-energy
 # (every term reads the model's outputs; README "What the model computes is usable too").
 name: squat_criteria
 description: >-
   Planar squat to (30°, 60°) and back in 1 s: Σe² plus weighted knee reaction, fatigue,
-  stress and smoothness terms (weights to sweep)
+  stress, smoothness and metabolic energy terms (weights to sweep)
 model:
   file: ../models/squat2d.yaml
 phases:
@@ -37,5 +40,7 @@ objective:
     - {name: fatigue, type: activation, exponent: 3, weight: 0}
     - {name: stress, type: stress, weight: 0}
     - {name: smoothness, type: acceleration, weight: 0}
+    # ∫ Ė dt (J), Bhargava et al. (2004) as OpenSim's smoothed model (Moco's)
+    - {name: energy, type: metabolic, model: bhargava2004, weight: 0}
 mesh: {intervals: 20, points: 3, scheme: flipped_lgr, refine: false}
 solver: {tolerance: 1.0e-8}

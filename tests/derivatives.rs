@@ -254,23 +254,35 @@ fn dense_jacobian(nlp: &mut impl Nlp, x: &[f64]) -> (Vec<f64>, Vec<bool>) {
     (jac, pat)
 }
 
-/// `σ ∇f + Jᵀλ` from the exact gradient and Jacobian.
-fn lagrangian_gradient(nlp: &mut impl Nlp, x: &[f64], sigma: f64, lambda: &[f64]) -> Vec<f64> {
+/// ∇L(xp) − ∇L(xm) of L = σ f + λᵀ g, differenced term by term before the terms are summed:
+/// a gradient entry can be a sum of large terms (λ times forces of 1e4 N) that a step in
+/// one variable barely changes, and differencing the sums would leave their rounding
+/// (1e-9 of a sum of 1e7, divided by 2h = 2e-6: 7e-4 on a metabolic Hessian entry of 0.13)
+/// in the finite difference.
+fn lagrangian_gradient_difference(
+    nlp: &mut impl Nlp,
+    xp: &[f64],
+    xm: &[f64],
+    sigma: f64,
+    lambda: &[f64],
+) -> Vec<f64> {
     let n = nlp.num_variables();
-    let mut grad = vec![0.0; n];
-    nlp.gradient(x, true, &mut grad).expect("gradient");
-    for g in grad.iter_mut() {
-        *g *= sigma;
-    }
+    let (mut gp, mut gm) = (vec![0.0; n], vec![0.0; n]);
+    nlp.gradient(xp, true, &mut gp).expect("gradient");
+    nlp.gradient(xm, true, &mut gm).expect("gradient");
+    let mut diff: Vec<f64> = gp.iter().zip(&gm).map(|(p, m)| sigma * (p - m)).collect();
     let nnz = nlp.jacobian_nonzeros();
-    let (mut r, mut c, mut v) = (vec![0; nnz], vec![0; nnz], vec![0.0; nnz]);
+    let (mut r, mut c) = (vec![0; nnz], vec![0; nnz]);
+    let (mut vp, mut vm) = (vec![0.0; nnz], vec![0.0; nnz]);
     nlp.jacobian_structure(&mut r, &mut c);
-    nlp.jacobian_values(x, true, &mut v)
+    nlp.jacobian_values(xp, true, &mut vp)
+        .expect("jacobian_values");
+    nlp.jacobian_values(xm, true, &mut vm)
         .expect("jacobian_values");
     for k in 0..nnz {
-        grad[c[k]] += lambda[r[k]] * v[k];
+        diff[c[k]] += lambda[r[k]] * (vp[k] - vm[k]);
     }
-    grad
+    diff
 }
 
 /// Compares all derivatives at `x`.
@@ -349,13 +361,13 @@ fn check_point(nlp: &mut impl Nlp, x: &[f64], rng: &mut Rng) -> PointReport {
     }
     for j in 0..n {
         let h = step(x[j]);
+        let mut xm = x.to_vec();
         xp[j] = x[j] + h;
-        let lp = lagrangian_gradient(nlp, &xp, sigma, &lambda);
-        xp[j] = x[j] - h;
-        let lm = lagrangian_gradient(nlp, &xp, sigma, &lambda);
+        xm[j] = x[j] - h;
+        let dl = lagrangian_gradient_difference(nlp, &xp, &xm, sigma, &lambda);
         xp[j] = x[j];
         for i in 0..n {
-            let fd = (lp[i] - lm[i]) / (2.0 * h);
+            let fd = dl[i] / (2.0 * h);
             rep.hessian
                 .update(i, j, hess[i * n + j], fd, hpat[i * n + j]);
         }
@@ -590,6 +602,8 @@ objective:
     - {name: knee, type: joint_reaction, joints: [knee, hip]}
     - {name: torque, type: torque}
     - {name: smooth, type: acceleration, weight: 1.0e-3}
+    - {name: energy, type: metabolic, weight: 1.0e-3}
+    - {name: energy_b, type: metabolic, model: bhargava2004, basal: false, weight: 1.0e-3}
 "#;
 
 #[test]

@@ -9,6 +9,7 @@ use ocp::driver;
 use ocp::nlp::Status;
 use ocp::solution::{PhaseSolution, Solution};
 use ocp::spec;
+use ocp::spec::costs::TermMuscle;
 use std::path::{Path, PathBuf};
 
 fn root() -> &'static Path {
@@ -312,7 +313,30 @@ fn output_costs_refuse_unknown_names_at_their_field() {
             "objective.costs[0].muscles[0]",
             "no muscle 'XYZ'",
         ),
+        (
+            "{name: e, type: metabolic, slow_twitch_ratio: 1.5}",
+            "objective.costs[0].slow_twitch_ratio",
+            "within [0, 1]",
+        ),
+        (
+            "{name: e, type: metabolic, smoothing: 0}",
+            "objective.costs[0].smoothing",
+            "positive",
+        ),
     ];
+    // an unknown energy model is a parse error, located at its line
+    let src = std::fs::read_to_string(root().join("problems/squat.yaml"))
+        .unwrap()
+        .replace(
+            "    - {name: effort, type: effort}",
+            "    - {name: e, type: metabolic, model: margaria}",
+        );
+    let e = spec::parse_str(&src, &root().join("problems/squat_edited.yaml")).unwrap_err();
+    let text = e.to_string();
+    assert!(
+        text.contains("expected `umberger2010` or `bhargava2004`") && e.line > 0,
+        "{text}"
+    );
     for (cost, field, msg) in cases {
         let f = squat_with(|s| {
             s.replace(
@@ -344,4 +368,206 @@ fn output_costs_refuse_unknown_names_at_their_field() {
         text.contains("phases[0].path[0].expr") && text.contains("F_VASS"),
         "{text}"
     );
+}
+
+/// Umberger (2010) for one muscle, as OpenSim's `Umberger2010MuscleMetabolicsProbe` writes it
+/// (its defaults: aerobic factor 1.5, negative work included, heat ≥ 1 W/kg; a constant
+/// slow-twitch ratio; total power ≥ 0 when `forbid`), branch by branch: W.
+fn umberger_by_hand(s: &MuscleAt, m: &TermMuscle, r: f64, forbid: bool) -> f64 {
+    let mass = 1059.7 * m.max_isometric_force / 0.25e6 * m.optimal_fiber_length;
+    let vmax_l0 = m.max_contraction_velocity / m.optimal_fiber_length;
+    let v = s.v * m.max_contraction_velocity; // m/s
+    let vn = v / m.optimal_fiber_length; // l0/s
+    let big_a = if s.e > s.a { s.e } else { (s.e + s.a) / 2.0 };
+    let unscaled_am = 128.0 * (1.0 - r) + 25.0;
+    let am = if s.l <= 1.0 {
+        1.5 * big_a.powf(0.6) * unscaled_am
+    } else {
+        1.5 * big_a.powf(0.6) * (0.4 * unscaled_am + 0.6 * unscaled_am * s.fl)
+    };
+    let (alpha_f, alpha_s) = (153.0 / vmax_l0, 100.0 / (vmax_l0 / 2.5));
+    let mut sdot = if vn <= 0.0 {
+        let slow = (-alpha_s * vn).min(100.0);
+        let fast = alpha_f * vn * (1.0 - r);
+        1.5 * big_a.powi(2) * (slow * r - fast)
+    } else {
+        1.5 * big_a * 4.0 * alpha_s * vn
+    };
+    if s.l > 1.0 {
+        sdot *= s.fl;
+    }
+    let w = -s.fact * v / mass;
+    if forbid && am + sdot + w < 0.0 {
+        sdot -= am + sdot + w;
+    }
+    let heat = (am + sdot).max(1.0);
+    mass * (heat + w)
+}
+
+/// Bhargava (2004) for one muscle, as OpenSim's `Bhargava2004SmoothedMuscleMetabolics` writes
+/// it without smoothing (its defaults: negative work included, heat ≥ 1 W/kg of muscle;
+/// total power ≥ 0 when `forbid`), branch by branch: W.
+fn bhargava_by_hand(s: &MuscleAt, m: &TermMuscle, r: f64, forbid: bool) -> f64 {
+    let mass = 1059.7 * m.max_isometric_force / 0.25e6 * m.optimal_fiber_length;
+    let v = s.v * m.max_contraction_velocity; // m/s
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let slow = r * (half_pi * s.e).sin();
+    let fast = (1.0 - r) * (1.0 - (half_pi * s.e).cos());
+    let activation = mass * (40.0 * slow + 133.0 * fast);
+    // OpenSim's PiecewiseLinearFunction through (0, 0.5) (0.5, 0.5) (1, 1) (1.5, 0) (10, 0)
+    let g = match s.l {
+        l if l <= 0.5 => 0.5,
+        l if l <= 1.0 => 0.5 + (l - 0.5),
+        l if l <= 1.5 => 1.0 - 2.0 * (l - 1.0),
+        _ => 0.0,
+    };
+    let maintenance = mass * g * (74.0 * slow + 111.0 * fast);
+    let alpha = if v <= 0.0 {
+        0.25 * (s.fact + s.fpas)
+    } else {
+        0.0
+    };
+    let mut shortening = -alpha * v;
+    let w = -s.fact * v;
+    let total = activation + maintenance + shortening + w;
+    if forbid && total < 0.0 {
+        shortening -= total;
+    }
+    let heat = (activation + maintenance + shortening).max(mass);
+    heat + w
+}
+
+/// A muscle's excitation, activation and outputs at one instant.
+#[derive(Debug, Clone, Copy)]
+struct MuscleAt {
+    e: f64,
+    a: f64,
+    /// l̃_M
+    l: f64,
+    /// ṽ_M (of v_max, lengthening +)
+    v: f64,
+    fl: f64,
+    fact: f64,
+    fpas: f64,
+}
+
+fn muscle_at(e: f64, a: f64, l: f64, v: f64, fl: f64, fact: f64, fpas: f64) -> MuscleAt {
+    MuscleAt {
+        e,
+        a,
+        l,
+        v,
+        fl,
+        fact,
+        fpas,
+    }
+}
+
+/// A metabolic model's rate expression for one muscle, compiled over its inputs.
+fn rate_tape(src: &str) -> ocp::expr::Tape {
+    use ocp::expr::{self, Resolved, Resolver};
+    struct R;
+    impl Resolver for R {
+        fn ident(&self, name: &str) -> Option<Resolved<'_>> {
+            let k = [
+                "e_VAS", "a_VAS", "lM_VAS", "vM_VAS", "fl_VAS", "Fact_VAS", "Fpas_VAS",
+            ]
+            .iter()
+            .position(|n| *n == name)?;
+            Some(Resolved::Input(k))
+        }
+    }
+    expr::compile(&expr::parse(src).unwrap(), &R).unwrap()
+}
+
+/// The squat's vasti.
+fn vasti() -> TermMuscle {
+    TermMuscle {
+        name: "VAS".into(),
+        activation: "a_VAS".into(),
+        max_isometric_force: 18900.0,
+        optimal_fiber_length: 0.189,
+        max_contraction_velocity: 1.8899,
+    }
+}
+
+/// States that reach the models' branches, each a few smoothing widths from every switch:
+/// shortening short fibres with e > a; lengthening long fibres with e < a; shortening fast
+/// (Umberger's slow-twitch rate at its 100 W/kg cap); idle (the heat at its 1 W/kg floor);
+/// lengthening under a large active force (the negative work exceeds the heat: the total is
+/// held at 0); moderately active at l̃ below 0.5 (Bhargava's flat g).
+fn metabolic_states() -> Vec<MuscleAt> {
+    vec![
+        muscle_at(0.6, 0.4, 0.8, -0.2, 0.93, 9000.0, 0.0),
+        muscle_at(0.3, 0.5, 1.25, 0.3, 0.91, 7000.0, 800.0),
+        muscle_at(0.8, 0.8, 0.8, -0.6, 0.98, 4000.0, 0.0),
+        muscle_at(0.0, 0.0, 0.8, -0.3, 0.98, 0.0, 0.0),
+        muscle_at(0.2, 0.2, 1.25, 0.3, 0.97, 15000.0, 900.0),
+        muscle_at(0.5, 0.35, 0.45, -0.3, 0.3, 1500.0, 0.0),
+    ]
+}
+
+/// Slow-twitch ratio `r`, OpenSim's clamp of the total rate when `forbid`.
+fn options(r: f64, forbid: bool) -> ocp::spec::costs::metabolic::Options {
+    ocp::spec::costs::metabolic::Options {
+        slow_twitch_ratio: r,
+        forbid_negative_total_power: forbid,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn metabolic_rates_of_one_muscle_match_umberger_2010_and_bhargava_2004_by_hand() {
+    use ocp::spec::costs::metabolic::{bhargava, umberger};
+    type ByHand = fn(&MuscleAt, &TermMuscle, f64, bool) -> f64;
+    let m = vasti();
+    let mass = 1059.7 * 18900.0 / 0.25e6 * 0.189;
+    for (r, forbid) in [(0.5, true), (0.8, true), (0.5, false)] {
+        let o = options(r, forbid);
+        let models: [(&str, String, ByHand); 2] = [
+            ("Umberger 2010", umberger::rate(&m, &o), umberger_by_hand),
+            ("Bhargava 2004", bhargava::rate(&m, &o), bhargava_by_hand),
+        ];
+        for (name, src, by_hand) in models {
+            let tape = rate_tape(&src);
+            let mut seen = Vec::new();
+            for (k, s) in metabolic_states().into_iter().enumerate() {
+                let want = by_hand(&s, &m, r, forbid);
+                let got = tape.eval_f64(&[s.e, s.a, s.l, s.v, s.fl, s.fact, s.fpas]);
+                // a few smoothing widths from every switch the smoothing costs 1e-4 (the
+                // A^0.6 approximation of Umberger's most); the idle heat is 1.8 % below the
+                // floor (clamps smoothed over 0.5 W/kg)
+                let tol = if k == 3 {
+                    0.02 * mass
+                } else {
+                    2e-4 * want.abs().max(mass)
+                };
+                assert!(
+                    (got - want).abs() <= tol,
+                    "{name}, r = {r}, forbid {forbid}, {s:?}: expression {got} W, by hand {want} W"
+                );
+                seen.push(want);
+            }
+            // the states reach the clamps: the idle heat at 1 W/kg × 15.1 kg (no work), and
+            // a total held at 0 (negative without the clamp)
+            assert!(
+                (seen[3] - mass).abs() < 1e-9 * mass,
+                "{name}: idle {} W",
+                seen[3]
+            );
+            if forbid {
+                assert!(
+                    seen[4].abs() < 1e-9 * mass,
+                    "{name}: total held at 0, {} W",
+                    seen[4]
+                );
+            } else {
+                assert!(
+                    seen[4] < -mass,
+                    "{name}: negative work exceeds the heat, {} W",
+                    seen[4]
+                );
+            }
+        }
+    }
 }

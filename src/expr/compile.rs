@@ -45,6 +45,7 @@ pub fn compile(ast: &Ast, resolver: &dyn Resolver) -> Result<Tape, ExprError> {
         resolver,
         ops: Vec::new(),
         input_regs: HashMap::new(),
+        emitted: HashMap::new(),
         aux_cache: HashMap::new(),
         stack: Vec::new(),
         splines: Vec::new(),
@@ -109,6 +110,7 @@ struct Compiler<'r> {
     resolver: &'r dyn Resolver,
     ops: Vec<Op>,
     input_regs: HashMap<usize, Reg>,
+    emitted: HashMap<String, Reg>,
     aux_cache: HashMap<String, Val>,
     stack: Vec<String>,
     splines: Vec<Spline>,
@@ -174,9 +176,18 @@ fn plural(n: usize) -> &'static str {
 }
 
 impl<'r> Compiler<'r> {
+    /// The register of `op`: an op already on the tape with the same arguments is reused
+    /// (common subexpressions, e.g. of cost terms written out as long expressions, are
+    /// computed once).
     fn emit(&mut self, op: Op) -> Val {
+        let key = format!("{op:?}");
+        if let Some(&r) = self.emitted.get(&key) {
+            return R(r);
+        }
         self.ops.push(op);
-        R((self.ops.len() - 1) as Reg)
+        let r = (self.ops.len() - 1) as Reg;
+        self.emitted.insert(key, r);
+        R(r)
     }
 
     /// A register holding `v` (materializing constants).

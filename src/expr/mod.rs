@@ -52,7 +52,7 @@ mod tests;
 
 pub use compile::{compile, Resolved, Resolver};
 pub use parser::{parse, Ast, BinOp, Span};
-pub use tape::Tape;
+pub use tape::{tanh, Tape};
 
 /// Maximum accepted source length in bytes.
 pub const MAX_SOURCE_LEN: usize = 100_000;

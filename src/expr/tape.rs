@@ -175,7 +175,7 @@ impl Tape {
                 Op::Atan2(y, x) => atan2(r(y), r(x)),
                 Op::Sinh(a) => r(a).sinh(),
                 Op::Cosh(a) => r(a).cosh(),
-                Op::Tanh(a) => r(a).tanh(),
+                Op::Tanh(a) => tanh(r(a)),
                 Op::Abs(a) => r(a).abs(),
                 Op::Min(a, b) => {
                     let (x, y) = (r(a), r(b));
@@ -408,5 +408,18 @@ pub(crate) fn analyze(ops: &[Op]) -> (Vec<usize>, Vec<(usize, usize)>) {
     match (deps.pop(), pairs.pop()) {
         (Some(d), Some(p)) => (d, p.into_iter().collect()),
         _ => (Vec::new(), Vec::new()),
+    }
+}
+
+/// tanh on any dual number, finite for every argument: num-dual's is sinh/cosh, which is
+/// inf/inf = NaN (value and derivatives) once |x| > 710, e.g. a smoothed step
+/// ½ (1 + tanh(x/δ)) far from its switch. Either branch is exactly tanh.
+pub fn tanh<D: DualNum<Primitive = f64> + Copy>(x: D) -> D {
+    if x.re() >= 0.0 {
+        let t = (x * -2.0).exp();
+        (D::one() - t) / (D::one() + t)
+    } else {
+        let t = (x * 2.0).exp();
+        (t - D::one()) / (t + D::one())
     }
 }

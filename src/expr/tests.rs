@@ -863,3 +863,33 @@ fn eval_generic_over_dual_types() {
     assert_close!(v.eps2, X * Z);
     assert_close!(v.eps1eps2, Z);
 }
+
+#[test]
+fn tanh_and_its_derivatives_stay_finite_far_from_zero() {
+    use num_dual::{Dual2_64, HyperDual64};
+    // a smoothed step ½ (1 + tanh(x/δ)) evaluated 1e4 widths from its switch: num-dual's own
+    // tanh (sinh/cosh) is NaN there
+    let t = tape("0.5 + 0.5*tanh(x/0.001)");
+    for x in [-20.0, -1.0, -1e-3, 0.0, 2e-4, 1.0, 20.0] {
+        let d = t.eval(&[Dual2_64::from_re(x).derivative()], &mut Vec::new());
+        let th = (x / 0.001f64).tanh();
+        let (v, d1, d2) = (
+            0.5 + 0.5 * th,
+            0.5 * (1.0 - th * th) / 0.001,
+            -(1.0 - th * th) * th / 1e-6,
+        );
+        assert!(close(d.re, v, 1e-14), "x = {x}: value {} vs {v}", d.re);
+        assert!(close(d.v1, d1, 1e-12), "x = {x}: slope {} vs {d1}", d.v1);
+        assert!(
+            close(d.v2, d2, 1e-10),
+            "x = {x}: curvature {} vs {d2}",
+            d.v2
+        );
+        let h = t.eval(&[HyperDual64::new(x, 1.0, 1.0, 0.0)], &mut Vec::new());
+        assert!(
+            close(h.eps1eps2, d2, 1e-10),
+            "x = {x}: {} vs {d2}",
+            h.eps1eps2
+        );
+    }
+}

@@ -13,6 +13,8 @@
 //! ([`PhaseModel::output_inputs`]) and what the expression reads directly.
 
 use super::phase_model::PhaseModel;
+use crate::biomech::muscle::MuscleState;
+use crate::biomech::MusclePath;
 use crate::expr::Tape;
 use num_dual::{Dual, DualNum};
 
@@ -31,6 +33,9 @@ pub enum OutputKind {
     ForceLength(usize),
     /// Active fibre force F0 · a · f_L · f_V of muscle i (N, along the fibre).
     ActiveFiberForce(usize),
+    /// Passive fibre force F0 · f_PE (with the fibre damping, when there is one) of muscle i
+    /// (N, along the fibre).
+    PassiveFiberForce(usize),
     /// Moment arm ∂l_i/∂q_j (m or m/m).
     MomentArm(usize, usize),
     /// The muscles' generalised force on coordinate j, −Σ_i F_i ∂l_i/∂q_j.
@@ -100,6 +105,9 @@ impl PhaseModel {
         for (i, m) in muscles.iter().enumerate() {
             push(format!("Fact_{m}"), OutputKind::ActiveFiberForce(i));
         }
+        for (i, m) in muscles.iter().enumerate() {
+            push(format!("Fpas_{m}"), OutputKind::PassiveFiberForce(i));
+        }
         v
     }
 
@@ -112,7 +120,7 @@ impl PhaseModel {
             OutputKind::FiberLength(_) | OutputKind::MomentArm(..) | OutputKind::ForceLength(_) => {
                 q.collect()
             }
-            OutputKind::FiberVelocity(_) => qu.collect(),
+            OutputKind::FiberVelocity(_) | OutputKind::PassiveFiberForce(_) => qu.collect(),
             OutputKind::Force(i) | OutputKind::Power(i) | OutputKind::ActiveFiberForce(i) => qu
                 .chain(std::iter::once(self.activation(i).slot(nx)))
                 .collect(),
@@ -166,6 +174,9 @@ impl PhaseModel {
                     self.whole_model_outputs(m, q, u, &a, kinds, out);
                     return;
                 }
+                // one path and state per muscle, however many of its outputs are read
+                let mut seen: Vec<Option<(MusclePath<D>, MuscleState<D>)>> =
+                    (0..nm).map(|_| None).collect();
                 for (o, k) in out.iter_mut().zip(kinds) {
                     *o = match *k {
                         OutputKind::Force(i)
@@ -174,10 +185,14 @@ impl PhaseModel {
                         | OutputKind::Power(i)
                         | OutputKind::ForceLength(i)
                         | OutputKind::ActiveFiberForce(i)
+                        | OutputKind::PassiveFiberForce(i)
                         | OutputKind::MomentArm(i, _) => {
-                            let p = m.muscle_path(q, u, i);
-                            let st = m.muscles[i].params.state(a[i], p.length, p.velocity);
-                            muscle_output(*k, &p, &st, m.muscles[i].params.max_isometric_force)
+                            let (p, st) = seen[i].get_or_insert_with(|| {
+                                let p = m.muscle_path(q, u, i);
+                                let st = m.muscles[i].params.state(a[i], p.length, p.velocity);
+                                (p, st)
+                            });
+                            muscle_output(*k, p, st, m.muscles[i].params.max_isometric_force)
                         }
                         _ => unreachable!("whole-model outputs are handled above"),
                     };
@@ -242,6 +257,7 @@ impl PhaseModel {
                 | OutputKind::Power(i)
                 | OutputKind::ForceLength(i)
                 | OutputKind::ActiveFiberForce(i)
+                | OutputKind::PassiveFiberForce(i)
                 | OutputKind::MomentArm(i, _) => muscle_output(
                     *k,
                     &paths[i],
@@ -256,13 +272,14 @@ impl PhaseModel {
 /// A per-muscle output from the muscle's path and state.
 fn muscle_output<D: DualNum<Primitive = f64> + Copy>(
     kind: OutputKind,
-    p: &crate::biomech::MusclePath<D>,
-    s: &crate::biomech::muscle::MuscleState<D>,
+    p: &MusclePath<D>,
+    s: &MuscleState<D>,
     f0: f64,
 ) -> D {
     match kind {
         OutputKind::ForceLength(_) => s.force_length,
         OutputKind::ActiveFiberForce(_) => s.active * f0,
+        OutputKind::PassiveFiberForce(_) => s.passive * f0,
         OutputKind::Force(_) => s.force,
         OutputKind::FiberLength(_) => s.fiber_length,
         OutputKind::FiberVelocity(_) => s.fiber_velocity,

@@ -685,31 +685,41 @@ fn term_phase<'v>(ctx: &'v Context<'_>, v: &Vars<'v>) -> TermPhase<'v> {
     let muscles = pm
         .iter()
         .flat_map(|m| {
-            let f0: Vec<f64> = match (&ctx.model, &ctx.shoulder) {
+            // (F0, l0, v_max)
+            let params: Vec<(f64, f64, f64)> = match (&ctx.model, &ctx.shoulder) {
                 (_, Some(s)) => s
                     .model
                     .elements
                     .iter()
-                    .map(|e| e.max_isometric_force)
+                    .map(|e| (e.max_isometric_force, e.optimal_fiber_length, 0.0))
                     .collect(),
                 (Some(t), _) => t
                     .muscles
                     .iter()
-                    .map(|u| u.params.max_isometric_force)
+                    .map(|u| {
+                        let p = &u.params;
+                        (
+                            p.max_isometric_force,
+                            p.optimal_fiber_length,
+                            p.max_contraction_velocity,
+                        )
+                    })
                     .collect(),
                 _ => Vec::new(),
             };
             m.muscle_names()
                 .into_iter()
-                .zip(f0)
+                .zip(params)
                 .enumerate()
-                .map(|(i, (name, f0))| TermMuscle {
+                .map(|(i, (name, (f0, l0, vmax)))| TermMuscle {
                     name: name.to_string(),
                     activation: match m.activation(i) {
                         ActivationVar::State(_) => format!("a_{name}"),
                         ActivationVar::Control(_) => format!("e_{name}"),
                     },
                     max_isometric_force: f0,
+                    optimal_fiber_length: l0,
+                    max_contraction_velocity: vmax,
                 })
                 .collect::<Vec<_>>()
         })
@@ -728,6 +738,11 @@ fn term_phase<'v>(ctx: &'v Context<'_>, v: &Vars<'v>) -> TermPhase<'v> {
             .flat_map(|m| m.multibody.bodies.iter().map(|b| b.joint_name.clone()))
             .collect(),
         body_weight: pm.as_ref().map_or(0.0, |m| m.body_weight()),
+        body_mass: match (&ctx.model, &ctx.shoulder) {
+            (_, Some(s)) => s.body_mass_kg,
+            (Some(t), _) => t.multibody.bodies.iter().map(|b| b.mass).sum(),
+            _ => 0.0,
+        },
         planar: ctx.model.as_ref().is_some_and(|m| m.is_planar()),
     }
 }

@@ -33,6 +33,8 @@ pub struct TermPhase<'a> {
     pub joints: Vec<String>,
     /// The model's body weight (N; 0 without a model).
     pub body_weight: f64,
+    /// The model's body mass (kg; 0 without a model).
+    pub body_mass: f64,
     /// Whether the model is planar (its joint reactions have no `_z` component).
     pub planar: bool,
 }
@@ -47,6 +49,11 @@ pub struct TermMuscle {
     pub activation: String,
     /// Maximum isometric force F0 (N).
     pub max_isometric_force: f64,
+    /// Optimal fibre length l0 (m).
+    pub optimal_fiber_length: f64,
+    /// Maximum contraction velocity (m/s); 0 when the model has no fibre outputs (the
+    /// shoulder's elements).
+    pub max_contraction_velocity: f64,
 }
 
 impl TermPhase<'_> {
@@ -290,4 +297,5 @@ cost_terms! {
     JointReaction => joint_reaction,
     Torque => torque,
     Acceleration => acceleration,
+    Metabolic => metabolic,
 }
