@@ -10,7 +10,7 @@
 name: squat_criteria
 description: >-
   Planar squat to (30°, 60°) and back in 1 s: Σe² plus weighted knee reaction, fatigue,
-  stress, smoothness and metabolic energy terms (weights to sweep)
+  stress, smoothness (acceleration, jerk) and metabolic energy terms (weights to sweep)
 model:
   file: ../models/squat2d.yaml
 phases:
@@ -40,6 +40,8 @@ objective:
     - {name: fatigue, type: activation, exponent: 3, weight: 0}
     - {name: stress, type: stress, weight: 0}
     - {name: smoothness, type: acceleration, weight: 0}
+    # ∫ Σ (du̇/dt)² dt, the minimum-jerk criterion
+    - {name: jerk, type: jerk, weight: 0}
     # ∫ Ė dt (J), Bhargava et al. (2004) as OpenSim's smoothed model (Moco's)
     - {name: energy, type: metabolic, model: bhargava2004, weight: 0}
 mesh: {intervals: 20, points: 3, scheme: flipped_lgr, refine: false}

@@ -565,7 +565,7 @@ fn synthetic_coverage_problem_matches_finite_differences() {
 
 /// A model phase whose path constraints, integrals and cost terms read the model's outputs
 /// (forces, fibre lengths and velocities, power, moment arms, generalised forces,
-/// accelerations, joint reactions) and every output cost term; `{model}` and `{dynamics}`
+/// accelerations, jerks, joint reactions, metabolic inputs) and every output cost term; `{model}` and `{dynamics}`
 /// are filled in.
 const MODEL_OUTPUTS: &str = r#"
 name: output_coverage
@@ -589,6 +589,7 @@ phases:
       - {name: mix, expr: "lM_SOL*vM_GAS + P_BFSH/100 + r_GAS_q1*tau_q2 + press", upper: 1.0e6}
       - {name: acc, expr: "udot_q2^2 + udot_q1*R_hip", upper: 1.0e9}
       - {name: active, expr: "fl_VAS*Fact_GAS/1000", upper: 1.0e9}
+      - {name: jolt, expr: "jerk_q2/100 + Fpas_VAS/1000", upper: 1.0e9}
     integrals:
       - {name: W, integrand: "P_VAS^2/1000 + F_TA*lM_TA"}
 objective:
@@ -604,6 +605,7 @@ objective:
     - {name: smooth, type: acceleration, weight: 1.0e-3}
     - {name: energy, type: metabolic, weight: 1.0e-3}
     - {name: energy_b, type: metabolic, model: bhargava2004, basal: false, weight: 1.0e-3}
+    - {name: minjerk, type: jerk, weight: 1.0e-6}
 "#;
 
 #[test]

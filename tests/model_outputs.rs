@@ -571,3 +571,68 @@ fn metabolic_rates_of_one_muscle_match_umberger_2010_and_bhargava_2004_by_hand()
         }
     }
 }
+
+/// `jerk_<q>` is d(u̇)/dt along the motion: central differences of the forward dynamics' u̇
+/// stepped along (q̇, u̇, ȧ) = (u, u̇, f(e, a)), excitations held.
+#[test]
+fn jerk_outputs_are_the_rate_of_change_of_the_forward_dynamics_acceleration() {
+    let f = squat_with(|s| s);
+    let problem = ocp::problem::resolve(&f).unwrap();
+    let ph = &problem.phases[0];
+    let pm = ph.model.as_ref().expect("a model phase");
+    let nx = ph.states.len();
+    let (nd, nm) = (2, 5);
+    assert_eq!(nx, 2 * nd + nm, "activation dynamics");
+    let catalogue = pm.outputs();
+    let find = |name: &str| {
+        catalogue
+            .iter()
+            .position(|o| o.name == name)
+            .unwrap_or_else(|| panic!("no output {name}"))
+    };
+    let (udot, jerk) = (
+        [find("udot_q1"), find("udot_q2")],
+        [find("jerk_q1"), find("jerk_q2")],
+    );
+    let kinds: Vec<_> = catalogue.iter().map(|o| o.kind).collect();
+    let eval = |slots: &[f64]| {
+        let mut out = vec![0.0; kinds.len()];
+        pm.eval_outputs(slots, nx, &kinds, &mut out);
+        out
+    };
+    // a squatting posture at speed, muscles activating and deactivating
+    let mut slots = vec![0.3, 0.7, 0.8, -1.2, 0.2, 0.05, 0.3, 0.6, 0.1];
+    slots.extend([0.6, 0.0, 0.1, 0.9, 0.4]);
+    slots.resize(ph.num_slots(problem.parameters.len()), 0.0);
+    let out = eval(&slots);
+    let mut dx = vec![0.0; nx];
+    for k in 0..nd {
+        dx[k] = slots[nd + k];
+        dx[nd + k] = out[udot[k]];
+    }
+    for i in 0..nm {
+        dx[2 * nd + i] = pm.activation_derivative(i, slots[nx + i], slots[2 * nd + i]);
+    }
+    let h = 1e-6;
+    let step = |sign: f64| {
+        let mut s = slots.clone();
+        for k in 0..nx {
+            s[k] += sign * h * dx[k];
+        }
+        eval(&s)
+    };
+    let (plus, minus) = (step(1.0), step(-1.0));
+    for k in 0..nd {
+        let fd = (plus[udot[k]] - minus[udot[k]]) / (2.0 * h);
+        let got = out[jerk[k]];
+        assert!(
+            (got - fd).abs() <= 1e-5 * fd.abs().max(1.0),
+            "jerk_q{}: {got} vs central differences {fd}",
+            k + 1
+        );
+        assert!(
+            fd.abs() > 1.0,
+            "a moving, activating squat has a jerk: {fd}"
+        );
+    }
+}

@@ -42,6 +42,10 @@ pub enum OutputKind {
     GeneralizedForce(usize),
     /// u̇_j of the forward dynamics.
     Acceleration(usize),
+    /// The jerk d(u̇_j)/dt along the motion: the forward dynamics' u̇_j differentiated in the
+    /// direction q̇ = u, u̇ (the forward dynamics'), ȧ = f(e, a) (models with activation
+    /// dynamics, or without muscles).
+    Jerk(usize),
     /// Joint reaction of body b (world axes, N): component 0 = x, 1 = y, 2 = z, 3 =
     /// magnitude.
     Reaction(usize, usize),
@@ -108,6 +112,11 @@ impl PhaseModel {
         for (i, m) in muscles.iter().enumerate() {
             push(format!("Fpas_{m}"), OutputKind::PassiveFiberForce(i));
         }
+        if self.has_activation_dynamics() || muscles.is_empty() {
+            for (j, c) in coords.iter().enumerate() {
+                push(format!("jerk_{c}"), OutputKind::Jerk(j));
+            }
+        }
         v
     }
 
@@ -127,6 +136,11 @@ impl PhaseModel {
             OutputKind::GeneralizedForce(_)
             | OutputKind::Acceleration(_)
             | OutputKind::Reaction(..) => qu.chain(self.activation_slots(nx)).collect(),
+            // ȧ_i reads e_i, control i
+            OutputKind::Jerk(_) => qu
+                .chain(self.activation_slots(nx))
+                .chain((0..self.num_muscles()).map(|i| nx + i))
+                .collect(),
         };
         v.sort_unstable();
         v.dedup();
@@ -166,12 +180,21 @@ impl PhaseModel {
                         OutputKind::GeneralizedForce(_)
                             | OutputKind::Acceleration(_)
                             | OutputKind::Reaction(..)
+                            | OutputKind::Jerk(_)
                     )
                 });
                 let nm = m.muscles.len();
                 let a: Vec<D> = (0..nm).map(act).collect();
                 if whole {
-                    self.whole_model_outputs(m, q, u, &a, kinds, out);
+                    // ȧ, for the jerk
+                    let adot: Vec<D> = if self.has_activation_dynamics() {
+                        (0..nm)
+                            .map(|i| self.activation_derivative(i, slots[nx + i], a[i]))
+                            .collect()
+                    } else {
+                        vec![D::zero(); nm]
+                    };
+                    self.whole_model_outputs(m, q, u, (&a, &adot), kinds, out);
                     return;
                 }
                 // one path and state per muscle, however many of its outputs are read
@@ -207,7 +230,7 @@ impl PhaseModel {
         m: &crate::biomech::Model,
         q: &[D],
         u: &[D],
-        a: &[D],
+        (a, adot): (&[D], &[D]),
         kinds: &[OutputKind],
         out: &mut [D],
     ) {
@@ -227,9 +250,12 @@ impl PhaseModel {
                 s
             })
             .collect();
-        let dynamic = kinds
-            .iter()
-            .any(|k| matches!(k, OutputKind::Acceleration(_) | OutputKind::Reaction(..)));
+        let dynamic = kinds.iter().any(|k| {
+            matches!(
+                k,
+                OutputKind::Acceleration(_) | OutputKind::Reaction(..) | OutputKind::Jerk(_)
+            )
+        });
         let mut udot = vec![D::zero(); nd];
         let mut reactions = Vec::new();
         if dynamic {
@@ -239,10 +265,16 @@ impl PhaseModel {
                 reactions = m.joint_reactions_at(q, u, &udot, &f);
             }
         }
+        let jerk = if kinds.iter().any(|k| matches!(k, OutputKind::Jerk(_))) {
+            jerk(m, (q, u, a), (&udot, adot))
+        } else {
+            Vec::new()
+        };
         for (o, k) in out.iter_mut().zip(kinds) {
             *o = match *k {
                 OutputKind::GeneralizedForce(j) => gf[j],
                 OutputKind::Acceleration(j) => udot[j],
+                OutputKind::Jerk(j) => jerk[j],
                 OutputKind::Reaction(b, c) => {
                     let r = reactions[b];
                     if c < 3 {
@@ -267,6 +299,30 @@ impl PhaseModel {
             };
         }
     }
+}
+
+/// d(u̇)/dt of a tree model at (q, u, a) moving with (q̇, u̇, ȧ) = (u, `udot`, `adot`): the
+/// forward dynamics on duals seeded in that direction.
+fn jerk<D: DualNum<Primitive = f64> + Copy>(
+    m: &crate::biomech::Model,
+    (q, u, a): (&[D], &[D], &[D]),
+    (udot, adot): (&[D], &[D]),
+) -> Vec<D> {
+    let seed = |x: &[D], dx: &[D]| -> Vec<Dual<D>> {
+        x.iter().zip(dx).map(|(&v, &d)| Dual::new(v, d)).collect()
+    };
+    let (qd, ud, ad) = (seed(q, u), seed(u, udot), seed(a, adot));
+    let paths = m.muscle_paths(&qd, &ud);
+    let mut gf = vec![Dual::from_re(D::zero()); m.ndof()];
+    for ((mu, p), &ai) in m.muscles.iter().zip(&paths).zip(&ad) {
+        let s = mu.params.state(ai, p.length, p.velocity);
+        for (g, r) in gf.iter_mut().zip(&p.moment_arms) {
+            *g -= s.force * *r;
+        }
+    }
+    let mut udd = vec![Dual::from_re(D::zero()); m.ndof()];
+    m.forward_dynamics(&qd, &ud, &gf, &mut udd);
+    udd.iter().map(|v| v.eps).collect()
 }
 
 /// A per-muscle output from the muscle's path and state.

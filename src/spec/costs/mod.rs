@@ -297,5 +297,6 @@ cost_terms! {
     JointReaction => joint_reaction,
     Torque => torque,
     Acceleration => acceleration,
+    Jerk => jerk,
     Metabolic => metabolic,
 }
