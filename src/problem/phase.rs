@@ -744,6 +744,8 @@ fn term_phase<'v>(ctx: &'v Context<'_>, v: &Vars<'v>) -> TermPhase<'v> {
             _ => 0.0,
         },
         planar: ctx.model.as_ref().is_some_and(|m| m.is_planar()),
+        tree: ctx.model.is_some(),
+        activation_dynamics: pm.as_ref().is_some_and(|m| m.has_activation_dynamics()),
     }
 }
 

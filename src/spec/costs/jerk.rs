@@ -25,7 +25,7 @@ impl IntegrandTerm for Jerk {
 
     fn integrand(&self, ph: &TermPhase<'_>) -> Result<Integrand, TermError> {
         let coords = ph.chosen_coordinates(self.coordinates.as_deref())?;
-        if ph.muscles.iter().any(|m| !m.activation.starts_with("a_")) {
+        if !ph.activation_dynamics && !ph.muscles.is_empty() {
             return Err((
                 String::new(),
                 format!(
@@ -35,7 +35,7 @@ impl IntegrandTerm for Jerk {
                 ),
             ));
         }
-        if ph.muscles.iter().any(|m| m.max_contraction_velocity <= 0.0) {
+        if !ph.tree {
             return Err((
                 String::new(),
                 format!("phase '{}': only tree models compute the jerk", ph.name),

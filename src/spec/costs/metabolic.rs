@@ -152,7 +152,7 @@ impl IntegrandTerm for Metabolic {
             ));
         }
         let muscles = ph.muscles(self.muscles.as_deref())?;
-        if muscles.iter().any(|m| m.max_contraction_velocity <= 0.0) {
+        if !ph.tree {
             return Err((
                 String::new(),
                 format!(

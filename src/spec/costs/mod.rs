@@ -37,6 +37,11 @@ pub struct TermPhase<'a> {
     pub body_mass: f64,
     /// Whether the model is planar (its joint reactions have no `_z` component).
     pub planar: bool,
+    /// Whether the model is a tree model (its muscles have fibre lengths and velocities, and
+    /// it has forward dynamics for `udot_`, `jerk_` and `R_`).
+    pub tree: bool,
+    /// Whether the model's activations are states with dynamics ȧ = f(e, a).
+    pub activation_dynamics: bool,
 }
 
 /// A muscle as a cost term sees it.
