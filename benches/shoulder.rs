@@ -62,6 +62,7 @@ fn bench(c: &mut Criterion) {
         reserve: 10.0,
         passive: false,
         body_mass_kg: 75.0,
+        gh_stability: true,
     };
     let u = vec![0.2; 11];
     let a = vec![0.05; s.elements.len()];

@@ -15,6 +15,7 @@ fn ocp_model(passive: bool) -> ShoulderOcp {
         reserve: 10.0,
         passive,
         body_mass_kg: 75.0,
+        gh_stability: true,
     }
 }
 

@@ -19,6 +19,7 @@
 //! finite cylinders, one segment per wrap object; see [`super::wrap`]).
 
 pub mod dynamics;
+pub mod gh;
 mod load;
 pub mod muscles;
 pub mod ocp;

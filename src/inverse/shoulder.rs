@@ -1274,6 +1274,13 @@ impl ShoulderInverse {
         for (k, name) in crate::problem::SHOULDER_CHAIN_FORCES.iter().enumerate() {
             columns.push((name.to_string(), col(&|f| f.chain[k])));
         }
+        // the GH force in glenoid axes (compression, anterior–posterior, superior–inferior)
+        for (k, name) in crate::problem::GH_CONTROLS.iter().enumerate() {
+            columns.push((
+                name.to_string(),
+                col(&|f| self.glenoid.components(f.gh_force)[k]),
+            ));
+        }
         crate::problem::Table { columns }
     }
 

@@ -27,7 +27,7 @@ pub use mesh::{
     memory_limit, memory_limit_from_env, nlp_bytes, parse_memory_limit, RefineSettings,
     MAX_INTERVALS, MAX_POINTS,
 };
-pub use models::SHOULDER_CHAIN_FORCES;
+pub use models::{GH_CONTROLS, SHOULDER_CHAIN_FORCES};
 pub use outputs::{ModelExpression, Output, OutputKind};
 pub use phase_model::{ActivationVar, PhaseModel};
 pub use sources::{FilesOnly, Sources};

@@ -240,6 +240,7 @@ pub(super) fn load_models(
                 &[
                     ("reserve", m.reserve.is_some()),
                     ("body_mass_kg", m.body_mass_kg.is_some()),
+                    ("gh_stability", m.gh_stability.is_some()),
                 ],
                 &format!("a setting of the shoulder model; '{}' is planar", p.name),
             )?;
@@ -282,6 +283,7 @@ pub(super) fn load_models(
                     reserve,
                     passive: m.passive_muscle_forces.unwrap_or(false),
                     body_mass_kg,
+                    gh_stability: m.gh_stability.unwrap_or(true),
                 })),
             ))
         }
@@ -369,9 +371,22 @@ pub(super) fn shoulder_variables(
             controls.push(ctl(format!("r_{}", c.name), -1.0, 1.0, "", 0.0));
         }
     }
+    if sh.gh_rows() > 0 {
+        // compression ≥ 0 inside the stability cone; the shears either way
+        let n_lower = if sh.gh_stability { 0.0 } else { -1e4 };
+        for (name, lower, guess) in [
+            (GH_CONTROLS[0], n_lower, 100.0),
+            (GH_CONTROLS[1], -1e4, 0.0),
+            (GH_CONTROLS[2], -1e4, 0.0),
+        ] {
+            controls.push(ctl(name.to_string(), lower, 1e4, "N", guess));
+        }
+    }
     apply_overrides(file, pp, ps, &m.name, &mut states, &mut controls)?;
     Ok((states, controls))
 }
+
+pub use crate::biomech::shoulder::gh::GH_CONTROLS;
 
 /// The chain-force controls of a shoulder phase: TS and AI contact (compressive ≥ 0), conoid
 /// (tensile ≥ 0), N.

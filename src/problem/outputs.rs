@@ -49,6 +49,9 @@ pub enum OutputKind {
     /// Joint reaction of body b (world axes, N): component 0 = x, 1 = y, 2 = z, 3 =
     /// magnitude.
     Reaction(usize, usize),
+    /// The shoulder's GH joint force magnitude |g| (N) from its controls `GH_n`, `GH_ap`,
+    /// `GH_si`.
+    GhForce,
 }
 
 /// A named output.
@@ -70,6 +73,9 @@ impl PhaseModel {
         let coords = self.coordinate_names();
         for (i, m) in muscles.iter().enumerate() {
             push(format!("F_{m}"), OutputKind::Force(i));
+        }
+        if self.shoulder().is_some_and(|s| s.gh_rows() > 0) {
+            push("GH_force".into(), OutputKind::GhForce);
         }
         let Some(model) = self.musculoskeletal() else {
             return v;
@@ -141,6 +147,7 @@ impl PhaseModel {
                 .chain(self.activation_slots(nx))
                 .chain((0..self.num_muscles()).map(|i| nx + i))
                 .collect(),
+            OutputKind::GhForce => self.shoulder().map_or(Vec::new(), |s| s.gh_slots(nx).collect()),
         };
         v.sort_unstable();
         v.dedup();
@@ -162,6 +169,11 @@ impl PhaseModel {
         match self {
             PhaseModel::Shoulder(s) => {
                 for (o, k) in out.iter_mut().zip(kinds) {
+                    if *k == OutputKind::GhForce {
+                        let g = &slots[s.gh_slots(nx)];
+                        *o = g.iter().fold(D::zero(), |acc, &x| acc + x * x).sqrt();
+                        continue;
+                    }
                     let OutputKind::Force(i) = *k else {
                         *o = D::from(f64::NAN);
                         continue;
@@ -275,6 +287,7 @@ impl PhaseModel {
                 OutputKind::GeneralizedForce(j) => gf[j],
                 OutputKind::Acceleration(j) => udot[j],
                 OutputKind::Jerk(j) => jerk[j],
+                OutputKind::GhForce => D::from(f64::NAN), // a shoulder output
                 OutputKind::Reaction(b, c) => {
                     let r = reactions[b];
                     if c < 3 {

@@ -77,7 +77,9 @@ pub enum ModelTerm {
         /// Excitation slot.
         e: usize,
     },
-    /// The closed chain's skeleton M(q)u̇ + h − τ_passive − R_max r (ndof outputs).
+    /// The closed chain's skeleton M(q)u̇ + h − τ_passive − R_max r (ndof outputs), then the
+    /// GH force rows' g + Bᵀ R_sᵀ S (3 more, when the model has them: see
+    /// [`crate::biomech::shoulder::gh`]).
     ChainSkeleton {
         /// The model.
         model: Arc<ShoulderOcp>,
@@ -89,6 +91,8 @@ pub enum ModelTerm {
         udot: Range<usize>,
         /// Reserve slots.
         reserve: Range<usize>,
+        /// GH force slots (`GH_n`, `GH_ap`, `GH_si`; empty without GH rows).
+        gh: Range<usize>,
     },
     /// The chain forces' generalised forces −W(q)λ (ndof outputs).
     ChainForce {
@@ -99,8 +103,9 @@ pub enum ModelTerm {
         /// Chain force slots.
         lambda: Range<usize>,
     },
-    /// Σ_i ∇l_i F_i = −Σ_i Q_i over all muscle elements (ndof outputs), with closed-form
-    /// first and second derivatives.
+    /// Σ_i ∇l_i F_i = −Σ_i Q_i over all muscle elements (ndof outputs), then the GH rows'
+    /// Σ_i ∂l_i/∂δ F_i (when the model has them), with closed-form first and second
+    /// derivatives.
     ChainMuscles {
         /// The model.
         model: Arc<ShoulderOcp>,
@@ -232,6 +237,7 @@ impl PhaseModel {
                             u: u.clone(),
                             udot,
                             reserve,
+                            gh: s.gh_slots(nx),
                         },
                         1.0,
                     ),
@@ -247,14 +253,24 @@ impl PhaseModel {
                         ModelTerm::ChainMuscles {
                             model: model(),
                             q: q.clone(),
-                            u,
+                            u: u.clone(),
                             a: self.activation_slots(nx),
                         },
                         1.0,
                     ),
                 ];
+                let mut labels: Vec<String> = self
+                    .coordinate_names()
+                    .iter()
+                    .map(|c| format!("dynamics residual {c}"))
+                    .collect();
+                labels.extend(
+                    crate::biomech::shoulder::gh::GH_CONTROLS[..s.gh_rows()]
+                        .iter()
+                        .map(|c| format!("GH force {c}")),
+                );
                 let mut blocks = vec![TermBlock {
-                    rows: residuals(),
+                    rows: BlockRows::New(labels),
                     terms,
                     posture: false,
                 }];
@@ -336,9 +352,9 @@ impl ModelTerm {
             | ModelTerm::InverseDynamics { model, .. }
             | ModelTerm::MuscleForce { model, .. } => model.ndof(),
             ModelTerm::Activation { .. } => 1,
-            ModelTerm::ChainSkeleton { q, .. }
-            | ModelTerm::ChainForce { q, .. }
-            | ModelTerm::ChainMuscles { q, .. } => q.len(),
+            ModelTerm::ChainSkeleton { model, .. }
+            | ModelTerm::ChainForce { model, .. }
+            | ModelTerm::ChainMuscles { model, .. } => model.rows(),
             ModelTerm::Chain { .. } => 3,
             ModelTerm::Expression(_) => 1,
         }
@@ -350,6 +366,7 @@ impl ModelTerm {
             self,
             ModelTerm::ChainMuscles { .. }
                 | ModelTerm::ChainSkeleton { .. }
+
                 | ModelTerm::ChainForce { .. }
                 | ModelTerm::Expression(_)
         )
@@ -372,12 +389,14 @@ impl ModelTerm {
                 u,
                 udot,
                 reserve,
+                gh,
                 ..
             } => q
                 .clone()
                 .chain(u.clone())
                 .chain(udot.clone())
                 .chain(reserve.clone())
+                .chain(gh.clone())
                 .collect(),
             ModelTerm::ChainForce { q, lambda, .. } => q.clone().chain(lambda.clone()).collect(),
             ModelTerm::ChainMuscles { q, u, a, .. } => {
@@ -419,7 +438,7 @@ impl ModelTerm {
                 let (hi, lo) = ((*a).max(*e), (*a).min(*e));
                 vec![(*a, *a), (*e, *e), (hi, lo)]
             }
-            // affine in u̇ (no u–u̇, u̇–u̇ pairs) and in the reserves (none)
+            // affine in u̇ (no u–u̇, u̇–u̇ pairs), in the reserves and in g (none)
             ModelTerm::ChainSkeleton { q, u, udot, .. } => {
                 let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
                 let mut v = all_pairs(&qu);
@@ -479,7 +498,8 @@ impl ModelTerm {
                 u,
                 udot,
                 reserve,
-            } => model.skeleton_residual(r(q), r(u), r(udot), r(reserve), out),
+                gh,
+            } => model.skeleton_residual(r(q), (r(u), r(udot)), r(reserve), r(gh), out),
             ModelTerm::ChainForce { model, q, lambda } => {
                 model.chain_force_residual(r(q), r(lambda), out)
             }

@@ -98,6 +98,7 @@ impl ModelUseSpec {
             reserve: None,
             passive_muscle_forces: None,
             body_mass_kg: None,
+            gh_stability: None,
             max_isometric_force_scale: None,
             active_force_width_scale: None,
             fiber_damping: None,

@@ -242,6 +242,11 @@ pub struct ModelUseSpec {
     /// DAS3 models the arm only).
     #[serde(default)]
     pub body_mass_kg: Option<f64>,
+    /// Shoulder models: keep the GH joint force (controls `GH_n`, `GH_ap`, `GH_si`) inside
+    /// the glenoid stability cone at every collocation point (default true, as the inverse
+    /// path does).
+    #[serde(default)]
+    pub gh_stability: Option<bool>,
     /// Multiplies every muscle's maximum isometric force (default 1).
     #[serde(default)]
     pub max_isometric_force_scale: Option<f64>,

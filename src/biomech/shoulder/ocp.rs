@@ -26,6 +26,9 @@ pub struct ShoulderOcp {
     pub passive: bool,
     /// The subject's body mass (kg), for forces in % body weight.
     pub body_mass_kg: f64,
+    /// Keep the GH joint force (the controls `GH_n`, `GH_ap`, `GH_si`, see [`super::gh`])
+    /// inside the glenoid stability cone at every collocation point.
+    pub gh_stability: bool,
 }
 
 /// Standard gravity (m/s²), for body weights.
@@ -38,6 +41,9 @@ pub const CHAIN_STABILIZATION: f64 = 20.0;
 
 /// The number of coordinates of the structured Jacobian (DAS3).
 const N: usize = 11;
+
+/// The coordinates and the arm's three translations (the GH rows).
+const NT: usize = N + 3;
 
 /// Value and Jacobian of the muscle term Σ_i ∇_q l_i F_i at one point (`n` = coordinates).
 #[derive(Debug, Clone)]
@@ -91,17 +97,23 @@ impl ShoulderOcp {
         }
     }
 
-    /// M(q)u̇ + h(q, u) − τ_passive(q, u) − R_max r (n outputs; `r` may be empty).
+    /// M(q)u̇ + h(q, u) − τ_passive(q, u) − R_max r (n outputs; `r` may be empty) and, when
+    /// `out` has 3 more, the GH rows without muscles g + Bᵀ R_sᵀ S ([`super::gh`]; `g`: the
+    /// GH force controls).
     pub fn skeleton_residual<D: DualNum<Primitive = f64> + Copy>(
         &self,
         q: &[D],
-        u: &[D],
-        udot: &[D],
+        (u, udot): (&[D], &[D]),
         r: &[D],
+        g: &[D],
         out: &mut [D],
     ) {
         let m = &self.model;
-        m.inverse_dynamics(q, u, udot, &[], out);
+        let n = q.len();
+        let forces = m.inverse_dynamics(q, u, udot, &[], &mut out[..n]);
+        if out.len() > n {
+            self.gh_skeleton_rows(q, &forces, g, &mut out[n..]);
+        }
         let p = m.passive_moments(q, u);
         for j in 0..q.len() {
             out[j] -= p[j];
@@ -111,7 +123,7 @@ impl ShoulderOcp {
         }
     }
 
-    /// −W(q)λ: the closed chain's generalised force, negated (n outputs).
+    /// −W(q)λ: the closed chain's generalised force, negated (n outputs; 0 in the GH rows).
     pub fn chain_force_residual<D: DualNum<Primitive = f64> + Copy>(
         &self,
         q: &[D],
@@ -122,10 +134,29 @@ impl ShoulderOcp {
         for j in 0..q.len() {
             out[j] = -(0..3).fold(D::zero(), |s, k| s + w[j][k] * lambda[k]);
         }
+        // the chain acts on the scapula and the clavicle, not on the arm: no GH part
+        out[q.len()..].iter_mut().for_each(|o| *o = D::zero());
     }
 
-    /// Σ_i ∇_q l_i F_i(a_i, l_i, ∇_q l_i · u) = −Σ_i Q_i (n outputs); the path gradients from
-    /// one 11-direction pass (DAS3), else one forward pass per coordinate.
+    /// Number of GH force rows of the dynamics block: 3 when the model has a GH joint and the
+    /// structured derivatives' 11 coordinates (see [`super::gh`]), else 0.
+    pub fn gh_rows(&self) -> usize {
+        if self.ndof() == N && self.has_gh_joint() {
+            3
+        } else {
+            0
+        }
+    }
+
+    /// Rows of the dynamics block: the n residuals, then the GH force rows.
+    pub fn rows(&self) -> usize {
+        self.ndof() + self.gh_rows()
+    }
+
+    /// Σ_i ∇_q l_i F_i(a_i, l_i, ∇_q l_i · u) = −Σ_i Q_i (n outputs) and, when `out` has 3
+    /// more, the GH rows' muscle sum Σ_i F_i ∂l_i/∂δ ([`super::gh`]); the path gradients from
+    /// one pass over the 11 coordinates (and the arm's 3 translations) on DAS3, else one
+    /// forward pass per coordinate.
     pub fn muscle_residual<D: DualNum<Primitive = f64> + Copy>(
         &self,
         q: &[D],
@@ -134,40 +165,21 @@ impl ShoulderOcp {
         out: &mut [D],
     ) {
         let n = q.len();
+        if n == N && out.len() == NT {
+            return self.muscle_rows::<D, NT>(q, u, a, out);
+        }
+        if n == N {
+            return self.muscle_rows::<D, N>(q, u, a, out);
+        }
         let ne = self.model.elements.len();
         let mut len = vec![D::zero(); ne];
         let mut grad = vec![vec![D::zero(); n]; ne];
-        if n == N {
-            // one pass with 11 directions on top of D
-            let qd: Vec<DualSVec<D, N>> = (0..N)
-                .map(|j| {
-                    let e = nalgebra::SVector::<D, N>::from_fn(|i, _| {
-                        if i == j {
-                            D::one()
-                        } else {
-                            D::zero()
-                        }
-                    });
-                    DualSVec::new(q[j], Derivative::some(e))
-                })
-                .collect();
-            let k = self.model.kinematics(&qd);
+        for j in 0..n {
+            let k = self.model.kinematics(&super::seeded(q, j));
             for i in 0..ne {
                 let l = self.model.element_length(&k, i);
                 len[i] = l.re;
-                let e = l.eps.unwrap_generic(nalgebra::Const::<N>, nalgebra::U1);
-                for j in 0..N {
-                    grad[i][j] = e[j];
-                }
-            }
-        } else {
-            for j in 0..n {
-                let k = self.model.kinematics(&super::seeded(q, j));
-                for i in 0..ne {
-                    let l = self.model.element_length(&k, i);
-                    len[i] = l.re;
-                    grad[i][j] = l.eps;
-                }
+                grad[i][j] = l.eps;
             }
         }
         out.iter_mut().for_each(|o| *o = D::zero());
@@ -180,66 +192,107 @@ impl ShoulderOcp {
         }
     }
 
-    /// [`ShoulderOcp::muscle_residual`] with its exact Jacobian: one pass of second-order
-    /// duals over the 11 coordinates gives every path's l, ∇l and ∇²l; then
-    /// ∂(∇l F)/∂q = ∇²l F + ∇l (F_l ∇lᵀ + F_v (∇²l u)ᵀ), ∂/∂u = F_v ∇l ∇lᵀ, ∂/∂a_i = ∇l F_a.
-    /// None unless the model has 11 coordinates.
-    pub fn muscle_jacobian(&self, q: &[f64], u: &[f64], a: &[f64]) -> Option<MuscleJacobian> {
-        let n = q.len();
-        if n != N {
-            return None;
-        }
-        let ne = self.model.elements.len();
-        let qd: Vec<Dual2SVec64<N>> = (0..n)
-            .map(|j| Dual2SVec64::<N>::from_re(q[j]).derivative(j))
-            .collect();
-        let k = self.model.kinematics(&qd);
-        let mut out = MuscleJacobian {
-            value: vec![0.0; n],
-            dq: vec![vec![0.0; n]; n],
-            du: vec![vec![0.0; n]; n],
-            da: vec![vec![0.0; ne]; n],
+    /// The M = 11 (or 14, with the GH rows) rows of [`ShoulderOcp::muscle_residual`] from one
+    /// pass with M directions on top of D.
+    fn muscle_rows<D: DualNum<Primitive = f64> + Copy, const M: usize>(
+        &self,
+        q: &[D],
+        u: &[D],
+        a: &[D],
+        out: &mut [D],
+    ) {
+        let seed = |x: D, j: usize| {
+            let e = nalgebra::SVector::<D, M>::from_fn(|i, _| {
+                if i == j {
+                    D::one()
+                } else {
+                    D::zero()
+                }
+            });
+            DualSVec::new(x, Derivative::some(e))
         };
-        let fd = self.ellipsoid_hessians(q);
-        for i in 0..ne {
+        let qd: Vec<DualSVec<D, M>> = (0..N).map(|j| seed(q[j], j)).collect();
+        let mut k = self.model.kinematics(&qd);
+        if M > N {
+            self.translate_arm(&mut k, std::array::from_fn(|r| seed(D::zero(), N + r)));
+        }
+        out.iter_mut().for_each(|o| *o = D::zero());
+        for i in 0..self.model.elements.len() {
             let l = self.model.element_length(&k, i);
-            let g = l.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
-            let h = match fd.iter().find(|(e, _)| *e == i) {
-                Some((_, h)) => *h,
-                None => {
-                    l.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>)
-                }
-            };
-            let v: f64 = (0..n).map(|j| g[j] * u[j]).sum();
-            let hu: Vec<f64> = (0..n)
-                .map(|j| (0..n).map(|m| h[(j, m)] * u[m]).sum())
-                .collect();
-            let d = |x: f64, k: usize| DualSVec64::<3>::from_re(x).derivative(k);
-            let f = self.element_force(i, d(a[i], 0), d(l.re, 1), d(v, 2));
-            let fe = f.eps.unwrap_generic(nalgebra::Const::<3>, nalgebra::U1);
-            let (fa, fl, fv) = (fe[0], fe[1], fe[2]);
-            for r in 0..n {
-                out.value[r] += g[r] * f.re;
-                out.da[r][i] = g[r] * fa;
-                for c in 0..n {
-                    out.dq[r][c] += h[(r, c)] * f.re + g[r] * (fl * g[c] + fv * hu[c]);
-                    out.du[r][c] += fv * g[r] * g[c];
-                }
+            let e = l.eps.unwrap_generic(nalgebra::Const::<M>, nalgebra::U1);
+            let v = (0..N).fold(D::zero(), |s, j| s + e[j] * u[j]);
+            let f = self.element_force(i, a[i], l.re, v);
+            for r in 0..M {
+                out[r] += e[r] * f;
             }
         }
-        Some(out)
     }
 
-    /// Σ_k ν_k ∂²R_k of the muscle term R = Σ_i ∇l_i F_i with respect to (q, u, a), from
-    /// each path's l, ∇l, ∇²l, its third derivatives along ν and u, and the exact second
-    /// derivatives of F(a, l, v): exact, except that the third-derivative terms of the 12
-    /// ellipsoid-wrapped paths are left out of the q–q block. With
-    /// c_i = ν·∇l_i, w_i = ∇²l_i u, z_i = ∇²l_i ν:
-    /// ∂²/∂a∂q = (F_al ∇l + F_av w) c + F_a z, ∂²/∂a∂u = F_av c ∇l, ∂²/∂u² = F_vv c ∇l∇lᵀ,
-    /// ∂²/∂u_r∂q_m = ((F_vl ∇l_m + F_vv w_m) c + F_v z_m) ∇l_r + F_v c ∇²l_rm, and
-    /// ∂²/∂q² = c (F_ll ∇l∇lᵀ + F_lv (∇l wᵀ + w∇lᵀ) + F_vv wwᵀ + F_l ∇²l) + F_l (∇l zᵀ + z∇lᵀ)
-    /// plus F_v (w zᵀ + z wᵀ) + F ∂³l[ν] + F_v c ∂³l[u]. None unless the model has 11
-    /// coordinates.
+    /// [`ShoulderOcp::muscle_residual`] with its exact Jacobian (all [`ShoulderOcp::rows`]):
+    /// one pass of second-order duals over the 11 coordinates (and the arm's translations δ)
+    /// gives every path's l, ∇l and ∇²l; then with p = ∇_q l (dynamics rows) or ∂l/∂δ (GH
+    /// rows): ∂(p F)/∂q = ∇_q p F + p (F_l ∇l + F_v ∇²l u), ∂/∂u = F_v p ∇lᵀ, ∂/∂a_i = p F_a.
+    /// None unless the model has 11 coordinates.
+    pub fn muscle_jacobian(&self, q: &[f64], u: &[f64], a: &[f64]) -> Option<MuscleJacobian> {
+        if q.len() != N {
+            return None;
+        }
+        Some(if self.gh_rows() > 0 {
+            self.jacobian_pass::<NT>(q, u, a)
+        } else {
+            self.jacobian_pass::<N>(q, u, a)
+        })
+    }
+
+    fn jacobian_pass<const M: usize>(&self, q: &[f64], u: &[f64], a: &[f64]) -> MuscleJacobian {
+        let ne = self.model.elements.len();
+        let qd: Vec<Dual2SVec64<M>> = (0..N)
+            .map(|j| Dual2SVec64::<M>::from_re(q[j]).derivative(j))
+            .collect();
+        let mut k = self.model.kinematics(&qd);
+        if M > N {
+            let delta = std::array::from_fn(|r| Dual2SVec64::<M>::from_re(0.0).derivative(N + r));
+            self.translate_arm(&mut k, delta);
+        }
+        let fd = self.ellipsoid_curvatures::<M>(q);
+        let mut out = MuscleJacobian {
+            value: vec![0.0; M],
+            dq: vec![vec![0.0; N]; M],
+            du: vec![vec![0.0; N]; M],
+            da: vec![vec![0.0; ne]; M],
+        };
+        for i in 0..ne {
+            let l = self.model.element_length(&k, i);
+            let v1 = l.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<M>);
+            let curv: nalgebra::SMatrix<f64, M, N> = match fd.iter().find(|(e, _)| *e == i) {
+                Some((_, c)) => *c,
+                None => l
+                    .v2
+                    .unwrap_generic(nalgebra::Const::<M>, nalgebra::Const::<M>)
+                    .fixed_view::<M, N>(0, 0)
+                    .into_owned(),
+            };
+            let d = ElementDerivatives {
+                l: l.re,
+                g: std::array::from_fn(|j| v1[j]),
+                h: curv.fixed_view::<N, N>(0, 0).into_owned(),
+            };
+            let rows: Vec<f64> = (0..M).map(|r| v1[r]).collect();
+            let rows_q: Vec<[f64; N]> = (0..M)
+                .map(|r| std::array::from_fn(|c| curv[(r, c)]))
+                .collect();
+            accumulate_jacobian(self, &mut out, i, &d, u, a[i], &rows, &rows_q);
+        }
+        out
+    }
+
+    /// Σ_k ν_k ∂²R_k of the rows R (dynamics: R = Σ_i ∇l_i F_i; with ν of 14 entries also the
+    /// GH rows Σ_i ∂l_i/∂δ F_i) with respect to (q, u, a). ν·R = Σ_i c_i F_i with
+    /// c_i = ∇_{q,δ} l_i · ν, the length's derivative in direction ν (on q and on δ): one pass
+    /// of second-order duals over q with first-order parts along ν and u on top gives l, ∇l,
+    /// ∇²l, c, ∇c, ∇²c and ∂³l[u] (see [`accumulate_hessian`]). Exact, except that the
+    /// third-derivative terms of the 12 ellipsoid-wrapped paths are left out of the q–q block.
+    /// None unless the model has 11 coordinates.
     pub fn muscle_hessian(
         &self,
         q: &[f64],
@@ -247,93 +300,68 @@ impl ShoulderOcp {
         a: &[f64],
         nu: &[f64],
     ) -> Option<MuscleHessian> {
-        let n = q.len();
-        if n != N {
+        if q.len() != N {
             return None;
         }
+        let gh = nu.len() == NT && self.gh_rows() > 0;
         let ne = self.model.elements.len();
-        // second-order duals over q, with a first-order part along ν and along u on top: the
-        // first gives l, ∇l, ∇²l, the second the third derivatives ∂³l[ν], ∂³l[u]
-        let qd: Vec<DualSVec<Dual2SVec64<N>, 2>> = (0..n)
-            .map(|j| {
-                let c = |x: f64| Dual2SVec64::<N>::from_re(x);
-                DualSVec::new(
-                    c(q[j]).derivative(j),
-                    Derivative::some(nalgebra::SVector::from([c(nu[j]), c(u[j])])),
-                )
-            })
-            .collect();
-        let k = self.model.kinematics(&qd);
-        let fd = self.ellipsoid_hessians(q);
-        let mut out = MuscleHessian {
-            qq: vec![vec![0.0; n]; n],
-            uq: vec![vec![0.0; n]; n],
-            uu: vec![vec![0.0; n]; n],
-            aq: vec![vec![0.0; n]; ne],
-            au: vec![vec![0.0; n]; ne],
+        let c2 = |x: f64| Dual2SVec64::<N>::from_re(x);
+        let dir = |re: Dual2SVec64<N>, along_nu: f64, along_u: f64| {
+            DualSVec::new(
+                re,
+                Derivative::some(nalgebra::SVector::from([c2(along_nu), c2(along_u)])),
+            )
         };
+        let qd: Vec<DualSVec<Dual2SVec64<N>, 2>> = (0..N)
+            .map(|j| dir(c2(q[j]).derivative(j), nu[j], u[j]))
+            .collect();
+        let mut k = self.model.kinematics(&qd);
+        // (element, ∇²_q l, ∇_q c) of the ellipsoid paths, from differences
+        let fd: Vec<(usize, nalgebra::SMatrix<f64, N, N>, [f64; N])> = if gh {
+            self.translate_arm(&mut k, std::array::from_fn(|r| dir(c2(0.0), nu[N + r], 0.0)));
+            along(self.ellipsoid_curvatures::<NT>(q), nu)
+        } else {
+            along(self.ellipsoid_curvatures::<N>(q), nu)
+        };
+        let mut out = MuscleHessian {
+            qq: vec![vec![0.0; N]; N],
+            uq: vec![vec![0.0; N]; N],
+            uu: vec![vec![0.0; N]; N],
+            aq: vec![vec![0.0; N]; ne],
+            au: vec![vec![0.0; N]; ne],
+        };
+        let sq = |x: &Dual2SVec64<N>| x.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>);
         for i in 0..ne {
             let lt = self.model.element_length(&k, i);
-            let l = lt.re;
-            let g = l.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
-            let d3 = lt.eps.unwrap_generic(nalgebra::Const::<2>, nalgebra::U1);
-            let sq = |x: &Dual2SVec64<N>| {
-                x.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>)
-            };
-            // ∂³l[ν], ∂³l[u] (not for the ellipsoid paths, whose ∇²l is a difference quotient)
-            let (h, third) = match fd.iter().find(|(e, _)| *e == i) {
-                Some((_, h)) => (*h, None),
-                None => (
-                    l.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>),
-                    Some((sq(&d3[0]), sq(&d3[1]))),
-                ),
-            };
-            let v: f64 = (0..n).map(|j| g[j] * u[j]).sum();
-            let c: f64 = (0..n).map(|j| g[j] * nu[j]).sum();
-            let w: Vec<f64> = (0..n)
-                .map(|j| (0..n).map(|m| h[(j, m)] * u[m]).sum())
-                .collect();
-            let z: Vec<f64> = (0..n)
-                .map(|j| (0..n).map(|m| h[(j, m)] * nu[m]).sum())
-                .collect();
-            let d = |x: f64, k: usize| Dual2SVec64::<3>::from_re(x).derivative(k);
-            let f = self.element_force(i, d(a[i], 0), d(l.re, 1), d(v, 2));
-            let f1 = f.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<3>);
-            let f2 =
-                f.v2.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<3>);
-            let (fa, fl, fv) = (f1[0], f1[1], f1[2]);
-            let (fal, fav, fll, flv, fvv) =
-                (f2[(0, 1)], f2[(0, 2)], f2[(1, 1)], f2[(1, 2)], f2[(2, 2)]);
-            for m in 0..n {
-                out.aq[i][m] = (fal * g[m] + fav * w[m]) * c + fa * z[m];
-                out.au[i][m] = fav * c * g[m];
-            }
-            for r in 0..n {
-                for m in 0..n {
-                    out.uu[r][m] += fvv * c * g[r] * g[m];
-                    out.uq[r][m] +=
-                        ((flv * g[m] + fvv * w[m]) * c + fv * z[m]) * g[r] + fv * c * h[(r, m)];
-                    out.qq[r][m] += c
-                        * (fll * g[r] * g[m]
-                            + flv * (g[r] * w[m] + w[r] * g[m])
-                            + fvv * w[r] * w[m]
-                            + fl * h[(r, m)])
-                        + fl * (g[r] * z[m] + z[r] * g[m])
-                        + fv * (w[r] * z[m] + z[r] * w[m]);
-                    if let Some((tn, tu)) = &third {
-                        out.qq[r][m] += f.re * tn[(r, m)] + fv * c * tu[(r, m)];
-                    }
+            let g = lt.re.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
+            let dirs = lt.eps.unwrap_generic(nalgebra::Const::<2>, nalgebra::U1);
+            let (cn, cu) = (&dirs[0], &dirs[1]);
+            let (h, z, third) = match fd.iter().find(|(e, _, _)| *e == i) {
+                Some((_, h, z)) => (*h, *z, None),
+                None => {
+                    let zv = cn.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
+                    (sq(&lt.re), std::array::from_fn(|m| zv[m]), Some((sq(cn), sq(cu))))
                 }
-            }
+            };
+            let d = ElementDerivatives {
+                l: lt.re.re,
+                g: std::array::from_fn(|j| g[j]),
+                h,
+            };
+            accumulate_hessian(self, &mut out, i, &d, u, a[i], (cn.re, &z), third);
         }
         Some(out)
     }
 
-    /// ∇²_q l of the elements that wrap over an ellipsoid, by central differences of their
-    /// exact gradients (step 1e-5 rad, symmetrised). The ellipsoid path's derivatives come
-    /// from the envelope theorem at the f64 geodesic: exact to first order, but its second
+    /// ∂(∇_x l)/∂q (M × 11, x = q, or q and the arm's translations δ when M = 14) of the
+    /// elements that wrap over an ellipsoid, by central differences of their exact gradients
+    /// (step 1e-5 rad; the q–q block symmetrised). The ellipsoid path's derivatives come from
+    /// the envelope theorem at the f64 geodesic: exact to first order, but its second
     /// derivatives miss how the geodesic moves (up to 0.1 m/rad² off for the serratus).
-    fn ellipsoid_hessians(&self, q: &[f64]) -> Vec<(usize, nalgebra::SMatrix<f64, N, N>)> {
+    fn ellipsoid_curvatures<const M: usize>(
+        &self,
+        q: &[f64],
+    ) -> Vec<(usize, nalgebra::SMatrix<f64, M, N>)> {
         let m = &self.model;
         let which: Vec<usize> = (0..m.elements.len())
             .filter(|&i| {
@@ -346,38 +374,47 @@ impl ShoulderOcp {
         if which.is_empty() {
             return Vec::new();
         }
-        let grads = |q: &[f64]| -> Vec<[f64; N]> {
-            let qd: Vec<DualSVec64<N>> = (0..N)
-                .map(|j| DualSVec64::<N>::from_re(q[j]).derivative(j))
+        let grads = |q: &[f64]| -> Vec<[f64; M]> {
+            let qd: Vec<DualSVec64<M>> = (0..N)
+                .map(|j| DualSVec64::<M>::from_re(q[j]).derivative(j))
                 .collect();
-            let k = m.kinematics(&qd);
+            let mut k = m.kinematics(&qd);
+            if M > N {
+                let delta = std::array::from_fn(|r| DualSVec64::<M>::from_re(0.0).derivative(N + r));
+                self.translate_arm(&mut k, delta);
+            }
             which
                 .iter()
                 .map(|&i| {
                     let l = m.element_length(&k, i);
-                    let e = l.eps.unwrap_generic(nalgebra::Const::<N>, nalgebra::U1);
+                    let e = l.eps.unwrap_generic(nalgebra::Const::<M>, nalgebra::U1);
                     std::array::from_fn(|j| e[j])
                 })
                 .collect()
         };
         let step = 1e-5;
-        let mut hs = vec![nalgebra::SMatrix::<f64, N, N>::zeros(); which.len()];
+        let mut hs = vec![nalgebra::SMatrix::<f64, M, N>::zeros(); which.len()];
         for c in 0..N {
             let (mut qp, mut qm) = (q.to_vec(), q.to_vec());
             qp[c] += step;
             qm[c] -= step;
             let (gp, gm) = (grads(&qp), grads(&qm));
             for (h, (p, mm)) in hs.iter_mut().zip(gp.iter().zip(&gm)) {
-                for r in 0..N {
+                for r in 0..M {
                     h[(r, c)] = (p[r] - mm[r]) / (2.0 * step);
                 }
             }
         }
-        which
-            .into_iter()
-            .zip(hs)
-            .map(|(i, h)| (i, (h + h.transpose()) * 0.5))
-            .collect()
+        for h in &mut hs {
+            for r in 0..N {
+                for c in 0..r {
+                    let s = 0.5 * (h[(r, c)] + h[(c, r)]);
+                    h[(r, c)] = s;
+                    h[(c, r)] = s;
+                }
+            }
+        }
+        which.into_iter().zip(hs).collect()
     }
 
     /// The slots of the shoulder phase's controls after its `nx` states: (`udot_<q>`, the
@@ -397,6 +434,13 @@ impl ShoulderOcp {
         let nr = if self.reserve > 0.0 { n } else { 0 };
         let reserve = lambda.end..lambda.end + nr;
         (udot, lambda, reserve)
+    }
+
+    /// The slots of the GH force controls `GH_n`, `GH_ap`, `GH_si` (after the reserves; empty
+    /// without GH rows, [`ShoulderOcp::gh_rows`]).
+    pub fn gh_slots(&self, nx: usize) -> std::ops::Range<usize> {
+        let (_, _, reserve) = self.control_slots(nx);
+        reserve.end..reserve.end + self.gh_rows()
     }
 
     /// Forward dynamics of the OCP's rigid chain (Baumgarte-stabilised at
@@ -438,5 +482,118 @@ impl ShoulderOcp {
     pub fn activation_expr(&self, i: usize, e: &str, a: &str) -> String {
         let (ta, td) = self.model.elements[i].tau;
         format!("({e} / {ta:e} + (1 - {e}) / {td:e}) * ({e} - {a})")
+    }
+}
+
+/// The ellipsoid paths' curvatures as (element, ∇²_q l, ∇_q c) with c = ∇_x l · ν.
+fn along<const M: usize>(
+    fd: Vec<(usize, nalgebra::SMatrix<f64, M, N>)>,
+    nu: &[f64],
+) -> Vec<(usize, nalgebra::SMatrix<f64, N, N>, [f64; N])> {
+    fd.into_iter()
+        .map(|(i, c)| {
+            let z = std::array::from_fn(|m| (0..M).map(|r| nu[r] * c[(r, m)]).sum());
+            (i, c.fixed_view::<N, N>(0, 0).into_owned(), z)
+        })
+        .collect()
+}
+
+/// One element's path length l, its gradient ∇_q l and curvature ∇²_q l at a point.
+struct ElementDerivatives {
+    /// l.
+    pub l: f64,
+    /// ∇_q l.
+    pub g: [f64; N],
+    /// ∇²_q l.
+    pub h: nalgebra::SMatrix<f64, N, N>,
+}
+
+/// F of element `i` and its first (a, l, v) and second derivatives at activation `a`, path
+/// `d` and speeds `u`: (F, [F_a, F_l, F_v], [[F_aa, F_al, F_av], …], v, w = ∇²l u).
+fn force_derivatives(
+    s: &ShoulderOcp,
+    i: usize,
+    d: &ElementDerivatives,
+    u: &[f64],
+    a: f64,
+) -> (f64, [f64; 3], [[f64; 3]; 3], [f64; N]) {
+    let v: f64 = (0..N).map(|j| d.g[j] * u[j]).sum();
+    let w: [f64; N] = std::array::from_fn(|j| (0..N).map(|m| d.h[(j, m)] * u[m]).sum());
+    let x = |x: f64, k: usize| Dual2SVec64::<3>::from_re(x).derivative(k);
+    let f = s.element_force(i, x(a, 0), x(d.l, 1), x(v, 2));
+    let f1 = f.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<3>);
+    let f2 = f.v2.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<3>);
+    (
+        f.re,
+        [f1[0], f1[1], f1[2]],
+        std::array::from_fn(|r| std::array::from_fn(|c| f2[(r, c)])),
+        w,
+    )
+}
+
+/// Adds element `i`'s part of the Jacobian of rows R_r = p_r F(a, l, ∇l·u) (`rows` = p,
+/// `rows_q[r]` = ∇_q p_r): ∂R_r/∂q = ∇_q p_r F + p_r (F_l ∇l + F_v ∇²l u),
+/// ∂R_r/∂u = p_r F_v ∇l, ∂R_r/∂a_i = p_r F_a. With p = ∇_q l these are the dynamics' rows.
+#[allow(clippy::too_many_arguments)]
+fn accumulate_jacobian(
+    s: &ShoulderOcp,
+    out: &mut MuscleJacobian,
+    i: usize,
+    d: &ElementDerivatives,
+    u: &[f64],
+    a: f64,
+    rows: &[f64],
+    rows_q: &[[f64; N]],
+) {
+    let (f, [fa, fl, fv], _, w) = force_derivatives(s, i, d, u, a);
+    for (r, (&p, pq)) in rows.iter().zip(rows_q).enumerate() {
+        out.value[r] += p * f;
+        out.da[r][i] = p * fa;
+        for c in 0..N {
+            out.dq[r][c] += pq[c] * f + p * (fl * d.g[c] + fv * w[c]);
+            out.du[r][c] += fv * p * d.g[c];
+        }
+    }
+}
+
+/// Adds element `i`'s part of Σ_r ν_r ∂²R_r for rows R_r = p_r F(a, l, v), v = ∇l·u, given
+/// c = ν·p, z = ∇_q c and `third` = (∇²_q c, ∂³l[u]) (None: those terms left out). With
+/// w = ∇²l u: ∂²/∂a∂q = (F_al ∇l + F_av w) c + F_a z, ∂²/∂a∂u = F_av c ∇l,
+/// ∂²/∂u² = F_vv c ∇l∇lᵀ, ∂²/∂u_r∂q_m = ((F_vl ∇l_m + F_vv w_m) c + F_v z_m) ∇l_r +
+/// F_v c ∇²l_rm, and ∂²/∂q² = c (F_ll ∇l∇lᵀ + F_lv (∇l wᵀ + w∇lᵀ) + F_vv wwᵀ + F_l ∇²l) +
+/// F_l (∇l zᵀ + z∇lᵀ) + F_v (w zᵀ + z wᵀ) + F ∇²c + F_v c ∂³l[u].
+#[allow(clippy::too_many_arguments)]
+fn accumulate_hessian(
+    s: &ShoulderOcp,
+    out: &mut MuscleHessian,
+    i: usize,
+    d: &ElementDerivatives,
+    u: &[f64],
+    a: f64,
+    (c, z): (f64, &[f64; N]),
+    third: Option<(nalgebra::SMatrix<f64, N, N>, nalgebra::SMatrix<f64, N, N>)>,
+) {
+    let (f, [fa, fl, fv], f2, w) = force_derivatives(s, i, d, u, a);
+    let (fal, fav, fll, flv, fvv) = (f2[0][1], f2[0][2], f2[1][1], f2[1][2], f2[2][2]);
+    let (g, h) = (&d.g, &d.h);
+    for m in 0..N {
+        out.aq[i][m] = (fal * g[m] + fav * w[m]) * c + fa * z[m];
+        out.au[i][m] = fav * c * g[m];
+    }
+    for r in 0..N {
+        for m in 0..N {
+            out.uu[r][m] += fvv * c * g[r] * g[m];
+            out.uq[r][m] += ((flv * g[m] + fvv * w[m]) * c + fv * z[m]) * g[r] + fv * c * h[(r, m)];
+            out.qq[r][m] += c
+                * (fll * g[r] * g[m]
+                    + flv * (g[r] * w[m] + w[r] * g[m])
+                    + fvv * w[r] * w[m]
+                    + fl * h[(r, m)])
+                + fl * (g[r] * z[m] + z[r] * g[m])
+                + fv * (w[r] * z[m] + z[r] * w[m]);
+            if let Some((tn, tu)) = &third {
+                out.qq[r][m] += f * tn[(r, m)] + fv * c * tu[(r, m)];
+            }
+        }
     }
 }
