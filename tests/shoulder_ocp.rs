@@ -40,9 +40,12 @@ fn muscle_jacobian_matches_finite_differences() {
         let s = ocp_model(passive);
         let (q, u, a) = point(&s);
         let j = s.muscle_jacobian(&q, &u, &a).expect("11 DOF");
-        let mut r0 = vec![0.0; 11];
+        // the 11 dynamics rows and the 3 GH force rows
+        let rows = s.rows();
+        assert_eq!((rows, j.value.len()), (14, 14));
+        let mut r0 = vec![0.0; rows];
         s.muscle_residual(&q, &u, &a, &mut r0);
-        for k in 0..11 {
+        for k in 0..rows {
             assert!(
                 (j.value[k] - r0[k]).abs() <= 1e-9 * (1.0 + r0[k].abs()),
                 "value {k}"
@@ -58,18 +61,18 @@ fn muscle_jacobian_matches_finite_differences() {
                     1 => uu[c] = x[c] + sgn * h,
                     _ => aa[c] = x[c] + sgn * h,
                 }
-                let mut r = vec![0.0; 11];
+                let mut r = vec![0.0; rows];
                 s.muscle_residual(&qq, &uu, &aa, &mut r);
                 out.push(r);
             }
-            (0..11)
+            (0..rows)
                 .map(|k| (out[0][k] - out[1][k]) / (2.0 * h))
                 .collect()
         };
         let mut worst: (f64, String) = (0.0, String::new());
         for c in 0..11 {
             let (dq, du) = (fd(&q, 0, c), fd(&u, 1, c));
-            for k in 0..11 {
+            for k in 0..rows {
                 for (name, exact, num) in [("q", j.dq[k][c], dq[k]), ("u", j.du[k][c], du[k])] {
                     let err = (exact - num).abs() / (1.0 + num.abs());
                     if err > worst.0 {
@@ -80,7 +83,7 @@ fn muscle_jacobian_matches_finite_differences() {
         }
         for c in (0..a.len()).step_by(7) {
             let da = fd(&a, 2, c);
-            for k in 0..11 {
+            for k in 0..rows {
                 let err = (j.da[k][c] - da[k]).abs() / (1.0 + da[k].abs());
                 if err > worst.0 {
                     worst = (err, format!("∂R_{k}/∂a_{c}: {} vs {}", j.da[k][c], da[k]));
@@ -98,12 +101,15 @@ fn muscle_jacobian_matches_finite_differences() {
 fn muscle_hessian_matches_differences_of_the_jacobian() {
     let s = ocp_model(false);
     let (q, u, a) = point(&s);
-    let nu: Vec<f64> = (0..11).map(|k| 1.0 + 0.5 * (k as f64).cos()).collect();
+    // the dynamics rows and the GH force rows (newtons: weights of a similar size)
+    let nu: Vec<f64> = (0..s.rows())
+        .map(|k| 1.0 + 0.5 * (k as f64).cos())
+        .collect();
     let h = s.muscle_hessian(&q, &u, &a, &nu).expect("11 DOF");
     // ∇(ν·R) with respect to q, u, a from the exact Jacobian
     let grad = |q: &[f64], u: &[f64]| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let j = s.muscle_jacobian(q, u, &a).unwrap();
-        let col = |m: &Vec<Vec<f64>>, c: usize| (0..11).map(|k| nu[k] * m[k][c]).sum::<f64>();
+        let col = |m: &Vec<Vec<f64>>, c: usize| (0..nu.len()).map(|k| nu[k] * m[k][c]).sum::<f64>();
         (
             (0..11).map(|c| col(&j.dq, c)).collect(),
             (0..11).map(|c| col(&j.du, c)).collect(),
@@ -147,6 +153,72 @@ fn muscle_hessian_matches_differences_of_the_jacobian() {
     // the left-out third-derivative terms (ellipsoid paths) are a small part of q–q
     assert!(worst_qq < 0.15 * scale_qq, "q–q: {worst_qq} of {scale_qq}");
     eprintln!("q–q block: largest omitted part {worst_qq:.3e} of entries up to {scale_qq:.3e}");
+}
+
+/// The GH force rows against the joint force computed independently (the solution's f64
+/// path: the arm's inverse dynamics and per element the net force of one newton of tension on
+/// the arm) at a posture with speeds, accelerations and activations; and, arm at rest without
+/// muscle force, the arm's weight pressing straight down.
+#[test]
+fn gh_rows_give_the_joint_force() {
+    let s = ocp_model(false);
+    let m = &s.model;
+    let (q, u, a) = point(&s);
+    let (n, ne) = (m.ndof(), m.elements.len());
+    let udot: Vec<f64> = (0..n).map(|j| 2.0 * ((j as f64) * 1.3).cos()).collect();
+    // g = −(skeleton part at g = 0 + muscle part)
+    let gh_of = |u: &[f64], udot: &[f64], a: &[f64]| -> [f64; 3] {
+        let mut sk = vec![0.0; s.rows()];
+        s.skeleton_residual(&q, (u, udot), &[], &[0.0; 3], &mut sk);
+        let mut mu = vec![0.0; s.rows()];
+        s.muscle_residual(&q, u, a, &mut mu);
+        std::array::from_fn(|r| -(sk[n + r] + mu[n + r]))
+    };
+    let g = gh_of(&u, &udot, &a);
+    let (base, per) = m.gh_reaction_terms(&q, &u, &udot, &[]).expect("a GH joint");
+    let (lengths, arms) = m.lengths_and_moment_arms(&q);
+    let forces: Vec<f64> = (0..ne)
+        .map(|i| {
+            let v = -(0..n).map(|j| arms[i][j] * u[j]).sum::<f64>();
+            s.element_force(i, a[i], lengths[i], v)
+        })
+        .collect();
+    let world: [f64; 3] =
+        std::array::from_fn(|r| -(base[r] - (0..ne).map(|i| forces[i] * per[i][r]).sum::<f64>()));
+    let rot = m.scapula_rotation(&q);
+    let expected = m.glenoid.components(ocp::biomech::vec3::mul_t(&rot, world));
+    let size = expected.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(size > 50.0, "a loaded joint: {size} N");
+    for r in 0..3 {
+        assert!(
+            (g[r] - expected[r]).abs() < 1e-9 * size,
+            "component {r}: {} vs {}",
+            g[r],
+            expected[r]
+        );
+    }
+    // at rest, no muscle force: the arm's weight, straight down in the world
+    let zero = vec![0.0; n];
+    let g = gh_of(&zero, &zero, &vec![0.0; ne]);
+    let gh = m.gh_body().unwrap();
+    let inside = m.tree.subtree(gh);
+    let arm_mass: f64 = (0..m.tree.bodies.len())
+        .filter(|&b| inside[b])
+        .map(|b| m.tree.bodies[b].mass)
+        .sum();
+    let gl = &m.glenoid;
+    let local: [f64; 3] = std::array::from_fn(|c| {
+        g[0] * gl.normal[c] + g[1] * gl.anterior_posterior[c] + g[2] * gl.superior_inferior[c]
+    });
+    let down = ocp::biomech::vec3::mul(&rot, local);
+    for c in 0..3 {
+        let want = arm_mass * m.tree.gravity[c];
+        assert!(
+            (down[c] - want).abs() < 1e-9 * arm_mass * 9.81,
+            "axis {c}: {} vs m g = {want} (arm {arm_mass} kg)",
+            down[c]
+        );
+    }
 }
 
 fn problem_file() -> std::path::PathBuf {
@@ -243,9 +315,46 @@ fn abduction_ocp_converges_from_the_ifdo_guess() {
         cost("reserves"),
         cost("effort")
     );
+    gh_force_is_stable_and_limited(&sol);
     forward_dynamics_reproduces_the_collocation(&problem, &sol, &sh);
     resimulation_keeps_the_chain_closed(&problem, &sol);
     ifdoc_follows_the_shoulder_solution(&problem, &sol);
+}
+
+/// At every collocated point the GH force controls are the joint force the solution reports
+/// (computed from the motion and the muscle forces, not from the controls), inside the glenoid
+/// cone (its stability value from that force, ≤ 0), and within the raise phase's `GH_force ≤
+/// 320 N` path constraint, which is active at the peak (about 332 N without it).
+fn gh_force_is_stable_and_limited(sol: &ocp::solution::Solution) {
+    let mut peak: f64 = 0.0;
+    for ph in &sol.phases {
+        let out = |name: &str| &ph.outputs.iter().find(|(n, _)| n == name).unwrap().1;
+        let (force, stability) = (out("GH_force"), out("GH_stability"));
+        let ctl =
+            |name: &str| &ph.controls[ph.control_names.iter().position(|c| c == name).unwrap()];
+        let (gn, gap, gsi) = (ctl("GH_n"), ctl("GH_ap"), ctl("GH_si"));
+        for p in 1..ph.time.len() {
+            let t = ph.time[p];
+            let g = (gn[p] * gn[p] + gap[p] * gap[p] + gsi[p] * gsi[p]).sqrt();
+            assert!(
+                (g - force[p]).abs() < 1e-6 * force[p],
+                "{} t = {t}: controls {g} N, joint force {} N",
+                ph.name,
+                force[p]
+            );
+            assert!(
+                stability[p] <= 1e-6,
+                "{} t = {t}: stability {}",
+                ph.name,
+                stability[p]
+            );
+            if ph.name == "raise" {
+                assert!(force[p] <= 320.0 * (1.0 + 1e-6), "t = {t}: {} N", force[p]);
+                peak = peak.max(force[p]);
+            }
+        }
+    }
+    assert!(peak > 319.0, "the limit is active: peak {peak} N");
 }
 
 /// The largest |M u̇ + h − τ_passive − Wλ − R r − Σ r_i F_i| (N·m) at (q, u, a), recomputed
@@ -542,8 +651,44 @@ fn element_force_outputs_match_the_model_and_finite_differences() {
     let pm = PhaseModel::Shoulder(Arc::new(s.clone()));
     let nx = 2 * n + ne;
     let slots: Vec<f64> = q.iter().chain(&u).chain(&a).copied().collect();
-    let catalogue = pm.outputs();
-    assert_eq!(catalogue.len(), ne);
+    let mut catalogue = pm.outputs();
+    // the element forces, then the GH joint force (from its controls)
+    assert_eq!(catalogue.len(), ne + 1);
+    let gh = catalogue.pop().unwrap();
+    assert_eq!(
+        (gh.name.as_str(), gh.kind),
+        ("GH_force", OutputKind::GhForce)
+    );
+    let mut ctl = vec![0.0; s.gh_slots(nx).end - nx];
+    let g = [180.0, -35.0, 150.0];
+    ctl[s.gh_slots(nx).start - nx..].copy_from_slice(&g);
+    let with_controls: Vec<f64> = q.iter().chain(&u).chain(&a).chain(&ctl).copied().collect();
+    let mut out = [Dual64::from(0.0)];
+    let k = s.gh_slots(nx).start + 2;
+    let x: Vec<Dual64> = with_controls
+        .iter()
+        .enumerate()
+        .map(|(j, &v)| {
+            if j == k {
+                Dual64::from(v).derivative()
+            } else {
+                Dual64::from(v)
+            }
+        })
+        .collect();
+    pm.eval_outputs(&x, nx, &[OutputKind::GhForce], &mut out);
+    let norm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) as f64;
+    let norm = norm.sqrt();
+    assert!(
+        (out[0].re - norm).abs() < 1e-9 * norm,
+        "|g| {} vs {norm}",
+        out[0].re
+    );
+    assert!(
+        (out[0].eps - g[2] / norm).abs() < 1e-12,
+        "∂|g|/∂g_si {}",
+        out[0].eps
+    );
     let kinds: Vec<OutputKind> = catalogue.iter().map(|o| o.kind).collect();
     let mut f = vec![0.0; ne];
     pm.eval_outputs(&slots, nx, &kinds, &mut f);

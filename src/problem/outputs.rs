@@ -147,7 +147,9 @@ impl PhaseModel {
                 .chain(self.activation_slots(nx))
                 .chain((0..self.num_muscles()).map(|i| nx + i))
                 .collect(),
-            OutputKind::GhForce => self.shoulder().map_or(Vec::new(), |s| s.gh_slots(nx).collect()),
+            OutputKind::GhForce => self
+                .shoulder()
+                .map_or(Vec::new(), |s| s.gh_slots(nx).collect()),
         };
         v.sort_unstable();
         v.dedup();

@@ -574,13 +574,20 @@ fn fiber_limits(ctx: &Context<'_>, compile: &Compile<'_>) -> Result<Vec<Constrai
 /// `gh_stability`, default on): ((g_ap/tan α_ap)² + (g_si/tan α_si)² − g_n²)/W² ≤ 0 with
 /// g_n ≥ 0 its control bound (W: body weight, for a row of order one).
 fn gh_stability(ctx: &Context<'_>, compile: &Compile<'_>) -> Result<Vec<Constraint>, SpecError> {
-    let Some(sh) = ctx.shoulder.as_ref().filter(|s| s.gh_stability && s.gh_rows() > 0) else {
+    let Some(sh) = ctx
+        .shoulder
+        .as_ref()
+        .filter(|s| s.gh_stability && s.gh_rows() > 0)
+    else {
         return Ok(Vec::new());
     };
     let (ta, ts) = sh.model.glenoid.tan_half_angles;
     let w = sh.body_mass_kg * crate::biomech::shoulder::ocp::GRAVITY;
     let [n, ap, si] = super::GH_CONTROLS;
-    let src = format!("(({ap} / {ta:e})^2 + ({si} / {ts:e})^2 - {n}^2) / {:e}", w * w);
+    let src = format!(
+        "(({ap} / {ta:e})^2 + ({si} / {ts:e})^2 - {n}^2) / {:e}",
+        w * w
+    );
     Ok(vec![Constraint {
         name: "GH_stability".into(),
         tape: compile("model.gh_stability", &src)?,

@@ -366,7 +366,6 @@ impl ModelTerm {
             self,
             ModelTerm::ChainMuscles { .. }
                 | ModelTerm::ChainSkeleton { .. }
-
                 | ModelTerm::ChainForce { .. }
                 | ModelTerm::Expression(_)
         )

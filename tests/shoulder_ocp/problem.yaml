@@ -25,6 +25,9 @@ phases:
   - name: raise
     t0: 0.0
     tf: 0.6
+    # the GH joint force as an expression variable (unconstrained peak about 332 N at 0.2 s)
+    path:
+      - {name: gh_limit, expr: "GH_force", upper: 320}
     states:
       - {name: u_SC_y, initial: 0.0}
       - {name: u_SC_z, initial: 0.0}

@@ -202,13 +202,15 @@ impl ShoulderOcp {
         out: &mut [D],
     ) {
         let seed = |x: D, j: usize| {
-            let e = nalgebra::SVector::<D, M>::from_fn(|i, _| {
-                if i == j {
-                    D::one()
-                } else {
-                    D::zero()
-                }
-            });
+            let e = nalgebra::SVector::<D, M>::from_fn(
+                |i, _| {
+                    if i == j {
+                        D::one()
+                    } else {
+                        D::zero()
+                    }
+                },
+            );
             DualSVec::new(x, Derivative::some(e))
         };
         let qd: Vec<DualSVec<D, M>> = (0..N).map(|j| seed(q[j], j)).collect();
@@ -266,11 +268,11 @@ impl ShoulderOcp {
             let v1 = l.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<M>);
             let curv: nalgebra::SMatrix<f64, M, N> = match fd.iter().find(|(e, _)| *e == i) {
                 Some((_, c)) => *c,
-                None => l
-                    .v2
-                    .unwrap_generic(nalgebra::Const::<M>, nalgebra::Const::<M>)
-                    .fixed_view::<M, N>(0, 0)
-                    .into_owned(),
+                None => {
+                    l.v2.unwrap_generic(nalgebra::Const::<M>, nalgebra::Const::<M>)
+                        .fixed_view::<M, N>(0, 0)
+                        .into_owned()
+                }
             };
             let d = ElementDerivatives {
                 l: l.re,
@@ -318,7 +320,10 @@ impl ShoulderOcp {
         let mut k = self.model.kinematics(&qd);
         // (element, ∇²_q l, ∇_q c) of the ellipsoid paths, from differences
         let fd: Vec<(usize, nalgebra::SMatrix<f64, N, N>, [f64; N])> = if gh {
-            self.translate_arm(&mut k, std::array::from_fn(|r| dir(c2(0.0), nu[N + r], 0.0)));
+            self.translate_arm(
+                &mut k,
+                std::array::from_fn(|r| dir(c2(0.0), nu[N + r], 0.0)),
+            );
             along(self.ellipsoid_curvatures::<NT>(q), nu)
         } else {
             along(self.ellipsoid_curvatures::<N>(q), nu)
@@ -330,7 +335,9 @@ impl ShoulderOcp {
             aq: vec![vec![0.0; N]; ne],
             au: vec![vec![0.0; N]; ne],
         };
-        let sq = |x: &Dual2SVec64<N>| x.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>);
+        let sq = |x: &Dual2SVec64<N>| {
+            x.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>)
+        };
         for i in 0..ne {
             let lt = self.model.element_length(&k, i);
             let g = lt.re.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
@@ -340,7 +347,11 @@ impl ShoulderOcp {
                 Some((_, h, z)) => (*h, *z, None),
                 None => {
                     let zv = cn.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
-                    (sq(&lt.re), std::array::from_fn(|m| zv[m]), Some((sq(cn), sq(cu))))
+                    (
+                        sq(&lt.re),
+                        std::array::from_fn(|m| zv[m]),
+                        Some((sq(cn), sq(cu))),
+                    )
                 }
             };
             let d = ElementDerivatives {
@@ -380,7 +391,8 @@ impl ShoulderOcp {
                 .collect();
             let mut k = m.kinematics(&qd);
             if M > N {
-                let delta = std::array::from_fn(|r| DualSVec64::<M>::from_re(0.0).derivative(N + r));
+                let delta =
+                    std::array::from_fn(|r| DualSVec64::<M>::from_re(0.0).derivative(N + r));
                 self.translate_arm(&mut k, delta);
             }
             which
@@ -522,7 +534,8 @@ fn force_derivatives(
     let x = |x: f64, k: usize| Dual2SVec64::<3>::from_re(x).derivative(k);
     let f = s.element_force(i, x(a, 0), x(d.l, 1), x(v, 2));
     let f1 = f.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<3>);
-    let f2 = f.v2.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<3>);
+    let f2 =
+        f.v2.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<3>);
     (
         f.re,
         [f1[0], f1[1], f1[2]],
