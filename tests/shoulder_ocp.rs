@@ -521,7 +521,7 @@ fn bad_shoulder_settings_name_file_line_and_field() {
             &format!("file: {}/task.yaml", here.display()),
         )
     };
-    let cases: [(&str, &str, &str, &str); 6] = [
+    let cases: [(&str, &str, &str, &str); 7] = [
         ("reserve: 10", "reserve: -1", "model.reserve", "≥ 0"),
         (
             "reserve: 10",
@@ -552,6 +552,12 @@ fn bad_shoulder_settings_name_file_line_and_field() {
             "- {name: u_SC_q, initial: 0.0}",
             "states[0].name",
             "u_SC_y",
+        ),
+        (
+            "expr: \"GH_force\"",
+            "expr: \"GH_forces\"",
+            "phases[0].path[0].expr",
+            "GH_forces",
         ),
     ];
     for (k, (from, to, field, words)) in cases.iter().enumerate() {
