@@ -666,7 +666,7 @@ fn element_force_outputs_match_the_model_and_finite_differences() {
         ("GH_force", OutputKind::GhForce)
     );
     let mut ctl = vec![0.0; s.gh_slots(nx).end - nx];
-    let g = [180.0, -35.0, 150.0];
+    let g: [f64; 3] = [180.0, -35.0, 150.0];
     ctl[s.gh_slots(nx).start - nx..].copy_from_slice(&g);
     let with_controls: Vec<f64> = q.iter().chain(&u).chain(&a).chain(&ctl).copied().collect();
     let mut out = [Dual64::from(0.0)];
@@ -683,8 +683,7 @@ fn element_force_outputs_match_the_model_and_finite_differences() {
         })
         .collect();
     pm.eval_outputs(&x, nx, &[OutputKind::GhForce], &mut out);
-    let norm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) as f64;
-    let norm = norm.sqrt();
+    let norm: f64 = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
     assert!(
         (out[0].re - norm).abs() < 1e-9 * norm,
         "|g| {} vs {norm}",
