@@ -6,9 +6,12 @@
 # States: the 11 coordinates, their speeds u_<q> and the 138 activations a_<element>;
 # controls: the excitations e_<element>, the accelerations udot_<q> (implicit dynamics), the
 # closed chain's forces F_TS, F_AI ≥ 0 (scapula pressed onto the thorax) and F_conoid ≥ 0
-# (tension), and reserve actuators r_<q> (±10 N·m at ±1). At every collocation point
-# M(q)u̇ + h(q, u) = τ_passive + W(q)λ + Σ Q_i(q, u, a_i) + 10 r and the chain holds
-# (TS and AI on the thorax ellipsoid, the conoid at its length): path constraints.
+# (tension), reserve actuators r_<q> (±10 N·m at ±1) and the GH joint force GH_n, GH_ap,
+# GH_si (N, glenoid axes). At every collocation point
+# M(q)u̇ + h(q, u) = τ_passive + W(q)λ + Σ Q_i(q, u, a_i) + 10 r, the chain holds
+# (TS and AI on the thorax ellipsoid, the conoid at its length), the GH force is the one the
+# motion and the muscles give, inside the glenoid stability cone (model.gh_stability,
+# default on): path constraints.
 # The initial guess is the IFDO path of the same task (its inverse dynamics and load
 # sharing); `guess: {method: linear}` starts from the bounds' midpoints instead.
 name: shoulder_abduction
