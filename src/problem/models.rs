@@ -1,6 +1,7 @@
 //! The model of a problem (a planar model or the closed-chain shoulder) and the states and
 //! controls it generates for a phase.
 
+pub use crate::biomech::shoulder::gh::GH_CONTROLS;
 use crate::biomech::shoulder::ocp::ShoulderOcp;
 use crate::biomech::{Model, ModelSettings};
 use crate::spec::{
@@ -385,8 +386,6 @@ pub(super) fn shoulder_variables(
     apply_overrides(file, pp, ps, &m.name, &mut states, &mut controls)?;
     Ok((states, controls))
 }
-
-pub use crate::biomech::shoulder::gh::GH_CONTROLS;
 
 /// The chain-force controls of a shoulder phase: TS and AI contact (compressive ≥ 0), conoid
 /// (tensile ≥ 0), N.

@@ -156,13 +156,11 @@ impl PhaseModel {
     pub fn point_blocks(&self, nx: usize, implicit: bool) -> Vec<TermBlock> {
         let nd = self.ndof();
         let (q, u) = (0..nd, nd..2 * nd);
-        let residuals = || {
-            BlockRows::New(
-                self.coordinate_names()
-                    .iter()
-                    .map(|c| format!("dynamics residual {c}"))
-                    .collect(),
-            )
+        let residual_labels = || -> Vec<String> {
+            self.coordinate_names()
+                .iter()
+                .map(|c| format!("dynamics residual {c}"))
+                .collect()
         };
         match self {
             PhaseModel::Musculoskeletal { model: m, .. } => {
@@ -194,7 +192,7 @@ impl PhaseModel {
                         )
                     }));
                     vec![TermBlock {
-                        rows: residuals(),
+                        rows: BlockRows::New(residual_labels()),
                         terms,
                         posture: false,
                     }]
@@ -259,11 +257,7 @@ impl PhaseModel {
                         1.0,
                     ),
                 ];
-                let mut labels: Vec<String> = self
-                    .coordinate_names()
-                    .iter()
-                    .map(|c| format!("dynamics residual {c}"))
-                    .collect();
+                let mut labels = residual_labels();
                 labels.extend(
                     crate::biomech::shoulder::gh::GH_CONTROLS[..s.gh_rows()]
                         .iter()

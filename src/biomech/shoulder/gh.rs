@@ -36,9 +36,14 @@ impl ShoulderOcp {
         [g.normal, g.anterior_posterior, g.superior_inferior]
     }
 
+    /// The GH body (the arm's root) and the scapula, when the model has both.
+    fn gh_bodies(&self) -> Option<(usize, usize)> {
+        Some((self.model.gh_body()?, self.model.body("scapula_r")?))
+    }
+
     /// Whether the model has an arm to take the GH force of (a GH body and a scapula).
     pub fn has_gh_joint(&self) -> bool {
-        self.model.gh_body().is_some() && self.model.body("scapula_r").is_some()
+        self.gh_bodies().is_some()
     }
 
     /// Moves the arm (the GH body's subtree) of kinematics `k` by `delta` along the glenoid
@@ -48,7 +53,7 @@ impl ShoulderOcp {
         k: &mut Kinematics<T>,
         delta: [T; 3],
     ) {
-        let (Some(gh), Some(scapula)) = (self.model.gh_body(), self.model.body("scapula_r")) else {
+        let Some((gh, scapula)) = self.gh_bodies() else {
             return;
         };
         let axes = self.glenoid_axes();
@@ -61,21 +66,19 @@ impl ShoulderOcp {
         }
     }
 
-    /// The GH rows without muscles, g + Bᵀ R_sᵀ S, from the inverse dynamics' `forces` (the
-    /// force each body's parent exerts on it, world) at posture `q` (3 outputs).
+    /// The GH rows without muscles, g + Bᵀ R_sᵀ S, from the inverse dynamics' kinematics `k`
+    /// and `forces` (the force each body's parent exerts on it, world) (3 outputs).
     pub(super) fn gh_skeleton_rows<D: DualNum<Primitive = f64> + Copy>(
         &self,
-        q: &[D],
+        k: &Kinematics<D>,
         forces: &[V3<D>],
         g: &[D],
         out: &mut [D],
     ) {
-        let m = &self.model;
-        let (Some(gh), Some(scapula)) = (m.gh_body(), m.body("scapula_r")) else {
+        let Some((gh, scapula)) = self.gh_bodies() else {
             out.iter_mut().for_each(|o| *o = D::from(f64::NAN));
             return;
         };
-        let k = m.kinematics(q);
         let s = vec3::mul_t(&k.rot[scapula], forces[gh]);
         for (r, axis) in self.glenoid_axes().iter().enumerate() {
             out[r] = g[r] + vec3::dot(s, vec3::constant(*axis));

@@ -110,9 +110,11 @@ impl ShoulderOcp {
     ) {
         let m = &self.model;
         let n = q.len();
-        let forces = m.inverse_dynamics(q, u, udot, &[], &mut out[..n]);
+        // the inverse dynamics' own kinematics also give the GH rows their scapula rotation
+        let k: super::Kinematics<D> = m.tree.kinematics(q, u);
+        let forces = m.tree.rnea(&k, u, udot, true, &[], &mut out[..n]);
         if out.len() > n {
-            self.gh_skeleton_rows(q, &forces, g, &mut out[n..]);
+            self.gh_skeleton_rows(&k, &forces, g, &mut out[n..]);
         }
         let p = m.passive_moments(q, u);
         for j in 0..q.len() {
