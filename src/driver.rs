@@ -887,3 +887,44 @@ pub fn solve_file(path: &Path, o: &Overrides) -> Result<(Problem, Solution), Err
     sol.timing_s.total += load_s;
     Ok((problem, sol))
 }
+
+/// What `ocp check` prints: the problem's phases, variables and NLP size, from transcribing it
+/// (nothing is solved).
+pub fn check(p: &Problem) -> Result<serde_json::Value, Error> {
+    let tr = Transcription::new(p)?;
+    Ok(check_summary(p, &tr))
+}
+
+fn check_summary(p: &Problem, tr: &Transcription) -> serde_json::Value {
+    use crate::nlp::Nlp;
+    let phases: Vec<serde_json::Value> = p
+        .phases
+        .iter()
+        .zip(&tr.phases)
+        .map(|(ph, l)| {
+            serde_json::json!({
+                "name": ph.name,
+                "states": ph.states.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+                "controls": ph.controls.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+                "path_constraints": ph.path.len(),
+                "integrals": ph.integrals.len(),
+                "intervals": l.mesh.intervals(),
+                "points": l.mesh.points,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "problem": p.name,
+        "phases": phases,
+        "parameters": p.parameters.iter().map(|q| q.name.clone()).collect::<Vec<_>>(),
+        "events": p.events.len(),
+        "linkage": p.links.len(),
+        "objective_terms": p.objective.len(),
+        "nlp": {
+            "variables": tr.num_variables(),
+            "constraints": tr.num_constraints(),
+            "jacobian_nonzeros": tr.jacobian_nonzeros(),
+            "hessian_nonzeros": tr.hessian_nonzeros(),
+        }
+    })
+}

@@ -726,6 +726,37 @@ impl Plan {
     }
 }
 
+/// The problem file `problem` with each `PATH=VALUE` of `settings` applied (one value each, as
+/// `--set` takes them: `phases.down.states.q1.final=0.6`, `model.body_mass=70`, `…=30deg`),
+/// written into `dir` as `problem.yaml` (and `problem.model.yaml` when a setting is in the model
+/// file). Returns the new problem file. Paths in it are absolute, so it can be solved anywhere.
+pub fn write_variant(problem: &Path, settings: &[String], dir: &Path) -> Result<PathBuf, SweepError> {
+    let parsed = settings
+        .iter()
+        .map(|s| parse_set(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if let Some(s) = parsed.iter().find(|s| s.values.len() != 1) {
+        return Err(SweepError::Input(format!(
+            "{}: one value per setting here ({} given); a list of values is a sweep",
+            s.arg(),
+            s.values.len()
+        )));
+    }
+    let plan = Plan::new(problem, parsed, false)?;
+    std::fs::create_dir_all(dir).map_err(internal(format!("creating {}", dir.display())))?;
+    let dir = absolute(dir);
+    let (file, mfile) = (dir.join("problem.yaml"), dir.join("problem.model.yaml"));
+    let (text, model) = plan.point_yaml(0, &mfile)?;
+    let write = |f: &Path, t: &str| {
+        atomic_write(f, t.as_bytes()).map_err(internal(format!("writing {}", f.display())))
+    };
+    if let Some(m) = model {
+        write(&mfile, &m)?;
+    }
+    write(&file, &text)?;
+    Ok(file)
+}
+
 /// The model file named by a problem tree, resolved against the problem file's directory.
 fn model_file(tree: &Value, problem: &Path) -> Option<PathBuf> {
     let f = tree.get("model")?.get("file")?.as_str()?;
@@ -1071,6 +1102,8 @@ pub struct RunOptions {
     pub warm_start: bool,
     /// The executable that runs `sweep-worker DIR INDEX [--guess-from K --guess FILE]`.
     pub worker: PathBuf,
+    /// Arguments before `sweep-worker` (`-m ocp._worker` when the worker is Python).
+    pub worker_args: Vec<std::ffi::OsString>,
     /// Show a progress bar on stderr.
     pub progress: bool,
 }
@@ -1250,7 +1283,7 @@ fn spawn_worker(
 ) -> std::io::Result<std::process::Child> {
     std::fs::File::create(log).and_then(|f| {
         let mut c = Command::new(&rd.opts.worker);
-        c.arg("sweep-worker").arg(rd.dir).arg(i.to_string());
+        c.args(&rd.opts.worker_args).arg("sweep-worker").arg(rd.dir).arg(i.to_string());
         if let Some(g) = guess {
             c.arg("--guess-from")
                 .arg(g.to_string())

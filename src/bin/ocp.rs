@@ -305,6 +305,7 @@ fn run_sweep(cli: &Cli, a: &SweepArgs) -> Result<ExitCode, Failure> {
             worker: std::env::current_exe()
                 .context("locating the ocp executable")
                 .map_err(Failure::Internal)?,
+            worker_args: Vec::new(),
             progress: !cli.quiet && std::io::stderr().is_terminal(),
         };
         sweep::run(&plan, dir, &opts).map_err(sweep_failure)?
@@ -527,9 +528,7 @@ fn run(cli: &Cli) -> Result<ExitCode, Failure> {
         }
         Command::Check { file, json, mesh } => {
             let (_, problem) = driver::load(file, &overrides(mesh)).map_err(classify)?;
-            let tr = ocp::transcription::Transcription::new(&problem)
-                .map_err(|e| in_file(file, classify(e.into())))?;
-            let summary = check_summary(&problem, &tr);
+            let summary = driver::check(&problem).map_err(|e| in_file(file, classify(e)))?;
             if *json {
                 println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
             } else {
@@ -981,147 +980,40 @@ struct SimulateArgs {
 }
 
 fn simulate(cli: &Cli, a: &SimulateArgs) -> Result<ExitCode, Failure> {
-    use ocp::simulate::model as sm;
-    let input = |e: String| Failure::Input(anyhow::anyhow!(e));
     let (_, problem) = driver::load(&a.file, &Overrides::default()).map_err(classify)?;
-    let o = ocp::simulate::Options {
-        method: a.method,
-        step: a.step,
-        adaptive: !a.fixed_step,
-        rtol: a.rtol,
-        atol: a.atol,
-        ..Default::default()
+    let request = ocp::simulate::request::Request {
+        controls: a.controls.clone(),
+        follow: a.follow.clone(),
+        options: ocp::simulate::Options {
+            method: a.method,
+            step: a.step,
+            adaptive: !a.fixed_step,
+            rtol: a.rtol,
+            atol: a.atol,
+            ..Default::default()
+        },
+        ifdoc: ocp::simulate::model::IfdocSettings {
+            step: a.control_step,
+            omega: a.omega,
+            ..Default::default()
+        },
+        cutoff: a.cutoff,
+        outputs: a.outputs,
     };
-    if !(a.step > 0.0 && a.rtol > 0.0 && a.atol > 0.0 && a.control_step > 0.0) {
-        return Err(input(
-            "--step, --rtol, --atol and --control-step must be positive".into(),
-        ));
-    }
     let dir = a
         .output
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(format!("{}_simulation", problem.name)));
-    let sim_err = |e: ocp::simulate::SimError| match e {
-        ocp::simulate::SimError::Input(m) => input(m),
+    let summary = ocp::simulate::request::run(&problem, &request, &dir).map_err(|e| match e {
+        ocp::simulate::SimError::Input(m) => Failure::Input(anyhow::anyhow!(m)),
+        e @ ocp::simulate::SimError::Write { .. } => Failure::Internal(e.into()),
         e => Failure::Internal(anyhow::anyhow!("simulation failed: {e}")),
-    };
-    let read_solution = |p: &std::path::Path| {
-        ocp::solution::Solution::read(p)
-            .with_context(|| format!("{} holds no solution of `ocp solve`", p.display()))
-            .map_err(Failure::Input)
-    };
-    let summary = if let Some(src) = &a.follow {
-        let phase = match problem.phases.as_slice() {
-            [p] if p.model.is_some() => p,
-            _ if problem.phases.iter().all(|p| p.model.is_some()) => &problem.phases[0],
-            _ => return Err(input("--follow needs a model problem".into())),
-        };
-        let model = phase.model.as_ref().expect("model phase");
-        let s = sm::IfdocSettings {
-            step: a.control_step,
-            omega: a.omega,
-            ..Default::default()
-        };
-        let nd = model.ndof();
-        let (res, dir_note) = if src.is_dir() {
-            let sol = read_solution(src)?;
-            let motion = sm::SolutionMotion {
-                phases: &sol.phases,
-                ndof: nd,
-            };
-            let first = &sol.phases[0];
-            let x0: Vec<f64> = first
-                .states
-                .iter()
-                .map(|v| v[0])
-                .take(2 * nd + model.num_muscles())
-                .collect();
-            let t0 = first.t0;
-            let tf = sol.phases.last().expect("a phase").tf;
-            (
-                sm::ifdoc(model, &motion, t0, tf, &x0, &s, &o).map_err(sim_err)?,
-                format!("the solution in {}", src.display()),
-            )
-        } else {
-            let Some(tree) = model.musculoskeletal() else {
-                return Err(input(format!(
-                    "--follow {}: a recording can be followed with a tree model; for the \
-                     shoulder, follow the output directory of an `ocp solve`",
-                    src.display()
-                )));
-            };
-            let rec = ocp::inverse::RecordedMotion::read(tree, src, a.cutoff)
-                .map_err(|e| input(format!("{}: {e}", src.display())))?;
-            let (t0, tf) = rec.span;
-            let a0 = sm::initial_activations(model, &rec, t0, s.criterion).map_err(sim_err)?;
-            let (mut q, mut u, mut ud) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
-            ocp::inverse::Motion::eval(&rec, t0, &mut q, &mut u, &mut ud);
-            let x0: Vec<f64> = q.into_iter().chain(u).chain(a0).collect();
-            (
-                sm::ifdoc(model, &rec, t0, tf, &x0, &s, &o).map_err(sim_err)?,
-                format!("the recording {}", src.display()),
-            )
-        };
-        let mut j = sm::write_ifdoc(&res, model, &s, &dir)
-            .with_context(|| format!("writing into {}", dir.display()))
-            .map_err(Failure::Internal)?;
-        j["followed"] = serde_json::json!(dir_note);
-        j
-    } else {
-        let src = a.controls.as_ref().expect("clap requires one");
-        let sim = if src.is_dir() {
-            let sol = read_solution(src)?;
-            sm::resimulate(&problem, &sol, &o).map_err(sim_err)?
-        } else {
-            let rec = ocp::motion::read(src, None).map_err(|e| Failure::Input(e.into()))?;
-            sm::simulate_recorded(&problem, &rec, &o, a.outputs.max(1)).map_err(sim_err)?
-        };
-        sm::write_simulation(&sim, &dir)
-            .with_context(|| format!("writing into {}", dir.display()))
-            .map_err(Failure::Internal)?
-    };
+    })?;
     if !cli.quiet {
         println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
         println!("written to {}", dir.display());
     }
     Ok(ExitCode::SUCCESS)
-}
-
-fn check_summary(
-    p: &ocp::problem::Problem,
-    tr: &ocp::transcription::Transcription,
-) -> serde_json::Value {
-    use ocp::nlp::Nlp;
-    let phases: Vec<serde_json::Value> = p
-        .phases
-        .iter()
-        .zip(&tr.phases)
-        .map(|(ph, l)| {
-            serde_json::json!({
-                "name": ph.name,
-                "states": ph.states.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
-                "controls": ph.controls.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
-                "path_constraints": ph.path.len(),
-                "integrals": ph.integrals.len(),
-                "intervals": l.mesh.intervals(),
-                "points": l.mesh.points,
-            })
-        })
-        .collect();
-    serde_json::json!({
-        "problem": p.name,
-        "phases": phases,
-        "parameters": p.parameters.iter().map(|q| q.name.clone()).collect::<Vec<_>>(),
-        "events": p.events.len(),
-        "linkage": p.links.len(),
-        "objective_terms": p.objective.len(),
-        "nlp": {
-            "variables": tr.num_variables(),
-            "constraints": tr.num_constraints(),
-            "jacobian_nonzeros": tr.jacobian_nonzeros(),
-            "hessian_nonzeros": tr.hessian_nonzeros(),
-        }
-    })
 }
 
 fn print_check(s: &serde_json::Value) {

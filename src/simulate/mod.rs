@@ -17,6 +17,7 @@
 
 pub mod model;
 pub mod plant;
+pub mod request;
 
 pub use crate::solution::verification::{Method, Options, Stats};
 
@@ -62,6 +63,14 @@ pub enum SimError {
     /// Bad settings or inputs.
     #[error("{0}")]
     Input(String),
+    /// The result files could not be written.
+    #[error("writing into {}: {message}", dir.display())]
+    Write {
+        /// The output directory.
+        dir: std::path::PathBuf,
+        /// What failed.
+        message: String,
+    },
 }
 
 /// An ODE ẋ = f(t, x), evaluable on dual numbers, with its structural Jacobian pattern.
