@@ -21,3 +21,7 @@ if [ $# -eq 0 ]; then
     LD_LIBRARY_PATH="$openblas${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" cargo test --quiet \
         --test benchmarks --test optimality --test refinement --test squat
 fi
+if [ $# -eq 0 ]; then
+    echo "the Python package (python/tests):"
+    LD_LIBRARY_PATH="$reference${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" bash scripts/test_python.sh
+fi

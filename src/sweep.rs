@@ -730,7 +730,11 @@ impl Plan {
 /// `--set` takes them: `phases.down.states.q1.final=0.6`, `model.body_mass=70`, `…=30deg`),
 /// written into `dir` as `problem.yaml` (and `problem.model.yaml` when a setting is in the model
 /// file). Returns the new problem file. Paths in it are absolute, so it can be solved anywhere.
-pub fn write_variant(problem: &Path, settings: &[String], dir: &Path) -> Result<PathBuf, SweepError> {
+pub fn write_variant(
+    problem: &Path,
+    settings: &[String],
+    dir: &Path,
+) -> Result<PathBuf, SweepError> {
     let parsed = settings
         .iter()
         .map(|s| parse_set(s))
@@ -1283,7 +1287,10 @@ fn spawn_worker(
 ) -> std::io::Result<std::process::Child> {
     std::fs::File::create(log).and_then(|f| {
         let mut c = Command::new(&rd.opts.worker);
-        c.args(&rd.opts.worker_args).arg("sweep-worker").arg(rd.dir).arg(i.to_string());
+        c.args(&rd.opts.worker_args)
+            .arg("sweep-worker")
+            .arg(rd.dir)
+            .arg(i.to_string());
         if let Some(g) = guess {
             c.arg("--guess-from")
                 .arg(g.to_string())

@@ -43,8 +43,12 @@ fn input(m: String) -> SimError {
 }
 
 fn read_solution(p: &Path) -> Result<crate::solution::Solution, SimError> {
-    crate::solution::Solution::read(p)
-        .map_err(|e| input(format!("{} holds no solution of `ocp solve`: {e}", p.display())))
+    crate::solution::Solution::read(p).map_err(|e| {
+        input(format!(
+            "{} holds no solution of `ocp solve`: {e}",
+            p.display()
+        ))
+    })
 }
 
 fn written(dir: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
