@@ -2,6 +2,8 @@
 //! of [`crate::solution::Solution::plots`] behind a menu, with hover read-outs and legend
 //! toggles. No network, no external scripts or fonts.
 
+pub mod motion;
+
 use crate::plot::esc;
 use crate::solution::{Solution, SolutionError};
 use std::fmt::Write as _;
@@ -40,7 +42,7 @@ const SCRIPT: &str = r#"
   }
   select.addEventListener('change', function () { show(select.value); });
   // a link like report.html#plot=muscle_forces opens that plot (through the menu)
-  var m = /^#plot=(.+)$/.exec(window.location.hash);
+  var m = /(?:^#|&)plot=([^&]+)/.exec(window.location.hash);
   if (m) {
     var opt = select.querySelector('option[data-name="' + decodeURIComponent(m[1]) + '"]');
     if (opt) { select.value = opt.value; select.dispatchEvent(new Event('change')); }
@@ -105,8 +107,9 @@ pub fn render(sol: &Solution) -> String {
     let ok = sol.status.is_success();
     let _ = write!(
         h,
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{name}: ocp report</title><style>{STYLE}</style></head><body>\n<h1>{name}</h1>\n<p>Status: <span class=\"{cls}\">{status}</span> ({msg}); objective <b>{obj:.10}</b> after {it} Ipopt iterations; largest constraint violation {viol:.1e}.</p>\n",
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{name}: ocp report</title><style>{STYLE}{motion_style}</style></head><body>\n<h1>{name}</h1>\n<p>Status: <span class=\"{cls}\">{status}</span> ({msg}); objective <b>{obj:.10}</b> after {it} Ipopt iterations; largest constraint violation {viol:.1e}.</p>\n",
         name = esc(&sol.problem),
+        motion_style = motion::STYLE,
         cls = if ok { "status-ok" } else { "status-bad" },
         status = esc(sol.status.as_str()),
         msg = esc(&sol.message),
@@ -190,11 +193,23 @@ pub fn render(sol: &Solution) -> String {
         }
         h.push_str("</table>\n");
     }
+    if let Some(a) = &sol.animation {
+        motion::section(&mut h, a);
+    }
     margins_table(&mut h, sol);
     reactions_table(&mut h, sol);
+    // time plots are marked for the animation's time cursor
     let plots: Vec<(String, String, String)> = plots
         .iter()
-        .map(|(name, p)| (name.clone(), p.title.clone(), p.to_svg()))
+        .map(|(name, p)| {
+            let svg = p.to_svg();
+            let svg = if p.x_label.starts_with("time") {
+                svg.replacen("<svg ", "<svg data-x=\"time\" ", 1)
+            } else {
+                svg
+            };
+            (name.clone(), p.title.clone(), svg)
+        })
         .collect();
     plots_and_end(&mut h, &plots);
     h

@@ -9,6 +9,7 @@ use crate::transcription::{PhaseLayout, Transcription};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+pub mod animation;
 pub mod verification;
 pub mod warnings;
 pub use verification::Verification;
@@ -329,6 +330,9 @@ pub struct Solution {
     /// variables above their RMS threshold, muscles saturated over a stretch. Empty when none.
     #[serde(default)]
     pub warnings: Vec<String>,
+    /// The motion as stick figures over time, for the report (model problems).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub animation: Option<animation::Animation>,
 }
 
 /// How close one inequality constraint, or the bounds of one variable, came to its limits.
@@ -892,9 +896,11 @@ impl Solution {
         });
         let tracking = tracking_errors(problem, &phases);
         let warnings = warnings::warnings(problem, &phases, &tracking);
+        let animation = animation::build(problem, &phases, &tracking);
         Solution {
             tracking,
             warnings,
+            animation,
             margins,
             body_weight: body_weight(problem),
             verification: None,

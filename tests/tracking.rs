@@ -402,6 +402,27 @@ mesh: {{intervals: 40, points: 3, scheme: flipped_lgr, refine: false}}
         assert_eq!(t.unit, "deg");
         assert!(t.rms < 0.05, "{}: {} deg", t.variable, t.rms);
     }
+    // the report's animation shows the recording as a ghost: its joints follow the solution's
+    // as closely as the angles do (0.1° on 0.4 m is 0.7 mm), not exactly (it is the recording)
+    let a = sol.animation.as_ref().expect("an animation");
+    let mut worst_mm = 0.0f64;
+    for f in &a.frames {
+        let g = f
+            .ghost
+            .as_ref()
+            .expect("every frame has the recorded motion");
+        for (gb, b) in g.iter().zip(&f.figure.bones) {
+            let d: f64 = (0..3)
+                .map(|i| (gb[1][i] - b[1][i]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            worst_mm = worst_mm.max(1e3 * d);
+        }
+    }
+    assert!(
+        worst_mm < 2.0 && worst_mm > 1e-6,
+        "ghost off by {worst_mm} mm"
+    );
 }
 
 #[test]

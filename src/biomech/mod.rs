@@ -12,6 +12,7 @@
 
 mod checks;
 pub mod contraction;
+pub mod figure;
 pub mod function;
 pub mod geometry;
 pub mod model;

@@ -870,19 +870,11 @@ impl Shoulder {
         let k = self.kinematics(q);
         let res = self.chain_residuals(q);
         let forces = self.contact_forces(q);
-        let mut landmarks: Vec<(String, [f64; 3])> = Vec::new();
-        for (name, joint) in [
-            ("clavicle_1", "SC"),
-            ("scapula_1", "AC"),
-            ("humerus_1", "GH"),
-            ("ulna_r", "HU"),
-            ("radius_r", "UR"),
-            ("hand_r", "RC"),
-        ] {
-            if let Some(b) = self.body(name) {
-                landmarks.push((joint.to_string(), k.origin[b]));
-            }
-        }
+        let mut landmarks: Vec<(String, [f64; 3])> = self
+            .joint_centres(&k)
+            .into_iter()
+            .map(|(label, p)| (label.to_string(), p))
+            .collect();
         for (c, p) in self.contacts.iter().zip(self.contact_points(&k)) {
             landmarks.push((c.name.clone(), p));
         }

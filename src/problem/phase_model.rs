@@ -138,6 +138,45 @@ impl PhaseModel {
         }
     }
 
+    /// The model drawn at coordinates `q` (the report's animation).
+    pub fn figure(&self, q: &[f64]) -> crate::biomech::figure::Figure {
+        match self {
+            PhaseModel::Musculoskeletal { model: m, .. } => m.figure(q),
+            PhaseModel::Shoulder(s) => s.model.figure(q),
+        }
+    }
+
+    /// What is drawn still behind the figure: the floor (y = 0) for a tree model, the thorax
+    /// ellipsoid for the shoulder. `figure` is one posture, to size the floor by.
+    pub fn scenery(&self, figure: &crate::biomech::figure::Figure) -> Vec<Vec<[f64; 3]>> {
+        match self {
+            PhaseModel::Musculoskeletal { .. } => {
+                let xs = figure
+                    .bones
+                    .iter()
+                    .flatten()
+                    .chain(figure.muscles.iter().flatten());
+                let (lo, hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                    (lo.min(p[0]), hi.max(p[0]))
+                });
+                if lo.is_finite() {
+                    vec![vec![[lo - 0.3, 0.0, 0.0], [hi + 0.3, 0.0, 0.0]]]
+                } else {
+                    Vec::new()
+                }
+            }
+            PhaseModel::Shoulder(s) => s.model.ellipsoid_outline(),
+        }
+    }
+
+    /// Whether the model moves in the x–y plane only (then the sagittal view shows it all).
+    pub fn is_planar(&self) -> bool {
+        match self {
+            PhaseModel::Musculoskeletal { model: m, .. } => m.multibody.is_planar(),
+            PhaseModel::Shoulder(_) => false,
+        }
+    }
+
     /// Number of states: q, u, and the activations when they are states.
     pub fn num_states(&self) -> usize {
         let activations = if self.has_activation_dynamics() {
