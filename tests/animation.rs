@@ -147,33 +147,12 @@ fn shoulder_abduction() -> Animation {
     }
 }
 
-fn chromium() -> Option<&'static str> {
-    ["chromium", "chromium-browser"].into_iter().find(|c| {
-        Command::new(c)
-            .arg("--version")
-            .output()
-            .is_ok_and(|o| o.status.success())
-    })
-}
-
 /// The canvas's (frame, view, pixel checksum) after the page ran with `hash`.
 fn drawn(browser: &str, page: &Path, hash: &str, shot: Option<&Path>) -> (String, String, String) {
     let profile = page.with_extension("profile");
     let mut c = Command::new(browser);
-    c.args([
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--enable-logging=stderr",
-        "--v=0",
-        "--virtual-time-budget=3000",
-    ])
-    .arg(format!("--user-data-dir={}", profile.display()));
+    c.args(common::CHROMIUM_FLAGS)
+        .arg(format!("--user-data-dir={}", profile.display()));
     match shot {
         Some(s) => c
             .arg(format!("--screenshot={}", s.display()))
@@ -227,7 +206,7 @@ fn check_animation(browser: &str, page: &Path, last: usize, views: &[&str]) {
 
 #[test]
 fn the_animation_plays_in_headless_chromium_for_a_planar_and_a_3d_model() {
-    let Some(browser) = chromium() else {
+    let Some(browser) = common::chromium() else {
         assert!(
             std::env::var("CI").is_err(),
             "chromium is missing: scripts/test.sh installs it"

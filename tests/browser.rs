@@ -2,17 +2,11 @@
 //! `scripts/test.sh`). The page must run without console errors, open the plot asked for in
 //! the URL through its menu, and render; a screenshot is saved for people to look at.
 
+mod common;
+
+use common::{chromium, CHROMIUM_FLAGS};
 use std::path::Path;
 use std::process::Command;
-
-fn chromium() -> Option<&'static str> {
-    ["chromium", "chromium-browser"].into_iter().find(|c| {
-        Command::new(c)
-            .arg("--version")
-            .output()
-            .is_ok_and(|o| o.status.success())
-    })
-}
 
 #[test]
 fn report_opens_in_headless_chromium_and_selects_a_plot() {
@@ -47,22 +41,9 @@ fn report_opens_in_headless_chromium_and_selects_a_plot() {
 }
 
 fn check_page(browser: &str, profile: &Path, url: &str, want: usize, shot: &Path) {
-    let common = [
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--enable-logging=stderr",
-        "--v=0",
-        "--virtual-time-budget=3000",
-    ];
     let run = |extra: &[String]| {
         let out = Command::new(browser)
-            .args(common)
+            .args(CHROMIUM_FLAGS)
             .arg(format!("--user-data-dir={}", profile.display()))
             .args(extra)
             .arg(url)
