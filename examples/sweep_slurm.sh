@@ -19,7 +19,9 @@ set -euo pipefail
 
 OCP=${OCP:-target/release/ocp}
 OUT=${OUT:-results/squat-sweep}
-SHARDS=8   # keep equal to the --array range above
+SHARDS=${SHARDS:-8}   # keep equal to the --array range above
+Q1=${Q1:-25:45:1deg}   # the via angles swept (scripts/test_slurm.sh sets a small grid)
+Q2=${Q2:-55:75:1deg}
 
 if [[ -z "${SLURM_ARRAY_TASK_ID:-}" ]]; then
     # not inside an array task: submit the array, and the merge after all its tasks ended
@@ -33,7 +35,7 @@ fi
 
 I=${SLURM_ARRAY_TASK_ID}
 exec "${OCP}" sweep problems/squat.yaml \
-    --set 'phases.down.states.q1.final=25:45:1deg' \
-    --set 'phases.down.states.q2.final=55:75:1deg' \
+    --set "phases.down.states.q1.final=${Q1}" \
+    --set "phases.down.states.q2.final=${Q2}" \
     --shard "${I}/${SHARDS}" -j "${SLURM_CPUS_PER_TASK:-1}" --resume \
     -o "${OUT}/shard-${I}"

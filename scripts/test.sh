@@ -25,3 +25,7 @@ if [ $# -eq 0 ]; then
     echo "the Python package (python/tests):"
     LD_LIBRARY_PATH="$reference${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" bash scripts/test_python.sh
 fi
+if [ $# -eq 0 ]; then
+    echo "sweeps on a single-node Slurm (scripts/test_slurm.sh):"
+    OCP="$PWD/target/debug/ocp" bash scripts/test_slurm.sh
+fi
