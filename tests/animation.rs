@@ -206,12 +206,7 @@ fn check_animation(browser: &str, page: &Path, last: usize, views: &[&str]) {
 
 #[test]
 fn the_animation_plays_in_headless_chromium_for_a_planar_and_a_3d_model() {
-    let Some(browser) = common::chromium() else {
-        assert!(
-            std::env::var("CI").is_err(),
-            "chromium is missing: scripts/test.sh installs it"
-        );
-        eprintln!("SKIPPED: no chromium on PATH (scripts/test.sh installs it)");
+    let Some(browser) = common::chromium_or_skip() else {
         return;
     };
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("animation-browser");

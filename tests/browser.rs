@@ -4,18 +4,13 @@
 
 mod common;
 
-use common::{chromium, CHROMIUM_FLAGS};
+use common::CHROMIUM_FLAGS;
 use std::path::Path;
 use std::process::Command;
 
 #[test]
 fn report_opens_in_headless_chromium_and_selects_a_plot() {
-    let Some(browser) = chromium() else {
-        assert!(
-            std::env::var("CI").is_err(),
-            "chromium is missing: scripts/test.sh installs it"
-        );
-        eprintln!("SKIPPED: no chromium on PATH (scripts/test.sh installs it)");
+    let Some(browser) = common::chromium_or_skip() else {
         return;
     };
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/squat.yaml");

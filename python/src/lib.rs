@@ -265,21 +265,32 @@ impl NativeSolution {
     }
 }
 
-/// `values[k]` of the `name`d series, or an error listing the names.
+/// The values of the `name`d series among `items` (name, values), or an error listing the
+/// names.
 fn series<'a>(
     what: &str,
     phase: &str,
-    names: impl Iterator<Item = &'a str> + Clone,
-    values: &'a [Vec<f64>],
+    items: impl Iterator<Item = (&'a str, &'a [f64])> + Clone,
     name: &str,
 ) -> PyResult<Vec<f64>> {
-    match names.clone().position(|n| n == name) {
-        Some(k) => Ok(values[k].clone()),
+    match items.clone().find(|(n, _)| *n == name) {
+        Some((_, v)) => Ok(v.to_vec()),
         None => Err(input(format!(
             "phase `{phase}` has no {what} `{name}` ({what}s: {})",
-            names.collect::<Vec<_>>().join(", ")
+            items.map(|(n, _)| n).collect::<Vec<_>>().join(", ")
         ))),
     }
+}
+
+/// Names paired with their series.
+fn named<'a>(
+    names: &'a [String],
+    values: &'a [Vec<f64>],
+) -> impl Iterator<Item = (&'a str, &'a [f64])> + Clone {
+    names
+        .iter()
+        .map(String::as_str)
+        .zip(values.iter().map(Vec::as_slice))
 }
 
 #[pymethods]
@@ -327,22 +338,16 @@ impl NativeSolution {
     }
     fn state(&self, phase: &str, name: &str) -> PyResult<Vec<f64>> {
         let p = self.phase(phase)?;
-        let names = p.state_names.iter().map(String::as_str);
-        series("state", phase, names, &p.states, name)
+        series("state", phase, named(&p.state_names, &p.states), name)
     }
     fn control(&self, phase: &str, name: &str) -> PyResult<Vec<f64>> {
         let p = self.phase(phase)?;
-        let names = p.control_names.iter().map(String::as_str);
-        series("control", phase, names, &p.controls, name)
+        series("control", phase, named(&p.control_names, &p.controls), name)
     }
     fn output(&self, phase: &str, name: &str) -> PyResult<Vec<f64>> {
         let p = self.phase(phase)?;
-        let (names, values): (Vec<&str>, Vec<Vec<f64>>) = p
-            .outputs
-            .iter()
-            .map(|(n, v)| (n.as_str(), v.clone()))
-            .unzip();
-        series("output", phase, names.into_iter(), &values, name)
+        let items = p.outputs.iter().map(|(n, v)| (n.as_str(), v.as_slice()));
+        series("output", phase, items, name)
     }
     fn summary_json(&self) -> String {
         self.sol.summary_json().to_string()

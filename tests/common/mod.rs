@@ -88,6 +88,20 @@ pub fn chromium() -> Option<&'static str> {
     })
 }
 
+/// Chromium for a browser test: None (the test is skipped, saying so) only outside CI, where
+/// a missing browser fails the test instead.
+pub fn chromium_or_skip() -> Option<&'static str> {
+    let browser = chromium();
+    if browser.is_none() {
+        assert!(
+            std::env::var("CI").is_err(),
+            "chromium is missing: scripts/test.sh installs it"
+        );
+        eprintln!("SKIPPED: no chromium on PATH (scripts/test.sh installs it)");
+    }
+    browser
+}
+
 /// Headless Chromium as this machine's closed network needs it (no background connections),
 /// logging to stderr, with 3 s of virtual time for the page's scripts.
 pub const CHROMIUM_FLAGS: [&str; 11] = [
