@@ -712,7 +712,9 @@ const DERIV_EXPRS: &[&str] = &[
     "abs(x - y)*z",
     "min(x, y) + max(x*z, y)",
     "smooth_max(x, y, 0.1) + smooth_min(x*y, z, z)",
-    "smooth_abs(x - y, 0.05*z)",
+    // width ≥ 0.07: the Hessian check's step (1e-4) is accurate to 1e-4 only where the
+    // curvature scale is well above it (with 0.05*z ≥ 0.01 a random point failed by 1.3e-4)
+    "smooth_abs(x - y, 0.05 + 0.1*z)",
     "interp1(aero, cd, x + y) * z",
     "interp1(poly, p, 3*x*y)",
     "x^y + 2^(x*y) + z^2.5*y^-2",
