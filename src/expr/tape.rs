@@ -200,6 +200,51 @@ impl Tape {
         ws[ws.len() - 1]
     }
 
+    /// The expression as `c0 + Σ c·slot` when it is affine everywhere, by its ops alone:
+    /// inputs and constants combined by `+`, `−`, negation and products or quotients with a
+    /// constant. None for anything else, even ops that are piecewise linear (abs, min, max)
+    /// or a product that only happens to be affine. Coefficients of a slot met twice are
+    /// summed; zero coefficients are kept out.
+    pub fn affine_form(&self) -> Option<(f64, Vec<(usize, f64)>)> {
+        type Form = (f64, Vec<(usize, f64)>);
+        fn lin(a: &Form, ca: f64, b: &Form, cb: f64) -> Form {
+            let mut t: Vec<(usize, f64)> = a.1.iter().map(|&(s, c)| (s, c * ca)).collect();
+            for &(s, c) in &b.1 {
+                match t.iter_mut().find(|x| x.0 == s) {
+                    Some(x) => x.1 += c * cb,
+                    None => t.push((s, c * cb)),
+                }
+            }
+            (a.0 * ca + b.0 * cb, t)
+        }
+        let zero: Form = (0.0, Vec::new());
+        let mut regs: Vec<Form> = Vec::with_capacity(self.ops.len());
+        for op in &self.ops {
+            let r = |i: Reg| &regs[i as usize];
+            let constant = |f: &Form| f.1.is_empty();
+            let form = match *op {
+                Op::Input(s) => (0.0, vec![(s, 1.0)]),
+                Op::Const(c) => (c, Vec::new()),
+                Op::Add(a, b) => lin(r(a), 1.0, r(b), 1.0),
+                Op::Sub(a, b) => lin(r(a), 1.0, r(b), -1.0),
+                Op::Neg(a) => lin(r(a), -1.0, &zero, 0.0),
+                Op::AddC(a, c) => lin(r(a), 1.0, &(c, Vec::new()), 1.0),
+                Op::MulC(a, c) => lin(r(a), c, &zero, 0.0),
+                Op::DivC(a, c) => lin(r(a), 1.0 / c, &zero, 0.0),
+                Op::CSub(c, a) => lin(&(c, Vec::new()), 1.0, r(a), -1.0),
+                Op::Mul(a, b) if constant(r(a)) => lin(r(b), r(a).0, &zero, 0.0),
+                Op::Mul(a, b) if constant(r(b)) => lin(r(a), r(b).0, &zero, 0.0),
+                Op::Div(a, b) if constant(r(b)) => lin(r(a), 1.0 / r(b).0, &zero, 0.0),
+                _ => return None,
+            };
+            regs.push(form);
+        }
+        let (c0, mut terms) = regs.pop()?;
+        terms.retain(|t| t.1 != 0.0);
+        terms.sort_by_key(|t| t.0);
+        (c0.is_finite() && terms.iter().all(|t| t.1.is_finite())).then_some((c0, terms))
+    }
+
     /// Evaluate on `f64` with a fresh workspace (allocates; use [`Tape::eval`] in hot loops).
     pub fn eval_f64(&self, inputs: &[f64]) -> f64 {
         let mut ws = Vec::new();

@@ -31,6 +31,7 @@ pub mod refine;
 mod rows;
 mod scaling;
 pub mod scheme;
+mod scratch;
 mod sparsity;
 
 use crate::expr::Tape;
@@ -41,6 +42,7 @@ use crate::spec::{SchemeSpec, SpacingSpec};
 use layout::Builder;
 use num_dual::{Dual2SVec64, DualNum, DualSVec64, HyperDual64};
 use scheme::{Element as RefElement, Mesh, SchemeKind};
+use scratch::{Bufs, Scratch};
 use sparsity::Structure;
 
 /// Errors of building the NLP.
@@ -265,6 +267,8 @@ pub struct Transcription {
     heavy: bool,
     ws: Vec<f64>,
     slot_buf: Vec<f64>,
+    /// Reused buffers of the derivative evaluations, one per thread.
+    scratch: Vec<Scratch>,
     /// Number of objective elements per objective term (for the cost breakdown).
     term_elements: Vec<(String, f64, Vec<usize>)>,
     /// Phase names with their state, control and integral names, for diagnostics.
@@ -311,28 +315,38 @@ pub fn initial_meshes(problem: &Problem) -> Result<Vec<Mesh>, TranscriptionError
 
 /// Runs `f` on every element, accumulating into `vals`: on all cores when `heavy` (heavy
 /// model terms, such as the shoulder's muscles, take milliseconds each), each thread with its
-/// own buffer (elements share nonzeros), summed at the end.
-fn for_elements<F>(elements: &[Element], heavy: bool, vals: &mut [f64], f: F)
-where
-    F: Fn(&Element, &mut [f64]) + Sync,
+/// own buffer (elements share nonzeros), summed at the end. `scratch` holds one [`Scratch`]
+/// per thread, kept between calls.
+fn for_elements<F>(
+    elements: &[Element],
+    heavy: bool,
+    vals: &mut [f64],
+    scratch: &mut Vec<Scratch>,
+    f: F,
+) where
+    F: Fn(&Element, &mut [f64], &mut Scratch) + Sync,
 {
     let threads = if heavy {
         std::thread::available_parallelism().map_or(1, |n| n.get().min(8))
     } else {
         1
     };
+    scratch.resize_with(threads.max(1), Scratch::default);
     if threads <= 1 {
+        let sc = &mut scratch[0];
         for el in elements {
-            f(el, vals);
+            f(el, vals, sc);
         }
         return;
     }
     let n = vals.len();
-    let parts: Vec<Vec<f64>> = std::thread::scope(|sc| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
+    let parts: Vec<Vec<f64>> = std::thread::scope(|s| {
+        let handles: Vec<_> = scratch
+            .iter_mut()
+            .enumerate()
+            .map(|(t, sc)| {
                 let f = &f;
-                sc.spawn(move || {
+                s.spawn(move || {
                     let mut buf = vec![0.0; n];
                     // the heavy terms round-robin among threads, the light ones too
                     let (mut heavy_k, mut light_k) = (0, 0);
@@ -345,7 +359,7 @@ where
                             light_k
                         };
                         if k % threads == t {
-                            f(el, &mut buf);
+                            f(el, &mut buf, sc);
                         }
                     }
                     buf
@@ -411,7 +425,7 @@ impl Transcription {
     /// the scaling, the names for diagnostics.
     fn assemble(
         problem: &Problem,
-        b: Builder,
+        mut b: Builder,
         layouts: Vec<PhaseLayout>,
         param_offset: usize,
         event_rows: Vec<usize>,
@@ -419,7 +433,19 @@ impl Transcription {
     ) -> Transcription {
         let (n, m) = (b.n, b.g_lower.len());
         let scales = scaling::user_scales(problem, &b);
-        let st = Structure::build(&b.linear, b.raw_elements, &b.tapes);
+        let raw = std::mem::take(&mut b.raw_elements);
+        let (raw, index) = sparsity::fold_affine(raw, &b.tapes, &mut b.linear, &mut b.row_const);
+        let term_elements = term_elements
+            .into_iter()
+            .map(|(name, w, els)| {
+                let els = els
+                    .into_iter()
+                    .map(|e| index[e].expect("objective elements are never folded"))
+                    .collect();
+                (name, w, els)
+            })
+            .collect();
+        let st = Structure::build(&b.linear, raw, &b.tapes);
         let names =
             |v: &[crate::problem::Variable]| v.iter().map(|x| x.name.clone()).collect::<Vec<_>>();
         let phase_names = problem
@@ -460,6 +486,7 @@ impl Transcription {
             heavy,
             ws: Vec::new(),
             slot_buf: Vec::new(),
+            scratch: vec![Scratch::default()],
             term_elements,
             phase_names,
             param_names: problem.parameters.iter().map(|p| p.name.clone()).collect(),
@@ -474,10 +501,20 @@ impl Transcription {
             return;
         }
         // integral rows are q − Σ(...) = 0: setting q −= g makes them hold
+        // (an integral row's constant entries may hold folded affine integrands too)
+        let is_integral = |v: usize| {
+            self.phases
+                .iter()
+                .any(|l| (l.q_offset..l.q_offset + l.nq).contains(&v))
+        };
         let qvars: Vec<(usize, usize)> = self
             .linear
             .iter()
-            .filter(|(r, _, c)| *c == 1.0 && self.row_names[*r].contains(": integral "))
+            .filter(|(r, k, c)| {
+                *c == 1.0
+                    && is_integral(self.jac_cols[*k])
+                    && self.row_names[*r].contains(": integral ")
+            })
             .map(|&(r, k, _)| (r, self.jac_cols[k]))
             .collect();
         for (r, v) in qvars {
@@ -687,16 +724,17 @@ impl Ctx<'_> {
         }
     }
 
-    /// Value and gradient (with respect to the local variables) of every output, in chunks
-    /// of 8 forward directions. `grads[k * n + j]` = ∂out_k/∂z_j.
-    fn gradients(&self, el: &Element, x: &[f64], grads: &mut Vec<f64>, values: &mut Vec<f64>) {
-        if self.structured_gradients(el, x, grads, values) {
+    /// Value and gradient (with respect to the local variables) of every output, into
+    /// `sc.values` and `sc.grads` (`grads[k * n + j]` = ∂out_k/∂z_j): one pass of exactly N
+    /// forward directions up to 16 variables, chunks of 8 beyond.
+    fn gradients(&self, el: &Element, x: &[f64], sc: &mut Scratch) {
+        if self.structured_gradients(el, x, sc) {
             return;
         }
         macro_rules! dispatch {
             ($($n:literal),*) => {
                 match el.vars.len() {
-                    $($n => return self.gradients_static::<$n>(el, x, grads, values),)*
+                    $($n => return self.gradients_static::<$n>(el, x, sc),)*
                     _ => {}
                 }
             };
@@ -704,14 +742,19 @@ impl Ctx<'_> {
         dispatch!(1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16);
         let n = el.vars.len();
         let no = el.targets.len();
+        let Scratch {
+            pools,
+            grads,
+            values,
+            ..
+        } = sc;
         grads.clear();
         grads.resize(n * no, 0.0);
         values.clear();
         values.resize(no, 0.0);
-        let mut z: Vec<DualSVec64<8>> = Vec::with_capacity(n);
-        let mut sb = Vec::new();
-        let mut ws = Vec::new();
-        let mut out = vec![DualSVec64::<8>::from_re(0.0); no];
+        let Bufs { z, out, slots, ws } = pools.bufs::<DualSVec64<8>>();
+        out.clear();
+        out.resize(no, DualSVec64::<8>::from_re(0.0));
         let mut c = 0;
         loop {
             z.clear();
@@ -723,7 +766,7 @@ impl Ctx<'_> {
                     d
                 });
             }
-            self.eval(el, &z, &mut sb, &mut ws, &mut out);
+            self.eval(el, z, slots, ws, out);
             for (k, o) in out.iter().enumerate() {
                 values[k] = o.re;
                 let eps = o.eps.unwrap_generic(nalgebra::Const::<8>, nalgebra::U1);
@@ -739,57 +782,60 @@ impl Ctx<'_> {
     }
 
     /// [`Ctx::gradients`] in one pass of N forward directions (N = the element's variables).
-    fn gradients_static<const N: usize>(
-        &self,
-        el: &Element,
-        x: &[f64],
-        grads: &mut Vec<f64>,
-        values: &mut Vec<f64>,
-    ) {
+    fn gradients_static<const N: usize>(&self, el: &Element, x: &[f64], sc: &mut Scratch) {
         let no = el.targets.len();
-        let z: Vec<DualSVec64<N>> = el
-            .vars
-            .iter()
-            .enumerate()
-            .map(|(k, &v)| DualSVec64::<N>::from_re(x[v]).derivative(k))
-            .collect();
-        let mut out = vec![DualSVec64::<N>::from_re(0.0); no];
-        let (mut sb, mut ws) = (Vec::new(), Vec::new());
-        self.eval(el, &z, &mut sb, &mut ws, &mut out);
+        let Scratch {
+            pools,
+            grads,
+            values,
+            ..
+        } = sc;
+        let Bufs { z, out, slots, ws } = pools.bufs::<DualSVec64<N>>();
+        z.clear();
+        z.extend(
+            el.vars
+                .iter()
+                .enumerate()
+                .map(|(k, &v)| DualSVec64::<N>::from_re(x[v]).derivative(k)),
+        );
+        out.clear();
+        out.resize(no, DualSVec64::<N>::from_re(0.0));
+        self.eval(el, z, slots, ws, out);
         grads.clear();
         values.clear();
-        for o in &out {
+        for o in out.iter() {
             values.push(o.re);
             let eps = o.eps.unwrap_generic(nalgebra::Const::<N>, nalgebra::U1);
             grads.extend((0..N).map(|j| eps[j]));
         }
     }
 
+    /// The slot values of `el` at `x` into `slot`.
+    fn slot_values(el: &Element, x: &[f64], slot: &mut Vec<f64>) {
+        slot.clear();
+        slot.resize(el.nslots, 0.0);
+        for (s, c0, terms) in &el.slots {
+            slot[*s] = *c0 + terms.iter().map(|&(l, c)| c * x[el.vars[l]]).sum::<f64>();
+        }
+    }
+
     /// A model term's closed-form Jacobian ([`ModelTerm::slot_jacobian`]) instead of forward
     /// duals: false when the element has none (or an affine scale).
-    fn structured_gradients(
-        &self,
-        el: &Element,
-        x: &[f64],
-        grads: &mut Vec<f64>,
-        values: &mut Vec<f64>,
-    ) -> bool {
+    fn structured_gradients(&self, el: &Element, x: &[f64], sc: &mut Scratch) -> bool {
         let Kernel::Model(term) = &el.kernel else {
             return false;
         };
         if !term.has_closed_form_derivatives() || !el.scale.1.is_empty() {
             return false;
         }
-        let mut slot = vec![0.0; el.nslots];
-        for (s, c0, terms) in &el.slots {
-            slot[*s] = *c0 + terms.iter().map(|&(l, c)| c * x[el.vars[l]]).sum::<f64>();
-        }
-        let Some(j) = term.slot_jacobian(&slot) else {
+        Self::slot_values(el, x, &mut sc.slot);
+        let Some(j) = term.slot_jacobian(&sc.slot) else {
             return false;
         };
         let n = el.vars.len();
         let no = el.targets.len();
         let w = el.weight * el.scale.0;
+        let (grads, values) = (&mut sc.grads, &mut sc.values);
         grads.clear();
         grads.resize(n * no, 0.0);
         values.clear();
@@ -807,49 +853,55 @@ impl Ctx<'_> {
 
     /// A model term's closed-form Hessian ([`ModelTerm::slot_hessian`]): false when the
     /// element has none (or an affine scale, or a slot of several variables).
-    fn structured_hessian(&self, el: &Element, x: &[f64], mult: &[f64], vals: &mut [f64]) -> bool {
+    fn structured_hessian(
+        &self,
+        el: &Element,
+        x: &[f64],
+        sc: &mut Scratch,
+        vals: &mut [f64],
+    ) -> bool {
         let Kernel::Model(term) = &el.kernel else {
             return false;
         };
         if !term.has_closed_form_derivatives() || !el.scale.1.is_empty() {
             return false;
         }
-        let mut slot = vec![0.0; el.nslots];
-        // local variable → (slot, coefficient)
-        let mut of_local = vec![(usize::MAX, 0.0); el.vars.len()];
-        for (s, c0, terms) in &el.slots {
-            slot[*s] = *c0 + terms.iter().map(|&(l, c)| c * x[el.vars[l]]).sum::<f64>();
-            if let [(l, c)] = terms[..] {
-                of_local[l] = (*s, c);
-            } else {
-                return false;
-            }
+        if el.slots.iter().any(|(_, _, terms)| terms.len() != 1) {
+            return false;
         }
+        Self::slot_values(el, x, &mut sc.slot);
         let w = el.weight * el.scale.0;
-        let nu: Vec<f64> = mult.iter().map(|m| m * w).collect();
-        let Some(block) = term.slot_hessian(&slot, &nu) else {
+        sc.nu.clear();
+        sc.nu.extend(sc.mult.iter().map(|m| m * w));
+        let Some(block) = term.slot_hessian(&sc.slot, &sc.nu) else {
             return false;
         };
+        // local variable → (slot, coefficient): every slot is one variable here
+        let of_local = |l: usize| {
+            el.slots
+                .iter()
+                .find(|(_, _, t)| t[0].0 == l)
+                .map(|(s, _, t)| (*s, t[0].1))
+        };
         for &(la, lb, nz) in &el.hess {
-            let ((sa, ca), (sb, cb)) = (of_local[la], of_local[lb]);
-            if sa == usize::MAX || sb == usize::MAX {
-                continue;
+            if let (Some((sa, ca)), Some((sb, cb))) = (of_local(la), of_local(lb)) {
+                vals[nz] += block(sa, sb) * ca * cb;
             }
-            vals[nz] += block(sa, sb) * ca * cb;
         }
         true
     }
 
-    /// Adds `Σ_k mult_k ∂²out_k/∂z_a∂z_b` into `vals` at the element's Hessian nonzeros.
-    fn hessian(&self, el: &Element, x: &[f64], mult: &[f64], vals: &mut [f64]) {
-        if self.structured_hessian(el, x, mult, vals) {
+    /// Adds `Σ_k mult_k ∂²out_k/∂z_a∂z_b` into `vals` at the element's Hessian nonzeros
+    /// (`sc.mult` holds the multipliers).
+    fn hessian(&self, el: &Element, x: &[f64], sc: &mut Scratch, vals: &mut [f64]) {
+        if self.structured_hessian(el, x, sc, vals) {
             return;
         }
         macro_rules! dispatch {
             ($($n:literal),*) => {
                 match el.vars.len() {
-                    $($n => self.hessian_static::<$n>(el, x, mult, vals),)*
-                    _ => self.hessian_pairs(el, x, mult, vals),
+                    $($n => self.hessian_static::<$n>(el, x, sc, vals),)*
+                    _ => self.hessian_pairs(el, x, sc, vals),
                 }
             };
         }
@@ -860,20 +912,23 @@ impl Ctx<'_> {
         &self,
         el: &Element,
         x: &[f64],
-        mult: &[f64],
+        sc: &mut Scratch,
         vals: &mut [f64],
     ) {
-        let z: Vec<Dual2SVec64<N>> = el
-            .vars
-            .iter()
-            .enumerate()
-            .map(|(k, &v)| Dual2SVec64::<N>::from_re(x[v]).derivative(k))
-            .collect();
-        let mut out = vec![Dual2SVec64::<N>::from_re(0.0); el.targets.len()];
-        let (mut sb, mut ws) = (Vec::new(), Vec::new());
-        self.eval(el, &z, &mut sb, &mut ws, &mut out);
+        let Scratch { pools, mult, .. } = sc;
+        let Bufs { z, out, slots, ws } = pools.bufs::<Dual2SVec64<N>>();
+        z.clear();
+        z.extend(
+            el.vars
+                .iter()
+                .enumerate()
+                .map(|(k, &v)| Dual2SVec64::<N>::from_re(x[v]).derivative(k)),
+        );
+        out.clear();
+        out.resize(el.targets.len(), Dual2SVec64::<N>::from_re(0.0));
+        self.eval(el, z, slots, ws, out);
         let mut h = nalgebra::SMatrix::<f64, N, N>::zeros();
-        for (o, &m) in out.iter().zip(mult) {
+        for (o, &m) in out.iter().zip(mult.iter()) {
             if m != 0.0 {
                 h +=
                     o.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>) * m;
@@ -884,10 +939,11 @@ impl Ctx<'_> {
         }
     }
 
-    fn hessian_pairs(&self, el: &Element, x: &[f64], mult: &[f64], vals: &mut [f64]) {
-        let mut z: Vec<HyperDual64> = Vec::new();
-        let (mut sb, mut ws) = (Vec::new(), Vec::new());
-        let mut out = vec![HyperDual64::from_re(0.0); el.targets.len()];
+    fn hessian_pairs(&self, el: &Element, x: &[f64], sc: &mut Scratch, vals: &mut [f64]) {
+        let Scratch { pools, mult, .. } = sc;
+        let Bufs { z, out, slots, ws } = pools.bufs::<HyperDual64>();
+        out.clear();
+        out.resize(el.targets.len(), HyperDual64::from_re(0.0));
         for &(a, bb, nz) in &el.hess {
             z.clear();
             for (k, &v) in el.vars.iter().enumerate() {
@@ -895,10 +951,10 @@ impl Ctx<'_> {
                 let e2 = if k == bb { 1.0 } else { 0.0 };
                 z.push(HyperDual64::new(x[v], e1, e2, 0.0));
             }
-            self.eval(el, &z, &mut sb, &mut ws, &mut out);
+            self.eval(el, z, slots, ws, out);
             vals[nz] += out
                 .iter()
-                .zip(mult)
+                .zip(mult.iter())
                 .map(|(o, m)| m * o.eps1eps2)
                 .sum::<f64>();
         }
@@ -962,13 +1018,13 @@ impl Nlp for Transcription {
     }
     fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> EvalResult {
         grad.fill(0.0);
-        let (mut gr, mut vals) = (Vec::new(), Vec::new());
+        let sc = &mut self.scratch[0];
         let ctx = Ctx { tapes: &self.tapes };
         for el in &self.elements {
             if el.targets[0] == Target::Objective {
-                ctx.gradients(el, x, &mut gr, &mut vals);
+                ctx.gradients(el, x, sc);
                 for (k, &v) in el.jac[0].iter().enumerate() {
-                    grad[v] += gr[k];
+                    grad[v] += sc.grads[k];
                 }
             }
         }
@@ -1002,16 +1058,16 @@ impl Nlp for Transcription {
         }
         let ctx = Ctx { tapes: &self.tapes };
         let heavy = self.heavy;
-        for_elements(&self.elements, heavy, vals, |el, vals| {
+        let parts = &mut self.scratch;
+        for_elements(&self.elements, heavy, vals, parts, |el, vals, sc| {
             if el.targets[0] == Target::Objective {
                 return;
             }
-            let (mut gr, mut v) = (Vec::new(), Vec::new());
-            ctx.gradients(el, x, &mut gr, &mut v);
+            ctx.gradients(el, x, sc);
             let n = el.vars.len();
             for (k, jac) in el.jac.iter().enumerate() {
                 for (j, &nz) in jac.iter().enumerate() {
-                    vals[nz] += gr[k * n + j];
+                    vals[nz] += sc.grads[k * n + j];
                 }
             }
         });
@@ -1057,19 +1113,20 @@ impl Nlp for Transcription {
         vals.fill(0.0);
         let ctx = Ctx { tapes: &self.tapes };
         let heavy = self.heavy;
-        for_elements(&self.elements, heavy, vals, |el, vals| {
-            let mult: Vec<f64> = el
-                .targets
-                .iter()
-                .map(|t| match t {
-                    Target::Row(r) => lambda[*r],
-                    Target::Objective => obj_factor,
-                })
-                .collect();
-            if el.hess.is_empty() || mult.iter().all(|m| *m == 0.0) {
+        let parts = &mut self.scratch;
+        for_elements(&self.elements, heavy, vals, parts, |el, vals, sc| {
+            if el.hess.is_empty() {
                 return;
             }
-            ctx.hessian(el, x, &mult, vals);
+            sc.mult.clear();
+            sc.mult.extend(el.targets.iter().map(|t| match t {
+                Target::Row(r) => lambda[*r],
+                Target::Objective => obj_factor,
+            }));
+            if sc.mult.iter().all(|m| *m == 0.0) {
+                return;
+            }
+            ctx.hessian(el, x, sc, vals);
         });
         match vals.iter().position(|v| !v.is_finite()) {
             Some(k) => Err(EvalError(format!(

@@ -52,6 +52,48 @@ impl Kernel {
     }
 }
 
+/// Moves every constraint element that is affine in the decision variables into the constant
+/// Jacobian entries `linear` ((row, variable, coefficient)) and the rows' constants
+/// `row_const`: an expression affine by its ops ([`Tape::affine_form`]) with a constant scale,
+/// such as the defect dynamics q̇ = u or the implicit form's u̇ = a. Such an element's
+/// Jacobian is constant and its Hessian empty, so it costs nothing per callback once folded.
+/// Returns the elements left and, for each element of `raw`, its index among them (None
+/// when folded).
+pub(super) fn fold_affine(
+    raw: Vec<RawElement>,
+    tapes: &[Tape],
+    linear: &mut Vec<(usize, usize, f64)>,
+    row_const: &mut [f64],
+) -> (Vec<RawElement>, Vec<Option<usize>>) {
+    let mut kept = Vec::with_capacity(raw.len());
+    let mut index = Vec::with_capacity(raw.len());
+    for re in raw {
+        let form = match (&re.kernel, &re.targets[..]) {
+            (Kernel::Expr(t), [Target::Row(r)]) if re.scale.terms.is_empty() => {
+                tapes[*t].affine_form().map(|f| (*r, f))
+            }
+            _ => None,
+        };
+        let Some((r, (c0, terms))) = form else {
+            index.push(Some(kept.len()));
+            kept.push(re);
+            continue;
+        };
+        let w = re.weight * re.scale.c0;
+        let mut constant = c0;
+        for &(s, c) in &terms {
+            // a slot the element does not set reads 0 (as in `Ctx::eval`)
+            if let Some((_, a)) = re.slots.iter().find(|(k, _)| *k == s) {
+                constant += c * a.c0;
+                linear.extend(a.terms.iter().map(|&(v, cv)| (r, v, w * c * cv)));
+            }
+        }
+        row_const[r] += w * constant;
+        index.push(None);
+    }
+    (kept, index)
+}
+
 /// An element's slots in local variables: (slot, constant, [(local var, coefficient)]).
 type LocalSlots = Vec<(usize, f64, Vec<(usize, f64)>)>;
 
