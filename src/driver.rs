@@ -228,9 +228,15 @@ pub fn solve(
             opts.mu_init = Some(1e-5);
         }
         let mut ip = Ipopt::new(opts);
+        let sense = problem.sense;
+        // observers see the objective as written (Ipopt minimises −J for maximize)
+        let written = move |info: &crate::nlp::IterInfo| crate::nlp::IterInfo {
+            objective: sense.as_written(info.objective),
+            ..*info
+        };
         if let Some(o) = observer.as_mut() {
             let it = iteration;
-            ip.add_observer(move |info| o(it, info));
+            ip.add_observer(move |info| o(it, &written(info)));
         }
         let mut res = ip.solve(&mut tr)?;
         drop(ip);
@@ -239,7 +245,7 @@ pub fn solve(
             let mut ip = Ipopt::new(problem.solver.clone());
             if let Some(o) = observer.as_mut() {
                 let it = iteration;
-                ip.add_observer(move |info| o(it, info));
+                ip.add_observer(move |info| o(it, &written(info)));
             }
             let first = res.iterations;
             res = ip.solve(&mut tr)?;
@@ -261,7 +267,7 @@ pub fn solve(
             max_error: (!errors.is_empty()).then_some(max_error),
             ipopt_iterations: res.iterations,
             status: res.status,
-            objective: res.objective,
+            objective: sense.as_written(res.objective),
             time_s: t_it.elapsed().as_secs_f64(),
         });
         let done =

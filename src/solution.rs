@@ -923,7 +923,15 @@ impl Solution {
                 hessian_nonzeros: crate::nlp::Nlp::hessian_nonzeros(tr),
             },
             timing_s: TimingSummary::new(setup_s, &res.timing),
-            history: res.history.clone(),
+            // Ipopt's per-iteration objective is −J for maximize: as written here too
+            history: res
+                .history
+                .iter()
+                .map(|h| IterInfo {
+                    objective: problem.sense.as_written(h.objective),
+                    ..*h
+                })
+                .collect(),
             reference,
             mesh_history: Vec::new(),
         }

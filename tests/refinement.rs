@@ -297,3 +297,32 @@ fn a_worse_refined_mesh_falls_back_to_the_last_good_one() {
         "after the worse mesh {worse} the next is not mesh {best} halved: {h:?}"
     );
 }
+
+#[test]
+fn maximize_is_reported_as_written_everywhere() {
+    // maximize x(tf): Ipopt minimises −x(tf), but the progress seen by an observer, the mesh
+    // history and the iteration history show x(tf) as the summary does (issue 21, item 6)
+    let mut f = load("double_integrator_max_distance");
+    f.spec.mesh.intervals = 3;
+    f.spec.mesh.points = 3;
+    f.spec.mesh.refine = true;
+    f.spec.mesh.tolerance = 1e-8;
+    let problem = ocp::problem::resolve(&f).unwrap();
+    let mut seen: Vec<(usize, f64)> = Vec::new();
+    let mut observer = |mesh: usize, info: &ocp::nlp::IterInfo| {
+        seen.push((mesh, info.objective));
+        true
+    };
+    let (_, sol) = driver::solve(&problem, Some(&mut observer)).unwrap();
+    assert_eq!(sol.status, Status::Solved);
+    assert!((sol.objective - 0.25).abs() < 1e-6, "{}", sol.objective);
+    assert!(sol.mesh_history.len() >= 2, "refinement ran");
+    for m in &sol.mesh_history {
+        assert!((m.objective - 0.25).abs() < 1e-3, "mesh objective {}", m.objective);
+    }
+    let last = sol.history.last().unwrap().objective;
+    assert!((last - sol.objective).abs() < 1e-6, "history ends at {last}");
+    let (mesh, progress) = *seen.last().unwrap();
+    assert_eq!(mesh + 1, sol.mesh_history.len());
+    assert!((progress - sol.objective).abs() < 1e-6, "progress ends at {progress}");
+}

@@ -49,6 +49,16 @@ pub enum Sense {
     Maximize,
 }
 
+impl Sense {
+    /// The objective as the user wrote it, from the value Ipopt minimises (−J for maximize).
+    pub fn as_written(self, minimised: f64) -> f64 {
+        match self {
+            Sense::Minimize => minimised,
+            Sense::Maximize => -minimised,
+        }
+    }
+}
+
 /// A state or control after resolution.
 #[derive(Debug, Clone)]
 pub struct Variable {
