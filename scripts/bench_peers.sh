@@ -7,7 +7,7 @@
 #   bash scripts/bench_peers.sh [INTERVALS ...]     (default: 10 20 40 80 160 320 640)
 #
 # Env: RUNS (median of, default 3), PEERS (default ../shared/peers), OUT (default
-# target/bench_peers). Writes $OUT/table.md (the table), $OUT/runs.json (every run) and prints
+# target/bench_peers), OCP (an `ocp` binary to measure instead of building target/release/ocp). Writes $OUT/table.md (the table), $OUT/runs.json (every run) and prints
 # the table. Run it on an otherwise idle machine: the ratios only hold for one machine in one
 # run. Times:
 # - ocp solve = Ipopt + callbacks (the NLP solve, the same span as CasADi's Ipopt call);
@@ -28,14 +28,17 @@ if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import casadi" 2>/dev
     python3 -m venv "$venv"
     "$venv/bin/pip" install -q casadi==3.8.2
 fi
-echo "bench_peers: building ocp (release)" >&2
-cargo build --release --quiet --bin ocp
-exec "$venv/bin/python" - "$RUNS" "$PEERS" "$OUT" "${sizes[@]}" <<'EOF'
+if [ -z "${OCP:-}" ]; then
+    echo "bench_peers: building ocp (release)" >&2
+    cargo build --release --quiet --bin ocp
+    OCP=target/release/ocp
+fi
+exec "$venv/bin/python" - "$RUNS" "$PEERS" "$OUT" "$OCP" "${sizes[@]}" <<'EOF'
 import json, os, statistics, subprocess, sys, time
 
 runs, peers, out = int(sys.argv[1]), sys.argv[2], sys.argv[3]
-sizes = [int(s) for s in sys.argv[4:]]
-ocp = os.path.abspath("target/release/ocp")
+ocp = os.path.abspath(sys.argv[4])
+sizes = [int(s) for s in sys.argv[5:]]
 rows, raw = [], []
 
 
@@ -90,7 +93,7 @@ try:
 except (OSError, StopIteration):
     pass
 meta = (f"Median of {runs} runs each, {time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores ({cpu}); "
-        f"ocp {subprocess.run([ocp, '--version'], stdout=subprocess.PIPE, text=True).stdout.strip()}, "
+        f"{subprocess.run([ocp, '--version'], stdout=subprocess.PIPE, text=True).stdout.strip()}, "
         "CasADi 3.8.2.")
 table = "\n".join(lines) + "\n\n" + meta + "\n"
 open(os.path.join(out, "table.md"), "w").write(table)

@@ -318,11 +318,21 @@ fn maximize_is_reported_as_written_everywhere() {
     assert!((sol.objective - 0.25).abs() < 1e-6, "{}", sol.objective);
     assert!(sol.mesh_history.len() >= 2, "refinement ran");
     for m in &sol.mesh_history {
-        assert!((m.objective - 0.25).abs() < 1e-3, "mesh objective {}", m.objective);
+        assert!(
+            (m.objective - 0.25).abs() < 1e-3,
+            "mesh objective {}",
+            m.objective
+        );
     }
     let last = sol.history.last().unwrap().objective;
-    assert!((last - sol.objective).abs() < 1e-6, "history ends at {last}");
+    assert!(
+        (last - sol.objective).abs() < 1e-6,
+        "history ends at {last}"
+    );
     let (mesh, progress) = *seen.last().unwrap();
     assert_eq!(mesh + 1, sol.mesh_history.len());
-    assert!((progress - sol.objective).abs() < 1e-6, "progress ends at {progress}");
+    assert!(
+        (progress - sol.objective).abs() < 1e-6,
+        "progress ends at {progress}"
+    );
 }
