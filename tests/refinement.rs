@@ -317,9 +317,10 @@ fn maximize_is_reported_as_written_everywhere() {
     assert_eq!(sol.status, Status::Solved);
     assert!((sol.objective - 0.25).abs() < 1e-6, "{}", sol.objective);
     assert!(sol.mesh_history.len() >= 2, "refinement ran");
+    // the first mesh (3 × 3) is 3e-3 short of the optimum; −J would be near −0.25
     for m in &sol.mesh_history {
         assert!(
-            (m.objective - 0.25).abs() < 1e-3,
+            (m.objective - 0.25).abs() < 2e-2,
             "mesh objective {}",
             m.objective
         );

@@ -15,8 +15,10 @@
 //! affine in `z` and `scale` is affine too (α_k depends on t0 and tf). The sparsity of the
 //! Jacobian and of the Hessian comes from the structure: which variables each slot depends on
 //! and which slot pairs the expression couples nonlinearly ([`Tape::hessian_pairs`]). It is never
-//! detected numerically. Jacobians use forward duals in chunks of 8 directions; Hessian entries
-//! use one hyper-dual pass per structural pair of the element.
+//! detected numerically. Jacobians use forward duals in one pass of N directions (N ≤ 16,
+//! chunks of 8 beyond); constraint elements affine by their ops are folded into constant
+//! Jacobian entries when the NLP is built. Hessians use one `Dual2SVec64<N>` pass per element
+//! (N ≤ 16; beyond, one hyper-dual pass per structural pair), or a model term's closed form.
 //!
 //! Building the NLP goes in the order of its parts: `layout` numbers the variables of each
 //! phase (and holds the builder), `rows` adds each phase's rows, `endpoint` the events,
