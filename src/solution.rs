@@ -3,7 +3,7 @@
 
 use crate::nlp::{IterInfo, SolveResult, Status, Timing};
 use crate::plot::{Plot, Series};
-use crate::problem::{Phase, PhaseModel, Problem, Sense};
+use crate::problem::{Phase, PhaseModel, Problem};
 use crate::transcription::scheme::{barycentric_weights, SchemeKind};
 use crate::transcription::{PhaseLayout, Transcription};
 use serde::{Deserialize, Serialize};
@@ -872,10 +872,7 @@ impl Solution {
             })
             .collect();
         let total: f64 = costs.iter().map(|c| c.weighted).sum();
-        let objective = match problem.sense {
-            Sense::Maximize => -total,
-            Sense::Minimize => total,
-        };
+        let objective = problem.sense.as_written(total);
         for (ev, &r) in problem.events.iter().zip(&tr.event_rows) {
             margins.extend(margin_of(
                 "event",

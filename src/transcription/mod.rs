@@ -267,9 +267,7 @@ pub struct Transcription {
     pub event_rows: Vec<usize>,
     /// Whether some elements are expensive (then the derivatives run on all cores).
     heavy: bool,
-    ws: Vec<f64>,
-    slot_buf: Vec<f64>,
-    /// Reused buffers of the derivative evaluations, one per thread.
+    /// Reused buffers of the evaluations, one per thread (the first also for the f64 ones).
     scratch: Vec<Scratch>,
     /// Number of objective elements per objective term (for the cost breakdown).
     term_elements: Vec<(String, f64, Vec<usize>)>,
@@ -486,8 +484,6 @@ impl Transcription {
             row_names: b.row_names,
             event_rows,
             heavy,
-            ws: Vec::new(),
-            slot_buf: Vec::new(),
             scratch: vec![Scratch::default()],
             term_elements,
             phase_names,
@@ -527,7 +523,9 @@ impl Transcription {
     /// The problem's objective terms (name, weight) with their unweighted values at `x`.
     pub fn objective_terms(&mut self, x: &[f64]) -> Vec<(String, f64, f64)> {
         let terms = self.term_elements.clone();
-        let mut out = [0.0];
+        let Bufs { z, out, slots, ws } = self.scratch[0].pools.bufs::<f64>();
+        out.clear();
+        out.push(0.0);
         terms
             .into_iter()
             .map(|(name, w, idx)| {
@@ -535,12 +533,13 @@ impl Transcription {
                     .iter()
                     .map(|&e| {
                         let el = &self.elements[e];
-                        let z: Vec<f64> = el.vars.iter().map(|&v| x[v]).collect();
+                        z.clear();
+                        z.extend(el.vars.iter().map(|&v| x[v]));
                         let ctx = Ctx { tapes: &self.tapes };
                         // the unweighted value: evaluate with weight 1 (a weight may be 0)
                         let mut unit = el.clone();
                         unit.weight = 1.0;
-                        ctx.eval(&unit, &z, &mut self.slot_buf, &mut self.ws, &mut out);
+                        ctx.eval(&unit, z, slots, ws, out);
                         out[0]
                     })
                     .sum();
@@ -563,8 +562,7 @@ impl Transcription {
         for &(r, k, c) in &self.linear {
             g[r] += c * x[self.jac_cols[k]];
         }
-        let mut z = Vec::new();
-        let mut out = Vec::new();
+        let Bufs { z, out, slots, ws } = self.scratch[0].pools.bufs::<f64>();
         let ctx = Ctx { tapes: &self.tapes };
         for el in &self.elements {
             if el.targets[0] == Target::Objective {
@@ -574,8 +572,8 @@ impl Transcription {
             z.extend(el.vars.iter().map(|&v| x[v]));
             out.clear();
             out.resize(el.targets.len(), 0.0);
-            ctx.eval(el, &z, &mut self.slot_buf, &mut self.ws, &mut out);
-            for (t, v) in el.targets.iter().zip(&out) {
+            ctx.eval(el, z, slots, ws, out);
+            for (t, v) in el.targets.iter().zip(out.iter()) {
                 if let Target::Row(r) = t {
                     g[*r] += v;
                 }
@@ -994,15 +992,16 @@ impl Nlp for Transcription {
     }
     fn objective(&mut self, x: &[f64], _new_x: bool) -> EvalResult<f64> {
         let mut f = 0.0;
-        let mut z = Vec::new();
-        let mut out = [0.0];
+        let Bufs { z, out, slots, ws } = self.scratch[0].pools.bufs::<f64>();
+        out.clear();
+        out.push(0.0);
         let ctx = Ctx { tapes: &self.tapes };
         let mut bad = None;
         for (e, el) in self.elements.iter().enumerate() {
             if el.targets[0] == Target::Objective {
                 z.clear();
                 z.extend(el.vars.iter().map(|&v| x[v]));
-                ctx.eval(el, &z, &mut self.slot_buf, &mut self.ws, &mut out);
+                ctx.eval(el, z, slots, ws, out);
                 if !out[0].is_finite() && bad.is_none() {
                     bad = Some((e, out[0]));
                 }
