@@ -44,8 +44,9 @@ rows, raw = [], []
 
 def ocp_once(n):
     t0 = time.perf_counter()
+    # the same fixed mesh as CasADi's, without the accuracy check (which CasADi does not do)
     p = subprocess.run([ocp, "solve", "problems/squat.yaml", "--intervals", str(n), "--no-refine",
-                        "--json", "-q", "-o", os.path.join(out, f"squat_{n}")], check=True, stdout=subprocess.PIPE, text=True)
+                        "--accuracy", "inf", "--json", "-q", "-o", os.path.join(out, f"squat_{n}")], check=True, stdout=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
     s = json.loads(p.stdout)
     t = s["timing_s"]

@@ -295,6 +295,9 @@ pub fn load_sharing(
         cones: &[],
     }
     .solve()?;
+    if let Some(status) = &s.unconverged {
+        tracing::warn!("load sharing stopped early ({status}); its last iterate is used");
+    }
     Ok((s.activations, s.residuals))
 }
 
@@ -360,26 +363,109 @@ pub struct Shared {
     pub extra: Vec<f64>,
     /// Residual generalised forces.
     pub residuals: Vec<f64>,
+    /// `None` when the solver converged; else its status, and the values above are its last
+    /// (finite) iterate.
+    pub unconverged: Option<String>,
+}
+
+/// The caps of min-max's secondary step: the largest stress and the residual sum.
+#[derive(Debug, Clone, Copy)]
+struct Caps {
+    stress: f64,
+    residual: f64,
 }
 
 impl Sharing<'_> {
-    /// Solves the problem.
+    /// Solves the problem. Min-max stress is solved in two steps, since its optimum is rarely
+    /// unique (muscles below the maximum are free): first the largest stress s* and the residual
+    /// sum R*, then Σa² with every stress ≤ s* and the residual sum ≤ R* (each up to 1e-6
+    /// relative), so that the answer is the least-activation one of the min-max optima.
+    /// A solver that stops early with a finite iterate (clarabel's `InsufficientProgress`,
+    /// `MaxIterations`, `MaxTime`) gives that iterate, with [`Shared::unconverged`] set;
+    /// an error only for a non-finite iterate or an infeasible problem.
     pub fn solve(&self) -> Result<Shared, String> {
+        let first = self.solve_stage(self.criterion, None)?;
+        if self.criterion != Criterion::MinMaxStress {
+            return Ok(first);
+        }
+        let stress = (0..self.a_coef.len())
+            .map(|i| (self.a_coef[i] * first.activations[i] + self.p_coef[i]) / self.f0[i])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let residual: f64 = first.residuals.iter().map(|r| r.abs()).sum();
+        let caps = Caps {
+            stress: stress + 1e-6 * stress.abs().max(1e-3),
+            residual: residual + 1e-6 * residual.max(1e-3),
+        };
+        match self.solve_stage(Criterion::SquaredActivation, Some(caps)) {
+            Ok(second) if second.unconverged.is_none() || first.unconverged.is_some() => Ok(second),
+            _ => Ok(first),
+        }
+    }
+
+    /// One solve: `criterion` over the problem, and with `caps` the stress and residual caps
+    /// of min-max's secondary step.
+    fn solve_stage(&self, criterion: Criterion, caps: Option<Caps>) -> Result<Shared, String> {
+        let (nm, ne, nd) = (self.a_coef.len(), self.extra.len(), self.moments.len());
+        let lay = Columns::new(nm, ne, nd, criterion);
+        let (pdiag, q) = self.objective(criterion, &lay);
+        let mut rows = Rows::default();
+        self.balance_rows(&lay, &mut rows);
+        self.inequality_rows(criterion, caps, &lay, &mut rows);
+        let m_lin = rows.rhs.len();
+        let mut cones = vec![
+            SupportedConeT::ZeroConeT(nd),
+            SupportedConeT::NonnegativeConeT(m_lin - nd),
+        ];
+        self.cone_rows(criterion, &lay, &mut rows, &mut cones);
+        let n = lay.n;
+        let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), pdiag);
+        let m = rows.rhs.len();
+        let a = CscMatrix::new_from_triplets(m, n, rows.ri, rows.ci, rows.vi);
+        // a solver that stalls short of 1e-10 (power cones can) gets a second try at 1e-8
+        let attempt = |tol: f64| -> Result<(SolverStatus, Vec<f64>), String> {
+            let settings = DefaultSettingsBuilder::default()
+                .verbose(false)
+                .presolve_enable(false)
+                .tol_gap_abs(tol)
+                .tol_gap_rel(tol)
+                .tol_feas(tol)
+                .build()
+                .map_err(|e| format!("{e:?}"))?;
+            let mut s = DefaultSolver::new(&p, &q, &a, &rows.rhs, &cones, settings)
+                .map_err(|e| format!("{e:?}"))?;
+            s.solve();
+            Ok((s.solution.status, s.solution.x))
+        };
+        let (mut status, mut x) = attempt(1e-10)?;
+        if status == SolverStatus::InsufficientProgress {
+            (status, x) = attempt(1e-8)?;
+        }
+        let unconverged = match status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => None,
+            other @ (SolverStatus::InsufficientProgress
+            | SolverStatus::MaxIterations
+            | SolverStatus::MaxTime)
+                if x.iter().all(|v| v.is_finite()) =>
+            {
+                Some(format!("{other:?}"))
+            }
+            other => return Err(format!("clarabel status {other:?}")),
+        };
+        let (lo, hi, r0) = (self.lo, self.hi, lay.r0);
+        Ok(Shared {
+            activations: (0..nm).map(|i| x[i].clamp(lo[i], hi[i])).collect(),
+            extra: x[nm..nm + ne].to_vec(),
+            residuals: (0..nd).map(|j| x[r0 + j] - x[r0 + nd + j]).collect(),
+            unconverged,
+        })
+    }
+
+    /// The quadratic (diagonal) and linear objective coefficients.
+    fn objective(&self, criterion: Criterion, lay: &Columns) -> (Vec<f64>, Vec<f64>) {
         let (a_coef, p_coef, f0) = (self.a_coef, self.p_coef, self.f0);
-        let (lo, hi, b, moments) = (self.lo, self.hi, self.b, self.moments);
-        let criterion = self.criterion;
-        let nd = moments.len();
-        let nm = a_coef.len();
-        let ne = self.extra.len();
-        let minmax = criterion == Criterion::MinMaxStress;
-        let cubed = criterion == Criterion::CubedStress;
-        // variables: a (nm), x (ne), r+ (nd), r- (nd), [s (1) for min-max], [s_i (nm) cubed]
-        let r0 = nm + ne;
-        let n = r0 + 2 * nd + usize::from(minmax) + if cubed { nm } else { 0 };
-        let s0 = r0 + 2 * nd; // first epigraph variable
-        let mut q = vec![0.0; n];
-        let mut pdiag = vec![0.0; n];
-        for i in 0..nm {
+        let mut q = vec![0.0; lay.n];
+        let mut pdiag = vec![0.0; lay.n];
+        for i in 0..a_coef.len() {
             match criterion {
                 Criterion::SquaredActivation => pdiag[i] = 2.0,
                 Criterion::SquaredStress => {
@@ -394,158 +480,187 @@ impl Sharing<'_> {
             pdiag[i] = pdiag[i].max(1e-8);
         }
         // the extras get the same tiny regularisation (unique constraint forces)
-        for k in 0..ne {
-            pdiag[nm + k] = 1e-10;
+        for k in 0..self.extra.len() {
+            pdiag[a_coef.len() + k] = 1e-10;
         }
-        for j in 0..2 * nd {
-            q[r0 + j] = self.residual_weight;
+        for j in 0..2 * self.moments.len() {
+            q[lay.r0 + j] = self.residual_weight;
         }
-        if minmax {
-            q[n - 1] = 1.0;
+        if let Some(s) = lay.minmax {
+            q[s] = 1.0;
         }
-        if cubed {
-            for i in 0..nm {
+        if let Some(s0) = lay.cubed {
+            for i in 0..a_coef.len() {
                 q[s0 + i] = 1.0;
             }
         }
-        let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), pdiag.clone());
-        let (mut ri, mut ci, mut vi) = (Vec::new(), Vec::new(), Vec::new());
-        let mut rhs = Vec::new();
-        // equalities
+        (pdiag, q)
+    }
+
+    /// The moment balance B (A a + P) + Σ x_k w_k + r⁺ − r⁻ = M (the zero cone).
+    fn balance_rows(&self, lay: &Columns, rows: &mut Rows) {
+        let (nm, nd) = (self.a_coef.len(), self.moments.len());
         for j in 0..nd {
-            let row = rhs.len();
-            let mut c = moments[j];
+            let row = rows.rhs.len();
+            let mut c = self.moments[j];
             for i in 0..nm {
-                let v = b[j * nm + i];
-                c -= v * p_coef[i];
-                if v * a_coef[i] != 0.0 {
-                    ri.push(row);
-                    ci.push(i);
-                    vi.push(v * a_coef[i]);
+                let v = self.b[j * nm + i];
+                c -= v * self.p_coef[i];
+                if v * self.a_coef[i] != 0.0 {
+                    rows.push(row, i, v * self.a_coef[i]);
                 }
             }
             for (k, x) in self.extra.iter().enumerate() {
                 if x.column[j] != 0.0 {
-                    ri.push(row);
-                    ci.push(nm + k);
-                    vi.push(x.column[j]);
+                    rows.push(row, nm + k, x.column[j]);
                 }
             }
-            ri.push(row);
-            ci.push(r0 + j);
-            vi.push(1.0);
-            ri.push(row);
-            ci.push(r0 + nd + j);
-            vi.push(-1.0);
-            rhs.push(c);
+            rows.push(row, lay.r0 + j, 1.0);
+            rows.push(row, lay.r0 + nd + j, -1.0);
+            rows.rhs.push(c);
         }
-        // inequalities (s = rhs − A x ≥ 0)
+    }
+
+    /// The inequalities (s = rhs − A x ≥ 0): activation bounds, min-max's epigraph, the caps,
+    /// the extras' lower bounds, r± ≥ 0.
+    fn inequality_rows(
+        &self,
+        criterion: Criterion,
+        caps: Option<Caps>,
+        lay: &Columns,
+        rows: &mut Rows,
+    ) {
+        let (a_coef, p_coef, f0) = (self.a_coef, self.p_coef, self.f0);
+        let (nm, nd) = (a_coef.len(), self.moments.len());
         for i in 0..nm {
-            let row = rhs.len();
-            ri.push(row);
-            ci.push(i);
-            vi.push(1.0);
-            rhs.push(hi[i]);
-            let row = rhs.len();
-            ri.push(row);
-            ci.push(i);
-            vi.push(-1.0);
-            rhs.push(-lo[i]);
-            if minmax {
+            rows.row(&[(i, 1.0)], self.hi[i]);
+            rows.row(&[(i, -1.0)], -self.lo[i]);
+            if let (Criterion::MinMaxStress, Some(s)) = (criterion, lay.minmax) {
                 // (A a + P)/F0 − s ≤ 0
-                let row = rhs.len();
-                ri.push(row);
-                ci.push(i);
-                vi.push(a_coef[i] / f0[i]);
-                ri.push(row);
-                ci.push(n - 1);
-                vi.push(-1.0);
-                rhs.push(-p_coef[i] / f0[i]);
+                rows.row(&[(i, a_coef[i] / f0[i]), (s, -1.0)], -p_coef[i] / f0[i]);
             }
+            if let Some(c) = caps {
+                // (A a + P)/F0 ≤ s*
+                rows.row(&[(i, a_coef[i] / f0[i])], c.stress - p_coef[i] / f0[i]);
+            }
+        }
+        if let Some(c) = caps {
+            // Σ (r⁺ + r⁻) ≤ R*
+            let terms: Vec<(usize, f64)> = (0..2 * nd).map(|j| (lay.r0 + j, 1.0)).collect();
+            rows.row(&terms, c.residual);
         }
         for (k, x) in self.extra.iter().enumerate() {
             if let Some(l) = x.lower {
-                let row = rhs.len();
-                ri.push(row);
-                ci.push(nm + k);
-                vi.push(-1.0);
-                rhs.push(-l);
+                rows.row(&[(nm + k, -1.0)], -l);
             }
         }
         for j in 0..2 * nd {
-            let row = rhs.len();
-            ri.push(row);
-            ci.push(r0 + j);
-            vi.push(-1.0);
-            rhs.push(0.0);
+            rows.row(&[(lay.r0 + j, -1.0)], 0.0);
         }
-        let m_lin = rhs.len();
-        let mut cones = vec![
-            SupportedConeT::ZeroConeT(nd),
-            SupportedConeT::NonnegativeConeT(m_lin - nd),
-        ];
-        if cubed {
+    }
+
+    /// The power cones of cubed stress and the second-order cones of the problem.
+    fn cone_rows(
+        &self,
+        criterion: Criterion,
+        lay: &Columns,
+        rows: &mut Rows,
+        cones: &mut Vec<SupportedConeT<f64>>,
+    ) {
+        let (a_coef, p_coef, f0) = (self.a_coef, self.p_coef, self.f0);
+        let nm = a_coef.len();
+        if let (Criterion::CubedStress, Some(s0)) = (criterion, lay.cubed) {
             // (s_i, 1, g_i) ∈ K_pow(1/3) ⇔ s_i^(1/3) ≥ |g_i|, g_i = (A_i a_i + P_i)/F0_i
             for i in 0..nm {
-                let row = rhs.len();
-                ri.push(row);
-                ci.push(s0 + i);
-                vi.push(-1.0);
-                rhs.push(0.0);
-                rhs.push(1.0);
-                let row3 = row + 2;
-                ri.push(row3);
-                ci.push(i);
-                vi.push(-a_coef[i] / f0[i]);
-                rhs.push(p_coef[i] / f0[i]);
+                let row = rows.rhs.len();
+                rows.push(row, s0 + i, -1.0);
+                rows.rhs.push(0.0);
+                rows.rhs.push(1.0);
+                rows.push(row + 2, i, -a_coef[i] / f0[i]);
+                rows.rhs.push(p_coef[i] / f0[i]);
                 cones.push(SupportedConeT::PowerConeT(1.0 / 3.0));
             }
         }
         for cone in self.cones {
             // s = c(x) = constant + g·a + h·x: rows of −g, −h with rhs = constant
             for c in cone {
-                let row = rhs.len();
+                let row = rows.rhs.len();
                 for (i, &g) in c.activation.iter().enumerate() {
                     if g != 0.0 {
-                        ri.push(row);
-                        ci.push(i);
-                        vi.push(-g);
+                        rows.push(row, i, -g);
                     }
                 }
                 for (k, &h) in c.extra.iter().enumerate() {
                     if h != 0.0 {
-                        ri.push(row);
-                        ci.push(nm + k);
-                        vi.push(-h);
+                        rows.push(row, nm + k, -h);
                     }
                 }
-                rhs.push(c.constant);
+                rows.rhs.push(c.constant);
             }
             cones.push(SupportedConeT::SecondOrderConeT(cone.len()));
         }
-        let m = rhs.len();
-        let a = CscMatrix::new_from_triplets(m, n, ri, ci, vi);
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .presolve_enable(false)
-            .tol_gap_abs(1e-10)
-            .tol_gap_rel(1e-10)
-            .tol_feas(1e-10)
-            .build()
-            .map_err(|e| format!("{e:?}"))?;
-        let mut s =
-            DefaultSolver::new(&p, &q, &a, &rhs, &cones, settings).map_err(|e| format!("{e:?}"))?;
-        s.solve();
-        match s.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-            other => return Err(format!("clarabel status {other:?}")),
+    }
+}
+
+/// The columns of a load-sharing problem: a (nm), x (ne), r⁺ (nd), r⁻ (nd), then min-max's
+/// epigraph variable s or cubed stress's s_i (nm).
+struct Columns {
+    n: usize,
+    r0: usize,
+    minmax: Option<usize>,
+    cubed: Option<usize>,
+}
+
+impl Columns {
+    fn new(nm: usize, ne: usize, nd: usize, criterion: Criterion) -> Columns {
+        let r0 = nm + ne;
+        let s0 = r0 + 2 * nd;
+        match criterion {
+            Criterion::MinMaxStress => Columns {
+                n: s0 + 1,
+                r0,
+                minmax: Some(s0),
+                cubed: None,
+            },
+            Criterion::CubedStress => Columns {
+                n: s0 + nm,
+                r0,
+                minmax: None,
+                cubed: Some(s0),
+            },
+            _ => Columns {
+                n: s0,
+                r0,
+                minmax: None,
+                cubed: None,
+            },
         }
-        let x = &s.solution.x;
-        Ok(Shared {
-            activations: (0..nm).map(|i| x[i].clamp(lo[i], hi[i])).collect(),
-            extra: x[nm..nm + ne].to_vec(),
-            residuals: (0..nd).map(|j| x[r0 + j] - x[r0 + nd + j]).collect(),
-        })
+    }
+}
+
+/// Constraint rows as triplets and their right-hand sides.
+#[derive(Default)]
+struct Rows {
+    ri: Vec<usize>,
+    ci: Vec<usize>,
+    vi: Vec<f64>,
+    rhs: Vec<f64>,
+}
+
+impl Rows {
+    fn push(&mut self, row: usize, col: usize, v: f64) {
+        self.ri.push(row);
+        self.ci.push(col);
+        self.vi.push(v);
+    }
+
+    /// A new row Σ v·x[col] with its right-hand side.
+    fn row(&mut self, terms: &[(usize, f64)], rhs: f64) {
+        let row = self.rhs.len();
+        for &(c, v) in terms {
+            self.push(row, c, v);
+        }
+        self.rhs.push(rhs);
     }
 }
 

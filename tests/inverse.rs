@@ -325,3 +325,46 @@ fn inverse_and_report_commands() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("holds no solution"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn min_max_stress_takes_the_least_activation_of_its_optima() {
+    // Two coordinates. Muscle 2 is held at a ≥ 0.8 (an IFDO lower bound) and sets the maximum
+    // stress 0.8 on its own; on coordinate 1, 2 a₀ − a₁ = 1 has min-max optima for every
+    // a₀ ∈ [0.5, 0.8] (a₁ = 2 a₀ − 1: co-contraction up to a₁ = 0.6). The secondary step,
+    // min a₀² + a₁² with the stresses ≤ 0.8, gives a₀ = 0.5, a₁ = 0 (the unconstrained
+    // minimum a₁ = −0.2 is cut at the bound).
+    let b = [2.0, -1.0, 0.0, 0.0, 0.0, 1.0];
+    let ones = [1.0; 3];
+    let s = ocp::inverse::Sharing {
+        b: &b,
+        a_coef: &ones,
+        p_coef: &[0.0; 3],
+        f0: &ones,
+        moments: &[1.0, 0.8],
+        lo: &[0.0, 0.0, 0.8],
+        hi: &ones,
+        criterion: Criterion::MinMaxStress,
+        residual_weight: 1e3,
+        extra: &[],
+        cones: &[],
+    }
+    .solve()
+    .unwrap();
+    assert!(s.unconverged.is_none());
+    let want = [0.5, 0.0, 0.8];
+    for i in 0..3 {
+        assert!(
+            (s.activations[i] - want[i]).abs() < 1e-5,
+            "{:?} vs {want:?}",
+            s.activations
+        );
+    }
+    assert!(
+        s.residuals.iter().all(|r| r.abs() < 1e-6),
+        "{:?}",
+        s.residuals
+    );
+    // the maximum is still the min-max optimum: an answer over 0.8 fails
+    let max = s.activations.iter().fold(0.0f64, |m, &a| m.max(a));
+    assert!((max - 0.8).abs() < 1e-5, "{max}");
+}

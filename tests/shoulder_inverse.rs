@@ -153,6 +153,32 @@ fn a_hand_load_raises_the_gh_force() {
     }
 }
 
+#[test]
+fn every_criterion_balances_the_moments_or_says_it_did_not_converge() {
+    // the five criteria on the short abduction under the GH cone: each returns frames, and a
+    // converged frame balances the moments
+    let s = shoulder();
+    for criterion in [
+        Criterion::SquaredActivation,
+        Criterion::SquaredStress,
+        Criterion::SumStress,
+        Criterion::MinMaxStress,
+        Criterion::CubedStress,
+    ] {
+        let sp = ShoulderInverseSpec {
+            criterion,
+            ..spec(true, 0.0)
+        };
+        let r = run(&s, &sp, |_, _, _| {}).unwrap_or_else(|e| panic!("{criterion:?}: {e}"));
+        assert_eq!(r.frames.len(), 21);
+        assert_eq!(r.summary("t").status == "solved", r.converged());
+        for f in r.frames.iter().filter(|f| f.unconverged.is_none()) {
+            let worst = f.balance_error.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+            assert!(worst < 1e-6, "{criterion:?} t = {}: off by {worst:e}", f.t);
+        }
+    }
+}
+
 fn ocp() -> Command {
     Command::new(env!("CARGO_BIN_EXE_ocp"))
 }

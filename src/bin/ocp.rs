@@ -428,15 +428,33 @@ fn shoulder_inverse(
             bar.set_length(total as u64);
             bar.set_message(stage.to_string());
             bar.set_position(done as u64);
-        })
-        .map_err(|e| Failure::Input(anyhow::anyhow!("{}: {e}", file.display())))?;
+        });
     bar.finish_and_clear();
+    let result = match result {
+        Ok(r) => r,
+        // bad settings are input; a numerical failure at a frame is a run that did not converge
+        Err(e @ ocp::inverse::shoulder::ShoulderInverseError::Settings(_)) => {
+            return Err(Failure::Input(anyhow::anyhow!("{}: {e}", file.display())))
+        }
+        Err(e) => {
+            eprintln!("error: {}: {e}", file.display());
+            return Ok(ExitCode::from(1));
+        }
+    };
     let summary = result
         .write(&task.name, &out)
         .map_err(|e| Failure::Internal(anyhow::anyhow!("writing {}: {e}", out.display())))?;
     if !cli.quiet {
         println!("{}", serde_json::to_string_pretty(&summary).expect("json"));
         println!("written to {} (report.html)", out.display());
+    }
+    if let Some((t, what)) = &summary.first_unconverged {
+        eprintln!(
+            "error: the load sharing did not converge at {} of {} frames (first at t = {t} s: \
+             {what}); their last iterates are in the output",
+            summary.unconverged_frames, summary.frames
+        );
+        return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
 }

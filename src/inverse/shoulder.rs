@@ -252,6 +252,9 @@ pub struct ShoulderFrame {
     pub residuals: Vec<f64>,
     /// τ_ID − (B F + W λ + τ_passive + r), recomputed after the solve (N·m).
     pub balance_error: Vec<f64>,
+    /// `None` when the load sharing converged; else what happened (the solver's status, and
+    /// whether the frame fell back to squared stress), and the frame holds that answer.
+    pub unconverged: Option<String>,
 }
 
 /// The result of a run.
@@ -638,7 +641,7 @@ fn share_frame(
         .collect();
     let rhs: Vec<f64> = (0..nd).map(|j| ft.moments[j] - ft.passive[j]).collect();
     let cones = gh_cones(&model.glenoid, spec, &ft);
-    let sol = Sharing {
+    let sharing = Sharing {
         b: &b,
         a_coef: &ft.a_coef,
         p_coef: &ft.p_coef,
@@ -650,12 +653,31 @@ fn share_frame(
         residual_weight: spec.residual_weight,
         extra: &extra,
         cones: &cones,
-    }
-    .solve()
-    .map_err(|m| ShoulderInverseError::LoadSharing {
-        time: f.t,
-        message: m,
-    })?;
+    };
+    // a criterion that fails outright (a non-finite iterate) falls back to squared stress, a
+    // QP, for this frame; the frame says so and the run ends `not_converged`
+    let sol = match sharing.solve() {
+        Ok(sol) => sol,
+        Err(m) if spec.criterion != Criterion::SquaredStress => {
+            let mut sol = Sharing {
+                criterion: Criterion::SquaredStress,
+                ..sharing
+            }
+            .solve()
+            .map_err(|m2| ShoulderInverseError::LoadSharing {
+                time: f.t,
+                message: format!("{m}; squared stress too: {m2}"),
+            })?;
+            sol.unconverged = Some(format!("{m}; the frame took squared stress"));
+            sol
+        }
+        Err(m) => {
+            return Err(ShoulderInverseError::LoadSharing {
+                time: f.t,
+                message: m,
+            })
+        }
+    };
     Ok(shared_frame(model, f, ft, sol))
 }
 
@@ -704,6 +726,7 @@ fn shared_frame(
         gh_stability: glenoid.stability(gh_force),
         residuals: sol.residuals,
         balance_error,
+        unconverged: sol.unconverged,
     }
 }
 
@@ -818,6 +841,13 @@ pub struct ShoulderSummary {
     pub max_balance_error: f64,
     /// The five elements with the largest peak forces: (name, N).
     pub largest_forces: Vec<(String, f64)>,
+    /// `solved`, or `not_converged` when the load sharing of some frame did not converge
+    /// (`ocp inverse` then exits 1, its output written).
+    pub status: String,
+    /// Frames whose load sharing did not converge.
+    pub unconverged_frames: usize,
+    /// The first unconverged frame: (t in s, what happened).
+    pub first_unconverged: Option<(f64, String)>,
 }
 
 impl ShoulderInverse {
@@ -893,7 +923,27 @@ impl ShoulderInverse {
                 f.balance_error.iter().fold(0.0f64, |s, v| s.max(v.abs()))
             }),
             largest_forces: peaks,
+            status: if self.converged() {
+                "solved"
+            } else {
+                "not_converged"
+            }
+            .into(),
+            unconverged_frames: self
+                .frames
+                .iter()
+                .filter(|f| f.unconverged.is_some())
+                .count(),
+            first_unconverged: self
+                .frames
+                .iter()
+                .find_map(|f| f.unconverged.clone().map(|m| (f.t, m))),
         }
+    }
+
+    /// Whether every frame's load sharing converged.
+    pub fn converged(&self) -> bool {
+        self.frames.iter().all(|f| f.unconverged.is_none())
     }
 
     /// The plots of a run: GH force against elevation, its direction in the glenoid, the
