@@ -250,3 +250,51 @@ fn cli_runs_a_task_file_and_reports_bad_ones() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("raise_s"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_criterion_that_stalls_writes_its_output_and_exits_1() {
+    // cubed stress under the GH cone on the slow abduction: clarabel stalls at one frame of
+    // the lowering (t = 2.68 s, `InsufficientProgress` at 1e-10 and at 1e-8, measured). The
+    // run is not an input error: it writes everything, says which frames did not converge,
+    // and exits 1 (0 with `solved` would be right too, should the solver converge one day;
+    // exit 2 or missing output never)
+    let dir = std::env::temp_dir().join(format!("ocp_shoulder_stall_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml");
+    let task = format!(
+        "name: cubed\nshoulder_inverse:\n  model: {}\n  motion:\n    plane_deg: 0\n    from_deg: 20\n    to_deg: 150\n    raise_s: 2.0\n  criterion: cubed_stress\n  step_s: 0.02\n",
+        models.display()
+    );
+    let file = dir.join("cubed.yaml");
+    std::fs::write(&file, &task).unwrap();
+    let out = dir.join("out");
+    let o = ocp()
+        .args(["-q", "inverse"])
+        .arg(&file)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    for f in ["frames.csv", "forces.csv", "summary.json", "report.html"] {
+        assert!(out.join(f).exists(), "{f} missing; {err}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let stalled = summary["unconverged_frames"].as_u64().unwrap();
+    match o.status.code() {
+        Some(1) => {
+            assert_eq!(summary["status"], "not_converged");
+            assert!(stalled >= 1);
+            assert!(err.contains("did not converge"), "{err}");
+            let first = summary["first_unconverged"][0].as_f64().unwrap();
+            assert!(err.contains(&format!("t = {first} s")), "{err}");
+        }
+        Some(0) => {
+            assert_eq!(summary["status"], "solved");
+            assert_eq!(stalled, 0);
+        }
+        other => panic!("exit {other:?}: {err}"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
