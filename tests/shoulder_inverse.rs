@@ -183,25 +183,46 @@ fn ocp() -> Command {
     Command::new(env!("CARGO_BIN_EXE_ocp"))
 }
 
-#[test]
-fn cli_runs_a_task_file_and_reports_bad_ones() {
-    let dir = std::env::temp_dir().join(format!("ocp_shoulder_cli_{}", std::process::id()));
+/// A task file in a fresh temporary directory (`tag`): `shoulder_inverse:` with the DAS3
+/// model and the lines `settings` (indented two spaces); returns (directory, task text, file).
+fn task_file(
+    tag: &str,
+    name: &str,
+    settings: &str,
+) -> (std::path::PathBuf, String, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("ocp_shoulder_{tag}_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml");
     let task = format!(
-        "name: short\nshoulder_inverse:\n  model: {}\n  motion:\n    from_deg: 20\n    to_deg: 60\n    raise_s: 0.5\n  step_s: 0.1\n",
+        "name: {name}\nshoulder_inverse:\n  model: {}\n{settings}",
         models.display()
     );
-    let file = dir.join("task.yaml");
+    let file = dir.join(format!("{tag}.yaml"));
     std::fs::write(&file, &task).unwrap();
-    let out = dir.join("out");
-    let o = ocp()
+    (dir, task, file)
+}
+
+/// `ocp -q inverse FILE -o OUT`.
+fn inverse(file: &Path, out: &Path) -> std::process::Output {
+    ocp()
         .args(["-q", "inverse"])
-        .arg(&file)
+        .arg(file)
         .arg("-o")
-        .arg(&out)
+        .arg(out)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+#[test]
+fn cli_runs_a_task_file_and_reports_bad_ones() {
+    let (dir, task, file) = task_file(
+        "task",
+        "short",
+        "  motion:\n    from_deg: 20\n    to_deg: 60\n    raise_s: 0.5\n  step_s: 0.1\n",
+    );
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml");
+    let out = dir.join("out");
+    let o = inverse(&file, &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for f in [
         "frames.csv",
@@ -258,23 +279,13 @@ fn a_criterion_that_stalls_writes_its_output_and_exits_1() {
     // run is not an input error: it writes everything, says which frames did not converge,
     // and exits 1 (0 with `solved` would be right too, should the solver converge one day;
     // exit 2 or missing output never)
-    let dir = std::env::temp_dir().join(format!("ocp_shoulder_stall_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/shoulder_das3.yaml");
-    let task = format!(
-        "name: cubed\nshoulder_inverse:\n  model: {}\n  motion:\n    plane_deg: 0\n    from_deg: 20\n    to_deg: 150\n    raise_s: 2.0\n  criterion: cubed_stress\n  step_s: 0.02\n",
-        models.display()
+    let (dir, _, file) = task_file(
+        "stall",
+        "cubed",
+        "  motion:\n    plane_deg: 0\n    from_deg: 20\n    to_deg: 150\n    raise_s: 2.0\n  criterion: cubed_stress\n  step_s: 0.02\n",
     );
-    let file = dir.join("cubed.yaml");
-    std::fs::write(&file, &task).unwrap();
     let out = dir.join("out");
-    let o = ocp()
-        .args(["-q", "inverse"])
-        .arg(&file)
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = inverse(&file, &out);
     let err = String::from_utf8_lossy(&o.stderr);
     for f in ["frames.csv", "forces.csv", "summary.json", "report.html"] {
         assert!(out.join(f).exists(), "{f} missing; {err}");
