@@ -84,6 +84,11 @@ mesh:
   points: 3
   scheme: flipped_lgr
   refine: false
+  # The accuracy check re-integrates every interval with Radau IIA, whose Jacobian of this
+  # phase's 182 states comes from one dual pass per state through all 138 muscle paths: it ran
+  # over 15 minutes here after Ipopt had converged (measured, session 18). Off until the check
+  # is cheap for a model this size; `--accuracy 5e-2` turns it on for one run.
+  accuracy: .inf
 solver:
   tolerance: 1.0e-6
   max_iterations: 1000

@@ -501,6 +501,12 @@ fn check_accuracy(problem: &Problem, sol: &mut Solution, checked: Option<Vec<Vec
         let o = crate::simulate::model::check_options(tol.min(problem.accuracy));
         crate::simulate::model::interval_deviations(problem, sol, &o)
     });
+    if crate::nlp::interrupt_flag().load(std::sync::atomic::Ordering::SeqCst) {
+        // Ctrl-C or SIGTERM during the re-integration: the solution stands, unchecked
+        sol.warnings
+            .push("the accuracy check was interrupted: the solution is not checked".into());
+        return;
+    }
     sol.accuracy = crate::solution::AccuracyCheck::new(sol, &d, problem.accuracy);
     if let Some(a) = sol.accuracy.as_ref().filter(|a| !a.ok) {
         let lgr = sol.phases.iter().any(|p| {

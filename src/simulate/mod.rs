@@ -29,6 +29,9 @@ use num_dual::{Dual64, DualNum};
 /// Errors of a simulation.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
+    /// Stopped by Ctrl-C or SIGTERM (the solver's interrupt flag).
+    #[error("interrupted")]
+    Interrupted,
     /// The state became NaN or infinite.
     #[error("the state is not finite at t = {t} s (the step may be too large for this method: try `--method radau`)")]
     NotFinite {
@@ -206,6 +209,9 @@ pub fn integrate<S: System>(
     let adaptive = o.adaptive && matches!(o.method, Method::Rk45 | Method::Radau);
     for &target in times {
         while target - t > 1e-12 * target.abs().max(1.0) {
+            if crate::nlp::interrupt_flag().load(std::sync::atomic::Ordering::Relaxed) {
+                return Err(SimError::Interrupted);
+            }
             if st.stats.steps + st.stats.rejected >= o.max_steps {
                 return Err(SimError::TooManySteps(o.max_steps));
             }
