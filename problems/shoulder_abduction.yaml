@@ -85,7 +85,7 @@ mesh:
   scheme: flipped_lgr
   refine: false
   # The accuracy check re-integrates every interval with Radau IIA, whose Jacobian of this
-  # phase's 182 states comes from one dual pass per state through all 138 muscle paths: it ran
+  # phase's 160 states comes from one dual pass per state through all 138 muscle paths: it ran
   # over 15 minutes here after Ipopt had converged (measured, session 18). Off until the check
   # is cheap for a model this size; `--accuracy 5e-2` turns it on for one run.
   accuracy: .inf
