@@ -410,13 +410,13 @@ impl Sharing<'_> {
         let (pdiag, q) = self.objective(criterion, &lay);
         let mut rows = Rows::default();
         self.balance_rows(&lay, &mut rows);
-        self.inequality_rows(criterion, caps, &lay, &mut rows);
+        self.inequality_rows(caps, &lay, &mut rows);
         let m_lin = rows.rhs.len();
         let mut cones = vec![
             SupportedConeT::ZeroConeT(nd),
             SupportedConeT::NonnegativeConeT(m_lin - nd),
         ];
-        self.cone_rows(criterion, &lay, &mut rows, &mut cones);
+        self.cone_rows(&lay, &mut rows, &mut cones);
         let n = lay.n;
         let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), pdiag);
         let m = rows.rhs.len();
@@ -523,19 +523,13 @@ impl Sharing<'_> {
 
     /// The inequalities (s = rhs − A x ≥ 0): activation bounds, min-max's epigraph, the caps,
     /// the extras' lower bounds, r± ≥ 0.
-    fn inequality_rows(
-        &self,
-        criterion: Criterion,
-        caps: Option<Caps>,
-        lay: &Columns,
-        rows: &mut Rows,
-    ) {
+    fn inequality_rows(&self, caps: Option<Caps>, lay: &Columns, rows: &mut Rows) {
         let (a_coef, p_coef, f0) = (self.a_coef, self.p_coef, self.f0);
         let (nm, nd) = (a_coef.len(), self.moments.len());
         for i in 0..nm {
             rows.row(&[(i, 1.0)], self.hi[i]);
             rows.row(&[(i, -1.0)], -self.lo[i]);
-            if let (Criterion::MinMaxStress, Some(s)) = (criterion, lay.minmax) {
+            if let Some(s) = lay.minmax {
                 // (A a + P)/F0 − s ≤ 0
                 rows.row(&[(i, a_coef[i] / f0[i]), (s, -1.0)], -p_coef[i] / f0[i]);
             }
@@ -560,16 +554,10 @@ impl Sharing<'_> {
     }
 
     /// The power cones of cubed stress and the second-order cones of the problem.
-    fn cone_rows(
-        &self,
-        criterion: Criterion,
-        lay: &Columns,
-        rows: &mut Rows,
-        cones: &mut Vec<SupportedConeT<f64>>,
-    ) {
+    fn cone_rows(&self, lay: &Columns, rows: &mut Rows, cones: &mut Vec<SupportedConeT<f64>>) {
         let (a_coef, p_coef, f0) = (self.a_coef, self.p_coef, self.f0);
         let nm = a_coef.len();
-        if let (Criterion::CubedStress, Some(s0)) = (criterion, lay.cubed) {
+        if let Some(s0) = lay.cubed {
             // (s_i, 1, g_i) ∈ K_pow(1/3) ⇔ s_i^(1/3) ≥ |g_i|, g_i = (A_i a_i + P_i)/F0_i
             for i in 0..nm {
                 let row = rows.rhs.len();

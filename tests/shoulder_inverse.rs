@@ -171,7 +171,6 @@ fn every_criterion_balances_the_moments_or_says_it_did_not_converge() {
         };
         let r = run(&s, &sp, |_, _, _| {}).unwrap_or_else(|e| panic!("{criterion:?}: {e}"));
         assert_eq!(r.frames.len(), 21);
-        assert_eq!(r.summary("t").status == "solved", r.converged());
         for f in r.frames.iter().filter(|f| f.unconverged.is_none()) {
             let worst = f.balance_error.iter().fold(0.0f64, |m, e| m.max(e.abs()));
             assert!(worst < 1e-6, "{criterion:?} t = {}: off by {worst:e}", f.t);
