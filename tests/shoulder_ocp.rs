@@ -757,3 +757,112 @@ fn element_force_outputs_match_the_model_and_finite_differences() {
         }
     }
 }
+
+/// The chain force −W(q)λ's closed-form Jacobian and Hessian against the same residual on
+/// generic second-order duals of all 14 variables (q and λ), the way the transcription
+/// differentiates a term without closed forms: equal to rounding.
+#[test]
+fn chain_force_derivatives_equal_generic_dual_numbers() {
+    use num_dual::Dual2SVec64;
+    let s = ocp_model(false);
+    let (q, _, _) = point(&s);
+    let lambda = [35.0, 12.0, 80.0];
+    let rows = s.rows();
+    let nu: Vec<f64> = (0..rows).map(|k| 0.7 + 0.4 * (k as f64).sin()).collect();
+    let x: Vec<Dual2SVec64<14>> = (0..14)
+        .map(|j| {
+            let v = if j < 11 { q[j] } else { lambda[j - 11] };
+            Dual2SVec64::<14>::from_re(v).derivative(j)
+        })
+        .collect();
+    let mut r = vec![Dual2SVec64::<14>::from_re(0.0); rows];
+    s.chain_force_residual(&x[..11], &x[11..], &mut r);
+    let j = s.chain_force_jacobian(&q, &lambda).expect("11 DOF");
+    let h = s.chain_force_hessian(&q, &lambda, &nu).expect("11 DOF");
+    let close = |a: f64, b: f64, what: &str| {
+        assert!(
+            (a - b).abs() <= 1e-9 * (1.0 + b.abs()),
+            "{what}: {a} against {b}"
+        );
+    };
+    let mut lagrangian = nalgebra::SMatrix::<f64, 14, 14>::zeros();
+    for k in 0..rows {
+        close(j.value[k], r[k].re, &format!("value {k}"));
+        let g = r[k].v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<14>);
+        for c in 0..11 {
+            close(j.dq[k][c], g[c], &format!("∂R_{k}/∂q_{c}"));
+        }
+        for c in 0..3 {
+            close(j.dl[k][c], g[11 + c], &format!("∂R_{k}/∂λ_{c}"));
+        }
+        lagrangian += r[k]
+            .v2
+            .unwrap_generic(nalgebra::Const::<14>, nalgebra::Const::<14>)
+            * nu[k];
+    }
+    for a in 0..11 {
+        for b in 0..11 {
+            close(h.qq[a][b], lagrangian[(a, b)], &format!("q_{a}–q_{b}"));
+        }
+        for k in 0..3 {
+            close(h.lq[k][a], lagrangian[(11 + k, a)], &format!("λ_{k}–q_{a}"));
+            for l in 0..3 {
+                close(lagrangian[(11 + k, 11 + l)], 0.0, "λ–λ");
+            }
+        }
+    }
+    // the chain force does reach the girdle: W is not zero there
+    assert!(j.dl.iter().take(6).flatten().any(|w| w.abs() > 1e-3));
+}
+
+/// Every element's length is unchanged by the coordinates outside its span (the structural
+/// dependency the structured derivatives rely on) and changes with some inside it, at two
+/// postures; the spans are smaller than the 11 coordinates for most elements.
+#[test]
+fn element_lengths_depend_on_their_spans_only() {
+    use num_dual::DualSVec64;
+    let s = ocp_model(false);
+    let (q45, _, _) = point(&s);
+    let (_, c) = s
+        .model
+        .rhythm_posture_near(0.0, 100.0, 0.0, 5.0, 81.441, None)
+        .unwrap();
+    let mut total = 0;
+    for q in [q45, c.angles] {
+        let qd: Vec<DualSVec64<11>> = (0..11)
+            .map(|j| DualSVec64::<11>::from_re(q[j]).derivative(j))
+            .collect();
+        let k = s.model.kinematics(&qd);
+        total = 0;
+        for i in 0..s.model.elements.len() {
+            let span = s.model.element_span(i);
+            total += span.coordinates.len();
+            let g = s
+                .model
+                .element_length(&k, i)
+                .eps
+                .unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
+            let name = &s.model.elements[i].name;
+            for j in 0..11 {
+                if !span.coordinates.contains(&j) {
+                    // zero but for the rounding of rotations composed in the thorax frame
+                    assert!(
+                        g[j].abs() < 1e-12,
+                        "{name}: ∂l/∂q_{j} = {} outside its span",
+                        g[j]
+                    );
+                }
+            }
+            assert!(
+                span.coordinates.iter().any(|&j| g[j].abs() > 1e-6),
+                "{name}: no coordinate of {:?} moves it",
+                span.coordinates
+            );
+        }
+    }
+    let ne = s.model.elements.len();
+    assert!(
+        total < 6 * ne,
+        "{total} span coordinates over {ne} elements"
+    );
+}

@@ -18,11 +18,13 @@
 //! over the sphere, cylinder and ellipsoid wrap objects with OpenSim's semantics (quadrants,
 //! finite cylinders, one segment per wrap object; see [`super::wrap`]).
 
+pub mod chain_force;
 pub mod dynamics;
 pub mod gh;
 mod load;
 pub mod muscles;
 pub mod ocp;
+pub mod spans;
 
 use super::multibody::{self, Multibody};
 use super::vec3::{self, V3};

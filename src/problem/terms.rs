@@ -508,7 +508,7 @@ impl ModelTerm {
     /// derivatives (else they return None: use dual numbers).
     pub fn has_closed_form_derivatives(&self) -> bool {
         match self {
-            ModelTerm::ChainMuscles { .. } => true,
+            ModelTerm::ChainMuscles { .. } | ModelTerm::ChainForce { .. } => true,
             ModelTerm::MuscleForce { model, .. } => {
                 model.ndof() <= crate::biomech::muscle_force::MAX_CLOSED_FORM_DOF
             }
@@ -547,6 +547,22 @@ impl ModelTerm {
                 value,
                 d: Box::new(move |k, s| {
                     Self::muscle_local(&q, &u, a, s).map_or(0.0, |l| jac[k * m + l])
+                }),
+            });
+        }
+        if let ModelTerm::ChainForce { model, q, lambda } = self {
+            let mut j = model.chain_force_jacobian(&s[q.clone()], &s[lambda.clone()])?;
+            let (q, lambda) = (q.clone(), lambda.clone());
+            return Some(SlotJacobian {
+                value: std::mem::take(&mut j.value),
+                d: Box::new(move |k, s| {
+                    if q.contains(&s) {
+                        j.dq[k][s - q.start]
+                    } else if lambda.contains(&s) {
+                        j.dl[k][s - lambda.start]
+                    } else {
+                        0.0
+                    }
                 }),
             });
         }
@@ -592,6 +608,19 @@ impl ModelTerm {
                     Self::muscle_local(&q, &u, a, s2),
                 ) {
                     (Some(i), Some(j)) => h[i * m + j],
+                    _ => 0.0,
+                }
+            }));
+        }
+        if let ModelTerm::ChainForce { model, q, lambda } = self {
+            let h = model.chain_force_hessian(&s[q.clone()], &s[lambda.clone()], nu)?;
+            let (q, lambda) = (q.clone(), lambda.clone());
+            return Some(Box::new(move |s1, s2| {
+                let qi = |s: usize| q.contains(&s).then(|| s - q.start);
+                let li = |s: usize| lambda.contains(&s).then(|| s - lambda.start);
+                match (qi(s1), li(s1), qi(s2), li(s2)) {
+                    (Some(i), _, Some(j), _) => h.qq[i][j],
+                    (_, Some(k), Some(j), _) | (Some(j), _, _, Some(k)) => h.lq[k][j],
                     _ => 0.0,
                 }
             }));

@@ -245,7 +245,7 @@ impl Shoulder {
     /// by the norm of its point gradient ∇_P F, evaluated in f64 and held fixed, so that a
     /// column is the unit normal carried to the coordinates; dual parts of W therefore omit
     /// the derivative of that norm, which is zero on the surface F = 0 anyway) and −L_conoid.
-    fn chain_functions<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
+    pub(crate) fn chain_functions<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
         let k = self.kinematics(q);
         let (m, a) = self.ellipsoid;
         let mut out: Vec<D> = self

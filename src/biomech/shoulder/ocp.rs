@@ -12,6 +12,7 @@
 //! ellipsoid, the conoid at its length). λ (TS, AI compressive ≥ 0, conoid tensile ≥ 0) and
 //! the normalised reserves r are controls, as are the accelerations u̇.
 
+use super::spans::Span;
 use super::Shoulder;
 use num_dual::{Derivative, Dual2SVec64, DualNum, DualSVec, DualSVec64};
 
@@ -233,7 +234,8 @@ impl ShoulderOcp {
     }
 
     /// [`ShoulderOcp::muscle_residual`] with its exact Jacobian (all [`ShoulderOcp::rows`]):
-    /// one pass of second-order duals over the 11 coordinates (and the arm's translations δ)
+    /// for each group of elements with one [`Span`], one pass of second-order duals over the
+    /// span's coordinates (and the arm's translations δ when the group crosses the GH joint)
     /// gives every path's l, ∇l and ∇²l; then with p = ∇_q l (dynamics rows) or ∂l/∂δ (GH
     /// rows): ∂(p F)/∂q = ∇_q p F + p (F_l ∇l + F_v ∇²l u), ∂/∂u = F_v p ∇lᵀ, ∂/∂a_i = p F_a.
     /// None unless the model has 11 coordinates.
@@ -241,62 +243,86 @@ impl ShoulderOcp {
         if q.len() != N {
             return None;
         }
-        Some(if self.gh_rows() > 0 {
-            self.jacobian_pass::<NT>(q, u, a)
-        } else {
-            self.jacobian_pass::<N>(q, u, a)
-        })
+        let (ne, rows) = (self.model.elements.len(), self.rows());
+        let mut out = MuscleJacobian {
+            value: vec![0.0; rows],
+            dq: vec![vec![0.0; N]; rows],
+            du: vec![vec![0.0; N]; rows],
+            da: vec![vec![0.0; ne]; rows],
+        };
+        for (span, elements) in self.model.span_groups() {
+            let local = Local::new(&span, rows > N);
+            macro_rules! pass {
+                ($($k:literal),*) => {
+                    match local.len() {
+                        $(n if n <= $k => self.jacobian_group::<$k>(q, u, a, &local, &elements, &mut out),)*
+                        _ => unreachable!("at most 14 local directions"),
+                    }
+                };
+            }
+            pass!(3, 6, 9, 11, 14);
+        }
+        Some(out)
     }
 
-    fn jacobian_pass<const M: usize>(&self, q: &[f64], u: &[f64], a: &[f64]) -> MuscleJacobian {
-        let ne = self.model.elements.len();
-        let qd: Vec<Dual2SVec64<M>> = (0..N)
-            .map(|j| Dual2SVec64::<M>::from_re(q[j]).derivative(j))
-            .collect();
-        let mut k = self.model.kinematics(&qd);
-        if M > N {
-            let delta = std::array::from_fn(|r| Dual2SVec64::<M>::from_re(0.0).derivative(N + r));
-            self.translate_arm(&mut k, delta);
-        }
-        let fd = self.ellipsoid_curvatures::<M>(q);
-        let mut out = MuscleJacobian {
-            value: vec![0.0; M],
-            dq: vec![vec![0.0; N]; M],
-            du: vec![vec![0.0; N]; M],
-            da: vec![vec![0.0; ne]; M],
+    /// [`ShoulderOcp::muscle_jacobian`]'s part of one group of `elements` (K ≥ the local
+    /// directions).
+    fn jacobian_group<const K: usize>(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        a: &[f64],
+        local: &Local,
+        elements: &[usize],
+        out: &mut MuscleJacobian,
+    ) {
+        let x = |v: f64, p: Option<usize>| {
+            let d = Dual2SVec64::<K>::from_re(v);
+            p.map_or(d, |p| d.derivative(p))
         };
-        for i in 0..ne {
+        let qd: Vec<Dual2SVec64<K>> = (0..N).map(|j| x(q[j], local.of(j))).collect();
+        let mut k = self.model.kinematics(&qd);
+        if local.delta {
+            let d0 = local.coords.len();
+            self.translate_arm(&mut k, std::array::from_fn(|r| x(0.0, Some(d0 + r))));
+        }
+        let fd = self.ellipsoid_curvatures::<K>(q, local, elements);
+        let nl = local.len();
+        for &i in elements {
             let l = self.model.element_length(&k, i);
-            let v1 = l.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<M>);
-            let curv: nalgebra::SMatrix<f64, M, N> = match fd.iter().find(|(e, _)| *e == i) {
-                Some((_, c)) => *c,
-                None => {
-                    l.v2.unwrap_generic(nalgebra::Const::<M>, nalgebra::Const::<M>)
-                        .fixed_view::<M, N>(0, 0)
-                        .into_owned()
-                }
+            let v1 = l.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<K>);
+            let v2 =
+                l.v2.unwrap_generic(nalgebra::Const::<K>, nalgebra::Const::<K>);
+            // ∂(∇_x l)/∂q_c by local direction (rows) and span coordinate (columns)
+            let curv = |p: usize, c: usize| match fd.iter().find(|(e, _)| *e == i) {
+                Some((_, m)) => m[(p, c)],
+                None => v2[(p, c)],
             };
+            let mut rows = vec![0.0; out.value.len()];
+            let mut rows_q = vec![[0.0; N]; out.value.len()];
+            for p in 0..nl {
+                rows[local.row(p)] = v1[p];
+                for (c, &jc) in local.coords.iter().enumerate() {
+                    rows_q[local.row(p)][jc] = curv(p, c);
+                }
+            }
             let d = ElementDerivatives {
                 l: l.re,
-                g: std::array::from_fn(|j| v1[j]),
-                h: curv.fixed_view::<N, N>(0, 0).into_owned(),
+                g: local.vector(|p| v1[p]),
+                h: local.square(curv),
             };
-            let rows: Vec<f64> = (0..M).map(|r| v1[r]).collect();
-            let rows_q: Vec<[f64; N]> = (0..M)
-                .map(|r| std::array::from_fn(|c| curv[(r, c)]))
-                .collect();
-            accumulate_jacobian(self, &mut out, i, &d, u, a[i], &rows, &rows_q);
+            accumulate_jacobian(self, out, i, &d, u, a[i], &rows, &rows_q);
         }
-        out
     }
 
     /// Σ_k ν_k ∂²R_k of the rows R (dynamics: R = Σ_i ∇l_i F_i; with ν of 14 entries also the
     /// GH rows Σ_i ∂l_i/∂δ F_i) with respect to (q, u, a). ν·R = Σ_i c_i F_i with
-    /// c_i = ∇_{q,δ} l_i · ν, the length's derivative in direction ν (on q and on δ): one pass
-    /// of second-order duals over q with first-order parts along ν and u on top gives l, ∇l,
-    /// ∇²l, c, ∇c, ∇²c and ∂³l[u] (see [`accumulate_hessian`]). Exact, except that the
-    /// third-derivative terms of the 12 ellipsoid-wrapped paths are left out of the q–q block.
-    /// None unless the model has 11 coordinates.
+    /// c_i = ∇_{q,δ} l_i · ν, the length's derivative in direction ν (on q and on δ): per
+    /// group of elements with one [`Span`], one pass of second-order duals over the span's
+    /// coordinates with first-order parts along ν and u on top gives l, ∇l, ∇²l, c, ∇c, ∇²c
+    /// and ∂³l[u] (see [`accumulate_hessian`]). Exact, except that the third-derivative terms
+    /// of the 12 ellipsoid-wrapped paths are left out of the q–q block. None unless the model
+    /// has 11 coordinates.
     pub fn muscle_hessian(
         &self,
         q: &[f64],
@@ -309,27 +335,6 @@ impl ShoulderOcp {
         }
         let gh = nu.len() == NT && self.gh_rows() > 0;
         let ne = self.model.elements.len();
-        let c2 = |x: f64| Dual2SVec64::<N>::from_re(x);
-        let dir = |re: Dual2SVec64<N>, along_nu: f64, along_u: f64| {
-            DualSVec::new(
-                re,
-                Derivative::some(nalgebra::SVector::from([c2(along_nu), c2(along_u)])),
-            )
-        };
-        let qd: Vec<DualSVec<Dual2SVec64<N>, 2>> = (0..N)
-            .map(|j| dir(c2(q[j]).derivative(j), nu[j], u[j]))
-            .collect();
-        let mut k = self.model.kinematics(&qd);
-        // (element, ∇²_q l, ∇_q c) of the ellipsoid paths, from differences
-        let fd: Vec<(usize, nalgebra::SMatrix<f64, N, N>, [f64; N])> = if gh {
-            self.translate_arm(
-                &mut k,
-                std::array::from_fn(|r| dir(c2(0.0), nu[N + r], 0.0)),
-            );
-            along(self.ellipsoid_curvatures::<NT>(q), nu)
-        } else {
-            along(self.ellipsoid_curvatures::<N>(q), nu)
-        };
         let mut out = MuscleHessian {
             qq: vec![vec![0.0; N]; N],
             uq: vec![vec![0.0; N]; N],
@@ -337,46 +342,100 @@ impl ShoulderOcp {
             aq: vec![vec![0.0; N]; ne],
             au: vec![vec![0.0; N]; ne],
         };
-        let sq = |x: &Dual2SVec64<N>| {
-            x.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>)
-        };
-        for i in 0..ne {
-            let lt = self.model.element_length(&k, i);
-            let g = lt.re.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
-            let dirs = lt.eps.unwrap_generic(nalgebra::Const::<2>, nalgebra::U1);
-            let (cn, cu) = (&dirs[0], &dirs[1]);
-            let (h, z, third) = match fd.iter().find(|(e, _, _)| *e == i) {
-                Some((_, h, z)) => (*h, *z, None),
-                None => {
-                    let zv = cn.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
-                    (
-                        sq(&lt.re),
-                        std::array::from_fn(|m| zv[m]),
-                        Some((sq(cn), sq(cu))),
-                    )
-                }
-            };
-            let d = ElementDerivatives {
-                l: lt.re.re,
-                g: std::array::from_fn(|j| g[j]),
-                h,
-            };
-            accumulate_hessian(self, &mut out, i, &d, u, a[i], (cn.re, &z), third);
+        for (span, elements) in self.model.span_groups() {
+            let local = Local::new(&span, gh);
+            macro_rules! pass {
+                ($($k:literal),*) => {
+                    match local.coords.len() {
+                        $(n if n <= $k => self.hessian_group::<$k>(q, u, a, nu, &local, &elements, &mut out),)*
+                        _ => unreachable!("at most 11 coordinates"),
+                    }
+                };
+            }
+            pass!(3, 6, 9, 11);
         }
         Some(out)
     }
 
-    /// ∂(∇_x l)/∂q (M × 11, x = q, or q and the arm's translations δ when M = 14) of the
-    /// elements that wrap over an ellipsoid, by central differences of their exact gradients
-    /// (step 1e-5 rad; the q–q block symmetrised). The ellipsoid path's derivatives come from
-    /// the envelope theorem at the f64 geodesic: exact to first order, but its second
-    /// derivatives miss how the geodesic moves (up to 0.1 m/rad² off for the serratus).
-    fn ellipsoid_curvatures<const M: usize>(
+    /// [`ShoulderOcp::muscle_hessian`]'s part of one group of `elements` (K ≥ the span's
+    /// coordinates; δ carries only the direction ν here).
+    #[allow(clippy::too_many_arguments)]
+    fn hessian_group<const K: usize>(
         &self,
         q: &[f64],
-    ) -> Vec<(usize, nalgebra::SMatrix<f64, M, N>)> {
+        u: &[f64],
+        a: &[f64],
+        nu: &[f64],
+        local: &Local,
+        elements: &[usize],
+        out: &mut MuscleHessian,
+    ) {
+        let c2 = |x: f64| Dual2SVec64::<K>::from_re(x);
+        let dir = |re: Dual2SVec64<K>, along_nu: f64, along_u: f64| {
+            DualSVec::new(
+                re,
+                Derivative::some(nalgebra::SVector::from([c2(along_nu), c2(along_u)])),
+            )
+        };
+        let qd: Vec<DualSVec<Dual2SVec64<K>, 2>> = (0..N)
+            .map(|j| match local.of(j) {
+                Some(p) => dir(c2(q[j]).derivative(p), nu[j], u[j]),
+                None => dir(c2(q[j]), 0.0, 0.0),
+            })
+            .collect();
+        let mut k = self.model.kinematics(&qd);
+        // (element, ∇²_q l, ∇_q c) of the ellipsoid paths, from differences
+        let fd: Vec<(usize, nalgebra::SMatrix<f64, N, N>, [f64; N])> = if local.delta {
+            self.translate_arm(
+                &mut k,
+                std::array::from_fn(|r| dir(c2(0.0), nu[N + r], 0.0)),
+            );
+            local.along(self.ellipsoid_curvatures::<14>(q, local, elements), nu)
+        } else {
+            local.along(self.ellipsoid_curvatures::<K>(q, local, elements), nu)
+        };
+        let sq = |x: &Dual2SVec64<K>| {
+            let m =
+                x.v2.unwrap_generic(nalgebra::Const::<K>, nalgebra::Const::<K>);
+            local.square(|p, c| m[(p, c)])
+        };
+        for &i in elements {
+            let lt = self.model.element_length(&k, i);
+            let g = lt.re.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<K>);
+            let dirs = lt.eps.unwrap_generic(nalgebra::Const::<2>, nalgebra::U1);
+            let (cn, cu) = (&dirs[0], &dirs[1]);
+            let (d, z, third) = match fd.iter().find(|(e, _, _)| *e == i) {
+                Some((_, h, z)) => (local.derivatives(lt.re.re, |p| g[p], *h), *z, None),
+                None => {
+                    let zv = cn.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<K>);
+                    (
+                        local.derivatives(lt.re.re, |p| g[p], sq(&lt.re)),
+                        local.vector(|p| zv[p]),
+                        Some((sq(cn), sq(cu))),
+                    )
+                }
+            };
+            accumulate_hessian(self, out, i, &d, u, a[i], (cn.re, &z), third);
+        }
+    }
+
+    /// ∂(∇_x l)/∂q (local directions × span coordinates; x = the span's coordinates, then the
+    /// arm's translations δ when `local` has them) of the `elements` that wrap over an
+    /// ellipsoid, by central differences of their exact gradients along the span's
+    /// coordinates (step 1e-5 rad; the coordinate block symmetrised). The ellipsoid path's
+    /// derivatives come from the envelope theorem at the f64 geodesic: exact to first order,
+    /// but its second derivatives miss how the geodesic moves (up to 0.1 m/rad² off for the
+    /// serratus). K ≥ the local directions.
+    fn ellipsoid_curvatures<const K: usize>(
+        &self,
+        q: &[f64],
+        local: &Local,
+        elements: &[usize],
+    ) -> Vec<(usize, nalgebra::SMatrix<f64, K, N>)> {
         let m = &self.model;
-        let which: Vec<usize> = (0..m.elements.len())
+        let which: Vec<usize> = elements
+            .iter()
+            .copied()
             .filter(|&i| {
                 m.elements[i]
                     .wraps
@@ -387,40 +446,42 @@ impl ShoulderOcp {
         if which.is_empty() {
             return Vec::new();
         }
-        let grads = |q: &[f64]| -> Vec<[f64; M]> {
-            let qd: Vec<DualSVec64<M>> = (0..N)
-                .map(|j| DualSVec64::<M>::from_re(q[j]).derivative(j))
-                .collect();
+        let grads = |q: &[f64]| -> Vec<[f64; K]> {
+            let x = |v: f64, p: Option<usize>| {
+                let d = DualSVec64::<K>::from_re(v);
+                p.map_or(d, |p| d.derivative(p))
+            };
+            let qd: Vec<DualSVec64<K>> = (0..N).map(|j| x(q[j], local.of(j))).collect();
             let mut k = m.kinematics(&qd);
-            if M > N {
-                let delta =
-                    std::array::from_fn(|r| DualSVec64::<M>::from_re(0.0).derivative(N + r));
-                self.translate_arm(&mut k, delta);
+            if local.delta {
+                let d0 = local.coords.len();
+                self.translate_arm(&mut k, std::array::from_fn(|r| x(0.0, Some(d0 + r))));
             }
             which
                 .iter()
                 .map(|&i| {
                     let l = m.element_length(&k, i);
-                    let e = l.eps.unwrap_generic(nalgebra::Const::<M>, nalgebra::U1);
+                    let e = l.eps.unwrap_generic(nalgebra::Const::<K>, nalgebra::U1);
                     std::array::from_fn(|j| e[j])
                 })
                 .collect()
         };
         let step = 1e-5;
-        let mut hs = vec![nalgebra::SMatrix::<f64, M, N>::zeros(); which.len()];
-        for c in 0..N {
+        let mut hs = vec![nalgebra::SMatrix::<f64, K, N>::zeros(); which.len()];
+        for (c, &jc) in local.coords.iter().enumerate() {
             let (mut qp, mut qm) = (q.to_vec(), q.to_vec());
-            qp[c] += step;
-            qm[c] -= step;
+            qp[jc] += step;
+            qm[jc] -= step;
             let (gp, gm) = (grads(&qp), grads(&qm));
             for (h, (p, mm)) in hs.iter_mut().zip(gp.iter().zip(&gm)) {
-                for r in 0..M {
+                for r in 0..K {
                     h[(r, c)] = (p[r] - mm[r]) / (2.0 * step);
                 }
             }
         }
+        let nc = local.coords.len();
         for h in &mut hs {
-            for r in 0..N {
+            for r in 0..nc {
                 for c in 0..r {
                     let s = 0.5 * (h[(r, c)] + h[(c, r)]);
                     h[(r, c)] = s;
@@ -499,17 +560,97 @@ impl ShoulderOcp {
     }
 }
 
-/// The ellipsoid paths' curvatures as (element, ∇²_q l, ∇_q c) with c = ∇_x l · ν.
-fn along<const M: usize>(
-    fd: Vec<(usize, nalgebra::SMatrix<f64, M, N>)>,
-    nu: &[f64],
-) -> Vec<(usize, nalgebra::SMatrix<f64, N, N>, [f64; N])> {
-    fd.into_iter()
-        .map(|(i, c)| {
-            let z = std::array::from_fn(|m| (0..M).map(|r| nu[r] * c[(r, m)]).sum());
-            (i, c.fixed_view::<N, N>(0, 0).into_owned(), z)
-        })
-        .collect()
+/// One span's local directions ([`ShoulderOcp::muscle_jacobian`],
+/// [`ShoulderOcp::muscle_hessian`]): its coordinates, then the arm's three translations δ
+/// when it crosses the GH joint and the GH rows are wanted.
+struct Local<'s> {
+    /// The span's coordinates (global indices).
+    coords: &'s [usize],
+    /// Whether δ follows them.
+    delta: bool,
+    /// The local direction of each global coordinate.
+    index: [Option<usize>; N],
+}
+
+impl<'s> Local<'s> {
+    fn new(span: &'s Span, gh_rows: bool) -> Local<'s> {
+        let mut index = [None; N];
+        for (p, &j) in span.coordinates.iter().enumerate() {
+            index[j] = Some(p);
+        }
+        Local {
+            coords: &span.coordinates,
+            delta: gh_rows && span.crosses_gh,
+            index,
+        }
+    }
+
+    /// Number of local directions.
+    fn len(&self) -> usize {
+        self.coords.len() + if self.delta { 3 } else { 0 }
+    }
+
+    /// The local direction of global coordinate `j` (None: outside the span).
+    fn of(&self, j: usize) -> Option<usize> {
+        self.index[j]
+    }
+
+    /// The row (0..14: coordinates, then δ) of local direction `p`.
+    fn row(&self, p: usize) -> usize {
+        match self.coords.get(p) {
+            Some(&j) => j,
+            None => N + p - self.coords.len(),
+        }
+    }
+
+    /// A vector over the coordinates from its span part `f(p)`.
+    fn vector(&self, f: impl Fn(usize) -> f64) -> [f64; N] {
+        let mut v = [0.0; N];
+        for (p, &j) in self.coords.iter().enumerate() {
+            v[j] = f(p);
+        }
+        v
+    }
+
+    /// A coordinate matrix from its span block `f(p, c)`.
+    fn square(&self, f: impl Fn(usize, usize) -> f64) -> nalgebra::SMatrix<f64, N, N> {
+        let mut m = nalgebra::SMatrix::<f64, N, N>::zeros();
+        for (p, &j) in self.coords.iter().enumerate() {
+            for (c, &jc) in self.coords.iter().enumerate() {
+                m[(j, jc)] = f(p, c);
+            }
+        }
+        m
+    }
+
+    /// One element's l, ∇l (span part `g(p)`) and ∇²l.
+    fn derivatives(
+        &self,
+        l: f64,
+        g: impl Fn(usize) -> f64,
+        h: nalgebra::SMatrix<f64, N, N>,
+    ) -> ElementDerivatives {
+        ElementDerivatives {
+            l,
+            g: self.vector(g),
+            h,
+        }
+    }
+
+    /// The ellipsoid paths' curvatures (local directions × span coordinates) as
+    /// (element, ∇²_q l, ∇_q c) with c = ∇_x l · ν.
+    fn along<const K: usize>(
+        &self,
+        fd: Vec<(usize, nalgebra::SMatrix<f64, K, N>)>,
+        nu: &[f64],
+    ) -> Vec<(usize, nalgebra::SMatrix<f64, N, N>, [f64; N])> {
+        fd.into_iter()
+            .map(|(i, m)| {
+                let z = self.vector(|c| (0..self.len()).map(|p| nu[self.row(p)] * m[(p, c)]).sum());
+                (i, self.square(|p, c| m[(p, c)]), z)
+            })
+            .collect()
+    }
 }
 
 /// One element's path length l, its gradient ∇_q l and curvature ∇²_q l at a point.
