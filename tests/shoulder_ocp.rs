@@ -866,3 +866,122 @@ fn element_lengths_depend_on_their_spans_only() {
         "{total} span coordinates over {ne} elements"
     );
 }
+
+/// The shoulder NLP (one interval per phase) against central differences at its initial
+/// guess, column by column at one collocation point: the Jacobian of the constraints in
+/// every state and control column there, the Hessian of the Lagrangian in the activation
+/// columns (exact: the q–q block's omitted third-derivative terms are not in them). Entries
+/// the structural pattern leaves out — the muscle term's rows and pairs outside each
+/// element's span — must be zero, and every entry in it must match.
+#[test]
+fn shoulder_nlp_derivatives_match_differences_in_the_columns_of_one_point() {
+    use ocp::nlp::Nlp;
+    let o = ocp::driver::Overrides {
+        intervals: Some(1),
+        ..Default::default()
+    };
+    let (_, problem) = ocp::driver::load(&problem_file(), &o).expect("loads");
+    let mut tr = ocp::transcription::Transcription::new(&problem).expect("transcribes");
+    let (n, m) = (tr.num_variables(), tr.num_constraints());
+    let x0 = tr.x0.clone();
+    let lambda: Vec<f64> = (0..m).map(|i| 0.5 + 0.25 * (i % 5) as f64).collect();
+    let (jn, hn) = (tr.jacobian_nonzeros(), tr.hessian_nonzeros());
+    let (mut jr, mut jc) = (vec![0; jn], vec![0; jn]);
+    tr.jacobian_structure(&mut jr, &mut jc);
+    let (mut hr, mut hc) = (vec![0; hn], vec![0; hn]);
+    tr.hessian_structure(&mut hr, &mut hc);
+    let mut jv = vec![0.0; jn];
+    tr.jacobian_values(&x0, true, &mut jv).unwrap();
+    let mut hv = vec![0.0; hn];
+    tr.hessian_values(&x0, true, 1.0, &lambda, &mut hv).unwrap();
+    // ∇L = ∇f + Jᵀλ
+    let mut grad_l = |tr: &mut ocp::transcription::Transcription, x: &[f64]| -> Vec<f64> {
+        let mut g = vec![0.0; n];
+        tr.gradient(x, true, &mut g).unwrap();
+        let mut v = vec![0.0; jn];
+        tr.jacobian_values(x, true, &mut v).unwrap();
+        for k in 0..jn {
+            g[jc[k]] += lambda[jr[k]] * v[k];
+        }
+        g
+    };
+    let at_point = " at point 2 of phase 'raise'";
+    let columns: Vec<usize> = (0..n)
+        .filter(|&v| tr.describe_var(v).ends_with(at_point))
+        .collect();
+    assert!(columns.len() > 300, "{} columns", columns.len());
+    let (mut worst_j, mut worst_h, mut checked_h) =
+        ((0.0f64, String::new()), (0.0f64, String::new()), 0);
+    for &c in &columns {
+        let h = 1e-6 * (1.0 + x0[c].abs());
+        let (mut xp, mut xm) = (x0.clone(), x0.clone());
+        xp[c] += h;
+        xm[c] -= h;
+        let (mut gp, mut gm) = (vec![0.0; m], vec![0.0; m]);
+        tr.constraints(&xp, true, &mut gp).unwrap();
+        tr.constraints(&xm, true, &mut gm).unwrap();
+        let mut exact = vec![0.0; m];
+        for k in (0..jn).filter(|&k| jc[k] == c) {
+            exact[jr[k]] += jv[k];
+        }
+        for r in 0..m {
+            let fd = (gp[r] - gm[r]) / (2.0 * h);
+            let err = (exact[r] - fd).abs() / (1.0 + fd.abs());
+            if err > worst_j.0 {
+                worst_j = (
+                    err,
+                    format!(
+                        "{} / {}: {} against {fd}",
+                        tr.describe_row(r),
+                        tr.describe_var(c),
+                        exact[r]
+                    ),
+                );
+            }
+        }
+        if !tr.describe_var(c).starts_with("state 'a_") {
+            continue;
+        }
+        checked_h += 1;
+        let (lp, lm) = (grad_l(&mut tr, &xp), grad_l(&mut tr, &xm));
+        let mut exact = vec![0.0; n];
+        for k in 0..hn {
+            if hc[k] == c {
+                exact[hr[k]] += hv[k];
+            } else if hr[k] == c {
+                exact[hc[k]] += hv[k];
+            }
+        }
+        for r in 0..n {
+            let fd = (lp[r] - lm[r]) / (2.0 * h);
+            let err = (exact[r] - fd).abs() / (1.0 + fd.abs());
+            if err > worst_h.0 {
+                worst_h = (
+                    err,
+                    format!(
+                        "{} / {}: {} against {fd}",
+                        tr.describe_var(r),
+                        tr.describe_var(c),
+                        exact[r]
+                    ),
+                );
+            }
+        }
+    }
+    assert_eq!(
+        checked_h,
+        problem.phases[0].shoulder().unwrap().model.elements.len()
+    );
+    assert!(
+        worst_j.0 < 1e-5,
+        "Jacobian: worst {:.2e}: {}",
+        worst_j.0,
+        worst_j.1
+    );
+    assert!(
+        worst_h.0 < 1e-5,
+        "Hessian: worst {:.2e}: {}",
+        worst_h.0,
+        worst_h.1
+    );
+}

@@ -403,6 +403,31 @@ impl ModelTerm {
         v
     }
 
+    /// The slots output `k` reads, sorted, when that is fewer than [`ModelTerm::inputs`]
+    /// (None: all of them). The shoulder's muscle term: row j (coordinate j) reads the
+    /// activations of the elements whose span has j, a GH force row those that cross the GH
+    /// joint; every row reads all q and u.
+    pub fn output_inputs(&self, k: usize) -> Option<Vec<usize>> {
+        let ModelTerm::ChainMuscles { model, q, u, a } = self else {
+            return None;
+        };
+        let n = q.len();
+        let mut v: Vec<usize> = q.clone().chain(u.clone()).collect();
+        for (i, ai) in a.clone().enumerate() {
+            let span = model.model.element_span(i);
+            let reads = if k < n {
+                span.coordinates.contains(&k)
+            } else {
+                span.crosses_gh
+            };
+            if reads {
+                v.push(ai);
+            }
+        }
+        v.sort_unstable();
+        Some(v)
+    }
+
     /// Slot pairs with a possibly nonzero second derivative (lower triangle by slot).
     pub fn hessian_pairs(&self) -> Vec<(usize, usize)> {
         let without = |skip: &dyn Fn(usize, usize) -> bool| -> Vec<(usize, usize)> {
@@ -445,11 +470,20 @@ impl ModelTerm {
                 v.extend(cross_pairs(lambda.clone(), &qs));
                 v
             }
-            // affine in each activation: no a–a pairs
-            ModelTerm::ChainMuscles { q, u, a, .. } => {
+            // affine in each activation (no a–a pairs), a_i coupled with the coordinates and
+            // speeds of element i's span only
+            ModelTerm::ChainMuscles { model, q, u, a } => {
                 let qu: Vec<usize> = q.clone().chain(u.clone()).collect();
                 let mut v = all_pairs(&qu);
-                v.extend(cross_pairs(a.clone(), &qu));
+                for (i, ai) in a.clone().enumerate() {
+                    let span = model.model.element_span(i);
+                    let mine: Vec<usize> = span
+                        .coordinates
+                        .iter()
+                        .flat_map(|&j| [q.start + j, u.start + j])
+                        .collect();
+                    v.extend(cross_pairs(ai..ai + 1, &mine));
+                }
                 v
             }
             ModelTerm::Chain { q, .. } => all_pairs(&q.clone().collect::<Vec<_>>()),

@@ -143,8 +143,8 @@ struct Element {
     scale: (f64, Vec<(usize, f64)>),
     /// global variable of each local variable
     vars: Vec<usize>,
-    /// per output: Jacobian nonzero (Row target) or gradient index (Objective) of each local
-    /// variable
+    /// per output: Jacobian nonzero (Row target; `sparsity::NO_ENTRY` where the output does
+    /// not read the variable) or gradient index (Objective) of each local variable
     jac: Vec<Vec<usize>>,
     /// (local a, local b, Hessian nonzero)
     hess: Vec<(usize, usize, usize)>,
@@ -1100,7 +1100,9 @@ impl Nlp for Transcription {
             let n = el.vars.len();
             for (k, jac) in el.jac.iter().enumerate() {
                 for (j, &nz) in jac.iter().enumerate() {
-                    vals[nz] += sc.grads[k * n + j];
+                    if nz != sparsity::NO_ENTRY {
+                        vals[nz] += sc.grads[k * n + j];
+                    }
                 }
             }
         });

@@ -43,6 +43,13 @@ impl Kernel {
             Kernel::Model(t) => t.inputs(),
         }
     }
+    /// The slots output `k` reads, sorted (None: all of [`Kernel::inputs`]).
+    pub(super) fn output_inputs(&self, k: usize) -> Option<Vec<usize>> {
+        match self {
+            Kernel::Expr(_) => None,
+            Kernel::Model(t) => t.output_inputs(k),
+        }
+    }
     /// Slot pairs with a possibly nonzero second derivative (lower triangle by slot).
     pub(super) fn hessian_pairs(&self, tapes: &[Tape]) -> Vec<(usize, usize)> {
         match self {
@@ -172,6 +179,29 @@ fn local_hessian_pairs(
     pairs
 }
 
+/// An element's Jacobian entry for a local variable that its output does not read
+/// ([`Kernel::output_inputs`]): structurally zero, no nonzero.
+pub(super) const NO_ENTRY: usize = usize::MAX;
+
+/// Which local variables output `k` reads (None: all): those of its slots, and the scale's.
+fn output_locals(
+    kernel: &Kernel,
+    k: usize,
+    slots: &LocalSlots,
+    scale: &(f64, Vec<(usize, f64)>),
+    nvars: usize,
+) -> Option<Vec<bool>> {
+    let ins = kernel.output_inputs(k)?;
+    let mut reads = vec![false; nvars];
+    for (s, _, terms) in slots {
+        if ins.binary_search(s).is_ok() {
+            terms.iter().for_each(|&(l, _)| reads[l] = true);
+        }
+    }
+    scale.1.iter().for_each(|&(l, _)| reads[l] = true);
+    Some(reads)
+}
+
 /// The Jacobian and Hessian structure with the finished elements.
 pub(super) struct Structure {
     /// (row, Jacobian nonzero, coefficient) of the constant Jacobian entries.
@@ -249,8 +279,18 @@ impl Structure {
         let jac: Vec<Vec<usize>> = re
             .targets
             .iter()
-            .map(|t| match t {
-                Target::Row(r) => vars.iter().map(|&v| self.jac_index(*r, v)).collect(),
+            .enumerate()
+            .map(|(k, t)| match t {
+                Target::Row(r) => {
+                    let reads = output_locals(&re.kernel, k, &slots, &scale, vars.len());
+                    vars.iter()
+                        .enumerate()
+                        .map(|(l, &v)| match &reads {
+                            Some(m) if !m[l] => NO_ENTRY,
+                            _ => self.jac_index(*r, v),
+                        })
+                        .collect()
+                }
                 Target::Objective => vars.clone(),
             })
             .collect();

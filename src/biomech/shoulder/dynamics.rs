@@ -241,10 +241,13 @@ impl Shoulder {
             .collect()
     }
 
-    /// The scalar closed-chain functions whose gradients make W: F(TS), F(AI) (each divided
-    /// by the norm of its point gradient ∇_P F, evaluated in f64 and held fixed, so that a
-    /// column is the unit normal carried to the coordinates; dual parts of W therefore omit
-    /// the derivative of that norm, which is zero on the surface F = 0 anyway) and −L_conoid.
+    /// The scalar closed-chain functions whose gradients make W: F(TS), F(AI), each divided
+    /// by the norm of its point gradient |∇_P F| (so that on the surface F = 0 a column is
+    /// the unit normal carried to the coordinates), and −L_conoid. The norm is a function of
+    /// q like the rest: W's derivatives are those of the f64 functions. (Held fixed at its
+    /// f64 value, as before session 19, it left ∇F ∇|∇_P F|ᵀ λ/|∇_P F|² out of the Jacobian
+    /// of W λ, which is not zero on the surface: up to 30 N·m/rad against 1 N·m/rad in
+    /// `tests/shoulder_ocp.rs`'s column check.)
     pub(crate) fn chain_functions<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
         let k = self.kinematics(q);
         let (m, a) = self.ellipsoid;
@@ -252,8 +255,8 @@ impl Shoulder {
             .contact_points(&k)
             .into_iter()
             .map(|p| {
-                let g: Vec<f64> = (0..3)
-                    .map(|i| 2.0 * (p[i].re() - m[i]) / (a[i] * a[i]))
+                let g: Vec<D> = (0..3)
+                    .map(|i| (p[i] - m[i]) * (2.0 / (a[i] * a[i])))
                     .collect();
                 let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
                 self.ellipsoid_value(p) / gn
