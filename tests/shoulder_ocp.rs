@@ -895,7 +895,7 @@ fn shoulder_nlp_derivatives_match_differences_in_the_columns_of_one_point() {
     let mut hv = vec![0.0; hn];
     tr.hessian_values(&x0, true, 1.0, &lambda, &mut hv).unwrap();
     // ∇L = ∇f + Jᵀλ
-    let mut grad_l = |tr: &mut ocp::transcription::Transcription, x: &[f64]| -> Vec<f64> {
+    let grad_l = |tr: &mut ocp::transcription::Transcription, x: &[f64]| -> Vec<f64> {
         let mut g = vec![0.0; n];
         tr.gradient(x, true, &mut g).unwrap();
         let mut v = vec![0.0; jn];
@@ -924,20 +924,13 @@ fn shoulder_nlp_derivatives_match_differences_in_the_columns_of_one_point() {
         for k in (0..jn).filter(|&k| jc[k] == c) {
             exact[jr[k]] += jv[k];
         }
-        for r in 0..m {
-            let fd = (gp[r] - gm[r]) / (2.0 * h);
-            let err = (exact[r] - fd).abs() / (1.0 + fd.abs());
-            if err > worst_j.0 {
-                worst_j = (
-                    err,
-                    format!(
-                        "{} / {}: {} against {fd}",
-                        tr.describe_row(r),
-                        tr.describe_var(c),
-                        exact[r]
-                    ),
-                );
-            }
+        let (err, r, fd) = worst_entry(&exact, &gp, &gm, h);
+        if err > worst_j.0 {
+            let what = (tr.describe_row(r), tr.describe_var(c));
+            worst_j = (
+                err,
+                format!("{} / {}: {} against {fd}", what.0, what.1, exact[r]),
+            );
         }
         if !tr.describe_var(c).starts_with("state 'a_") {
             continue;
@@ -952,20 +945,13 @@ fn shoulder_nlp_derivatives_match_differences_in_the_columns_of_one_point() {
                 exact[hc[k]] += hv[k];
             }
         }
-        for r in 0..n {
-            let fd = (lp[r] - lm[r]) / (2.0 * h);
-            let err = (exact[r] - fd).abs() / (1.0 + fd.abs());
-            if err > worst_h.0 {
-                worst_h = (
-                    err,
-                    format!(
-                        "{} / {}: {} against {fd}",
-                        tr.describe_var(r),
-                        tr.describe_var(c),
-                        exact[r]
-                    ),
-                );
-            }
+        let (err, r, fd) = worst_entry(&exact, &lp, &lm, h);
+        if err > worst_h.0 {
+            let what = (tr.describe_var(r), tr.describe_var(c));
+            worst_h = (
+                err,
+                format!("{} / {}: {} against {fd}", what.0, what.1, exact[r]),
+            );
         }
     }
     assert_eq!(
@@ -984,4 +970,18 @@ fn shoulder_nlp_derivatives_match_differences_in_the_columns_of_one_point() {
         worst_h.0,
         worst_h.1
     );
+}
+
+/// The largest relative error of `exact` against the central differences (plus − minus)/2h:
+/// (error, entry, difference).
+fn worst_entry(exact: &[f64], plus: &[f64], minus: &[f64], h: f64) -> (f64, usize, f64) {
+    let mut worst = (0.0, 0, 0.0);
+    for r in 0..exact.len() {
+        let fd = (plus[r] - minus[r]) / (2.0 * h);
+        let err = (exact[r] - fd).abs() / (1.0 + fd.abs());
+        if err > worst.0 {
+            worst = (err, r, fd);
+        }
+    }
+    worst
 }
