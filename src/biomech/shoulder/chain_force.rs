@@ -1,13 +1,15 @@
 //! The closed chain's generalised force in the shoulder OCP, R = −W(q)λ, with exact
 //! derivatives from one pass of dual numbers.
 //!
-//! W's columns are the gradients of the chain functions c_k (TS and AI on the thorax
-//! ellipsoid, the conoid length; [`super::Shoulder::constraint_basis`]), so
-//! R_j = −Σ_k λ_k ∂c_k/∂q_j and
-//! - ∂R_j/∂q_m = −Σ_k λ_k ∂²c_k/∂q_j∂q_m, ∂R_j/∂λ_k = −∂c_k/∂q_j: one second-order pass over
-//!   the coordinates gives c_k, ∇c_k and ∇²c_k;
-//! - ν·R = −Σ_k λ_k (∇c_k · ν): its q–q block is −Σ_k λ_k ∇²(∇c_k · ν) and its λ_k–q block
-//!   −∇(∇c_k · ν), from one second-order pass with a first-order direction ν on top.
+//! W's columns ([`super::Shoulder::constraint_basis`]) are the contacts' unit normals carried
+//! to the coordinates, W_k = ∇_q F_k/s_k (F_k the ellipsoid function at contact point k,
+//! s_k = |∇_P F_k|), and the conoid's −∇_q L. So R_j = −Σ_k λ_k W_jk and
+//! - ∂R_j/∂λ_k = −W_jk, ∂R_j/∂q_m = −Σ_k λ_k ∂W_jk/∂q_m with ∂W_k/∂q = ∇²F_k/s_k −
+//!   ∇F_k ∇s_kᵀ/s_k²: one second-order pass over the coordinates gives F_k, s_k, L and their
+//!   gradients and Hessians;
+//! - ν·R = −Σ_k λ_k (W_k · ν): its q–q block is −Σ_k λ_k ∇²(W_k · ν) and its λ_k–q block
+//!   −∇(W_k · ν), from one second-order pass with a first-order direction ν on top
+//!   (W_k · ν = (∇F_k · ν)/s_k).
 //!
 //! Evaluating W on generic duals instead takes one pass per coordinate, each through the whole
 //! chain on duals of all the term's 14 variables (30 ms per collocation point for the Hessian,
@@ -49,23 +51,43 @@ impl ShoulderOcp {
         let qd: Vec<Dual2SVec64<N>> = (0..N)
             .map(|j| Dual2SVec64::<N>::from_re(q[j]).derivative(j))
             .collect();
-        let c = self.model.chain_functions(&qd);
         let rows = self.rows();
         let mut out = ChainForceJacobian {
             value: vec![0.0; rows],
             dq: vec![[0.0; N]; rows],
             dl: vec![[0.0; 3]; rows],
         };
-        for (k, ck) in c.iter().enumerate().take(3) {
-            let g = ck.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
-            let h = ck
-                .v2
-                .unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>);
+        // column k of W, ∇_q c_k, and its derivative ∂W_jk/∂q_m
+        let mut columns: Vec<([f64; N], [[f64; N]; N])> = Vec::with_capacity(3);
+        for (f, gn) in self.model.contact_parts(&qd).into_iter().take(2) {
+            // W_k = ∇F/|∇F|: ∂W_jk/∂q_m = ∇²F_jm/s − ∇F_j ∇s_m/s² (s = |∇_P F|)
+            let g = f.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
+            let h =
+                f.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>);
+            let ds = gn.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
+            let s = gn.re;
+            columns.push((
+                std::array::from_fn(|j| g[j] / s),
+                std::array::from_fn(|j| {
+                    std::array::from_fn(|m| h[(j, m)] / s - g[j] * ds[m] / (s * s))
+                }),
+            ));
+        }
+        let l = self.model.conoid_length(&qd);
+        let (g, h) = (
+            l.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>),
+            l.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>),
+        );
+        columns.push((
+            std::array::from_fn(|j| -g[j]),
+            std::array::from_fn(|j| std::array::from_fn(|m| -h[(j, m)])),
+        ));
+        for (k, (w, dw)) in columns.iter().enumerate() {
             for j in 0..N {
-                out.value[j] -= g[j] * lambda[k];
-                out.dl[j][k] = -g[j];
+                out.value[j] -= w[j] * lambda[k];
+                out.dl[j][k] = -w[j];
                 for m in 0..N {
-                    out.dq[j][m] -= lambda[k] * h[(j, m)];
+                    out.dq[j][m] -= lambda[k] * dw[j][m];
                 }
             }
         }
@@ -92,14 +114,21 @@ impl ShoulderOcp {
                 )
             })
             .collect();
-        let c = self.model.chain_functions(&qd);
         let mut out = ChainForceHessian {
             qq: [[0.0; N]; N],
             lq: [[0.0; N]; 3],
         };
-        for (k, ck) in c.iter().enumerate().take(3) {
-            // ∇c_k · ν as a function of q, with its gradient and Hessian
-            let cn = &ck.eps;
+        // ν·W_k as a function of q, with its gradient and Hessian: (∇F·ν)/|∇_P F| for the
+        // contacts, −∇L·ν for the conoid
+        let mut along: Vec<Dual2SVec64<N>> = self
+            .model
+            .contact_parts(&qd)
+            .into_iter()
+            .take(2)
+            .map(|(f, gn)| f.eps / gn.re)
+            .collect();
+        along.push(-self.model.conoid_length(&qd).eps);
+        for (k, cn) in along.iter().enumerate() {
             let g = cn.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
             let h = cn
                 .v2

@@ -241,52 +241,67 @@ impl Shoulder {
             .collect()
     }
 
-    /// The scalar closed-chain functions whose gradients make W: F(TS), F(AI), each divided
-    /// by the norm of its point gradient |∇_P F| (so that on the surface F = 0 a column is
-    /// the unit normal carried to the coordinates), and −L_conoid. The norm is a function of
-    /// q like the rest: W's derivatives are those of the f64 functions. (Held fixed at its
-    /// f64 value, as before session 19, it left ∇F ∇|∇_P F|ᵀ λ/|∇_P F|² out of the Jacobian
-    /// of W λ, which is not zero on the surface: up to 30 N·m/rad against 1 N·m/rad in
-    /// `tests/shoulder_ocp.rs`'s column check.)
-    pub(crate) fn chain_functions<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
+    /// F(TS), F(AI) (the contact points' ellipsoid function) and the norms |∇_P F| of their
+    /// point gradients, as functions of q.
+    pub(crate) fn contact_parts<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<(D, D)> {
         let k = self.kinematics(q);
         let (m, a) = self.ellipsoid;
-        let mut out: Vec<D> = self
-            .contact_points(&k)
+        self.contact_points(&k)
             .into_iter()
             .map(|p| {
                 let g: Vec<D> = (0..3)
                     .map(|i| (p[i] - m[i]) * (2.0 / (a[i] * a[i])))
                     .collect();
                 let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-                self.ellipsoid_value(p) / gn
+                (self.ellipsoid_value(p), gn)
             })
+            .collect()
+    }
+
+    /// The scalar closed-chain functions F(TS), F(AI) (each divided by the norm of its point
+    /// gradient |∇_P F|, evaluated in f64 and held fixed, so that its gradient is the unit
+    /// normal carried to the coordinates at any point) and −L_conoid: the constraint
+    /// accelerations' curvature ([`Shoulder::chain_curvature`]). Their dual parts omit the
+    /// norm's derivative; W and its derivatives come from [`Shoulder::contact_parts`]
+    /// instead ([`Shoulder::constraint_basis`], `super::chain_force`).
+    fn chain_functions<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
+        let mut out: Vec<D> = self
+            .contact_parts(q)
+            .into_iter()
+            .map(|(f, gn)| f / gn.re())
             .collect();
         out.push(-self.conoid_length(q));
         out
     }
 
-    /// The chain functions of W minus their values on the closed chain (TS and AI on the
-    /// ellipsoid, the conoid at its reference length): zero where the chain is closed.
+    /// The chain's errors F(TS)/|∇_P F|, F(AI)/|∇_P F| (the norm a function of q too, so
+    /// that their derivatives are those of the f64 values) and L_ref − L_conoid: zero where
+    /// the chain is closed.
     pub fn chain_errors<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<D> {
-        let mut c = self.chain_functions(q);
-        c[2] += self.conoid.reference_length;
+        let mut c: Vec<D> = self
+            .contact_parts(q)
+            .into_iter()
+            .map(|(f, gn)| f / gn)
+            .collect();
+        c.push(-self.conoid_length(q) + self.conoid.reference_length);
         c
     }
 
     /// The constraint-force basis W (`w[j][k]`: coordinate j, force k of TS, AI, conoid):
     /// the generalised force of the closed chain is W λ (sign conventions in the module doc).
+    /// The contact columns are J_Pᵀ ∇_P F/|∇_P F|, the unit normal carried to the
+    /// coordinates at any posture; on duals, W's derivatives include the norm's (holding the
+    /// norm fixed, as before session 19, left ∇F ∇|∇_P F|ᵀ λ/|∇_P F|² out of the Jacobian of
+    /// W λ: up to 30 against 1 N·m/rad in `tests/shoulder_ocp.rs`'s column check).
     pub fn constraint_basis<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Vec<[D; 3]> {
         let n = q.len();
         let mut w = vec![[D::zero(); 3]; n];
-        for j in 0..n {
-            for (k, v) in self
-                .chain_functions(&super::seeded(q, j))
-                .iter()
-                .enumerate()
-            {
-                w[j][k] = v.eps;
+        for (j, wj) in w.iter_mut().enumerate() {
+            let x = super::seeded(q, j);
+            for (k, (f, gn)) in self.contact_parts(&x).into_iter().enumerate().take(2) {
+                wj[k] = f.eps / gn.re;
             }
+            wj[2] = -self.conoid_length(&x).eps;
         }
         w
     }
