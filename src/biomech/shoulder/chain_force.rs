@@ -57,7 +57,7 @@ impl ShoulderOcp {
             dq: vec![[0.0; N]; rows],
             dl: vec![[0.0; 3]; rows],
         };
-        // column k of W, ∇_q c_k, and its derivative ∂W_jk/∂q_m
+        // column k of W and its derivative ∂W_jk/∂q_m
         let mut columns: Vec<([f64; N], [[f64; N]; N])> = Vec::with_capacity(3);
         for (f, gn) in self.model.contact_parts(&qd).into_iter().take(2) {
             // W_k = ∇F/|∇F|: ∂W_jk/∂q_m = ∇²F_jm/s − ∇F_j ∇s_m/s² (s = |∇_P F|)

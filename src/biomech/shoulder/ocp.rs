@@ -306,11 +306,7 @@ impl ShoulderOcp {
                     rows_q[local.row(p)][jc] = curv(p, c);
                 }
             }
-            let d = ElementDerivatives {
-                l: l.re,
-                g: local.vector(|p| v1[p]),
-                h: local.square(curv),
-            };
+            let d = local.derivatives(l.re, |p| v1[p], local.square(curv));
             accumulate_jacobian(self, out, i, &d, u, a[i], &rows, &rows_q);
         }
     }
