@@ -2,9 +2,12 @@
 # squatToStand_3dof9musc.osim with the muscles of problems/squat_to_stand.yaml, and, as Moco's
 # ModelProcessor and problem make it, no activation dynamics (ModOpIgnoreActivationDynamics:
 # the excitations are the activations, no a_ states) and every control in [0.01, 1] (Millard's
-# minimum activation, section 2.8 of the notes). Moco's optimum: J = 0.30244937 on 25
-# Hermite–Simpson intervals. Here (25 LGR intervals × 3 points): J = 0.303325 in 28 Ipopt
-# iterations, 7.8 s; 100 intervals J = 0.303445 (the discretisation is converged to 1e-4).
+# minimum activation, section 2.8 of the notes), and the muscle paths wrapped as OpenSim wraps
+# them (`wrapping: opensim`: its tangent points and the moment arms of its point forces, which
+# are not the slopes of its lengths: 2 % on the gluteus maximus at the deep squat). Moco's
+# optimum: J = 0.30244937 on 25 Hermite–Simpson intervals. Here (25 LGR intervals × 3 points):
+# J = 0.302298 in 28 Ipopt iterations (−5.0e-4 relative), 100 intervals J = 0.302418. With the
+# exact wraps (`wrapping: exact`, the default) the optimum is J = 0.303325, 2.9e-3 above Moco's.
 name: squat_to_stand_moco
 description: >-
   Moco's squat-to-stand on squatToStand_3dof9musc.osim as Moco poses it: no activation
@@ -15,6 +18,7 @@ model:
   passive_muscle_forces: false
   active_force_width_scale: 1.5
   activation_dynamics: false
+  wrapping: opensim
 phases:
   - name: stand
     t0: 0.0

@@ -207,6 +207,11 @@ fn a_problem_on_an_opensim_model_gets_located_errors_for_its_settings() {
             "error: p.yaml:2:42: model.fiber_damping: fiber_damping must be finite and ≥ 0, \
              got -1",
         ),
+        (
+            "{file: arm26.osim, wrapping: opensimm}",
+            "error: p.yaml:2:37: model.wrapping: unknown variant `opensimm`, expected `exact` or \
+             `opensim`; did you mean `opensim`?",
+        ),
     ] {
         std::fs::write(dir.join("p.yaml"), with(model)).expect("write");
         let (code, stderr) = run(&dir, &["check", "p.yaml"]);

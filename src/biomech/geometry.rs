@@ -369,6 +369,25 @@ pub fn posed_wraps<D: DualNum<Primitive = f64> + Copy>(
         .collect()
 }
 
+/// How a model's muscle paths pass their wrap objects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Wrapping {
+    /// The shortest path over each wrap object (a helix on a cylinder, a geodesic on an
+    /// ellipsoid), passes iterated to round-off: the length is smooth and its moment arms
+    /// are its exact derivatives −∂l/∂q (the envelope theorem).
+    #[default]
+    Exact,
+    /// As OpenSim 4.6 computes it ([`wpath::wrap_path_as_opensim`]): its tangent-point
+    /// methods, at most 8 passes to 0.5 mm, its stale tangent-point cache on paths over
+    /// several wrap objects. The moment arms are then those of OpenSim's forces (a unit
+    /// tension pulling along each straight piece at OpenSim's tangent points, as
+    /// `GeometryPath::addInEquivalentForces` applies it), which are not the derivatives of
+    /// its length where its tangent points are not those of the shortest path (2 % on the
+    /// squat-to-stand gluteus maximus). For reproducing OpenSim's and Moco's numbers.
+    Opensim,
+}
+
 /// A point a path runs through at one instant: a path point, or a tangent point held on its
 /// wrap object's body.
 #[derive(Debug, Clone)]
@@ -416,7 +435,8 @@ impl<D: DualNum<Primitive = f64> + Copy> SpatialPath<D> {
 
 /// The path of `points` over `wraps` (of `objects`) on the tree `mb` with kinematics `k`,
 /// at solved coordinates `q` whose path coordinates are `pcs` (see [`path_coordinates`]);
-/// wraps are exact (see [`posed_wraps`]).
+/// wraps as `wrapping` says.
+#[allow(clippy::too_many_arguments)]
 pub fn spatial_path<D: DualNum<Primitive = f64> + Copy>(
     mb: &Multibody,
     k: &Kinematics<D, Spatial>,
@@ -425,6 +445,7 @@ pub fn spatial_path<D: DualNum<Primitive = f64> + Copy>(
     points: &[PathPoint],
     wraps: &[PathWrap],
     q: &[D],
+    wrapping: Wrapping,
 ) -> SpatialPath<D> {
     let n = mb.ndof;
     let (qp, dq) = path_coordinates(pcs, q);
@@ -480,18 +501,26 @@ pub fn spatial_path<D: DualNum<Primitive = f64> + Copy>(
         };
     }
     let pts: Vec<V3<D>> = fixed.iter().map(|p| p.position).collect();
-    let posed = posed_wraps(mb, k, objects, wraps, &active, true);
-    let wp = wpath::wrap_path_converged(&pts, &posed);
+    let exact = wrapping == Wrapping::Exact;
+    let posed = posed_wraps(mb, k, objects, wraps, &active, exact);
+    let wp = if exact {
+        wpath::wrap_path_converged(&pts, &posed)
+    } else {
+        wpath::wrap_path_as_opensim(&pts, &posed)
+    };
     let mut nodes = Vec::with_capacity(wp.elements.len() + 2);
     for e in &wp.elements {
         match *e {
             Element::Point(i) => nodes.push(fixed[i].clone()),
             Element::Wrap(w) => {
                 let t = wp.tangents[w].expect("a wrap element has tangent points");
+                // the pieces' directions from the reported tangent points, the point
+                // Jacobians at the final pass's (they differ with OpenSim's stale cache only)
+                let f = wp.final_tangents[w].unwrap_or(t);
                 let body = objects[wraps[w].object].frame.body;
-                for (r, straight) in [(t.r1, false), (t.r2, true)] {
+                for (r, at, straight) in [(t.r1, f.r1, false), (t.r2, f.r2, true)] {
                     let mut jacobian = vec![[D::zero(); 3]; n];
-                    mb.point_jacobian(k, body, r, &mut jacobian);
+                    mb.point_jacobian(k, body, at, &mut jacobian);
                     nodes.push(PathNode {
                         body,
                         position: r,

@@ -186,6 +186,9 @@ pub struct ModelSettings {
     /// Every muscle's fibre damping (default: the model's, 0 for our model files).
     #[serde(default)]
     pub fiber_damping: Option<f64>,
+    /// How the muscle paths pass their wrap objects (default: exact shortest paths).
+    #[serde(default)]
+    pub wrapping: Option<geometry::Wrapping>,
 }
 
 impl ModelSettings {
@@ -248,6 +251,9 @@ impl ModelSettings {
             };
         }
         self.apply_to_muscles(&mut model.muscles);
+        if let Some(w) = self.wrapping {
+            model.wrapping = w;
+        }
     }
 }
 

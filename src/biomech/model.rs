@@ -11,7 +11,9 @@
 //! and P's body), so they need no second dual layer; over wrap objects, by the envelope
 //! theorem (see [`geometry`]).
 
-use super::geometry::{self, PathCoordinate, PathPoint, PathWrap, SpatialPath, WrapObject};
+use super::geometry::{
+    self, PathCoordinate, PathPoint, PathWrap, SpatialPath, WrapObject, Wrapping,
+};
 use super::multibody::{self, Algebra, Kinematics, Multibody, Planar, Spatial};
 use super::muscle::{Activation, MuscleParams, MuscleState};
 use super::CoordinateSpec;
@@ -48,6 +50,8 @@ pub struct Model {
     /// The coordinates path points see (see [`geometry::PathCoordinate`]); empty: the
     /// solved coordinates.
     pub path_coordinates: Vec<PathCoordinate>,
+    /// How the paths pass their wrap objects (default [`Wrapping::Exact`]).
+    pub wrapping: Wrapping,
     planar: bool,
     /// Per muscle: the bodies its path needs (its points' and wrap objects' bodies and their
     /// ancestors).
@@ -61,7 +65,7 @@ pub struct MusclePath<D> {
     pub length: D,
     /// Lengthening velocity (m/s).
     pub velocity: D,
-    /// ∂l/∂q_j (m/rad).
+    /// ∂l/∂q_j (m/rad); with [`Wrapping::Opensim`], OpenSim's (see there).
     pub moment_arms: Vec<D>,
 }
 
@@ -113,6 +117,7 @@ impl Model {
             activation,
             wrap_objects,
             path_coordinates,
+            wrapping: Wrapping::default(),
             planar,
             path_bodies,
         }
@@ -265,6 +270,7 @@ impl Model {
             &m.path,
             &m.wraps,
             q,
+            self.wrapping,
         )
     }
 

@@ -162,6 +162,7 @@ pub(super) fn load_models(
         max_isometric_force_scale: m.max_isometric_force_scale,
         active_force_width_scale: m.active_force_width_scale,
         fiber_damping: m.fiber_damping,
+        wrapping: m.wrapping,
     };
     if let Err((field, msg)) = settings.check() {
         return Err(file.error_at(&format!("model.{field}"), msg));

@@ -102,6 +102,7 @@ impl ModelUseSpec {
             max_isometric_force_scale: None,
             active_force_width_scale: None,
             fiber_damping: None,
+            wrapping: None,
             lock: None,
             sagittal: None,
             muscles: None,

@@ -261,6 +261,11 @@ pub struct ModelUseSpec {
     /// OpenSim Millard muscle's `fiber_damping`, 0 for our model files).
     #[serde(default)]
     pub fiber_damping: Option<f64>,
+    /// How muscle paths pass their wrap objects: `exact` (default: the shortest path over
+    /// each, smooth, moment arms = −∂l/∂q) or `opensim` (OpenSim 4.6's tangent points, length
+    /// and moment arms, artefacts included: to reproduce OpenSim's and Moco's numbers).
+    #[serde(default)]
+    pub wrapping: Option<crate::biomech::geometry::Wrapping>,
     /// OpenSim models: coordinates locked at values (rad, or m for translations); their
     /// joints become fixed.
     #[serde(default)]

@@ -141,8 +141,12 @@ pub struct WrappedPath<D> {
     /// The path in order: fixed points and wraps.
     pub elements: Vec<Element>,
     /// Per wrap object: its tangent points in the path's frame and its surface length, when
-    /// it wraps.
+    /// it wraps (with OpenSim's stale cache, the tangent points OpenSim reports).
     pub tangents: Vec<Option<Tangents<D>>>,
+    /// Per wrap object: the tangent points of the final pass. They differ from `tangents`
+    /// only with OpenSim's stale cache, where OpenSim takes the pieces' directions from
+    /// `tangents` and applies the forces and velocities at these.
+    pub final_tangents: Vec<Option<Tangents<D>>>,
 }
 
 /// A node of the current path: a fixed point, or a wrap object's first or second tangent
@@ -413,6 +417,7 @@ fn run_passes<D: DualNum<Primitive = f64> + Copy>(
             Node::Second(_) => None,
         })
         .collect();
+    let final_tangents = cur.tangents.clone();
     let mut tangents = cur.tangents.clone();
     for (k, t) in tangents.iter_mut().enumerate() {
         if let Some(t) = t {
@@ -424,6 +429,7 @@ fn run_passes<D: DualNum<Primitive = f64> + Copy>(
         length,
         elements,
         tangents,
+        final_tangents,
     }
 }
 
