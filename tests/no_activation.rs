@@ -169,28 +169,31 @@ fn the_squat_without_activation_dynamics_resimulates() {
 
 #[test]
 fn activation_dynamics_is_refused_for_the_shoulder_with_its_place() {
+    // and the other settings of tree models the shoulder has no use for
     let path = root().join("tests/shoulder_ocp/problem.yaml");
     let src = std::fs::read_to_string(&path).unwrap();
-    let src = src.replacen(
-        "  reserve: 10\n",
-        "  reserve: 10\n  activation_dynamics: false\n",
-        1,
-    );
-    let line = src
-        .lines()
-        .position(|l| l.starts_with("  activation_dynamics"))
-        .unwrap()
-        + 1;
-    let f = spec::parse_str(&src, &path).unwrap();
-    let e = ocp::problem::resolve(&f).unwrap_err();
-    assert_eq!(e.path, "model.activation_dynamics", "{e:?}");
-    assert_eq!((e.line, e.column), (line, 3), "{e:?}");
-    assert!(
-        e.message.contains("`activation_dynamics` is a setting of")
-            && e.message.contains("is the shoulder"),
-        "{}",
-        e.message
-    );
+    for (field, value) in [("activation_dynamics", "false"), ("wrapping", "opensim")] {
+        let src = src.replacen(
+            "  reserve: 10\n",
+            &format!("  reserve: 10\n  {field}: {value}\n"),
+            1,
+        );
+        let line = src
+            .lines()
+            .position(|l| l.starts_with(&format!("  {field}:")))
+            .unwrap()
+            + 1;
+        let f = spec::parse_str(&src, &path).unwrap();
+        let e = ocp::problem::resolve(&f).unwrap_err();
+        assert_eq!(e.path, format!("model.{field}"), "{e:?}");
+        assert_eq!((e.line, e.column), (line, 3), "{e:?}");
+        assert!(
+            e.message.contains(&format!("`{field}` is a setting of"))
+                && e.message.contains("is the shoulder"),
+            "{}",
+            e.message
+        );
+    }
 }
 
 #[test]

@@ -255,6 +255,7 @@ pub(super) fn load_models(
                     ("mass_scale", m.mass_scale.is_some()),
                     ("activation", m.activation.is_some()),
                     ("activation_dynamics", m.activation_dynamics.is_some()),
+                    ("wrapping", m.wrapping.is_some()),
                 ],
                 &format!("a setting of planar models; '{}' is the shoulder", s.name),
             )?;
