@@ -401,15 +401,71 @@ impl Multibody {
 
     /// Forward kinematics of the bodies in `only` (all: None); `only` must hold the parent of
     /// every body it holds ([`Multibody::ancestors`]). The other bodies get the identity and
-    /// zeros.
+    /// zeros. An empty `u` is the tree at rest: the velocities are zero and not computed.
     pub fn kinematics_of<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
         &self,
         q: &[D],
         u: &[D],
         only: Option<&[bool]>,
     ) -> Kinematics<D, A> {
+        self.kinematics_with(q, u, |i, k| {
+            let skip = only.is_some_and(|o| !o[i]);
+            if skip {
+                k.slope.push([D::one(), D::zero()]);
+                k.rot.push(A::identity());
+                k.origin.push(A::v([0.0; 3]));
+                k.omega.push(A::w0());
+                k.velocity.push(A::v([0.0; 3]));
+            }
+            skip
+        })
+    }
+
+    /// Spatial kinematics at rest (velocities zero) of the bodies in `only` (as in
+    /// [`Multibody::kinematics_of`]), where the bodies marked `given` take their values from
+    /// `base`, the f64 kinematics at the same q: for a dual pass whose directions move none
+    /// of the joints above those bodies, so that their kinematics carry no derivatives and
+    /// need no dual arithmetic. `given` must hold the parent of every body it holds.
+    pub fn kinematics_at_rest_from<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        q: &[D],
+        only: Option<&[bool]>,
+        base: &Kinematics<f64, Spatial>,
+        given: &[bool],
+    ) -> Kinematics<D, Spatial> {
+        let lift3 = |v: &V3<f64>| v.map(D::from);
+        self.kinematics_with(q, &[], |i, k: &mut Kinematics<D, Spatial>| {
+            if given[i] {
+                k.slope.push(base.slope[i].map(D::from));
+                k.rot.push(base.rot[i].map(|row| row.map(D::from)));
+                k.origin.push(lift3(&base.origin[i]));
+                k.omega.push([D::zero(); 3]);
+                k.velocity.push([D::zero(); 3]);
+                true
+            } else if only.is_some_and(|o| !o[i]) {
+                k.slope.push([D::one(), D::zero()]);
+                k.rot.push(vec3::identity());
+                k.origin.push([D::zero(); 3]);
+                k.omega.push([D::zero(); 3]);
+                k.velocity.push([D::zero(); 3]);
+                true
+            } else {
+                false
+            }
+        })
+    }
+
+    /// The forward pass of [`Multibody::kinematics_of`]; `pushed(i, k)` may fill body `i`
+    /// itself (returning true).
+    fn kinematics_with<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        q: &[D],
+        u: &[D],
+        mut pushed: impl FnMut(usize, &mut Kinematics<D, A>) -> bool,
+    ) -> Kinematics<D, A> {
         debug_assert!(A::SPATIAL || self.is_planar());
         let n = self.bodies.len();
+        let rest = u.is_empty();
         let mut k = Kinematics::<D, A> {
             rot: Vec::with_capacity(n),
             origin: Vec::with_capacity(n),
@@ -418,12 +474,7 @@ impl Multibody {
             slope: Vec::with_capacity(n),
         };
         for (i, b) in self.bodies.iter().enumerate() {
-            if only.is_some_and(|o| !o[i]) {
-                k.slope.push([D::one(), D::zero()]);
-                k.rot.push(A::identity());
-                k.origin.push(A::v([0.0; 3]));
-                k.omega.push(A::w0());
-                k.velocity.push(A::v([0.0; 3]));
+            if pushed(i, &mut k) {
                 continue;
             }
             let (pr, po, pw, pv) = match b.parent {
@@ -431,7 +482,11 @@ impl Multibody {
                 None => (A::identity(), A::v([0.0; 3]), A::w0(), A::v([0.0; 3])),
             };
             let mut r = A::rotate(&pr, b.location);
-            let mut v = A::add(pv, A::w_cross_v(pw, r));
+            let mut v = if rest {
+                pv
+            } else {
+                A::add(pv, A::w_cross_v(pw, r))
+            };
             let mut slope = [D::one(), D::zero()];
             let (rot, w) = match &b.joint {
                 Joint::Revolute {
@@ -441,11 +496,13 @@ impl Multibody {
                 } => {
                     let (angle, s) = motion_at(motion, q[*coordinate]);
                     slope = s;
-                    let rate = speed(motion, slope, u[*coordinate]);
-                    (
-                        A::turn(&pr, *axis, angle),
-                        A::wadd(pw, A::wscale(A::axis(&pr, *axis), rate)),
-                    )
+                    let rot = A::turn(&pr, *axis, angle);
+                    if rest {
+                        (rot, pw)
+                    } else {
+                        let rate = speed(motion, slope, u[*coordinate]);
+                        (rot, A::wadd(pw, A::wscale(A::axis(&pr, *axis), rate)))
+                    }
                 }
                 Joint::Prismatic {
                     coordinate,
@@ -457,10 +514,12 @@ impl Multibody {
                     let ax = A::rotate(&pr, *axis);
                     let d = A::scale(ax, slide);
                     r = A::add(r, d);
-                    v = A::add(
-                        A::add(v, A::w_cross_v(pw, d)),
-                        A::scale(ax, speed(motion, slope, u[*coordinate])),
-                    );
+                    if !rest {
+                        v = A::add(
+                            A::add(v, A::w_cross_v(pw, d)),
+                            A::scale(ax, speed(motion, slope, u[*coordinate])),
+                        );
+                    }
                     (pr, pw)
                 }
                 Joint::Fixed { rotation } => (A::fixed(&pr, rotation), pw),

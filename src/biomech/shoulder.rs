@@ -407,8 +407,7 @@ impl Shoulder {
 
     /// Kinematics at rest (u = 0).
     pub fn kinematics<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D]) -> Kinematics<D> {
-        let zero = vec![D::zero(); q.len()];
-        self.tree.kinematics(q, &zero)
+        self.tree.kinematics(q, &[])
     }
 
     /// The ellipsoid function F(P) = Σ((P − M)/A)² − 1 (F < 0: inside).

@@ -13,7 +13,7 @@
 //! the normalised reserves r are controls, as are the accelerations u̇.
 
 use super::spans::Span;
-use super::Shoulder;
+use super::{Kinematics, Shoulder};
 use num_dual::{Derivative, Dual2SVec64, DualNum, DualSVec, DualSVec64};
 
 /// The shoulder with the settings a problem chooses.
@@ -250,8 +250,14 @@ impl ShoulderOcp {
             du: vec![vec![0.0; N]; rows],
             da: vec![vec![0.0; ne]; rows],
         };
+        let base = self.model.kinematics(q);
         for (span, elements) in self.model.span_groups() {
-            let local = Local::new(&span, rows > N);
+            let local = Local::new(
+                &span,
+                rows > N,
+                &base,
+                self.model.bodies_fixed_by(&span.coordinates),
+            );
             macro_rules! pass {
                 ($($k:literal),*) => {
                     match local.len() {
@@ -281,7 +287,7 @@ impl ShoulderOcp {
             p.map_or(d, |p| d.derivative(p))
         };
         let qd: Vec<Dual2SVec64<K>> = (0..N).map(|j| x(q[j], local.of(j))).collect();
-        let mut k = self.model.kinematics(&qd);
+        let mut k = local.kinematics(&self.model, &qd);
         if local.delta {
             let d0 = local.coords.len();
             self.translate_arm(&mut k, std::array::from_fn(|r| x(0.0, Some(d0 + r))));
@@ -338,8 +344,14 @@ impl ShoulderOcp {
             aq: vec![vec![0.0; N]; ne],
             au: vec![vec![0.0; N]; ne],
         };
+        let base = self.model.kinematics(q);
         for (span, elements) in self.model.span_groups() {
-            let local = Local::new(&span, gh);
+            let local = Local::new(
+                &span,
+                gh,
+                &base,
+                self.model.bodies_fixed_by(&span.coordinates),
+            );
             macro_rules! pass {
                 ($($k:literal),*) => {
                     match local.coords.len() {
@@ -379,7 +391,7 @@ impl ShoulderOcp {
                 None => dir(c2(q[j]), 0.0, 0.0),
             })
             .collect();
-        let mut k = self.model.kinematics(&qd);
+        let mut k = local.kinematics(&self.model, &qd);
         // (element, ∇²_q l, ∇_q c) of the ellipsoid paths, from differences
         let fd: Vec<(usize, nalgebra::SMatrix<f64, N, N>, [f64; N])> = if local.delta {
             self.translate_arm(
@@ -566,10 +578,19 @@ struct Local<'s> {
     delta: bool,
     /// The local direction of each global coordinate.
     index: [Option<usize>; N],
+    /// The kinematics at the point (f64), and the bodies the span's coordinates do not move:
+    /// a dual pass takes those from it instead of computing them on duals.
+    base: &'s Kinematics<f64>,
+    fixed: Vec<bool>,
 }
 
 impl<'s> Local<'s> {
-    fn new(span: &'s Span, gh_rows: bool) -> Local<'s> {
+    fn new(
+        span: &'s Span,
+        gh_rows: bool,
+        base: &'s Kinematics<f64>,
+        fixed: Vec<bool>,
+    ) -> Local<'s> {
         let mut index = [None; N];
         for (p, &j) in span.coordinates.iter().enumerate() {
             index[j] = Some(p);
@@ -578,7 +599,20 @@ impl<'s> Local<'s> {
             coords: &span.coordinates,
             delta: gh_rows && span.crosses_gh,
             index,
+            base,
+            fixed,
         }
+    }
+
+    /// The shoulder's kinematics at rest on duals whose directions are the span's
+    /// coordinates (and ν, u on top): the bodies they do not move from the f64 pass.
+    fn kinematics<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        m: &Shoulder,
+        q: &[D],
+    ) -> Kinematics<D> {
+        m.tree
+            .kinematics_at_rest_from(q, None, self.base, &self.fixed)
     }
 
     /// Number of local directions.

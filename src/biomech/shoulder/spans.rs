@@ -53,6 +53,20 @@ impl Shoulder {
         v
     }
 
+    /// The bodies that none of `coordinates` moves: those whose joints and ancestors' joints
+    /// have none of them (the ground's children first, in tree order).
+    pub fn bodies_fixed_by(&self, coordinates: &[usize]) -> Vec<bool> {
+        let mut fixed: Vec<bool> = Vec::with_capacity(self.tree.bodies.len());
+        for (b, body) in self.tree.bodies.iter().enumerate() {
+            let above = body.parent.is_none_or(|p| fixed[p]);
+            let own = self
+                .joint_coordinate(b)
+                .is_some_and(|c| coordinates.contains(&c));
+            fixed.push(above && !own);
+        }
+        fixed
+    }
+
     /// The structural dependency of element `i`'s length.
     pub fn element_span(&self, i: usize) -> Span {
         let bodies = self.element_bodies(i);
