@@ -8,6 +8,8 @@
 //! `FILE` defaults to `problems/squat.yaml`, `INTERVALS` to the file's mesh. The point is the
 //! initial guess, the multipliers are all nonzero (so that no Hessian element is skipped), and
 //! every callback is repeated for about 0.3 s; the median of the repetitions is printed.
+//! `OCP_TIMING_ONLY=hessian` (or another callback's name) times that callback alone, for
+//! profiling it (`perf record`).
 
 use ocp::driver::{self, Overrides};
 use ocp::nlp::Nlp;
@@ -77,41 +79,53 @@ fn main() -> ExitCode {
     let lambda: Vec<f64> = (0..m).map(|i| 0.5 + (i % 5) as f64 * 0.25).collect();
     let budget = Duration::from_millis(300);
     let mut total = 0.0;
+    let only = std::env::var("OCP_TIMING_ONLY").ok();
+    let wanted = |name: &str| only.as_deref().is_none_or(|o| o == name);
     let mut report = |name: &str, (s, reps): (f64, usize)| {
         total += s;
         println!("{name:<12} {:>10.1} µs  ({reps} repetitions)", s * 1e6);
     };
-    report(
-        "objective",
-        median_time(budget, || {
-            tr.objective(&x, true).expect("objective");
-        }),
-    );
-    report(
-        "gradient",
-        median_time(budget, || {
-            tr.gradient(&x, true, &mut grad).expect("gradient")
-        }),
-    );
-    report(
-        "constraints",
-        median_time(budget, || {
-            tr.constraints(&x, true, &mut g).expect("constraints")
-        }),
-    );
-    report(
-        "jacobian",
-        median_time(budget, || {
-            tr.jacobian_values(&x, true, &mut jac).expect("jacobian")
-        }),
-    );
-    report(
-        "hessian",
-        median_time(budget, || {
-            tr.hessian_values(&x, true, 1.0, &lambda, &mut hess)
-                .expect("hessian")
-        }),
-    );
+    if wanted("objective") {
+        report(
+            "objective",
+            median_time(budget, || {
+                tr.objective(&x, true).expect("objective");
+            }),
+        );
+    }
+    if wanted("gradient") {
+        report(
+            "gradient",
+            median_time(budget, || {
+                tr.gradient(&x, true, &mut grad).expect("gradient")
+            }),
+        );
+    }
+    if wanted("constraints") {
+        report(
+            "constraints",
+            median_time(budget, || {
+                tr.constraints(&x, true, &mut g).expect("constraints")
+            }),
+        );
+    }
+    if wanted("jacobian") {
+        report(
+            "jacobian",
+            median_time(budget, || {
+                tr.jacobian_values(&x, true, &mut jac).expect("jacobian")
+            }),
+        );
+    }
+    if wanted("hessian") {
+        report(
+            "hessian",
+            median_time(budget, || {
+                tr.hessian_values(&x, true, 1.0, &lambda, &mut hess)
+                    .expect("hessian")
+            }),
+        );
+    }
     println!("{:<12} {:>10.1} µs", "sum", total * 1e6);
     ExitCode::SUCCESS
 }
