@@ -382,7 +382,7 @@ pub enum Wrapping {
     /// methods, at most 8 passes to 0.5 mm, its stale tangent-point cache on paths over
     /// several wrap objects. The moment arms are then those of OpenSim's forces (a unit
     /// tension pulling along each straight piece at OpenSim's tangent points, as
-    /// `GeometryPath::addInEquivalentForces` applies it), which are not the derivatives of
+    /// `GeometryPath::produceForces` applies it), which are not the derivatives of
     /// its length where its tangent points are not those of the shortest path (2 % on the
     /// squat-to-stand gluteus maximus). For reproducing OpenSim's and Moco's numbers.
     Opensim,

@@ -1,12 +1,13 @@
 //! The model of a problem (a planar model or the closed-chain shoulder) and the states and
 //! controls it generates for a phase.
 
+use crate::biomech::geometry::Wrapping;
 pub use crate::biomech::shoulder::gh::GH_CONTROLS;
 use crate::biomech::shoulder::ocp::ShoulderOcp;
 use crate::biomech::{Model, ModelSettings};
 use crate::spec::{
     nearest, Bounds, ControlSpec, GuessSpec, ModelDynamicsSpec, PhaseSpec, SpecError, SpecFile,
-    StateSpec,
+    StateSpec, WrappingSpec,
 };
 use std::sync::Arc;
 
@@ -162,7 +163,10 @@ pub(super) fn load_models(
         max_isometric_force_scale: m.max_isometric_force_scale,
         active_force_width_scale: m.active_force_width_scale,
         fiber_damping: m.fiber_damping,
-        wrapping: m.wrapping,
+        wrapping: m.wrapping.map(|w| match w {
+            WrappingSpec::Exact => Wrapping::Exact,
+            WrappingSpec::Opensim => Wrapping::Opensim,
+        }),
     };
     if let Err((field, msg)) = settings.check() {
         return Err(file.error_at(&format!("model.{field}"), msg));

@@ -265,7 +265,7 @@ pub struct ModelUseSpec {
     /// each, smooth, moment arms = −∂l/∂q) or `opensim` (OpenSim 4.6's tangent points, length
     /// and moment arms, artefacts included: to reproduce OpenSim's and Moco's numbers).
     #[serde(default)]
-    pub wrapping: Option<crate::biomech::geometry::Wrapping>,
+    pub wrapping: Option<WrappingSpec>,
     /// OpenSim models: coordinates locked at values (rad, or m for translations); their
     /// joints become fixed.
     #[serde(default)]
@@ -295,6 +295,16 @@ pub struct ModelUseSpec {
     /// maximum contraction velocity) at every collocation point.
     #[serde(default)]
     pub fiber_velocity_limit: Option<f64>,
+}
+
+/// See [`ModelUseSpec::wrapping`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WrappingSpec {
+    /// The shortest path over each wrap object.
+    Exact,
+    /// OpenSim 4.6's wrapping, lengths and moment arms.
+    Opensim,
 }
 
 /// See [`ModelUseSpec::dynamics`].
