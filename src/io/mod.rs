@@ -178,7 +178,17 @@ mod tests {
             "{second:?}"
         );
         drop(first);
-        assert!(super::lock_dir(&dir).is_ok());
+        // a child that another test forks at this moment holds a copy of the lock's file
+        // descriptor until it execs (flock locks belong to the open file): wait that out
+        let again = (0..200).find_map(|_| match super::lock_dir(&dir) {
+            Ok(l) => Some(l),
+            Err(_) => {
+                std::thread::sleep(std::time::Duration::from_millis(10));
+                None
+            }
+        });
+        assert!(again.is_some(), "still locked 2 s after release");
+        drop(again);
         let file = dir.join("a_file");
         std::fs::write(&file, "x").expect("write");
         assert!(matches!(
