@@ -85,46 +85,28 @@ fn main() -> ExitCode {
         total += s;
         println!("{name:<12} {:>10.1} µs  ({reps} repetitions)", s * 1e6);
     };
-    if wanted("objective") {
-        report(
-            "objective",
-            median_time(budget, || {
+    for name in [
+        "objective",
+        "gradient",
+        "constraints",
+        "jacobian",
+        "hessian",
+    ] {
+        if !wanted(name) {
+            continue;
+        }
+        let time = median_time(budget, || match name {
+            "objective" => {
                 tr.objective(&x, true).expect("objective");
-            }),
-        );
-    }
-    if wanted("gradient") {
-        report(
-            "gradient",
-            median_time(budget, || {
-                tr.gradient(&x, true, &mut grad).expect("gradient")
-            }),
-        );
-    }
-    if wanted("constraints") {
-        report(
-            "constraints",
-            median_time(budget, || {
-                tr.constraints(&x, true, &mut g).expect("constraints")
-            }),
-        );
-    }
-    if wanted("jacobian") {
-        report(
-            "jacobian",
-            median_time(budget, || {
-                tr.jacobian_values(&x, true, &mut jac).expect("jacobian")
-            }),
-        );
-    }
-    if wanted("hessian") {
-        report(
-            "hessian",
-            median_time(budget, || {
-                tr.hessian_values(&x, true, 1.0, &lambda, &mut hess)
-                    .expect("hessian")
-            }),
-        );
+            }
+            "gradient" => tr.gradient(&x, true, &mut grad).expect("gradient"),
+            "constraints" => tr.constraints(&x, true, &mut g).expect("constraints"),
+            "jacobian" => tr.jacobian_values(&x, true, &mut jac).expect("jacobian"),
+            _ => tr
+                .hessian_values(&x, true, 1.0, &lambda, &mut hess)
+                .expect("hessian"),
+        });
+        report(name, time);
     }
     println!("{:<12} {:>10.1} µs", "sum", total * 1e6);
     ExitCode::SUCCESS

@@ -925,13 +925,10 @@ fn shoulder_nlp_derivatives_match_differences_in_the_columns_of_one_point() {
             exact[jr[k]] += jv[k];
         }
         let (err, r, fd) = worst_entry(&exact, &gp, &gm, h);
-        if err > worst_j.0 {
-            let what = (tr.describe_row(r), tr.describe_var(c));
-            worst_j = (
-                err,
-                format!("{} / {}: {} against {fd}", what.0, what.1, exact[r]),
-            );
-        }
+        keep_worst(&mut worst_j, err, || {
+            let (row, var) = (tr.describe_row(r), tr.describe_var(c));
+            format!("{row} / {var}: {} against {fd}", exact[r])
+        });
         if !tr.describe_var(c).starts_with("state 'a_") {
             continue;
         }
@@ -946,13 +943,10 @@ fn shoulder_nlp_derivatives_match_differences_in_the_columns_of_one_point() {
             }
         }
         let (err, r, fd) = worst_entry(&exact, &lp, &lm, h);
-        if err > worst_h.0 {
-            let what = (tr.describe_var(r), tr.describe_var(c));
-            worst_h = (
-                err,
-                format!("{} / {}: {} against {fd}", what.0, what.1, exact[r]),
-            );
-        }
+        keep_worst(&mut worst_h, err, || {
+            let (row, var) = (tr.describe_var(r), tr.describe_var(c));
+            format!("{row} / {var}: {} against {fd}", exact[r])
+        });
     }
     assert_eq!(
         checked_h,
@@ -970,6 +964,13 @@ fn shoulder_nlp_derivatives_match_differences_in_the_columns_of_one_point() {
         worst_h.0,
         worst_h.1
     );
+}
+
+/// Keeps the larger of `worst` and (`err`, its description).
+fn keep_worst(worst: &mut (f64, String), err: f64, what: impl FnOnce() -> String) {
+    if err > worst.0 {
+        *worst = (err, what());
+    }
 }
 
 /// The largest relative error of `exact` against the central differences (plus − minus)/2h:

@@ -516,7 +516,7 @@ pub fn spatial_path<D: DualNum<Primitive = f64> + Copy>(
                 let t = wp.tangents[w].expect("a wrap element has tangent points");
                 // the pieces' directions from the reported tangent points, the point
                 // Jacobians at the final pass's (they differ with OpenSim's stale cache only)
-                let f = wp.final_tangents[w].unwrap_or(t);
+                let f = wp.final_tangents.as_ref().and_then(|f| f[w]).unwrap_or(t);
                 let body = objects[wraps[w].object].frame.body;
                 for (r, at, straight) in [(t.r1, f.r1, false), (t.r2, f.r2, true)] {
                     let mut jacobian = vec![[D::zero(); 3]; n];

@@ -421,15 +421,14 @@ impl Multibody {
         })
     }
 
-    /// Spatial kinematics at rest (velocities zero) of the bodies in `only` (as in
-    /// [`Multibody::kinematics_of`]), where the bodies marked `given` take their values from
-    /// `base`, the f64 kinematics at the same q: for a dual pass whose directions move none
-    /// of the joints above those bodies, so that their kinematics carry no derivatives and
-    /// need no dual arithmetic. `given` must hold the parent of every body it holds.
+    /// Spatial kinematics at rest (velocities zero), where the bodies marked `given` take
+    /// their values from `base`, the f64 kinematics at the same q: for a dual pass whose
+    /// directions move none of the joints above those bodies, so that their kinematics carry
+    /// no derivatives and need no dual arithmetic. `given` must hold the parent of every body
+    /// it holds.
     pub fn kinematics_at_rest_from<D: DualNum<Primitive = f64> + Copy>(
         &self,
         q: &[D],
-        only: Option<&[bool]>,
         base: &Kinematics<f64, Spatial>,
         given: &[bool],
     ) -> Kinematics<D, Spatial> {
@@ -441,17 +440,8 @@ impl Multibody {
                 k.origin.push(lift3(&base.origin[i]));
                 k.omega.push([D::zero(); 3]);
                 k.velocity.push([D::zero(); 3]);
-                true
-            } else if only.is_some_and(|o| !o[i]) {
-                k.slope.push([D::one(), D::zero()]);
-                k.rot.push(vec3::identity());
-                k.origin.push([D::zero(); 3]);
-                k.omega.push([D::zero(); 3]);
-                k.velocity.push([D::zero(); 3]);
-                true
-            } else {
-                false
             }
+            given[i]
         })
     }
 

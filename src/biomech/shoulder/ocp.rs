@@ -611,8 +611,7 @@ impl<'s> Local<'s> {
         m: &Shoulder,
         q: &[D],
     ) -> Kinematics<D> {
-        m.tree
-            .kinematics_at_rest_from(q, None, self.base, &self.fixed)
+        m.tree.kinematics_at_rest_from(q, self.base, &self.fixed)
     }
 
     /// Number of local directions.

@@ -143,10 +143,10 @@ pub struct WrappedPath<D> {
     /// Per wrap object: its tangent points in the path's frame and its surface length, when
     /// it wraps (with OpenSim's stale cache, the tangent points OpenSim reports).
     pub tangents: Vec<Option<Tangents<D>>>,
-    /// Per wrap object: the tangent points of the final pass. They differ from `tangents`
-    /// only with OpenSim's stale cache, where OpenSim takes the pieces' directions from
+    /// With OpenSim's stale cache only (else None: they are `tangents`): per wrap object the
+    /// tangent points of the final pass. OpenSim takes the pieces' directions from
     /// `tangents` and applies the forces and velocities at these.
-    pub final_tangents: Vec<Option<Tangents<D>>>,
+    pub final_tangents: Option<Vec<Option<Tangents<D>>>>,
 }
 
 /// A node of the current path: a fixed point, or a wrap object's first or second tangent
@@ -417,7 +417,7 @@ fn run_passes<D: DualNum<Primitive = f64> + Copy>(
             Node::Second(_) => None,
         })
         .collect();
-    let final_tangents = cur.tangents.clone();
+    let final_tangents = cur.stale.is_some().then(|| cur.tangents.clone());
     let mut tangents = cur.tangents.clone();
     for (k, t) in tangents.iter_mut().enumerate() {
         if let Some(t) = t {
