@@ -21,3 +21,9 @@ scapulothoracic: rigid
 conoid: rigid
 ranges_deg:
   GH_z: [-30, 140]
+# DAS3's tabulated optimal fibre and tendon slack lengths do not fit its own path geometry
+# (at the DAS3 equilibrium the rhomboids' paths are 0.47–0.6 of l_opt + l_ts, the serratus's
+# up to 1.49): rescaled here, ratio kept, so that each element's fibre is at its optimal length
+# at the equilibrium (OpenSim's Scale rule). Unloaded, the girdle muscles then carry the slow
+# abduction without residual moments (largest 0.00 N·m, was 0.23; with 2 kg 10.0, was 17.0).
+fibre_lengths: at_reference

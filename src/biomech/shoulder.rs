@@ -14,6 +14,7 @@
 //! conoid: rigid           # rigid (constant length) or spring (DAS3, tension only)
 //! ranges_deg:             # optional: joint ranges replacing coordinates.csv's (deg)
 //!   GH_z: [-30, 120]
+//! fibre_lengths: tables   # or at_reference: l_opt, l_ts rescaled to this geometry
 //! ```
 //!
 //! Muscle paths are the straight lines through their origin, via and insertion points, wrapped
@@ -75,6 +76,34 @@ pub struct ShoulderSpec {
     /// task postures and set where DAS3's passive joint moments stiffen (K2 d² beyond them).
     #[serde(default)]
     pub ranges_deg: std::collections::BTreeMap<String, [f64; 2]>,
+    /// The elements' optimal fibre and tendon slack lengths: as tabulated, or rescaled to
+    /// this geometry (see [`FibreLengths`]).
+    #[serde(default)]
+    pub fibre_lengths: FibreLengths,
+}
+
+/// Where the elements' optimal fibre lengths l_opt and tendon slack lengths l_ts come from.
+///
+/// DAS3's tabulated lengths (das3.osim, release 2 and the 2011 version alike) do not fit its
+/// own path geometry: at the DAS3 passive equilibrium l_path / (l_opt + l_ts) has a median
+/// |1 − ratio| of 13 % over the 138 elements, from 0.47 (rhomboid_5: its origin on the spine
+/// is 84 mm from the scapula's inferior angle, its l_opt + l_ts is 157 mm) to 1.49
+/// (serr_ant_4), so that the rhomboids work at 0–0.6 optimal lengths and the serratus at
+/// 1.3–2.1 along an abduction. The lengths come from the DSEM's cadaver measurements on its
+/// own geometry (and DAS3 simulated with polynomial path surrogates that differ from the
+/// osim paths by up to 120 mm, data README).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FibreLengths {
+    /// The tables' values (das3.osim).
+    #[default]
+    Tables,
+    /// l_opt and l_ts of every element scaled by one factor, l_path(q_ref) / (l_opt + l_ts),
+    /// so that at the model's reference posture (`reference_posture`, default the DAS3
+    /// equilibrium) the path length is l_opt + l_ts: the fibre at its optimal length with the
+    /// tendon at its slack length, and the tables' fibre-to-tendon ratio kept. This is
+    /// OpenSim's Scale tool rule for a changed geometry.
+    AtReference,
 }
 
 /// Rigid holonomic constraint or DAS3's compliant element.

@@ -3,8 +3,8 @@
 //! muscles, rhythm and constants), in the order the errors are reported.
 
 use super::{
-    das3_equilibrium, dynamics, muscles, Conoid, Contact, Coordinate, Csv, Element, Shoulder,
-    ShoulderSpec, WrapObject,
+    das3_equilibrium, dynamics, muscles, Conoid, Contact, Coordinate, Csv, Element, FibreLengths,
+    Shoulder, ShoulderSpec, WrapObject,
 };
 use crate::biomech::multibody::{Body, Joint, Multibody};
 use crate::biomech::vec3;
@@ -84,7 +84,23 @@ pub(super) fn load(file: &Path, src: &str) -> Result<Shoulder, SpecError> {
     let reference = t.reference_posture(&spec, ndof)?;
     conoid.reference_length = model.conoid_length(&reference);
     model.conoid = conoid;
+    if spec.fibre_lengths == FibreLengths::AtReference {
+        rescale_fibre_lengths(&mut model, &reference);
+    }
     Ok(model)
+}
+
+/// [`FibreLengths::AtReference`]: l_opt and l_ts scaled so that l_path(q_ref) = l_opt + l_ts.
+fn rescale_fibre_lengths(model: &mut Shoulder, reference: &[f64]) {
+    let k = model.kinematics(reference);
+    let lengths: Vec<f64> = (0..model.elements.len())
+        .map(|i| model.element_length(&k, i))
+        .collect();
+    for (e, l) in model.elements.iter_mut().zip(lengths) {
+        let s = l / (e.optimal_fiber_length + e.tendon_slack_length);
+        e.optimal_fiber_length *= s;
+        e.tendon_slack_length *= s;
+    }
 }
 
 /// The model file, with the YAML error's line and column.
