@@ -15,6 +15,7 @@ pub mod contraction;
 pub mod figure;
 pub mod function;
 pub mod geometry;
+pub mod id_derivatives;
 pub mod model;
 pub mod multibody;
 pub mod muscle;

@@ -546,6 +546,9 @@ impl ModelTerm {
             ModelTerm::MuscleForce { model, .. } => {
                 model.ndof() <= crate::biomech::muscle_force::MAX_CLOSED_FORM_DOF
             }
+            ModelTerm::InverseDynamics { model, .. } => {
+                model.ndof() <= crate::biomech::id_derivatives::MAX_ID_HESSIAN_DOF
+            }
             _ => false,
         }
     }
@@ -644,6 +647,26 @@ impl ModelTerm {
                     (Some(i), Some(j)) => h[i * m + j],
                     _ => 0.0,
                 }
+            }));
+        }
+        if let ModelTerm::InverseDynamics { model, q, u, udot } = self {
+            let h = model.inverse_dynamics_hessian(
+                &s[q.clone()],
+                &s[u.clone()],
+                &s[udot.clone()],
+                nu,
+            )?;
+            let n = q.len();
+            let blocks = [q.clone(), u.clone(), udot.clone()];
+            let local = move |s: usize| {
+                blocks
+                    .iter()
+                    .enumerate()
+                    .find_map(|(b, r)| r.contains(&s).then(|| b * n + s - r.start))
+            };
+            return Some(Box::new(move |s1, s2| match (local(s1), local(s2)) {
+                (Some(i), Some(j)) => h[i * 3 * n + j],
+                _ => 0.0,
             }));
         }
         if let ModelTerm::ChainForce { model, q, lambda } = self {
