@@ -42,25 +42,36 @@ impl Model {
             .enumerate()
             .map(|(k, &v)| Dual2SVec64::<N>::from_re(v).derivative(k))
             .collect();
-        let zero = vec![Dual2SVec64::<N>::from_re(0.0); N];
-        let p = self.muscle_path(&qd, &zero, i);
-        let grad = |d: &Dual2SVec64<N>| -> Vec<f64> {
+        // at rest (an empty u): the path's velocity is not needed, the kinematics skip it
+        let p = self.muscle_path(&qd, &[], i);
+        // filled in place: a Vec per moment arm was a third of this function's allocations
+        let mut dl = Vec::with_capacity(N);
+        let mut ddl = Vec::with_capacity(N * N);
+        let mut dr = Vec::with_capacity(N * N);
+        let mut ddr = Vec::with_capacity(N * N * N);
+        let grad = |d: &Dual2SVec64<N>, out: &mut Vec<f64>| {
             let g = d.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
-            (0..N).map(|k| g[k]).collect()
+            out.extend((0..N).map(|k| g[k]));
         };
-        let hess = |d: &Dual2SVec64<N>| -> Vec<f64> {
+        let hess = |d: &Dual2SVec64<N>, out: &mut Vec<f64>| {
             let h =
                 d.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>);
-            (0..N * N).map(|k| h[(k / N, k % N)]).collect()
+            out.extend((0..N * N).map(|k| h[(k / N, k % N)]));
         };
+        grad(&p.length, &mut dl);
+        hess(&p.length, &mut ddl);
+        for r in &p.moment_arms {
+            grad(r, &mut dr);
+            hess(r, &mut ddr);
+        }
         PathDerivatives {
             n: N,
             l: p.length.re,
-            dl: grad(&p.length),
-            ddl: hess(&p.length),
+            dl,
+            ddl,
             r: p.moment_arms.iter().map(|r| r.re).collect(),
-            dr: p.moment_arms.iter().flat_map(grad).collect(),
-            ddr: p.moment_arms.iter().flat_map(hess).collect(),
+            dr,
+            ddr,
         }
     }
 
@@ -71,19 +82,24 @@ impl Model {
             .enumerate()
             .map(|(k, &v)| DualSVec64::<N>::from_re(v).derivative(k))
             .collect();
-        let zero = vec![DualSVec64::<N>::from_re(0.0); N];
-        let p = self.muscle_path(&qd, &zero, i);
-        let grad = |d: &DualSVec64<N>| -> Vec<f64> {
+        let p = self.muscle_path(&qd, &[], i);
+        let mut dl = Vec::with_capacity(N);
+        let mut dr = Vec::with_capacity(N * N);
+        let grad = |d: &DualSVec64<N>, out: &mut Vec<f64>| {
             let g = d.eps.unwrap_generic(nalgebra::Const::<N>, nalgebra::U1);
-            (0..N).map(|k| g[k]).collect()
+            out.extend((0..N).map(|k| g[k]));
         };
+        grad(&p.length, &mut dl);
+        for r in &p.moment_arms {
+            grad(r, &mut dr);
+        }
         PathDerivatives {
             n: N,
             l: p.length.re,
-            dl: grad(&p.length),
+            dl,
             ddl: Vec::new(),
             r: p.moment_arms.iter().map(|r| r.re).collect(),
-            dr: p.moment_arms.iter().flat_map(grad).collect(),
+            dr,
             ddr: Vec::new(),
         }
     }
@@ -117,6 +133,15 @@ impl Model {
         )
     }
 
+    /// F(a, l, v) of muscle `i` with its gradient over (a, l, v) (first-order duals).
+    fn force_gradient(&self, i: usize, a: f64, l: f64, v: f64) -> (f64, [f64; 3]) {
+        let x = [a, l, v].map(DualSVec64::<3>::from_re);
+        let [xa, xl, xv] = [x[0].derivative(0), x[1].derivative(1), x[2].derivative(2)];
+        let f = self.muscles[i].params.state(xa, xl, xv).force;
+        let g = f.eps.unwrap_generic(nalgebra::Const::<3>, nalgebra::U1);
+        (f.re, [g[0], g[1], g[2]])
+    }
+
     /// ∂x_α/∂s for x = (a, l, v) and the term's slots s (q, u, a), at `alpha * (2n+1) + s`.
     fn inner(p: &PathDerivatives, u: &[f64]) -> Vec<f64> {
         let n = p.n;
@@ -145,7 +170,7 @@ impl Model {
         let n = p.n;
         let m = 2 * n + 1;
         let v: f64 = p.r.iter().zip(u).map(|(r, u)| r * u).sum();
-        let (f, g, _) = self.force_derivatives(i, a, p.l, v);
+        let (f, g) = self.force_gradient(i, a, p.l, v);
         let dx = Self::inner(&p, u);
         let fs: Vec<f64> = (0..m)
             .map(|s| (0..3).map(|al| g[al] * dx[al * m + s]).sum())
