@@ -100,7 +100,6 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use num_dual::DualNum;
 
     /// The closed form against one pass of second-order duals over all 3n slots, at a
     /// posture with speeds and accelerations.
@@ -140,6 +139,6 @@ mod tests {
         for (s, t) in [(0, 1), (0, 2), (4, 1)] {
             assert!(h[s * 6 + t].abs() > 1e-3, "({s}, {t}): {}", h[s * 6 + t]);
         }
-        assert!(DualNum::<f64>::re(&phi).is_finite());
+        assert!(phi.re.is_finite());
     }
 }
