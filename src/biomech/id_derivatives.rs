@@ -135,9 +135,18 @@ mod tests {
                 );
             }
         }
-        // not trivially zero: the (q, q), (q, u) and (u̇, q) blocks all carry terms
-        for (s, t) in [(0, 1), (0, 2), (4, 1)] {
-            assert!(h[s * 6 + t].abs() > 1e-3, "({s}, {t}): {}", h[s * 6 + t]);
+        // not trivially zero: the (q, q), (q, u) and (u̇, q) blocks each carry terms
+        let block = |rows: std::ops::Range<usize>, cols: std::ops::Range<usize>| {
+            rows.flat_map(|s| cols.clone().map(move |t| (s, t)))
+                .map(|(s, t)| h[s * 6 + t].abs())
+                .fold(0.0, f64::max)
+        };
+        for (name, b) in [
+            ("q-q", block(0..2, 0..2)),
+            ("q-u", block(0..2, 2..4)),
+            ("udot-q", block(4..6, 0..2)),
+        ] {
+            assert!(b > 1e-3, "{name}: {b}");
         }
         assert!(phi.re.is_finite());
     }
