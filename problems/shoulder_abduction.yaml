@@ -92,3 +92,7 @@ mesh:
 solver:
   tolerance: 1.0e-6
   max_iterations: 1000
+  # the IFDO guess is close: started at Ipopt's default barrier (0.1) the solve on the
+  # rescaled fibre lengths wandered (184 iterations, 32 in restoration, 176 s); from 1e-3 it
+  # takes 40 iterations (35 s) to the same optimum (J 12.12526137, session 22)
+  mu_init: 1.0e-3
