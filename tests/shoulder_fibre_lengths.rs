@@ -9,8 +9,9 @@ use ocp::inverse::shoulder::{run, ElevationSpec, ShoulderInverseSpec};
 use ocp::inverse::Criterion;
 use std::path::{Path, PathBuf};
 
-/// models/shoulder_das3_overhead.yaml with its `fibre_lengths:` line set to `mode`.
-fn overhead(mode: &str) -> (PathBuf, Shoulder) {
+/// models/shoulder_das3_overhead.yaml with its `fibre_lengths:` line set to `mode`, written
+/// into a folder of the calling test's own (`test`: the tests run in parallel).
+fn overhead(test: &str, mode: &str) -> (PathBuf, Shoulder) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let src = std::fs::read_to_string(root.join("models/shoulder_das3_overhead.yaml")).unwrap();
     let text = src
@@ -23,7 +24,7 @@ fn overhead(mode: &str) -> (PathBuf, Shoulder) {
             &format!("fibre_lengths: {mode}"),
         );
     assert!(text.contains(&format!("fibre_lengths: {mode}")));
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("shoulder-fibres-{mode}"));
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("shoulder-fibres-{test}-{mode}"));
     std::fs::create_dir_all(&d).unwrap();
     let f = d.join("shoulder.yaml");
     std::fs::write(&f, text).unwrap();
@@ -49,8 +50,8 @@ fn fibre_lengths(s: &Shoulder, q: &[f64]) -> Vec<f64> {
 /// tables' fibre-to-tendon ratio and the geometry unchanged.
 #[test]
 fn at_reference_puts_every_fibre_at_its_optimal_length_at_the_equilibrium() {
-    let (_, tables) = overhead("tables");
-    let (_, scaled) = overhead("at_reference");
+    let (_, tables) = overhead("optimum", "tables");
+    let (_, scaled) = overhead("optimum", "at_reference");
     let q = ocp::biomech::shoulder::das3_equilibrium();
     let before = fibre_lengths(&tables, &q);
     let after = fibre_lengths(&scaled, &q);
@@ -104,8 +105,8 @@ fn rescaled_fibres_let_the_girdle_muscles_carry_the_abduction() {
             .flat_map(|f| f.residuals.iter().map(|v| v.abs()))
             .fold(0.0, f64::max)
     };
-    let (ft, tables) = overhead("tables");
-    let (fs, scaled) = overhead("at_reference");
+    let (ft, tables) = overhead("girdle", "tables");
+    let (fs, scaled) = overhead("girdle", "at_reference");
     let unloaded = largest(&scaled, &fs, 0.0);
     let (t2, s2) = (largest(&tables, &ft, 2.0), largest(&scaled, &fs, 2.0));
     println!(
