@@ -45,13 +45,11 @@ impl Model {
         let mut h = vec![0.0; m * m];
         // (q, u) block: second-order duals of q and u
         let var = |k: usize, v: f64| Dual2SVec64::<N2>::from_re(v).derivative(k);
-        let qd: Vec<_> = (0..N).map(|k| var(k, q[k])).collect();
-        let ud: Vec<_> = (0..N).map(|k| var(N + k, u[k])).collect();
-        let ad: Vec<_> = udot
-            .iter()
-            .map(|&v| Dual2SVec64::<N2>::from_re(v))
-            .collect();
-        let mut tau = vec![Dual2SVec64::<N2>::from_re(0.0); N];
+        // arrays, not Vecs: this runs in the Hessian callback, once per collocation point
+        let qd: [_; N] = std::array::from_fn(|k| var(k, q[k]));
+        let ud: [_; N] = std::array::from_fn(|k| var(N + k, u[k]));
+        let ad: [_; N] = std::array::from_fn(|k| Dual2SVec64::<N2>::from_re(udot[k]));
+        let mut tau = [Dual2SVec64::<N2>::from_re(0.0); N];
         self.inverse_dynamics(&qd, &ud, &ad, &mut tau);
         let mut phi = Dual2SVec64::<N2>::from_re(0.0);
         for (t, &w) in tau.iter().zip(nu) {
@@ -66,13 +64,11 @@ impl Model {
             }
         }
         // (u̇_k, q_j): ∂/∂q_j ν·[τ(q, u, e_k) − τ(q, u, 0)]
-        let qd: Vec<_> = (0..N)
-            .map(|k| DualSVec64::<N>::from_re(q[k]).derivative(k))
-            .collect();
-        let ud: Vec<_> = u.iter().map(|&v| DualSVec64::<N>::from_re(v)).collect();
-        let weighted = |acc: &[f64]| -> [f64; N] {
-            let ad: Vec<_> = acc.iter().map(|&v| DualSVec64::<N>::from_re(v)).collect();
-            let mut tau = vec![DualSVec64::<N>::from_re(0.0); N];
+        let qd: [_; N] = std::array::from_fn(|k| DualSVec64::<N>::from_re(q[k]).derivative(k));
+        let ud: [_; N] = std::array::from_fn(|k| DualSVec64::<N>::from_re(u[k]));
+        let weighted = |acc: &[f64; N]| -> [f64; N] {
+            let ad = acc.map(DualSVec64::<N>::from_re);
+            let mut tau = [DualSVec64::<N>::from_re(0.0); N];
             self.inverse_dynamics(&qd, &ud, &ad, &mut tau);
             let mut phi = DualSVec64::<N>::from_re(0.0);
             for (t, &w) in tau.iter().zip(nu) {

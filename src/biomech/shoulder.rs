@@ -60,7 +60,8 @@ pub struct ShoulderSpec {
     #[serde(default)]
     pub conoid: ChainMode,
     /// Reference posture (11 angles, rad, DOF order) whose conoid length is the rigid
-    /// conoid's length; default: the DAS3 passive equilibrium.
+    /// conoid's length, and where `fibre_lengths: at_reference` puts every fibre at its
+    /// optimal length; default: the DAS3 passive equilibrium.
     #[serde(default)]
     pub reference_posture: Option<Vec<f64>>,
     /// The contraction model of every element (`das3` or `de_groote`).

@@ -469,7 +469,8 @@ impl<'a> Tables<'a> {
         Ok(())
     }
 
-    /// The posture of the rigid conoid's length: the model file's or the DAS3 equilibrium.
+    /// The posture of the rigid conoid's length and of `fibre_lengths: at_reference`: the
+    /// model file's or the DAS3 equilibrium.
     fn reference_posture(&self, spec: &ShoulderSpec, ndof: usize) -> Result<Vec<f64>, SpecError> {
         Ok(match &spec.reference_posture {
             Some(p) if p.len() == ndof && p.iter().all(|v| v.is_finite()) => p.clone(),

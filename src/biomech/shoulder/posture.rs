@@ -470,6 +470,7 @@ mod tests {
             .map(|(j, v)| v + 0.05 * ((j as f64) * 1.7).sin())
             .collect();
         let h = s.body("humerus_r").unwrap();
+        let (active, bodies) = s.posture_pass();
         let mut nlp = PostureNlp {
             model: &s,
             task: Task {
@@ -481,8 +482,8 @@ mod tests {
             },
             humerus: Some((h, s.kinematics(&reference).rot[h])),
             weights: vec![1.0; 11],
-            active: s.posture_pass().0,
-            bodies: s.posture_pass().1,
+            active,
+            bodies,
             cache: None,
         };
         let n = x.len();
