@@ -782,7 +782,10 @@ fn shifted(x: [f64; 3], i: usize, di: f64, j: usize, dj: f64) -> [f64; 3] {
 }
 
 fn kink_free(x: f64, y: f64, z: f64) -> bool {
-    (x - y).abs() > 1e-3 && (x * z - y).abs() > 1e-3
+    // off the kinks of the abs/min/max terms and off the branch cut of atan2(x - 0.55, z - 0.5)
+    // (a jump of 2π where x = 0.55 and z < 0.5), which no finite difference can straddle
+    let off_cut = z > 0.5 || (x - 0.55).abs() > 1e-3;
+    (x - y).abs() > 1e-3 && (x * z - y).abs() > 1e-3 && off_cut
 }
 
 fn unit() -> impl Strategy<Value = f64> {
