@@ -213,14 +213,19 @@ fn check_muscle_force_derivatives<const NS: usize>(m: &Model, rng: &mut Rng, lab
     use num_dual::Dual2SVec64;
     let n = m.ndof();
     assert_eq!(2 * n + 1, NS);
+    // one workspace for all the muscles: its buffers, kept from one muscle to the next, must
+    // not leak into the next muscle's numbers
+    let mut ws = ocp::biomech::Workspace::default();
     for i in 0..m.muscles.len() {
         let q = posture(m, rng);
         let u: Vec<f64> = (0..n).map(|_| rng.next(-2.0, 2.0)).collect();
         let a = rng.next(0.05, 1.0);
         let nu: Vec<f64> = (0..n).map(|_| rng.next(-1.0, 1.0)).collect();
-        let (value, jac) = m.muscle_force_jacobian(&q, &u, a, i).expect("closed form");
+        let (value, jac) = m
+            .muscle_force_jacobian(&mut ws, &q, &u, a, i)
+            .expect("closed form");
         let hess = m
-            .muscle_force_hessian(&q, &u, a, i, &nu)
+            .muscle_force_hessian(&mut ws, (&q, &u, a), i, &nu)
             .expect("closed form");
         let x: Vec<f64> = q.iter().chain(&u).copied().chain([a]).collect();
         let z: Vec<Dual2SVec64<NS>> = x

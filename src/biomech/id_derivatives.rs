@@ -7,7 +7,8 @@
 //!   exactly: n + 1 passes on first-order duals of q;
 //! - the (u̇, u) and (u̇, u̇) blocks are zero.
 
-use super::model::Model;
+use super::model::{Model, ModelData};
+use super::workspace::Workspace;
 use num_dual::{Dual2SVec64, DualSVec64};
 
 /// Largest number of coordinates for which [`Model::inverse_dynamics_hessian`] answers.
@@ -18,6 +19,7 @@ impl Model {
     /// beyond [`MAX_ID_HESSIAN_DOF`] coordinates.
     pub fn inverse_dynamics_hessian(
         &self,
+        ws: &mut Workspace,
         q: &[f64],
         u: &[f64],
         udot: &[f64],
@@ -26,7 +28,7 @@ impl Model {
         macro_rules! dispatch {
             ($($n:literal => $n2:literal),*) => {
                 match q.len() {
-                    $($n => Some(self.id_hessian_n::<$n, $n2>(q, u, udot, nu)),)*
+                    $($n => Some(self.id_hessian_n::<$n, $n2>(ws, q, u, udot, nu)),)*
                     _ => None,
                 }
             };
@@ -36,6 +38,7 @@ impl Model {
 
     fn id_hessian_n<const N: usize, const N2: usize>(
         &self,
+        ws: &mut Workspace,
         q: &[f64],
         u: &[f64],
         udot: &[f64],
@@ -50,7 +53,9 @@ impl Model {
         let ud: [_; N] = std::array::from_fn(|k| var(N + k, u[k]));
         let ad: [_; N] = std::array::from_fn(|k| Dual2SVec64::<N2>::from_re(udot[k]));
         let mut tau = [Dual2SVec64::<N2>::from_re(0.0); N];
-        self.inverse_dynamics(&qd, &ud, &ad, &mut tau);
+        let mut data = ws.take::<ModelData<Dual2SVec64<N2>>>();
+        self.inverse_dynamics_in(&mut data, (&qd, &ud, &ad), &mut tau);
+        ws.put(data);
         let mut phi = Dual2SVec64::<N2>::from_re(0.0);
         for (t, &w) in tau.iter().zip(nu) {
             phi += *t * w;
@@ -66,10 +71,11 @@ impl Model {
         // (u̇_k, q_j): ∂/∂q_j ν·[τ(q, u, e_k) − τ(q, u, 0)]
         let qd: [_; N] = std::array::from_fn(|k| DualSVec64::<N>::from_re(q[k]).derivative(k));
         let ud: [_; N] = std::array::from_fn(|k| DualSVec64::<N>::from_re(u[k]));
-        let weighted = |acc: &[f64; N]| -> [f64; N] {
+        let mut data = ws.take::<ModelData<DualSVec64<N>>>();
+        let mut weighted = |acc: &[f64; N]| -> [f64; N] {
             let ad = acc.map(DualSVec64::<N>::from_re);
             let mut tau = [DualSVec64::<N>::from_re(0.0); N];
-            self.inverse_dynamics(&qd, &ud, &ad, &mut tau);
+            self.inverse_dynamics_in(&mut data, (&qd, &ud, &ad), &mut tau);
             let mut phi = DualSVec64::<N>::from_re(0.0);
             for (t, &w) in tau.iter().zip(nu) {
                 phi += *t * w;
@@ -89,6 +95,7 @@ impl Model {
                 h[j * m + 2 * N + k] = d;
             }
         }
+        ws.put(data);
         h
     }
 }
@@ -111,7 +118,15 @@ mod tests {
         assert_eq!(model.ndof(), 2);
         let (q, u, udot) = ([0.4, -0.9], [1.3, -0.7], [2.1, 0.8]);
         let nu = [0.7, -1.9];
-        let h = model.inverse_dynamics_hessian(&q, &u, &udot, &nu).unwrap();
+        let mut ws = Workspace::default();
+        let h = model
+            .inverse_dynamics_hessian(&mut ws, &q, &u, &udot, &nu)
+            .unwrap();
+        // the workspace's kept buffers give the same numbers
+        let again = model
+            .inverse_dynamics_hessian(&mut ws, &q, &u, &udot, &nu)
+            .unwrap();
+        assert_eq!(h, again);
         let x: Vec<f64> = q.iter().chain(&u).chain(&udot).copied().collect();
         let xd: Vec<Dual2SVec64<6>> = (0..6)
             .map(|k| Dual2SVec64::<6>::from_re(x[k]).derivative(k))

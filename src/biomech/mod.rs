@@ -24,10 +24,12 @@ pub mod osim;
 pub mod shoulder;
 pub mod spatial_file;
 pub mod vec3;
+pub mod workspace;
 pub mod wrap;
 
 use crate::spec::{nearest, Locator, SpecError};
-pub use model::{Model, ModelKinematics, Muscle, MusclePath};
+pub use model::{Model, ModelData, ModelKinematics, Muscle, MusclePath};
+pub use workspace::Workspace;
 use multibody::{Body, Joint, Multibody, Planar};
 use muscle::{Activation, MuscleParams};
 use serde::{Deserialize, Serialize};

@@ -14,7 +14,7 @@
 use super::geometry::{
     self, PathCoordinate, PathPoint, PathWrap, SpatialPath, WrapObject, Wrapping,
 };
-use super::multibody::{self, Algebra, Kinematics, Multibody, Planar, Spatial};
+use super::multibody::{self, Algebra, Data, Kinematics, Multibody, Planar, Spatial};
 use super::muscle::{Activation, MuscleParams, MuscleState};
 use super::CoordinateSpec;
 use num_dual::DualNum;
@@ -76,6 +76,32 @@ pub enum ModelKinematics<D: DualNum<Primitive = f64> + Copy> {
     Planar(Kinematics<D, Planar>),
     /// Spatial.
     Spatial(Kinematics<D, Spatial>),
+}
+
+/// A model's workspace for one number type ([`Data`] of either algebra, and a path's moment
+/// arms): what [`Model::inverse_dynamics_in`] and [`Model::muscle_path_in`] fill, kept
+/// between calls (see [`super::Workspace`]).
+pub struct ModelData<D: DualNum<Primitive = f64> + Copy> {
+    planar: Data<D, Planar>,
+    spatial: Data<D, Spatial>,
+    arms: Vec<D>,
+}
+
+impl<D: DualNum<Primitive = f64> + Copy> Default for ModelData<D> {
+    fn default() -> Self {
+        ModelData {
+            planar: Data::default(),
+            spatial: Data::default(),
+            arms: Vec::new(),
+        }
+    }
+}
+
+impl<D: DualNum<Primitive = f64> + Copy> ModelData<D> {
+    /// Keeps a path's moment-arm vector for the next [`Model::muscle_path_in`].
+    pub fn recycle(&mut self, path: MusclePath<D>) {
+        self.arms = path.moment_arms;
+    }
 }
 
 impl Model {
@@ -162,6 +188,21 @@ impl Model {
         }
     }
 
+    /// [`Model::inverse_dynamics`] in the workspace `data`.
+    pub fn inverse_dynamics_in<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        data: &mut ModelData<D>,
+        (q, u, udot): (&[D], &[D], &[D]),
+        tau: &mut [D],
+    ) {
+        let mb = &self.multibody;
+        if self.planar {
+            mb.inverse_dynamics_in(&mut data.planar, (q, u, udot), &[], tau);
+        } else {
+            mb.inverse_dynamics_in(&mut data.spatial, (q, u, udot), &[], tau);
+        }
+    }
+
     /// Forward dynamics of the skeleton: u̇ = M(q)⁻¹ (Q − h(q, u)).
     pub fn forward_dynamics<D: DualNum<Primitive = f64> + Copy>(
         &self,
@@ -228,6 +269,29 @@ impl Model {
         self.muscle_path_at(&k, q, u, i)
     }
 
+    /// [`Model::muscle_path`] in the workspace `data` (give the path back with
+    /// [`ModelData::recycle`] to keep its vector).
+    pub fn muscle_path_in<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        data: &mut ModelData<D>,
+        q: &[D],
+        u: &[D],
+        i: usize,
+    ) -> MusclePath<D> {
+        let only = Some(self.path_bodies[i].as_slice());
+        if self.planar {
+            let d = &mut data.planar;
+            self.multibody.kinematics_in(q, u, only, &mut d.kin);
+            let arms = std::mem::take(&mut data.arms);
+            let Data { kin, ends, .. } = d;
+            self.straight_path_in(kin, ends, arms, i)
+        } else {
+            let kin = &mut data.spatial.kin;
+            self.multibody.kinematics_in(q, u, only, kin);
+            self.spatial_muscle_path(kin, q, u, i)
+        }
+    }
+
     /// Muscle `i`'s path from kinematics `k` of (q, u).
     pub fn muscle_path_at<D: DualNum<Primitive = f64> + Copy>(
         &self,
@@ -238,19 +302,27 @@ impl Model {
     ) -> MusclePath<D> {
         match k {
             ModelKinematics::Planar(k) => self.straight_path(k, i),
-            ModelKinematics::Spatial(k) => {
-                let p = self.spatial_path(k, q, i);
-                let arms = p.moment_arms(self.ndof());
-                let velocity = arms
-                    .iter()
-                    .zip(u)
-                    .fold(D::zero(), |v, (r, &ui)| v + *r * ui);
-                MusclePath {
-                    length: p.length,
-                    velocity,
-                    moment_arms: arms,
-                }
-            }
+            ModelKinematics::Spatial(k) => self.spatial_muscle_path(k, q, u, i),
+        }
+    }
+
+    fn spatial_muscle_path<D: DualNum<Primitive = f64> + Copy>(
+        &self,
+        k: &Kinematics<D, Spatial>,
+        q: &[D],
+        u: &[D],
+        i: usize,
+    ) -> MusclePath<D> {
+        let p = self.spatial_path(k, q, i);
+        let arms = p.moment_arms(self.ndof());
+        let velocity = arms
+            .iter()
+            .zip(u)
+            .fold(D::zero(), |v, (r, &ui)| v + *r * ui);
+        MusclePath {
+            length: p.length,
+            velocity,
+            moment_arms: arms,
         }
     }
 
@@ -280,13 +352,28 @@ impl Model {
         k: &Kinematics<D, A>,
         i: usize,
     ) -> MusclePath<D> {
+        self.straight_path_in(k, &mut [Vec::new(), Vec::new()], Vec::new(), i)
+    }
+
+    /// [`Model::straight_path`] with the point Jacobians' buffers and the moment arms' vector
+    /// given.
+    fn straight_path_in<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        k: &Kinematics<D, A>,
+        [ja, jb]: &mut [Vec<A::V>; 2],
+        mut arms: Vec<D>,
+        i: usize,
+    ) -> MusclePath<D> {
         let n = self.ndof();
         let mb = &self.multibody;
-        let mut ja = vec![A::v([0.0; 3]); n];
-        let mut jb = vec![A::v([0.0; 3]); n];
+        ja.clear();
+        ja.resize(n, A::v([0.0; 3]));
+        jb.clear();
+        jb.resize(n, A::v([0.0; 3]));
         let mut length = D::zero();
         let mut velocity = D::zero();
-        let mut arms = vec![D::zero(); n];
+        arms.clear();
+        arms.resize(n, D::zero());
         for w in self.muscles[i].path.windows(2) {
             let (ba, bb) = (w[0].frame.body, w[1].frame.body);
             let (pa, va) = mb.point(k, ba, w[0].frame.pose.point(w[0].location));
@@ -296,8 +383,8 @@ impl Model {
             let e = A::scale(d, len.recip());
             length += len;
             velocity += A::dot(e, A::sub(vb, va));
-            mb.point_jacobian(k, ba, pa, &mut ja);
-            mb.point_jacobian(k, bb, pb, &mut jb);
+            mb.point_jacobian(k, ba, pa, ja);
+            mb.point_jacobian(k, bb, pb, jb);
             for j in 0..n {
                 arms[j] += A::dot(e, A::sub(jb[j], ja[j]));
             }

@@ -360,12 +360,71 @@ pub struct Kinematics<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>> {
     pub slope: Vec<[D; 2]>,
 }
 
+impl<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>> Kinematics<D, A> {
+    /// No bodies, no capacity.
+    pub fn empty() -> Self {
+        Kinematics {
+            rot: Vec::new(),
+            origin: Vec::new(),
+            omega: Vec::new(),
+            velocity: Vec::new(),
+            slope: Vec::new(),
+        }
+    }
+
+    fn clear(&mut self) {
+        self.rot.clear();
+        self.origin.clear();
+        self.omega.clear();
+        self.velocity.clear();
+        self.slope.clear();
+    }
+}
+
 /// Accelerations of every body (forward pass of Newton–Euler).
 struct BodyAccelerations<V, W> {
     alpha: Vec<W>,
     acc: Vec<V>,
     acc_com: Vec<V>,
     com: Vec<V>,
+}
+
+impl<V, W> BodyAccelerations<V, W> {
+    fn new() -> Self {
+        BodyAccelerations {
+            alpha: Vec::new(),
+            acc: Vec::new(),
+            acc_com: Vec::new(),
+            com: Vec::new(),
+        }
+    }
+}
+
+/// The workspace of the tree's algorithms for one number type and algebra, in the style of
+/// Pinocchio's `Data`: the kinematics and Newton–Euler buffers that a pass fills, kept between
+/// passes so that a derivative callback allocates nothing per collocation point (issue 24:
+/// a dozen vectors per inverse-dynamics pass, 13 % of the squat's Hessian callback in malloc
+/// and free). [`Multibody::inverse_dynamics_in`] leaves the kinematics in `kin`.
+pub struct Data<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>> {
+    /// The kinematics of the last pass.
+    pub kin: Kinematics<D, A>,
+    acc: BodyAccelerations<A::V, A::W>,
+    force: Vec<A::V>,
+    moment: Vec<A::W>,
+    /// Point Jacobians of a path's two segment ends (see `Model::muscle_path_in`).
+    pub(crate) ends: [Vec<A::V>; 2],
+}
+
+impl<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>> Default for Data<D, A> {
+    fn default() -> Self {
+        Data {
+            kin: Kinematics::empty(),
+            acc: BodyAccelerations::new(),
+            force: Vec::new(),
+            moment: Vec::new(),
+            ends: [Vec::new(), Vec::new()],
+        }
+    }
 }
 
 /// An external force on a body: (body, world point of application, world force).
@@ -408,17 +467,9 @@ impl Multibody {
         u: &[D],
         only: Option<&[bool]>,
     ) -> Kinematics<D, A> {
-        self.kinematics_with(q, u, |i, k| {
-            let skip = only.is_some_and(|o| !o[i]);
-            if skip {
-                k.slope.push([D::one(), D::zero()]);
-                k.rot.push(A::identity());
-                k.origin.push(A::v([0.0; 3]));
-                k.omega.push(A::w0());
-                k.velocity.push(A::v([0.0; 3]));
-            }
-            skip
-        })
+        let mut k = Kinematics::empty();
+        self.kinematics_in(q, u, only, &mut k);
+        k
     }
 
     /// Spatial kinematics at rest (velocities zero), where the bodies marked `given` take
@@ -451,20 +502,53 @@ impl Multibody {
         &self,
         q: &[D],
         u: &[D],
-        mut pushed: impl FnMut(usize, &mut Kinematics<D, A>) -> bool,
+        pushed: impl FnMut(usize, &mut Kinematics<D, A>) -> bool,
     ) -> Kinematics<D, A> {
+        let mut k = Kinematics::empty();
+        self.kinematics_fill(q, u, pushed, &mut k);
+        k
+    }
+
+    /// Forward kinematics of the bodies in `only` (all: None) into `k`, reusing its vectors
+    /// (see [`Multibody::kinematics_of`]).
+    pub fn kinematics_in<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        q: &[D],
+        u: &[D],
+        only: Option<&[bool]>,
+        k: &mut Kinematics<D, A>,
+    ) {
+        self.kinematics_fill(
+            q,
+            u,
+            |i, k| {
+                let skip = only.is_some_and(|o| !o[i]);
+                if skip {
+                    k.slope.push([D::one(), D::zero()]);
+                    k.rot.push(A::identity());
+                    k.origin.push(A::v([0.0; 3]));
+                    k.omega.push(A::w0());
+                    k.velocity.push(A::v([0.0; 3]));
+                }
+                skip
+            },
+            k,
+        );
+    }
+
+    /// The forward pass into `k` (cleared first).
+    fn kinematics_fill<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        q: &[D],
+        u: &[D],
+        mut pushed: impl FnMut(usize, &mut Kinematics<D, A>) -> bool,
+        k: &mut Kinematics<D, A>,
+    ) {
         debug_assert!(A::SPATIAL || self.is_planar());
-        let n = self.bodies.len();
         let rest = u.is_empty();
-        let mut k = Kinematics::<D, A> {
-            rot: Vec::with_capacity(n),
-            origin: Vec::with_capacity(n),
-            omega: Vec::with_capacity(n),
-            velocity: Vec::with_capacity(n),
-            slope: Vec::with_capacity(n),
-        };
+        k.clear();
         for (i, b) in self.bodies.iter().enumerate() {
-            if pushed(i, &mut k) {
+            if pushed(i, k) {
                 continue;
             }
             let (pr, po, pw, pv) = match b.parent {
@@ -521,7 +605,6 @@ impl Multibody {
             k.omega.push(w);
             k.velocity.push(v);
         }
-        k
     }
 
     /// World position of point `p` (body frame) of `body` (None = ground).
@@ -605,13 +688,24 @@ impl Multibody {
         udot: &[D],
         gravity: bool,
     ) -> BodyAccelerations<A::V, A::W> {
-        let n = self.bodies.len();
-        let mut out = BodyAccelerations {
-            alpha: Vec::with_capacity(n),
-            acc: Vec::with_capacity(n),
-            acc_com: Vec::with_capacity(n),
-            com: Vec::with_capacity(n),
-        };
+        let mut out = BodyAccelerations::new();
+        self.accelerations_into(k, u, udot, gravity, &mut out);
+        out
+    }
+
+    /// [`Multibody::accelerations_of`] into `out` (cleared first).
+    fn accelerations_into<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        k: &Kinematics<D, A>,
+        u: &[D],
+        udot: &[D],
+        gravity: bool,
+        out: &mut BodyAccelerations<A::V, A::W>,
+    ) {
+        out.alpha.clear();
+        out.acc.clear();
+        out.acc_com.clear();
+        out.com.clear();
         let g = if gravity {
             A::v(self.gravity.map(|x| -x))
         } else {
@@ -668,7 +762,6 @@ impl Multibody {
             out.acc_com.push(a_c);
             out.com.push(d);
         }
-        out
     }
 
     /// Recursive Newton–Euler on kinematics `k` (its angular velocities are used; `u` only for
@@ -684,11 +777,34 @@ impl Multibody {
         external: &[PointForce<A::V>],
         tau: &mut [D],
     ) -> Vec<A::V> {
+        let mut ba = BodyAccelerations::new();
+        let (mut force, mut moment) = (Vec::new(), Vec::new());
+        self.rnea_parts(k, (u, udot), gravity, external, tau, (&mut ba, &mut force, &mut moment));
+        force
+    }
+
+    /// [`Multibody::rnea`] with its buffers given (the subtree forces left in `force`).
+    #[allow(clippy::type_complexity)]
+    fn rnea_parts<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        k: &Kinematics<D, A>,
+        (u, udot): (&[D], &[D]),
+        gravity: bool,
+        external: &[PointForce<A::V>],
+        tau: &mut [D],
+        (ba, force, moment): (
+            &mut BodyAccelerations<A::V, A::W>,
+            &mut Vec<A::V>,
+            &mut Vec<A::W>,
+        ),
+    ) {
         let n = self.bodies.len();
-        let ba = self.accelerations_of(k, u, udot, gravity);
+        self.accelerations_into(k, u, udot, gravity, ba);
         // backward pass: force and moment (about the body's joint origin) from the parent
-        let mut force: Vec<A::V> = vec![A::v([0.0; 3]); n];
-        let mut moment: Vec<A::W> = vec![A::w0(); n];
+        force.clear();
+        force.resize(n, A::v([0.0; 3]));
+        moment.clear();
+        moment.resize(n, A::w0());
         for &(b, p, f) in external {
             force[b] = A::sub(force[b], f);
             moment[b] = A::wadd(
@@ -735,7 +851,6 @@ impl Multibody {
             }
             force[i] = f;
         }
-        force
     }
 
     /// Inverse dynamics τ = M(q) u̇ + h(q, u) (gravity included) with external forces
@@ -750,6 +865,26 @@ impl Multibody {
     ) -> Vec<A::V> {
         let k = self.kinematics::<D, A>(q, u);
         self.rnea(&k, u, udot, true, external, tau)
+    }
+
+    /// [`Multibody::inverse_dynamics`] in the workspace `data` (its kinematics and Newton–Euler
+    /// buffers; the subtree forces are not returned).
+    pub fn inverse_dynamics_in<D: DualNum<Primitive = f64> + Copy, A: Algebra<D>>(
+        &self,
+        data: &mut Data<D, A>,
+        (q, u, udot): (&[D], &[D], &[D]),
+        external: &[PointForce<A::V>],
+        tau: &mut [D],
+    ) {
+        let Data {
+            kin,
+            acc,
+            force,
+            moment,
+            ..
+        } = data;
+        self.kinematics_in(q, u, None, kin);
+        self.rnea_parts(kin, (u, udot), true, external, tau, (acc, force, moment));
     }
 
     /// Joint reaction forces: for every body, the force (world axes, N) that its parent (or the

@@ -13,10 +13,13 @@
 //! - Σ_j ν_j Q_j,st = −[ρ F_st + F_s R_t + F_t R_s + F Σ_j ν_j r_j,st], with ρ = Σ_j ν_j r_j
 //!   and R_s = Σ_j ν_j r_j,s (r depends on q only).
 
-use super::model::Model;
+use super::model::{Model, ModelData};
+use super::workspace::Workspace;
 use num_dual::{Dual2SVec64, DualSVec64};
 
-/// The path of one muscle with its derivatives with respect to q (n coordinates).
+/// The path of one muscle with its derivatives with respect to q (n coordinates), and the
+/// chain rule's work vectors: kept in the [`Workspace`] between calls.
+#[derive(Default)]
 struct PathDerivatives {
     n: usize,
     l: f64,
@@ -30,25 +33,38 @@ struct PathDerivatives {
     dr: Vec<f64>,
     /// ∂²r_j/∂q_i∂q_k at `(j * n + i) * n + k`.
     ddr: Vec<f64>,
+    /// ∂x_α/∂s (see [`Model::inner`]).
+    dx: Vec<f64>,
+    /// F_s, then R_s (see [`Model::muscle_force_hessian`]).
+    fs: Vec<f64>,
+    rs: Vec<f64>,
+}
+
+impl PathDerivatives {
+    fn clear(&mut self, n: usize) {
+        self.n = n;
+        for v in [&mut self.dl, &mut self.ddl, &mut self.r, &mut self.dr, &mut self.ddr] {
+            v.clear();
+        }
+    }
 }
 
 /// Largest number of coordinates for which the closed-form path is used (static duals).
 pub const MAX_CLOSED_FORM_DOF: usize = 12;
 
 impl Model {
-    fn path_derivatives_n<const N: usize>(&self, q: &[f64], i: usize) -> PathDerivatives {
-        let qd: Vec<Dual2SVec64<N>> = q
-            .iter()
-            .enumerate()
-            .map(|(k, &v)| Dual2SVec64::<N>::from_re(v).derivative(k))
-            .collect();
+    fn path_derivatives_n<const N: usize>(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        i: usize,
+        p: &mut PathDerivatives,
+    ) {
+        let mut data = ws.take::<ModelData<Dual2SVec64<N>>>();
+        let qd: [_; N] = std::array::from_fn(|k| Dual2SVec64::<N>::from_re(q[k]).derivative(k));
         // at rest (an empty u): the path's velocity is not needed, the kinematics skip it
-        let p = self.muscle_path(&qd, &[], i);
-        // filled in place: a Vec per moment arm was a third of this function's allocations
-        let mut dl = Vec::with_capacity(N);
-        let mut ddl = Vec::with_capacity(N * N);
-        let mut dr = Vec::with_capacity(N * N);
-        let mut ddr = Vec::with_capacity(N * N * N);
+        let path = self.muscle_path_in(&mut data, &qd, &[], i);
+        p.clear(N);
         let grad = |d: &Dual2SVec64<N>, out: &mut Vec<f64>| {
             let g = d.v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<N>);
             out.extend((0..N).map(|k| g[k]));
@@ -58,64 +74,65 @@ impl Model {
                 d.v2.unwrap_generic(nalgebra::Const::<N>, nalgebra::Const::<N>);
             out.extend((0..N * N).map(|k| h[(k / N, k % N)]));
         };
-        grad(&p.length, &mut dl);
-        hess(&p.length, &mut ddl);
-        for r in &p.moment_arms {
-            grad(r, &mut dr);
-            hess(r, &mut ddr);
+        p.l = path.length.re;
+        grad(&path.length, &mut p.dl);
+        hess(&path.length, &mut p.ddl);
+        for r in &path.moment_arms {
+            p.r.push(r.re);
+            grad(r, &mut p.dr);
+            hess(r, &mut p.ddr);
         }
-        PathDerivatives {
-            n: N,
-            l: p.length.re,
-            dl,
-            ddl,
-            r: p.moment_arms.iter().map(|r| r.re).collect(),
-            dr,
-            ddr,
-        }
+        data.recycle(path);
+        ws.put(data);
     }
 
     /// The path's first derivatives only (`ddl`, `ddr` empty).
-    fn path_gradients_n<const N: usize>(&self, q: &[f64], i: usize) -> PathDerivatives {
-        let qd: Vec<DualSVec64<N>> = q
-            .iter()
-            .enumerate()
-            .map(|(k, &v)| DualSVec64::<N>::from_re(v).derivative(k))
-            .collect();
-        let p = self.muscle_path(&qd, &[], i);
-        let mut dl = Vec::with_capacity(N);
-        let mut dr = Vec::with_capacity(N * N);
+    fn path_gradients_n<const N: usize>(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        i: usize,
+        p: &mut PathDerivatives,
+    ) {
+        let mut data = ws.take::<ModelData<DualSVec64<N>>>();
+        let qd: [_; N] = std::array::from_fn(|k| DualSVec64::<N>::from_re(q[k]).derivative(k));
+        let path = self.muscle_path_in(&mut data, &qd, &[], i);
+        p.clear(N);
         let grad = |d: &DualSVec64<N>, out: &mut Vec<f64>| {
             let g = d.eps.unwrap_generic(nalgebra::Const::<N>, nalgebra::U1);
             out.extend((0..N).map(|k| g[k]));
         };
-        grad(&p.length, &mut dl);
-        for r in &p.moment_arms {
-            grad(r, &mut dr);
+        p.l = path.length.re;
+        grad(&path.length, &mut p.dl);
+        for r in &path.moment_arms {
+            p.r.push(r.re);
+            grad(r, &mut p.dr);
         }
-        PathDerivatives {
-            n: N,
-            l: p.length.re,
-            dl,
-            ddl: Vec::new(),
-            r: p.moment_arms.iter().map(|r| r.re).collect(),
-            dr,
-            ddr: Vec::new(),
-        }
+        data.recycle(path);
+        ws.put(data);
     }
 
-    /// The path and its derivatives to second order (`second`) or first.
-    fn path_derivatives(&self, q: &[f64], i: usize, second: bool) -> Option<PathDerivatives> {
+    /// The path and its derivatives to second order (`second`) or first, into `p`; false for
+    /// models of more than [`MAX_CLOSED_FORM_DOF`] coordinates.
+    fn path_derivatives(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        i: usize,
+        second: bool,
+        p: &mut PathDerivatives,
+    ) -> bool {
         macro_rules! dispatch {
             ($($n:literal),*) => {
                 match (q.len(), second) {
-                    $(($n, true) => Some(self.path_derivatives_n::<$n>(q, i)),)*
-                    $(($n, false) => Some(self.path_gradients_n::<$n>(q, i)),)*
-                    _ => None,
+                    $(($n, true) => self.path_derivatives_n::<$n>(ws, q, i, p),)*
+                    $(($n, false) => self.path_gradients_n::<$n>(ws, q, i, p),)*
+                    _ => return false,
                 }
             };
         }
-        dispatch!(1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12)
+        dispatch!(1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12);
+        true
     }
 
     /// F(a, l, v) of muscle `i` with its gradient and Hessian over (a, l, v).
@@ -142,18 +159,20 @@ impl Model {
         (f.re, [g[0], g[1], g[2]])
     }
 
-    /// ∂x_α/∂s for x = (a, l, v) and the term's slots s (q, u, a), at `alpha * (2n+1) + s`.
-    fn inner(p: &PathDerivatives, u: &[f64]) -> Vec<f64> {
+    /// ∂x_α/∂s for x = (a, l, v) and the term's slots s (q, u, a), at `alpha * (2n+1) + s`,
+    /// into `p.dx`.
+    fn inner(p: &mut PathDerivatives, u: &[f64]) {
         let n = p.n;
         let m = 2 * n + 1;
-        let mut dx = vec![0.0; 3 * m];
+        let dx = &mut p.dx;
+        dx.clear();
+        dx.resize(3 * m, 0.0);
         dx[2 * n] = 1.0;
         for s in 0..n {
             dx[m + s] = p.dl[s];
             dx[2 * m + s] = (0..n).map(|k| u[k] * p.dr[k * n + s]).sum();
             dx[2 * m + n + s] = p.r[s];
         }
-        dx
     }
 
     /// Muscle `i`'s generalised force Q (n values) and ∂Q_j/∂s (`j * (2n+1) + s`, slots q, u,
@@ -161,28 +180,34 @@ impl Model {
     /// [`MAX_CLOSED_FORM_DOF`] coordinates.
     pub fn muscle_force_jacobian(
         &self,
+        ws: &mut Workspace,
         q: &[f64],
         u: &[f64],
         a: f64,
         i: usize,
     ) -> Option<(Vec<f64>, Vec<f64>)> {
-        let p = self.path_derivatives(q, i, false)?;
+        let mut p = ws.take::<PathDerivatives>();
+        if !self.path_derivatives(ws, q, i, false, &mut p) {
+            ws.put(p);
+            return None;
+        }
         let n = p.n;
         let m = 2 * n + 1;
         let v: f64 = p.r.iter().zip(u).map(|(r, u)| r * u).sum();
         let (f, g) = self.force_gradient(i, a, p.l, v);
-        let dx = Self::inner(&p, u);
-        let fs: Vec<f64> = (0..m)
-            .map(|s| (0..3).map(|al| g[al] * dx[al * m + s]).sum())
-            .collect();
+        Self::inner(&mut p, u);
+        let PathDerivatives { dx, fs, .. } = &mut *p;
+        fs.clear();
+        fs.extend((0..m).map(|s| (0..3).map(|al| g[al] * dx[al * m + s]).sum::<f64>()));
         let value = p.r.iter().map(|r| -f * r).collect();
         let mut jac = vec![0.0; n * m];
         for j in 0..n {
             for s in 0..m {
                 let drs = if s < n { p.dr[j * n + s] } else { 0.0 };
-                jac[j * m + s] = -(fs[s] * p.r[j] + f * drs);
+                jac[j * m + s] = -(p.fs[s] * p.r[j] + f * drs);
             }
         }
+        ws.put(p);
         Some((value, jac))
     }
 
@@ -191,33 +216,37 @@ impl Model {
     /// [`MAX_CLOSED_FORM_DOF`] coordinates.
     pub fn muscle_force_hessian(
         &self,
-        q: &[f64],
-        u: &[f64],
-        a: f64,
+        ws: &mut Workspace,
+        (q, u, a): (&[f64], &[f64], f64),
         i: usize,
         nu: &[f64],
     ) -> Option<Vec<f64>> {
-        let p = self.path_derivatives(q, i, true)?;
-        let n = p.n;
+        let mut work = ws.take::<PathDerivatives>();
+        if !self.path_derivatives(ws, q, i, true, &mut work) {
+            ws.put(work);
+            return None;
+        }
+        let n = work.n;
         let m = 2 * n + 1;
-        let v: f64 = p.r.iter().zip(u).map(|(r, u)| r * u).sum();
-        let (f, g, h) = self.force_derivatives(i, a, p.l, v);
-        let x = Self::inner(&p, u);
+        let v: f64 = work.r.iter().zip(u).map(|(r, u)| r * u).sum();
+        let (f, g, h) = self.force_derivatives(i, a, work.l, v);
+        Self::inner(&mut work, u);
+        let p = &mut *work;
+        let x = &p.dx;
         let dx = |al: usize, s: usize| x[al * m + s];
-        let fs: Vec<f64> = (0..m)
-            .map(|s| (0..3).map(|al| g[al] * dx(al, s)).sum())
-            .collect();
+        p.fs.clear();
+        p.fs.extend((0..m).map(|s| (0..3).map(|al| g[al] * dx(al, s)).sum::<f64>()));
         let rho: f64 = nu.iter().zip(&p.r).map(|(n, r)| n * r).sum();
         // R_s = Σ_j ν_j ∂r_j/∂s (q slots only)
-        let rs: Vec<f64> = (0..m)
-            .map(|s| {
-                if s < n {
-                    (0..n).map(|j| nu[j] * p.dr[j * n + s]).sum()
-                } else {
-                    0.0
-                }
-            })
-            .collect();
+        p.rs.clear();
+        p.rs.extend((0..m).map(|s| {
+            if s < n {
+                (0..n).map(|j| nu[j] * p.dr[j * n + s]).sum()
+            } else {
+                0.0
+            }
+        }));
+        let (fs, rs) = (&p.fs, &p.rs);
         let mut out = vec![0.0; m * m];
         for s in 0..m {
             for t in 0..=s {
@@ -246,6 +275,7 @@ impl Model {
                 out[t * m + s] = -val;
             }
         }
+        ws.put(work);
         Some(out)
     }
 }

@@ -11,7 +11,7 @@
 use super::outputs::ModelExpression;
 use super::phase_model::PhaseModel;
 use crate::biomech::shoulder::ocp::ShoulderOcp;
-use crate::biomech::Model;
+use crate::biomech::{Model, Workspace};
 use num_dual::DualNum;
 use std::ops::Range;
 use std::sync::Arc;
@@ -567,7 +567,7 @@ impl ModelTerm {
 
     /// The term's outputs and exact first derivatives in closed form, when it has them
     /// (None: use dual numbers).
-    pub fn slot_jacobian(&self, s: &[f64]) -> Option<SlotJacobian> {
+    pub fn slot_jacobian(&self, s: &[f64], ws: &mut Workspace) -> Option<SlotJacobian> {
         if let ModelTerm::MuscleForce {
             model,
             muscle,
@@ -577,7 +577,7 @@ impl ModelTerm {
         } = self
         {
             let (value, jac) =
-                model.muscle_force_jacobian(&s[q.clone()], &s[u.clone()], s[*a], *muscle)?;
+                model.muscle_force_jacobian(ws, &s[q.clone()], &s[u.clone()], s[*a], *muscle)?;
             let (q, u, a) = (q.clone(), u.clone(), *a);
             let m = 2 * q.len() + 1;
             return Some(SlotJacobian {
@@ -627,7 +627,12 @@ impl ModelTerm {
 
     /// Σ_k ν_k ∂²out_k/∂slot_s1∂slot_s2 as a function of (s1, s2), in closed form when the
     /// term has it (None: use dual numbers).
-    pub fn slot_hessian(&self, s: &[f64], nu: &[f64]) -> Option<Box<dyn Fn(usize, usize) -> f64>> {
+    pub fn slot_hessian(
+        &self,
+        s: &[f64],
+        nu: &[f64],
+        ws: &mut Workspace,
+    ) -> Option<Box<dyn Fn(usize, usize) -> f64>> {
         if let ModelTerm::MuscleForce {
             model,
             muscle,
@@ -636,7 +641,8 @@ impl ModelTerm {
             a,
         } = self
         {
-            let h = model.muscle_force_hessian(&s[q.clone()], &s[u.clone()], s[*a], *muscle, nu)?;
+            let slots = (&s[q.clone()], &s[u.clone()], s[*a]);
+            let h = model.muscle_force_hessian(ws, slots, *muscle, nu)?;
             let (q, u, a) = (q.clone(), u.clone(), *a);
             let m = 2 * q.len() + 1;
             return Some(Box::new(move |s1, s2| {
@@ -651,6 +657,7 @@ impl ModelTerm {
         }
         if let ModelTerm::InverseDynamics { model, q, u, udot } = self {
             let h = model.inverse_dynamics_hessian(
+                ws,
                 &s[q.clone()],
                 &s[u.clone()],
                 &s[udot.clone()],

@@ -861,7 +861,7 @@ impl Ctx<'_> {
             return false;
         }
         Self::slot_values(el, x, &mut sc.slot);
-        let Some(j) = term.slot_jacobian(&sc.slot) else {
+        let Some(j) = term.slot_jacobian(&sc.slot, &mut sc.ws) else {
             return false;
         };
         let n = el.vars.len();
@@ -905,7 +905,7 @@ impl Ctx<'_> {
         let w = el.weight * el.scale.0;
         sc.nu.clear();
         sc.nu.extend(sc.mult.iter().map(|m| m * w));
-        let Some(block) = term.slot_hessian(&sc.slot, &sc.nu) else {
+        let Some(block) = term.slot_hessian(&sc.slot, &sc.nu, &mut sc.ws) else {
             return false;
         };
         // local variable → (slot, coefficient): every slot is one variable here

@@ -50,6 +50,8 @@ pub(super) struct Scratch {
     pub(super) nu: Vec<f64>,
     /// Slot values (closed-form derivatives).
     pub(super) slot: Vec<f64>,
+    /// The model's buffers for the closed-form derivatives.
+    pub(super) ws: crate::biomech::Workspace,
     /// The sums of the chunks of heavy elements this thread evaluates (`for_elements`), kept
     /// for their capacity.
     pub(super) chunks: Vec<Vec<f64>>,
