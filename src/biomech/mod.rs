@@ -29,11 +29,11 @@ pub mod wrap;
 
 use crate::spec::{nearest, Locator, SpecError};
 pub use model::{Model, ModelData, ModelKinematics, Muscle, MusclePath};
-pub use workspace::Workspace;
 use multibody::{Body, Joint, Multibody, Planar};
 use muscle::{Activation, MuscleParams};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+pub use workspace::Workspace;
 
 /// A generalised coordinate and its speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

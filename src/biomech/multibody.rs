@@ -779,7 +779,14 @@ impl Multibody {
     ) -> Vec<A::V> {
         let mut ba = BodyAccelerations::new();
         let (mut force, mut moment) = (Vec::new(), Vec::new());
-        self.rnea_parts(k, (u, udot), gravity, external, tau, (&mut ba, &mut force, &mut moment));
+        self.rnea_parts(
+            k,
+            (u, udot),
+            gravity,
+            external,
+            tau,
+            (&mut ba, &mut force, &mut moment),
+        );
         force
     }
 

@@ -43,7 +43,13 @@ struct PathDerivatives {
 impl PathDerivatives {
     fn clear(&mut self, n: usize) {
         self.n = n;
-        for v in [&mut self.dl, &mut self.ddl, &mut self.r, &mut self.dr, &mut self.ddr] {
+        for v in [
+            &mut self.dl,
+            &mut self.ddl,
+            &mut self.r,
+            &mut self.dr,
+            &mut self.ddr,
+        ] {
             v.clear();
         }
     }
