@@ -36,6 +36,49 @@ impl Model {
         dispatch!(1 => 2, 2 => 4, 3 => 6, 4 => 8, 5 => 10, 6 => 12, 7 => 14, 8 => 16)
     }
 
+    /// τ and ∂τ_j/∂s over the slots s = (q, u, u̇) (`j * 3n + s`) from one pass of
+    /// first-order duals in the workspace, or None beyond [`MAX_ID_HESSIAN_DOF`] coordinates.
+    pub fn inverse_dynamics_jacobian(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        u: &[f64],
+        udot: &[f64],
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        macro_rules! dispatch {
+            ($($n:literal => $n3:literal),*) => {
+                match q.len() {
+                    $($n => Some(self.id_jacobian_n::<$n, $n3>(ws, q, u, udot)),)*
+                    _ => None,
+                }
+            };
+        }
+        dispatch!(1 => 3, 2 => 6, 3 => 9, 4 => 12, 5 => 15, 6 => 18, 7 => 21, 8 => 24)
+    }
+
+    fn id_jacobian_n<const N: usize, const N3: usize>(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        u: &[f64],
+        udot: &[f64],
+    ) -> (Vec<f64>, Vec<f64>) {
+        let var = |k: usize, v: f64| DualSVec64::<N3>::from_re(v).derivative(k);
+        let qd: [_; N] = std::array::from_fn(|k| var(k, q[k]));
+        let ud: [_; N] = std::array::from_fn(|k| var(N + k, u[k]));
+        let ad: [_; N] = std::array::from_fn(|k| var(2 * N + k, udot[k]));
+        let mut tau = [DualSVec64::<N3>::from_re(0.0); N];
+        let mut data = ws.take::<ModelData<DualSVec64<N3>>>();
+        self.inverse_dynamics_in(&mut data, (&qd, &ud, &ad), &mut tau);
+        ws.put(data);
+        let mut jac = Vec::with_capacity(N * N3);
+        for t in &tau {
+            let g = t.eps.unwrap_generic(nalgebra::Const::<N3>, nalgebra::U1);
+            jac.extend((0..N3).map(|s| g[s]));
+        }
+        (tau.iter().map(|t| t.re).collect(), jac)
+    }
+
     fn id_hessian_n<const N: usize, const N2: usize>(
         &self,
         ws: &mut Workspace,
@@ -127,12 +170,23 @@ mod tests {
             .inverse_dynamics_hessian(&mut ws, &q, &u, &udot, &nu)
             .unwrap();
         assert_eq!(h, again);
+        let (tau0, jac) = model
+            .inverse_dynamics_jacobian(&mut ws, &q, &u, &udot)
+            .unwrap();
         let x: Vec<f64> = q.iter().chain(&u).chain(&udot).copied().collect();
         let xd: Vec<Dual2SVec64<6>> = (0..6)
             .map(|k| Dual2SVec64::<6>::from_re(x[k]).derivative(k))
             .collect();
         let mut tau = vec![Dual2SVec64::<6>::from_re(0.0); 2];
         model.inverse_dynamics(&xd[..2], &xd[2..4], &xd[4..], &mut tau);
+        for j in 0..2 {
+            assert!((tau0[j] - tau[j].re).abs() < 1e-12 * (1.0 + tau[j].re.abs()));
+            let g = tau[j].v1.unwrap_generic(nalgebra::U1, nalgebra::Const::<6>);
+            for s in 0..6 {
+                let (a, b) = (jac[j * 6 + s], g[s]);
+                assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "J({j}, {s})");
+            }
+        }
         let phi = tau[0] * nu[0] + tau[1] * nu[1];
         let full = phi
             .v2

@@ -587,6 +587,28 @@ impl ModelTerm {
                 }),
             });
         }
+        if let ModelTerm::InverseDynamics { model, q, u, udot } = self {
+            let (value, jac) = model.inverse_dynamics_jacobian(
+                ws,
+                &s[q.clone()],
+                &s[u.clone()],
+                &s[udot.clone()],
+            )?;
+            let n = q.len();
+            let blocks = [q.clone(), u.clone(), udot.clone()];
+            return Some(SlotJacobian {
+                value,
+                d: Box::new(move |k, s| {
+                    blocks
+                        .iter()
+                        .enumerate()
+                        .find_map(|(b, r)| {
+                            r.contains(&s).then(|| jac[k * 3 * n + b * n + s - r.start])
+                        })
+                        .unwrap_or(0.0)
+                }),
+            });
+        }
         if let ModelTerm::ChainForce { model, q, lambda } = self {
             let mut j = model.chain_force_jacobian(&s[q.clone()], &s[lambda.clone()])?;
             let (q, lambda) = (q.clone(), lambda.clone());
