@@ -24,7 +24,7 @@ pub use crate::solution::verification::{Method, Options, Stats};
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{SparseColMat, Triplet};
-use num_dual::{Dual64, DualNum};
+use num_dual::{DualNum, DualSVec64};
 
 /// Errors of a simulation.
 #[derive(Debug, thiserror::Error)]
@@ -134,21 +134,42 @@ pub struct Trajectory {
     pub stats: Stats,
 }
 
-/// The exact Jacobian ∂f/∂x at (t, x), dense row-major, by forward dual numbers: one
-/// evaluation per column that the pattern says is not empty.
+/// Columns seeded together in one pass of [`jacobian`].
+const JACOBIAN_WIDTH: usize = 8;
+
+/// The exact Jacobian ∂f/∂x at (t, x), dense row-major, by forward dual numbers: the columns
+/// that the pattern says are not empty, [`JACOBIAN_WIDTH`] of them seeded in each evaluation
+/// (one evaluation per column made the shoulder's accuracy check, 160 states through 138
+/// muscle paths, take minutes per interval).
 pub fn jacobian<S: System>(sys: &S, t: f64, x: &[f64], cols: &[bool], jac: &mut [f64]) {
+    type D = DualSVec64<JACOBIAN_WIDTH>;
     let n = sys.dim();
     jac.iter_mut().for_each(|v| *v = 0.0);
-    let mut xd: Vec<Dual64> = x.iter().map(|&v| Dual64::from(v)).collect();
-    let mut out = vec![Dual64::from(0.0); n];
-    for j in (0..n).filter(|&j| cols[j]) {
-        xd[j] = Dual64::new(x[j], 1.0);
+    let active: Vec<usize> = (0..n).filter(|&j| cols[j]).collect();
+    let mut xd: Vec<D> = x.iter().map(|&v| D::from_re(v)).collect();
+    let mut out = vec![D::from_re(0.0); n];
+    for chunk in active.chunks(JACOBIAN_WIDTH) {
+        for (k, &j) in chunk.iter().enumerate() {
+            xd[j] = D::from_re(x[j]).derivative(k);
+        }
         sys.rhs(t, &xd, &mut out);
         for i in 0..n {
-            jac[i * n + j] = out[i].eps;
+            let eps = out[i]
+                .eps
+                .unwrap_generic(nalgebra::Const::<JACOBIAN_WIDTH>, nalgebra::U1);
+            for (k, &j) in chunk.iter().enumerate() {
+                jac[i * n + j] = eps[k];
+            }
         }
-        xd[j] = Dual64::from(x[j]);
+        for &j in chunk {
+            xd[j] = D::from_re(x[j]);
+        }
     }
+}
+
+/// Evaluations [`jacobian`] makes for `cols`.
+fn jacobian_passes(cols: &[bool]) -> usize {
+    cols.iter().filter(|c| **c).count().div_ceil(JACOBIAN_WIDTH)
 }
 
 fn finite(x: &[f64]) -> bool {
@@ -557,7 +578,7 @@ impl<'a, S: System> Stepper<'a, S> {
         self.stats.jacobian_evals += 1;
         let mut jac = std::mem::take(&mut self.jac);
         jacobian(self.sys, t, x, &self.cols, &mut jac);
-        self.stats.rhs_evals += self.cols.iter().filter(|c| **c).count();
+        self.stats.rhs_evals += jacobian_passes(&self.cols);
         self.jac = jac;
         if !adaptive {
             return match self.radau_step(t, x, h)? {
