@@ -390,6 +390,9 @@ struct Stepper<'a, S: System> {
     cols: Vec<bool>,
     symbolic: Option<SymbolicLu<usize>>,
     jac: Vec<f64>,
+    /// Whether `jac` holds a Jacobian of this run (from an earlier point): Radau reuses it
+    /// while Newton converges with it.
+    jac_kept: bool,
     f_buf: Vec<f64>,
 }
 
@@ -414,6 +417,7 @@ impl<'a, S: System> Stepper<'a, S> {
             cols,
             symbolic: None,
             jac: vec![0.0; n * n],
+            jac_kept: false,
             f_buf: vec![0.0; n],
         }
     }
@@ -568,6 +572,21 @@ impl<'a, S: System> Stepper<'a, S> {
         Ok(None)
     }
 
+    /// The Jacobian at (t, x) into `self.jac`.
+    fn refresh_jacobian(&mut self, t: f64, x: &[f64]) {
+        self.stats.jacobian_evals += 1;
+        let mut jac = std::mem::take(&mut self.jac);
+        jacobian(self.sys, t, x, &self.cols, &mut jac);
+        self.stats.rhs_evals += jacobian_passes(&self.cols);
+        self.jac = jac;
+        self.jac_kept = true;
+    }
+
+    /// One Radau step (adaptive: by step doubling). The Newton iterations use the Jacobian of
+    /// an earlier point while they converge with it, as RADAU5 does: the step solves the
+    /// collocation equations themselves, so the Jacobian's age changes how fast Newton gets
+    /// there, never the step's result. When Newton fails with a kept Jacobian, the step is
+    /// tried again with a fresh one at (t, x) before the step size is cut.
     fn radau_adaptive(
         &mut self,
         t: f64,
@@ -575,35 +594,71 @@ impl<'a, S: System> Stepper<'a, S> {
         h: f64,
         adaptive: bool,
     ) -> Result<StepResult, SimError> {
-        self.stats.jacobian_evals += 1;
-        let mut jac = std::mem::take(&mut self.jac);
-        jacobian(self.sys, t, x, &self.cols, &mut jac);
-        self.stats.rhs_evals += jacobian_passes(&self.cols);
-        self.jac = jac;
+        let kept = self.jac_kept;
+        if !kept {
+            self.refresh_jacobian(t, x);
+        }
+        let before = self.stats.newton_iterations;
+        match self.radau_attempt(t, x, h, adaptive)? {
+            Some(r) => {
+                // slow convergence (more than 4 iterations a Radau step, of the 3 that step
+                // doubling makes): a fresh Jacobian next step is cheaper than the iterations
+                let steps = if adaptive { 3 } else { 1 };
+                if self.stats.newton_iterations - before > 4 * steps {
+                    self.jac_kept = false;
+                }
+                Ok(r)
+            }
+            None if kept => {
+                self.refresh_jacobian(t, x);
+                match self.radau_attempt(t, x, h, adaptive)? {
+                    Some(r) => Ok(r),
+                    None => self.newton_failed(t, h, adaptive),
+                }
+            }
+            None => self.newton_failed(t, h, adaptive),
+        }
+    }
+
+    fn newton_failed(&self, t: f64, h: f64, adaptive: bool) -> Result<StepResult, SimError> {
+        if adaptive {
+            Ok(StepResult::Rejected { h_next: h * 0.25 })
+        } else {
+            Err(SimError::Newton { t })
+        }
+    }
+
+    /// [`Stepper::radau_adaptive`] with the Jacobian in `self.jac`; None when Newton fails.
+    fn radau_attempt(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        h: f64,
+        adaptive: bool,
+    ) -> Result<Option<StepResult>, SimError> {
         if !adaptive {
-            return match self.radau_step(t, x, h)? {
-                Some(x_new) => Ok(StepResult::Accepted { x_new, h_next: h }),
-                None => Err(SimError::Newton { t }),
-            };
+            return Ok(self
+                .radau_step(t, x, h)?
+                .map(|x_new| StepResult::Accepted { x_new, h_next: h }));
         }
         // step doubling: one step of h against two of h/2 (same Jacobian)
         let Some(big) = self.radau_step(t, x, h)? else {
-            return Ok(StepResult::Rejected { h_next: h * 0.25 });
+            return Ok(None);
         };
         let Some(mid) = self.radau_step(t, x, 0.5 * h)? else {
-            return Ok(StepResult::Rejected { h_next: h * 0.25 });
+            return Ok(None);
         };
         let Some(two) = self.radau_step(t + 0.5 * h, &mid, 0.5 * h)? else {
-            return Ok(StepResult::Rejected { h_next: h * 0.25 });
+            return Ok(None);
         };
         // error of the two half steps: (two − big) / (2⁵ − 1)
         let e: Vec<f64> = two.iter().zip(&big).map(|(a, b)| (a - b) / 31.0).collect();
         let zero = vec![0.0; self.n];
         let err = err_norm(&e, &zero, x, &two, &self.o);
         // accepted: Richardson extrapolation of the two half steps
-        Ok(StepResult::control(err, h, 1.0 / 6.0, 4.0, || {
+        Ok(Some(StepResult::control(err, h, 1.0 / 6.0, 4.0, || {
             two.iter().zip(&e).map(|(a, b)| a + b).collect()
-        }))
+        })))
     }
 }
 
