@@ -84,10 +84,11 @@ mesh:
   points: 3
   scheme: flipped_lgr
   refine: false
-  # The accuracy check re-integrates every interval with Radau IIA, whose Jacobian of this
-  # phase's 160 states comes from one dual pass per state through all 138 muscle paths: it ran
-  # over 15 minutes here after Ipopt had converged (measured, session 18). Off until the check
-  # is cheap for a model this size; `--accuracy 5e-2` turns it on for one run.
+  # The accuracy check re-integrates every interval with Radau IIA. With 8 states a dual pass
+  # and the Jacobian kept between steps it takes about 2 minutes here (over 15 before, session
+  # 18), and on this 8 × 3 mesh it finds the raise's first interval (0-0.25 s) 25 % off
+  # (session 23): the mesh is too coarse for the dynamics. Off until the mesh is refined (which
+  # the 60 s goal of issue 24 has to allow); `--accuracy 5e-2` turns it on for one run.
   accuracy: .inf
 solver:
   tolerance: 1.0e-6
