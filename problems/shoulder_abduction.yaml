@@ -87,7 +87,8 @@ mesh:
   # The accuracy check re-integrates every interval with Radau IIA. With 8 states a dual pass
   # and the Jacobian kept between steps it takes about 2 minutes here (over 15 before, session
   # 18), and on this 8 × 3 mesh it finds the raise's first interval (0-0.25 s) 25 % off
-  # (session 23): the mesh is too coarse for the dynamics. Off until the mesh is refined (which
+  # (session 23: the speeds u_SC_z, u_GH_z at its first point, starting from rest): the mesh is
+  # too coarse there. Off until the mesh is refined (which
   # the 60 s goal of issue 24 has to allow); `--accuracy 5e-2` turns it on for one run.
   accuracy: .inf
 solver:
