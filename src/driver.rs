@@ -508,6 +508,15 @@ fn check_accuracy(problem: &Problem, sol: &mut Solution, checked: Option<Vec<Vec
         return;
     }
     sol.accuracy = crate::solution::AccuracyCheck::new(sol, &d, problem.accuracy);
+    // a failed check names its state: the worst interval once more, per state
+    let worst = sol.accuracy.as_ref().filter(|a| !a.ok).and_then(|a| {
+        let pi = sol.phases.iter().position(|p| p.name == a.phase)?;
+        let o = crate::simulate::model::check_options(problem.accuracy);
+        crate::simulate::model::worst_state(problem, sol, pi, a.interval, &o)
+    });
+    if let (Some(a), Some((s, _))) = (sol.accuracy.as_mut(), worst) {
+        a.state = Some(s);
+    }
     if let Some(a) = sol.accuracy.as_ref().filter(|a| !a.ok) {
         let lgr = sol.phases.iter().any(|p| {
             p.name == a.phase && p.scheme == crate::transcription::scheme::SchemeKind::Lgr

@@ -592,6 +592,9 @@ pub struct AccuracyCheck {
     pub time: [f64; 2],
     /// `max_deviation <= tolerance`.
     pub ok: bool,
+    /// The state of the worst interval that departs most, when the check failed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state: Option<String>,
 }
 
 impl AccuracyCheck {
@@ -615,6 +618,7 @@ impl AccuracyCheck {
             intervals: deviations[pi].len(),
             time: [at(p.breaks[k]), at(p.breaks[k + 1])],
             ok: d <= tolerance,
+            state: None,
         })
     }
 
@@ -623,7 +627,7 @@ impl AccuracyCheck {
     pub fn describe(&self, lgr: bool) -> String {
         format!(
             "phase {}, interval {} of {} (t = {:.6}..{:.6}): re-integrated with its own \
-             controls, the states depart from the collocated ones by {:.3e} (relative) > \
+             controls, the states depart from the collocated ones by {:.3e} (relative{}) > \
              mesh.accuracy {:.1e}; the collocation equations hold but the trajectory is not \
              one of the dynamics: refine the mesh (mesh.refine){}",
             self.phase,
@@ -632,6 +636,9 @@ impl AccuracyCheck {
             self.time[0],
             self.time[1],
             self.max_deviation,
+            self.state
+                .as_ref()
+                .map_or(String::new(), |s| format!(", most in {s}")),
             self.tolerance,
             if lgr {
                 ", use more points per interval, or scheme: flipped_lgr (whose collocation \

@@ -33,6 +33,25 @@ fn a_spurious_lgr_optimum_is_not_reported_as_solved() {
     assert!(!a.ok && a.max_deviation > 0.1, "{a:?}");
     assert!(a.time[0] < a.time[1] && a.interval < a.intervals, "{a:?}");
     assert!(sol.message.contains("re-integrated"), "{}", sol.message);
+    // the message names the state that departs most: the one whose own deviation is the
+    // interval's (the same integration, state by state)
+    let state = a.state.clone().expect("a failed check names its state");
+    assert!(
+        sol.message.contains(&format!("most in {state}")),
+        "{}",
+        sol.message
+    );
+    let (_, problem) = driver::load(&bench("hang_glider"), &lgr_10x4_unrefined()).unwrap();
+    let pi = sol.phases.iter().position(|p| p.name == a.phase).unwrap();
+    assert!(sol.phases[pi].state_names.contains(&state), "{state}");
+    let o = ocp::simulate::model::check_options(problem.accuracy);
+    let (s, d) = ocp::simulate::model::worst_state(&problem, &sol, pi, a.interval, &o).unwrap();
+    assert_eq!(s, state);
+    assert!(
+        (d - a.max_deviation).abs() <= 1e-12 * a.max_deviation,
+        "{d} against {}",
+        a.max_deviation
+    );
     // the true optimum on the same mesh and scheme, refined: the check passes there
     let refined = Overrides {
         scheme: Some(SchemeSpec::FlippedLgr),
@@ -69,6 +88,7 @@ fn an_inaccurate_solve_exits_1_with_its_output_written() {
     let s: serde_json::Value = serde_json::from_str(&text).expect("json");
     assert_eq!(s["status"], "inaccurate", "{s}");
     assert_eq!(s["accuracy"]["ok"], false, "{s}");
+    assert!(s["accuracy"]["state"].is_string(), "{s}");
     assert!(out.join("solution.csv").exists() && out.join("report.html").exists());
 }
 

@@ -287,38 +287,66 @@ pub fn interval_deviations(problem: &Problem, sol: &Solution, o: &Options) -> Ve
         .iter()
         .zip(&sol.phases)
         .map(|(ph, ps)| {
-            let nx = ps.states.len();
-            let mut start = 0;
             (0..ps.points.len())
                 .map(|k| {
-                    let n = ps.points[k];
-                    let ctl = IntervalControls::new(ps, k);
-                    let f = |t: f64, out: &mut [f64]| ctl.eval(t, out);
-                    let sys = PhaseSystem::new(ph, &params, &f);
-                    let x0: Vec<f64> = ps.states.iter().map(|s| s[start]).collect();
-                    let times = &ps.time[start + 1..=start + n];
-                    // f64::max drops a NaN, so a NaN deviation is infinite before any max
-                    let off = |d: f64| if d.is_nan() { f64::INFINITY } else { d };
-                    let dev = match integrate(&sys, ps.time[start], &x0, times, o) {
-                        Ok(tr) => (0..nx)
-                            .map(|s| {
-                                let pts = &ps.states[s][start..=start + n];
-                                let scale = 1.0 + pts.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
-                                tr.states
-                                    .iter()
-                                    .zip(&pts[1..])
-                                    .map(|(x, c)| off((x[s] - c).abs() / scale))
-                                    .fold(0.0, f64::max)
-                            })
-                            .fold(0.0, f64::max),
-                        Err(_) => f64::INFINITY,
-                    };
-                    start += n;
-                    dev
+                    state_deviations(ph, ps, &params, k, o)
+                        .map_or(f64::INFINITY, |d| d.into_iter().fold(0.0, f64::max))
                 })
                 .collect()
         })
         .collect()
+}
+
+/// The state of phase `phase`'s interval `k` that departs most from its re-integration (see
+/// [`interval_deviations`]), with its deviation; None for an interval the integrator cannot
+/// cross or a phase without states.
+pub fn worst_state(
+    problem: &Problem,
+    sol: &Solution,
+    phase: usize,
+    k: usize,
+    o: &Options,
+) -> Option<(String, f64)> {
+    let ps = &sol.phases[phase];
+    let d = state_deviations(&problem.phases[phase], ps, &param_values(sol), k, o)?;
+    let (s, &v) = d.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+    v.is_finite().then(|| (ps.state_names[s].clone(), v))
+}
+
+/// Per state, the largest deviation of interval `k` of phase `ps` from its re-integration,
+/// relative to 1 + the state's largest magnitude in the interval (a NaN counts as infinite);
+/// None when the integrator cannot cross the interval.
+fn state_deviations(
+    ph: &Phase,
+    ps: &PhaseSolution,
+    params: &[f64],
+    k: usize,
+    o: &Options,
+) -> Option<Vec<f64>> {
+    let nx = ps.states.len();
+    let start: usize = ps.points[..k].iter().sum();
+    let n = ps.points[k];
+    let ctl = IntervalControls::new(ps, k);
+    let f = |t: f64, out: &mut [f64]| ctl.eval(t, out);
+    let sys = PhaseSystem::new(ph, params, &f);
+    let x0: Vec<f64> = ps.states.iter().map(|s| s[start]).collect();
+    let times = &ps.time[start + 1..=start + n];
+    // f64::max drops a NaN, so a NaN deviation is infinite before any max
+    let off = |d: f64| if d.is_nan() { f64::INFINITY } else { d };
+    let tr = integrate(&sys, ps.time[start], &x0, times, o).ok()?;
+    Some(
+        (0..nx)
+            .map(|s| {
+                let pts = &ps.states[s][start..=start + n];
+                let scale = 1.0 + pts.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+                tr.states
+                    .iter()
+                    .zip(&pts[1..])
+                    .map(|(x, c)| off((x[s] - c).abs() / scale))
+                    .fold(0.0, f64::max)
+            })
+            .collect(),
+    )
 }
 
 /// The integrator of the accuracy check for a relative tolerance `tol`: Radau IIA (stiff-safe),
