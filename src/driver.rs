@@ -493,14 +493,13 @@ fn check_accuracy(problem: &Problem, sol: &mut Solution, checked: Option<Vec<Vec
     if !sol.status.is_success() || !problem.accuracy.is_finite() {
         return;
     }
-    let d = checked.unwrap_or_else(|| {
-        let tol = problem
-            .refine
-            .as_ref()
-            .map_or(problem.accuracy, |r| r.tolerance);
-        let o = crate::simulate::model::check_options(tol.min(problem.accuracy));
-        crate::simulate::model::interval_deviations(problem, sol, &o)
-    });
+    let tol = problem
+        .refine
+        .as_ref()
+        .map_or(problem.accuracy, |r| r.tolerance);
+    let o = crate::simulate::model::check_options(tol.min(problem.accuracy));
+    let d =
+        checked.unwrap_or_else(|| crate::simulate::model::interval_deviations(problem, sol, &o));
     if crate::nlp::interrupt_flag().load(std::sync::atomic::Ordering::SeqCst) {
         // Ctrl-C or SIGTERM during the re-integration: the solution stands, unchecked
         sol.warnings
@@ -511,7 +510,6 @@ fn check_accuracy(problem: &Problem, sol: &mut Solution, checked: Option<Vec<Vec
     // a failed check names its state: the worst interval once more, per state
     let worst = sol.accuracy.as_ref().filter(|a| !a.ok).and_then(|a| {
         let pi = sol.phases.iter().position(|p| p.name == a.phase)?;
-        let o = crate::simulate::model::check_options(problem.accuracy);
         crate::simulate::model::worst_state(problem, sol, pi, a.interval, &o)
     });
     if let (Some(a), Some((s, _))) = (sol.accuracy.as_mut(), worst) {

@@ -32,11 +32,38 @@ impl Workspace {
     pub fn put<T: Send + 'static>(&mut self, t: Box<T>) {
         self.0.push((TypeId::of::<T>(), t));
     }
+
+    /// The kept `T`, left in place (made on first use): for buffers that are not needed
+    /// while another of the workspace's is out.
+    pub fn get<T: Default + Send + 'static>(&mut self) -> &mut T {
+        let id = TypeId::of::<T>();
+        let k = match self.0.iter().position(|(t, _)| *t == id) {
+            Some(k) => k,
+            None => {
+                self.0.push((id, Box::<T>::default()));
+                self.0.len() - 1
+            }
+        };
+        self.0[k]
+            .1
+            .downcast_mut::<T>()
+            .unwrap_or_else(|| unreachable!("the entry of a TypeId holds that type"))
+    }
+
+    /// Number of buffers kept.
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    /// Whether no buffer is kept.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
 }
 
 impl std::fmt::Debug for Workspace {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Workspace({} buffers)", self.0.len())
+        write!(f, "Workspace({} buffers)", self.len())
     }
 }
 

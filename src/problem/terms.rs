@@ -565,6 +565,15 @@ impl ModelTerm {
         }
     }
 
+    /// An inverse-dynamics term's local index (q, u, u̇: 0..3n) of slot `s`.
+    fn id_local(blocks: &[Range<usize>; 3], s: usize) -> Option<usize> {
+        let n = blocks[0].len();
+        blocks
+            .iter()
+            .enumerate()
+            .find_map(|(b, r)| r.contains(&s).then(|| b * n + s - r.start))
+    }
+
     /// The term's outputs and exact first derivatives in closed form, when it has them
     /// (None: use dual numbers).
     pub fn slot_jacobian(&self, s: &[f64], ws: &mut Workspace) -> Option<SlotJacobian> {
@@ -599,13 +608,7 @@ impl ModelTerm {
             return Some(SlotJacobian {
                 value,
                 d: Box::new(move |k, s| {
-                    blocks
-                        .iter()
-                        .enumerate()
-                        .find_map(|(b, r)| {
-                            r.contains(&s).then(|| jac[k * 3 * n + b * n + s - r.start])
-                        })
-                        .unwrap_or(0.0)
+                    Self::id_local(&blocks, s).map_or(0.0, |l| jac[k * 3 * n + l])
                 }),
             });
         }
@@ -687,12 +690,7 @@ impl ModelTerm {
             )?;
             let n = q.len();
             let blocks = [q.clone(), u.clone(), udot.clone()];
-            let local = move |s: usize| {
-                blocks
-                    .iter()
-                    .enumerate()
-                    .find_map(|(b, r)| r.contains(&s).then(|| b * n + s - r.start))
-            };
+            let local = move |s: usize| Self::id_local(&blocks, s);
             return Some(Box::new(move |s1, s2| match (local(s1), local(s2)) {
                 (Some(i), Some(j)) => h[i * 3 * n + j],
                 _ => 0.0,

@@ -6,7 +6,7 @@
 //! malloc, free, memmove and page faults: four to six fresh vectors per element and pass,
 //! some of them of 1 kB duals.
 
-use std::any::{Any, TypeId};
+use crate::biomech::Workspace;
 
 /// The vectors of one number type.
 pub(super) struct Bufs<D> {
@@ -31,9 +31,9 @@ impl<D> Default for Bufs<D> {
     }
 }
 
-/// Buffers of every number type met so far.
+/// Buffers of every number type met so far (in a [`Workspace`], keyed by type).
 #[derive(Default)]
-pub(super) struct Pools(Vec<(TypeId, Box<dyn Any + Send>)>);
+pub(super) struct Pools(Workspace);
 
 /// The pools, plus f64 work vectors.
 #[derive(Default)]
@@ -51,7 +51,7 @@ pub(super) struct Scratch {
     /// Slot values (closed-form derivatives).
     pub(super) slot: Vec<f64>,
     /// The model's buffers for the closed-form derivatives.
-    pub(super) ws: crate::biomech::Workspace,
+    pub(super) ws: Workspace,
     /// The sums of the chunks of heavy elements this thread evaluates (`for_elements`), kept
     /// for their capacity.
     pub(super) chunks: Vec<Vec<f64>>,
@@ -73,18 +73,7 @@ impl std::fmt::Debug for Scratch {
 impl Pools {
     /// The buffers for number type `D` (made on first use).
     pub(super) fn bufs<D: Send + 'static>(&mut self) -> &mut Bufs<D> {
-        let id = TypeId::of::<D>();
-        let k = match self.0.iter().position(|p| p.0 == id) {
-            Some(k) => k,
-            None => {
-                self.0.push((id, Box::new(Bufs::<D>::default())));
-                self.0.len() - 1
-            }
-        };
-        self.0[k]
-            .1
-            .downcast_mut::<Bufs<D>>()
-            .expect("the pool of a TypeId holds that type")
+        self.0.get::<Bufs<D>>()
     }
 }
 
