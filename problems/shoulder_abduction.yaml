@@ -83,14 +83,14 @@ mesh:
   intervals: 8
   points: 3
   scheme: flipped_lgr
+  # intervals clustered at each phase's ends (tanh, β = 2): the raise starts from rest with
+  # the accelerations the task asks for at once, and on the uniform 8 × 3 mesh the accuracy
+  # check found its first interval 25 % off (the speeds u_SC_z, u_GH_z; session 23); on this
+  # one the worst interval is 4.0 % off (lowering, 3.0-3.48 s), within the check's 5 %
+  spacing: {clustered: 2.0}
   refine: false
-  # The accuracy check re-integrates every interval with Radau IIA. With 8 states a dual pass
-  # and the Jacobian kept between steps it takes about 2 minutes here (over 15 before, session
-  # 18), and on this 8 × 3 mesh it finds the raise's first interval (0-0.25 s) 25 % off
-  # (session 23: the speeds u_SC_z, u_GH_z at its first point, starting from rest): the mesh is
-  # too coarse there. Off until the mesh is refined (which
-  # the 60 s goal of issue 24 has to allow); `--accuracy 5e-2` turns it on for one run.
-  accuracy: .inf
+  # the accuracy check (5 %, default) re-integrates every interval with Radau IIA: about 10 s
+  # here (over 15 min in session 18, 2 min in session 23)
 solver:
   tolerance: 1.0e-6
   max_iterations: 1000

@@ -991,3 +991,53 @@ fn worst_entry(exact: &[f64], plus: &[f64], minus: &[f64], h: f64) -> (f64, usiz
     }
     worst
 }
+
+/// The simulator's closed form ∂u̇/∂a (`ShoulderOcp::activation_jacobian`: the forward
+/// dynamics' linear map of the moments times each element's moment per activation) equals
+/// dual numbers seeded in the activations of `accelerations`, and central differences.
+#[test]
+fn activation_jacobian_equals_dual_passes_of_the_accelerations() {
+    let s = ocp_model(false);
+    let (q, u, a) = point(&s);
+    let r: Vec<f64> = (0..11).map(|j| 0.1 * (j as f64 - 5.0) / 5.0).collect();
+    let closed = s
+        .activation_jacobian(&q, &u, &a, &r)
+        .expect("a closed form");
+    let ne = a.len();
+    type D = num_dual::Dual64;
+    let c = |v: &[f64]| v.iter().map(|&x| D::from_re(x)).collect::<Vec<D>>();
+    let (qd, ud, rd) = (c(&q), c(&u), c(&r));
+    let mut worst = (0.0f64, String::new());
+    for i in (0..ne).step_by(7) {
+        let mut ad = c(&a);
+        ad[i] = ad[i].derivative();
+        let (udot, _) = s.accelerations(&qd, &ud, &ad, &rd).expect("regular");
+        let h = 1e-6;
+        let (mut ap, mut am) = (a.clone(), a.clone());
+        ap[i] += h;
+        am[i] -= h;
+        let (up, _) = s.accelerations(&q, &u, &ap, &r).unwrap();
+        let (um, _) = s.accelerations(&q, &u, &am, &r).unwrap();
+        for j in 0..11 {
+            let dual = udot[j].eps;
+            let err = (closed[j][i] - dual).abs() / (1.0 + dual.abs());
+            keep_worst(&mut worst, err, || {
+                format!("u̇_{j}/a_{i}: {} against {dual}", closed[j][i])
+            });
+            let fd = (up[j] - um[j]) / (2.0 * h);
+            assert!(
+                (fd - dual).abs() <= 1e-5 * (1.0 + dual.abs()),
+                "u̇_{j}/a_{i}: dual {dual} against differences {fd}"
+            );
+        }
+    }
+    assert!(
+        worst.0 < 1e-10,
+        "largest difference {:.2e}: {}",
+        worst.0,
+        worst.1
+    );
+    // the map is not trivially zero: the activations move the arm
+    let size = closed.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(size > 1.0, "∂u̇/∂a up to {size}");
+}

@@ -457,3 +457,66 @@ fn table_controls_drive_the_double_integrator_exactly() {
     let e = sm::simulate_recorded(&problem, &rec, &Options::default(), 10).unwrap_err();
     assert!(e.to_string().contains("no column 'u'"), "{e}");
 }
+
+/// A model phase's own Jacobian (`PhaseSystem::jacobian`: dual passes for q and u, the
+/// model's closed form ∂u̇/∂a and one-direction duals of the activation dynamics for the
+/// activations) equals dual passes through the whole right-hand side, and central
+/// differences, on the squat problem's first phase.
+#[test]
+fn a_model_phase_jacobian_equals_dual_passes_and_differences() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/squat.yaml");
+    let (_, problem) = ocp::driver::load(&path, &Default::default()).unwrap();
+    let ph = &problem.phases[0];
+    let controls = |_t: f64, out: &mut [f64]| {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = 0.2 + 0.1 * k as f64;
+        }
+    };
+    let params = vec![0.0; problem.parameters.len()];
+    let sys = sm::PhaseSystem::new(ph, &params, &controls);
+    let n = sys.dim();
+    assert!(n > 4, "{n} states");
+    let x: Vec<f64> = (0..n)
+        .map(|i| 0.3 + 0.4 * ((i as f64) * 1.3).sin())
+        .collect();
+    let cols = vec![true; n];
+    let (mut own, mut dual) = (vec![0.0; n * n], vec![0.0; n * n]);
+    let evals = sys.jacobian(0.1, &x, &cols, &mut own);
+    ocp::simulate::jacobian(&sys, 0.1, &x, &cols, &mut dual);
+    let nd = ph.model.as_ref().expect("a model phase").ndof();
+    let qu: Vec<bool> = (0..n).map(|j| j < 2 * nd).collect();
+    assert_eq!(
+        evals,
+        ocp::simulate::jacobian_passes(&qu) + 1,
+        "the activations' columns from the closed form"
+    );
+    for i in 0..n {
+        for j in 0..n {
+            let (a, b) = (own[i * n + j], dual[i * n + j]);
+            assert!(
+                (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
+                "∂f{i}/∂x{j}: {a} against dual passes {b}"
+            );
+        }
+    }
+    for j in 0..n {
+        let h = 1e-6 * x[j].abs().max(1.0);
+        let (mut xp, mut xm) = (x.clone(), x.clone());
+        xp[j] += h;
+        xm[j] -= h;
+        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+        sys.rhs(0.1, &xp, &mut fp);
+        sys.rhs(0.1, &xm, &mut fm);
+        for i in 0..n {
+            let fd = (fp[i] - fm[i]) / (2.0 * h);
+            let ad = own[i * n + j];
+            assert!(
+                (fd - ad).abs() <= 1e-5 * (1.0 + ad.abs()),
+                "∂f{i}/∂x{j}: {ad} against differences {fd}"
+            );
+        }
+    }
+    // the activation columns are there: muscles move the squat
+    let act = (2 * nd..n).map(|j| (0..nd).map(|r| own[(nd + r) * n + j].abs()).sum::<f64>());
+    assert!(act.fold(0.0, f64::max) > 1e-3, "∂u̇/∂a is zero");
+}

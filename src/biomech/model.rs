@@ -584,4 +584,91 @@ impl Model {
         self.muscle_forces(q, u, a, &mut gf);
         self.forward_dynamics(q, u, &gf, udot);
     }
+
+    /// ∂u̇/∂a of [`Model::accelerations`] (ndof rows, one column per muscle) at f64 arguments,
+    /// without duals through the muscle paths: the forward dynamics is linear in the muscles'
+    /// generalised forces Q, so ∂u̇/∂a_i = (∂u̇/∂Q) ∂Q_i/∂a_i, with ∂Q_i/∂a_i from the
+    /// closed-form muscle Jacobian and ∂u̇/∂Q from dual passes of the skeleton alone
+    /// ([`force_map`]). None for models beyond the closed forms' size.
+    pub fn activation_jacobian(
+        &self,
+        ws: &mut super::workspace::Workspace,
+        q: &[f64],
+        u: &[f64],
+        a: &[f64],
+    ) -> Option<Vec<Vec<f64>>> {
+        let n = self.ndof();
+        let mut gf = vec![0.0; n];
+        let mut b = vec![vec![0.0; a.len()]; n];
+        for (i, &ai) in a.iter().enumerate() {
+            let (value, d) = self.muscle_force_jacobian(ws, q, u, ai, i)?;
+            for j in 0..n {
+                gf[j] += value[j];
+                b[j][i] = d[j * (2 * n + 1) + 2 * n];
+            }
+        }
+        let (qc, uc): (Vec<_>, Vec<_>) = (0..n)
+            .map(|j| {
+                (
+                    num_dual::DualSVec64::from_re(q[j]),
+                    num_dual::DualSVec64::from_re(u[j]),
+                )
+            })
+            .unzip();
+        let map = force_map(&gf, |t| {
+            let mut udot = vec![num_dual::DualSVec64::from_re(0.0); n];
+            self.forward_dynamics(&qc, &uc, t, &mut udot);
+            Some(udot)
+        })?;
+        Some(compose(&map, &b))
+    }
+}
+
+/// Directions of one [`force_map`] pass.
+const FORCE_MAP_WIDTH: usize = 8;
+
+/// ∂u̇/∂τ (rows u̇, columns τ) of a forward dynamics `fd` at the generalised forces `tau`, from
+/// dual passes of [`FORCE_MAP_WIDTH`] seeded forces each (`fd` holds q and u constant). None
+/// when `fd` fails.
+pub fn force_map(
+    tau: &[f64],
+    fd: impl Fn(
+        &[num_dual::DualSVec64<FORCE_MAP_WIDTH>],
+    ) -> Option<Vec<num_dual::DualSVec64<FORCE_MAP_WIDTH>>>,
+) -> Option<Vec<Vec<f64>>> {
+    type D = num_dual::DualSVec64<FORCE_MAP_WIDTH>;
+    let n = tau.len();
+    let mut map: Vec<Vec<f64>> = Vec::new();
+    let cols: Vec<usize> = (0..n).collect();
+    for chunk in cols.chunks(FORCE_MAP_WIDTH) {
+        let t: Vec<D> = (0..n)
+            .map(|c| match chunk.iter().position(|&k| k == c) {
+                Some(k) => D::from_re(tau[c]).derivative(k),
+                None => D::from_re(tau[c]),
+            })
+            .collect();
+        let out = fd(&t)?;
+        map.resize_with(out.len(), || vec![0.0; n]);
+        for (row, o) in map.iter_mut().zip(&out) {
+            let eps = o
+                .eps
+                .unwrap_generic(nalgebra::Const::<FORCE_MAP_WIDTH>, nalgebra::U1);
+            for (k, &c) in chunk.iter().enumerate() {
+                row[c] = eps[k];
+            }
+        }
+    }
+    Some(map)
+}
+
+/// The product of `a` (r × n) and `b` (n × m), as rows.
+pub fn compose(a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let m = b.first().map_or(0, Vec::len);
+    a.iter()
+        .map(|row| {
+            (0..m)
+                .map(|i| row.iter().zip(b).map(|(x, bk)| x * bk[i]).sum())
+                .collect()
+        })
+        .collect()
 }

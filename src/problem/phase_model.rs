@@ -232,6 +232,32 @@ impl PhaseModel {
         }
     }
 
+    /// ∂u̇/∂a of [`PhaseModel::accelerations`] at f64 phase slots (ndof rows, one column per
+    /// muscle), from the model's closed forms (the activations enter the forward dynamics only
+    /// through the muscles' generalised forces, and linearly there): what a simulator's
+    /// Jacobian needs without dual passes through every muscle path per activation. None
+    /// where the model has no closed form; then differentiate `accelerations` itself.
+    pub fn activation_jacobian(&self, slots: &[f64], nx: usize) -> Option<Vec<Vec<f64>>> {
+        let nd = self.ndof();
+        let (q, u, a) = (
+            &slots[..nd],
+            &slots[nd..2 * nd],
+            &slots[self.activation_slots(nx)],
+        );
+        match self {
+            PhaseModel::Musculoskeletal { model: m, .. } => m.activation_jacobian(
+                &mut crate::biomech::workspace::Workspace::default(),
+                q,
+                u,
+                a,
+            ),
+            PhaseModel::Shoulder(s) => {
+                let (_, _, reserve) = s.control_slots(nx);
+                s.activation_jacobian(q, u, a, &slots[reserve])
+            }
+        }
+    }
+
     /// ȧ of muscle `i` at excitation `e` and activation `a` (for phases with activation
     /// dynamics).
     pub fn activation_derivative<D: DualNum<Primitive = f64> + Copy>(

@@ -85,6 +85,13 @@ pub trait System {
     /// The entries (row, column) of ∂f/∂x that can be nonzero, from which variables each
     /// component depends on (never detected numerically).
     fn pattern(&self) -> Vec<(usize, usize)>;
+    /// ∂f/∂x at (t, x) into `jac` (row-major, n × n), the columns where `cols` is true (the
+    /// others zero); returns the right-hand-side evaluations it cost. By default
+    /// [`jacobian`]'s dual passes; a system with closed forms for some columns overrides it.
+    fn jacobian(&self, t: f64, x: &[f64], cols: &[bool], jac: &mut [f64]) -> usize {
+        jacobian(self, t, x, cols, jac);
+        jacobian_passes(cols)
+    }
 }
 
 impl Method {
@@ -141,7 +148,7 @@ const JACOBIAN_WIDTH: usize = 8;
 /// that the pattern says are not empty, [`JACOBIAN_WIDTH`] of them seeded in each evaluation
 /// (one evaluation per column made the shoulder's accuracy check, 160 states through 138
 /// muscle paths, take minutes per interval).
-pub fn jacobian<S: System>(sys: &S, t: f64, x: &[f64], cols: &[bool], jac: &mut [f64]) {
+pub fn jacobian<S: System + ?Sized>(sys: &S, t: f64, x: &[f64], cols: &[bool], jac: &mut [f64]) {
     type D = DualSVec64<JACOBIAN_WIDTH>;
     let n = sys.dim();
     jac.iter_mut().for_each(|v| *v = 0.0);
@@ -168,7 +175,7 @@ pub fn jacobian<S: System>(sys: &S, t: f64, x: &[f64], cols: &[bool], jac: &mut 
 }
 
 /// Evaluations [`jacobian`] makes for `cols`.
-fn jacobian_passes(cols: &[bool]) -> usize {
+pub fn jacobian_passes(cols: &[bool]) -> usize {
     cols.iter().filter(|c| **c).count().div_ceil(JACOBIAN_WIDTH)
 }
 
@@ -576,8 +583,7 @@ impl<'a, S: System> Stepper<'a, S> {
     fn refresh_jacobian(&mut self, t: f64, x: &[f64]) {
         self.stats.jacobian_evals += 1;
         let mut jac = std::mem::take(&mut self.jac);
-        jacobian(self.sys, t, x, &self.cols, &mut jac);
-        self.stats.rhs_evals += jacobian_passes(&self.cols);
+        self.stats.rhs_evals += self.sys.jacobian(t, x, &self.cols, &mut jac);
         self.jac = jac;
         self.jac_kept = true;
     }

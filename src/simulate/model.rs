@@ -32,6 +32,21 @@ pub struct PhaseSystem<'a> {
 }
 
 impl<'a> PhaseSystem<'a> {
+    /// The phase slots at (t, x): the states, the controls at t, the parameters, t.
+    fn slots<D: DualNum<Primitive = f64> + Copy>(&self, t: f64, x: &[D]) -> Vec<D> {
+        let ph = self.phase;
+        let nx = ph.states.len();
+        let nu = ph.controls.len();
+        let mut u = vec![0.0; nu];
+        (self.controls)(t, &mut u);
+        let mut slots: Vec<D> = Vec::with_capacity(nx + nu + self.params.len() + 1);
+        slots.extend_from_slice(&x[..nx]);
+        slots.extend(u.iter().map(|&v| D::from(v)));
+        slots.extend(self.params.iter().map(|&v| D::from(v)));
+        slots.push(D::from(t));
+        slots
+    }
+
     /// The system of `phase` with parameter values `params` and the given controls.
     pub fn new(phase: &'a Phase, params: &'a [f64], controls: &'a dyn Fn(f64, &mut [f64])) -> Self {
         PhaseSystem {
@@ -48,17 +63,64 @@ impl System for PhaseSystem<'_> {
     }
 
     fn rhs<D: DualNum<Primitive = f64> + Copy>(&self, t: f64, x: &[D], out: &mut [D]) {
+        self.phase.state_derivative(&self.slots(t, x), out);
+    }
+
+    /// The generic dual passes for the columns of q, u and whatever else; for the activations'
+    /// columns the model's closed form in the u̇ rows ([`PhaseModel::activation_jacobian`]) and
+    /// one-direction duals of the other rows that read them (the activation dynamics): with
+    /// 138 DAS3 elements those are 138 of the shoulder's 160 columns, which dual passes would
+    /// carry through every muscle path.
+    fn jacobian(&self, t: f64, x: &[f64], cols: &[bool], jac: &mut [f64]) -> usize {
+        type D1 = num_dual::Dual64;
         let ph = self.phase;
         let nx = ph.states.len();
-        let nu = ph.controls.len();
-        let mut u = vec![0.0; nu];
-        (self.controls)(t, &mut u);
-        let mut slots: Vec<D> = Vec::with_capacity(nx + nu + self.params.len() + 1);
-        slots.extend_from_slice(&x[..nx]);
-        slots.extend(u.iter().map(|&v| D::from(v)));
-        slots.extend(self.params.iter().map(|&v| D::from(v)));
-        slots.push(D::from(t));
-        ph.state_derivative(&slots, out);
+        let slots = self.slots(t, x);
+        let closed = ph
+            .model
+            .as_ref()
+            .filter(|m| m.has_activation_dynamics())
+            .and_then(|m| Some((m, m.activation_jacobian(&slots, nx)?)));
+        let Some((m, da)) = closed else {
+            super::jacobian(self, t, x, cols, jac);
+            return super::jacobian_passes(cols);
+        };
+        let mut act = vec![false; nx];
+        m.activation_slots(nx).for_each(|c| act[c] = cols[c]);
+        let rest: Vec<bool> = cols.iter().zip(&act).map(|(&c, &a)| c && !a).collect();
+        super::jacobian(self, t, x, &rest, jac);
+        let mut dual: Vec<D1> = slots.iter().map(|&v| D1::from_re(v)).collect();
+        let mut ws = Vec::new();
+        // row s's derivative in activation column c, on a one-direction dual
+        let mut seeded = |c: usize, eval: &mut dyn FnMut(&[D1], &mut Vec<D1>) -> D1| {
+            dual[c] = D1::from_re(slots[c]).derivative();
+            let d = eval(&dual, &mut ws).eps;
+            dual[c] = D1::from_re(slots[c]);
+            d
+        };
+        let first = m.activation_slots(nx).start;
+        for (s, d) in ph.dynamics.iter().enumerate() {
+            match d {
+                Dyn::ModelAcceleration(j) => {
+                    for c in (0..nx).filter(|&c| act[c]) {
+                        jac[s * nx + c] = da[*j][c - first];
+                    }
+                }
+                Dyn::ModelActivation(i) => {
+                    let c = m.activation(*i).slot(nx);
+                    if act[c] {
+                        jac[s * nx + c] =
+                            seeded(c, &mut |v, _| m.activation_derivative(*i, v[nx + i], v[c]));
+                    }
+                }
+                Dyn::Expr(tape) => {
+                    for &c in tape.inputs().iter().filter(|&&c| c < nx && act[c]) {
+                        jac[s * nx + c] = seeded(c, &mut |v, w| tape.eval(v, w));
+                    }
+                }
+            }
+        }
+        super::jacobian_passes(&rest) + 1
     }
 
     fn pattern(&self) -> Vec<(usize, usize)> {
@@ -282,19 +344,46 @@ pub fn resimulate(problem: &Problem, sol: &Solution, o: &Options) -> Result<Simu
 /// (a control oscillating inside intervals, energy a scheme adds) is not a solution.
 pub fn interval_deviations(problem: &Problem, sol: &Solution, o: &Options) -> Vec<Vec<f64>> {
     let params = param_values(sol);
-    problem
+    // every interval is its own integration: dealt to the evaluation threads in turn
+    let jobs: Vec<(usize, usize)> = sol
         .phases
         .iter()
-        .zip(&sol.phases)
-        .map(|(ph, ps)| {
-            (0..ps.points.len())
-                .map(|k| {
-                    state_deviations(ph, ps, &params, k, o)
-                        .map_or(f64::INFINITY, |d| d.into_iter().fold(0.0, f64::max))
-                })
+        .enumerate()
+        .flat_map(|(p, ps)| (0..ps.points.len()).map(move |k| (p, k)))
+        .collect();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let worker = || {
+        let mut done = Vec::new();
+        loop {
+            let j = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let Some(&(p, k)) = jobs.get(j) else {
+                return done;
+            };
+            let d = state_deviations(&problem.phases[p], &sol.phases[p], &params, k, o)
+                .map_or(f64::INFINITY, |d| d.into_iter().fold(0.0, f64::max));
+            done.push((p, k, d));
+        }
+    };
+    let threads = crate::transcription::evaluation_threads().min(jobs.len().max(1));
+    let results: Vec<(usize, usize, f64)> = if threads <= 1 {
+        worker()
+    } else {
+        std::thread::scope(|s| {
+            let hs: Vec<_> = (0..threads).map(|_| s.spawn(worker)).collect();
+            hs.into_iter()
+                .flat_map(|h| h.join().expect("an accuracy-check thread panicked"))
                 .collect()
         })
-        .collect()
+    };
+    let mut out: Vec<Vec<f64>> = sol
+        .phases
+        .iter()
+        .map(|ps| vec![0.0; ps.points.len()])
+        .collect();
+    for (p, k, d) in results {
+        out[p][k] = d;
+    }
+    out
 }
 
 /// The state of phase `phase`'s interval `k` that departs most from its re-integration (see
@@ -350,9 +439,11 @@ fn state_deviations(
 }
 
 /// The integrator of the accuracy check for a relative tolerance `tol`: Radau IIA (stiff-safe),
-/// adaptive, two orders of magnitude tighter than the tolerance it checks.
+/// adaptive, two orders of magnitude tighter than the tolerance it checks and at most 1e-6
+/// (the shoulder's 5 % check: the same deviations to 5 digits as at 1e-8, in a third of the
+/// time; session 24).
 pub fn check_options(tol: f64) -> Options {
-    let rtol = (tol * 1e-2).clamp(1e-12, 1e-8);
+    let rtol = (tol * 1e-2).clamp(1e-12, 1e-6);
     Options {
         method: super::Method::Radau,
         step: 1e-3,

@@ -401,7 +401,7 @@ const CHUNKS: usize = 8;
 
 /// Threads for heavy evaluations: the cores, at most [`CHUNKS`]; `OCP_THREADS` overrides
 /// (1 = serial). The results do not depend on it.
-fn evaluation_threads() -> usize {
+pub(crate) fn evaluation_threads() -> usize {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     std::env::var("OCP_THREADS")
         .ok()

@@ -553,6 +553,59 @@ impl ShoulderOcp {
             .forward_dynamics_with(q, u, &tau, [true; 3], CHAIN_STABILIZATION)
     }
 
+    /// ∂u̇/∂a of [`ShoulderOcp::accelerations`] (N rows, one column per element) at f64
+    /// arguments, without duals through the muscle paths: the activations enter only through
+    /// the muscle moments τ_m = Σ_i p_i F_i(a_i, l_i, v_i) (p_i = ∇_q l_i), and the chain's
+    /// forward dynamics is linear in τ, so ∂u̇/∂a_i = −(∂u̇/∂τ) p_i ∂F_i/∂a_i, with ∂u̇/∂τ
+    /// from dual passes of the skeleton alone ([`crate::biomech::model::force_map`]). None
+    /// unless the model has 11 coordinates, or where the constrained mass matrix is singular.
+    pub fn activation_jacobian(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        a: &[f64],
+        r: &[f64],
+    ) -> Option<Vec<Vec<f64>>> {
+        if q.len() != N {
+            return None;
+        }
+        let qd: Vec<DualSVec64<N>> = (0..N)
+            .map(|j| DualSVec64::<N>::from_re(q[j]).derivative(j))
+            .collect();
+        let k = self.model.kinematics(&qd);
+        let ne = self.model.elements.len();
+        let mut muscles = [0.0; N];
+        let mut b = vec![vec![0.0; ne]; N];
+        for i in 0..ne {
+            let l = self.model.element_length(&k, i);
+            let p = l.eps.unwrap_generic(nalgebra::Const::<N>, nalgebra::U1);
+            let v: f64 = (0..N).map(|j| p[j] * u[j]).sum();
+            let f = self.element_force(
+                i,
+                num_dual::Dual64::from_re(a[i]).derivative(),
+                num_dual::Dual64::from_re(l.re),
+                num_dual::Dual64::from_re(v),
+            );
+            for j in 0..N {
+                muscles[j] += p[j] * f.re;
+                b[j][i] = -p[j] * f.eps;
+            }
+        }
+        let passive = self.model.passive_moments(q, u);
+        let tau: Vec<f64> = (0..N)
+            .map(|j| passive[j] + r.get(j).map_or(0.0, |&rj| rj * self.reserve) - muscles[j])
+            .collect();
+        let (qc, uc): (Vec<_>, Vec<_>) = (0..N)
+            .map(|j| (DualSVec64::from_re(q[j]), DualSVec64::from_re(u[j])))
+            .unzip();
+        let map = crate::biomech::model::force_map(&tau, |t| {
+            self.model
+                .forward_dynamics_with(&qc, &uc, t, [true; 3], CHAIN_STABILIZATION)
+                .map(|(udot, _)| udot)
+        })?;
+        Some(crate::biomech::model::compose(&map, &b))
+    }
+
     /// The closed-chain residuals φ(q) (3 outputs).
     pub fn chain<D: DualNum<Primitive = f64> + Copy>(&self, q: &[D], out: &mut [D]) {
         for (o, v) in out.iter_mut().zip(self.model.chain_residuals(q)) {
