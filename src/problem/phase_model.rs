@@ -204,6 +204,16 @@ impl PhaseModel {
         first..first + self.num_muscles()
     }
 
+    /// The coordinates, speeds and activations among a phase's slots.
+    fn split<'s, T>(&self, slots: &'s [T], nx: usize) -> (&'s [T], &'s [T], &'s [T]) {
+        let nd = self.ndof();
+        (
+            &slots[..nd],
+            &slots[nd..2 * nd],
+            &slots[self.activation_slots(nx)],
+        )
+    }
+
     /// Forward dynamics: u̇ (`out`, ndof values) from the phase slots (states, then controls
     /// from slot `nx`). The shoulder's closed chain is held rigid by its constraint forces
     /// (not the `F_*` controls, which the dynamics recompute); its reserves `r_<q>` act. Not
@@ -215,11 +225,7 @@ impl PhaseModel {
         out: &mut [D],
     ) {
         let nd = self.ndof();
-        let (q, u, a) = (
-            &slots[..nd],
-            &slots[nd..2 * nd],
-            &slots[self.activation_slots(nx)],
-        );
+        let (q, u, a) = self.split(slots, nx);
         match self {
             PhaseModel::Musculoskeletal { model: m, .. } => m.accelerations(q, u, a, out),
             PhaseModel::Shoulder(s) => {
@@ -238,12 +244,7 @@ impl PhaseModel {
     /// Jacobian needs without dual passes through every muscle path per activation. None
     /// where the model has no closed form; then differentiate `accelerations` itself.
     pub fn activation_jacobian(&self, slots: &[f64], nx: usize) -> Option<Vec<Vec<f64>>> {
-        let nd = self.ndof();
-        let (q, u, a) = (
-            &slots[..nd],
-            &slots[nd..2 * nd],
-            &slots[self.activation_slots(nx)],
-        );
+        let (q, u, a) = self.split(slots, nx);
         match self {
             PhaseModel::Musculoskeletal { model: m, .. } => m.activation_jacobian(
                 &mut crate::biomech::workspace::Workspace::default(),
