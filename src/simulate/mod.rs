@@ -387,6 +387,21 @@ fn radau_tableau() -> ([f64; 3], [[f64; 3]; 3]) {
     )
 }
 
+/// The weights of the stage increments Z_j in the collocation polynomial's increment at
+/// s ∈ [0, 1] of a step (the cubic through (0, 0) and (c_j, Z_j)): Lagrange's basis on the
+/// nodes 0, c_1, c_2, c_3, without the node 0 (its value is zero).
+fn collocation_weights(c: &[f64; 3], s: f64) -> [f64; 3] {
+    let nodes = [0.0, c[0], c[1], c[2]];
+    std::array::from_fn(|j| {
+        let cj = c[j];
+        nodes
+            .iter()
+            .filter(|&&m| m != cj)
+            .map(|&m| (s - m) / (cj - m))
+            .product()
+    })
+}
+
 struct Stepper<'a, S: System> {
     sys: &'a S,
     o: Options,
@@ -492,8 +507,16 @@ impl<'a, S: System> Stepper<'a, S> {
         Ok(StepResult::control(err, h, 0.2, 5.0, || x_new))
     }
 
-    /// One Radau IIA step of size h with the Jacobian in `self.jac`; None when Newton fails.
-    fn radau_step(&mut self, t: f64, x: &[f64], h: f64) -> Result<Option<Vec<f64>>, SimError> {
+    /// One Radau IIA step of size h with the Jacobian in `self.jac`, Newton started from the
+    /// stage increments `z0` (3n, zero when None): the new state and the stage increments;
+    /// None when Newton fails.
+    fn radau_step(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        h: f64,
+        z0: Option<Vec<f64>>,
+    ) -> Result<Option<(Vec<f64>, Vec<f64>)>, SimError> {
         let n = self.n;
         let (c, a) = radau_tableau();
         // the Newton matrix I − h (A ⊗ J) over the structural pattern
@@ -528,7 +551,7 @@ impl<'a, S: System> Stepper<'a, S> {
         };
         self.stats.lu_factorizations += 1;
         // stage increments Z (3n), starting from zero
-        let mut z = vec![0.0; 3 * n];
+        let mut z = z0.unwrap_or_else(|| vec![0.0; 3 * n]);
         let mut prev_norm = f64::INFINITY;
         for _ in 0..10 {
             self.stats.newton_iterations += 1;
@@ -569,7 +592,8 @@ impl<'a, S: System> Stepper<'a, S> {
                 d.abs() <= 1e-14 * (x[i % n].abs() + zi.abs()).max(1e-300)
             });
             if norm < 1e-3 || tiny {
-                return Ok(Some((0..n).map(|k| x[k] + z[2 * n + k]).collect()));
+                let x_new = (0..n).map(|k| x[k] + z[2 * n + k]).collect();
+                return Ok(Some((x_new, z)));
             }
             if norm > prev_norm * 0.9 && prev_norm < f64::INFINITY && norm > 1.0 {
                 return Ok(None); // diverging
@@ -644,17 +668,34 @@ impl<'a, S: System> Stepper<'a, S> {
     ) -> Result<Option<StepResult>, SimError> {
         if !adaptive {
             return Ok(self
-                .radau_step(t, x, h)?
-                .map(|x_new| StepResult::Accepted { x_new, h_next: h }));
+                .radau_step(t, x, h, None)?
+                .map(|(x_new, _)| StepResult::Accepted { x_new, h_next: h }));
         }
-        // step doubling: one step of h against two of h/2 (same Jacobian)
-        let Some(big) = self.radau_step(t, x, h)? else {
+        // step doubling: one step of h against two of h/2 (same Jacobian); the half steps'
+        // Newton iterations start from the big step's collocation polynomial
+        let Some((big, zb)) = self.radau_step(t, x, h, None)? else {
             return Ok(None);
         };
-        let Some(mid) = self.radau_step(t, x, 0.5 * h)? else {
+        let (c, _) = radau_tableau();
+        let n = self.n;
+        let at = |s: &[f64], shift: f64| -> Vec<f64> {
+            let mut z = vec![0.0; 3 * n];
+            for (i, &si) in s.iter().enumerate() {
+                let w = collocation_weights(&c, si);
+                let w0 = collocation_weights(&c, shift);
+                for k in 0..n {
+                    z[i * n + k] = (0..3).map(|j| (w[j] - w0[j]) * zb[j * n + k]).sum();
+                }
+            }
+            z
+        };
+        let half: Vec<f64> = c.iter().map(|ci| 0.5 * ci).collect();
+        let Some((mid, _)) = self.radau_step(t, x, 0.5 * h, Some(at(&half, 0.0)))? else {
             return Ok(None);
         };
-        let Some(two) = self.radau_step(t + 0.5 * h, &mid, 0.5 * h)? else {
+        let late: Vec<f64> = c.iter().map(|ci| 0.5 + 0.5 * ci).collect();
+        let Some((two, _)) = self.radau_step(t + 0.5 * h, &mid, 0.5 * h, Some(at(&late, 0.5)))?
+        else {
             return Ok(None);
         };
         // error of the two half steps: (two − big) / (2⁵ − 1)
@@ -711,6 +752,23 @@ mod tests {
         for p in 0..5 {
             let q: f64 = (0..3).map(|j| a[2][j] * c[j].powi(p)).sum();
             assert!((q - 1.0 / (p + 1) as f64).abs() < 1e-14, "degree {p}");
+        }
+    }
+
+    #[test]
+    fn collocation_weights_reproduce_cubics_through_zero() {
+        let (c, _) = radau_tableau();
+        let p = |s: f64| 0.3 * s - 1.2 * s * s + 0.7 * s * s * s;
+        for s in [0.0, 0.25, 0.5, 0.8, 1.0, 1.3] {
+            let w = collocation_weights(&c, s);
+            let v: f64 = (0..3).map(|j| w[j] * p(c[j])).sum();
+            assert!((v - p(s)).abs() < 1e-14, "s = {s}: {v} against {}", p(s));
+        }
+        for (j, &cj) in c.iter().enumerate() {
+            let w = collocation_weights(&c, cj);
+            for (k, wk) in w.iter().enumerate() {
+                assert!((wk - if j == k { 1.0 } else { 0.0 }).abs() < 1e-14);
+            }
         }
     }
 
