@@ -153,16 +153,10 @@ fn exact_jacobian_of_the_squat_matches_finite_differences() {
     for (r, c) in sys.pattern() {
         pattern[r * n + c] = true;
     }
+    let diff = central_differences(&sys, 0.0, &x);
     for j in 0..n {
-        let h = 1e-6 * x[j].abs().max(1.0);
-        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
-        xp[j] += h;
-        xm[j] -= h;
-        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
-        sys.rhs(0.0, &xp, &mut fp);
-        sys.rhs(0.0, &xm, &mut fm);
         for i in 0..n {
-            let fd = (fp[i] - fm[i]) / (2.0 * h);
+            let fd = diff[i * n + j];
             let ad = jac[i * n + j];
             assert!(
                 (fd - ad).abs() <= 1e-5 * (1.0 + ad.abs()),
@@ -174,6 +168,25 @@ fn exact_jacobian_of_the_squat_matches_finite_differences() {
             }
         }
     }
+}
+
+/// ∂f/∂x of `sys` at (t, x) by central differences (row-major), steps 1e-6 · max(|x_j|, 1).
+fn central_differences<S: System>(sys: &S, t: f64, x: &[f64]) -> Vec<f64> {
+    let n = sys.dim();
+    let mut d = vec![0.0; n * n];
+    for j in 0..n {
+        let h = 1e-6 * x[j].abs().max(1.0);
+        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+        xp[j] += h;
+        xm[j] -= h;
+        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+        sys.rhs(t, &xp, &mut fp);
+        sys.rhs(t, &xm, &mut fm);
+        for i in 0..n {
+            d[i * n + j] = (fp[i] - fm[i]) / (2.0 * h);
+        }
+    }
+    d
 }
 
 fn squat_model() -> ocp::biomech::Model {
@@ -499,16 +512,10 @@ fn a_model_phase_jacobian_equals_dual_passes_and_differences() {
             );
         }
     }
+    let diff = central_differences(&sys, 0.1, &x);
     for j in 0..n {
-        let h = 1e-6 * x[j].abs().max(1.0);
-        let (mut xp, mut xm) = (x.clone(), x.clone());
-        xp[j] += h;
-        xm[j] -= h;
-        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
-        sys.rhs(0.1, &xp, &mut fp);
-        sys.rhs(0.1, &xm, &mut fm);
         for i in 0..n {
-            let fd = (fp[i] - fm[i]) / (2.0 * h);
+            let fd = diff[i * n + j];
             let ad = own[i * n + j];
             assert!(
                 (fd - ad).abs() <= 1e-5 * (1.0 + ad.abs()),

@@ -680,9 +680,9 @@ impl<'a, S: System> Stepper<'a, S> {
         let n = self.n;
         let at = |s: &[f64], shift: f64| -> Vec<f64> {
             let mut z = vec![0.0; 3 * n];
+            let w0 = collocation_weights(&c, shift);
             for (i, &si) in s.iter().enumerate() {
                 let w = collocation_weights(&c, si);
-                let w0 = collocation_weights(&c, shift);
                 for k in 0..n {
                     z[i * n + k] = (0..3).map(|j| (w[j] - w0[j]) * zb[j * n + k]).sum();
                 }
